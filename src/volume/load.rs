@@ -1,0 +1,199 @@
+//! Loading a named grid of a `.vdb` file into a [`SparseGrid`], with the checks
+//! a renderer needs: affine transform, finite values.
+
+use super::{IndexTransform, ScalarGrid, SparseGrid, Vec3Grid, VoxelCentre};
+use crate::vdb::{GridDescriptor, GridTransform, VdbError, VdbFile};
+use glam::IVec3;
+
+/// Why a grid could not be loaded. Every message names the file and the grid.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error(transparent)]
+    Vdb(#[from] VdbError),
+    #[error(
+        "{path}: grid '{grid}' has a non-affine transform ({map_type}); only linear (affine) transforms are supported"
+    )]
+    NonAffine {
+        path: String,
+        grid: String,
+        map_type: String,
+    },
+    #[error("{path}: grid '{grid}': {message}")]
+    BadTransform {
+        path: String,
+        grid: String,
+        message: String,
+    },
+    #[error("{path}: grid '{grid}' has {report}; pass --sanitize to replace them with 0")]
+    NonFinite {
+        path: String,
+        grid: String,
+        report: NonFiniteReport,
+    },
+}
+
+/// Counts of non-finite values in a grid, with the first voxel of each kind.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct NonFiniteReport {
+    pub nan: u64,
+    pub pos_inf: u64,
+    pub neg_inf: u64,
+    pub first_nan: Option<[i32; 3]>,
+    pub first_pos_inf: Option<[i32; 3]>,
+    pub first_neg_inf: Option<[i32; 3]>,
+}
+
+impl NonFiniteReport {
+    /// True when the grid holds no NaN or infinite active value.
+    pub fn is_clean(&self) -> bool {
+        self.nan + self.pos_inf + self.neg_inf == 0
+    }
+
+    /// Counts the non-finite active values of a scalar grid.
+    pub fn of(grid: &ScalarGrid) -> Self {
+        let mut r = NonFiniteReport::default();
+        grid.for_each_active(|ijk: IVec3, edge, v: f32| {
+            let n = (edge as u64).pow(3);
+            let at = Some(ijk.to_array());
+            if v.is_nan() {
+                r.nan += n;
+                r.first_nan = r.first_nan.or(at);
+            } else if v == f32::INFINITY {
+                r.pos_inf += n;
+                r.first_pos_inf = r.first_pos_inf.or(at);
+            } else if v == f32::NEG_INFINITY {
+                r.neg_inf += n;
+                r.first_neg_inf = r.first_neg_inf.or(at);
+            }
+        });
+        r
+    }
+}
+
+impl std::fmt::Display for NonFiniteReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut parts = Vec::new();
+        let at = |c: Option<[i32; 3]>| {
+            c.map(|c| format!(" (first at ijk {},{},{})", c[0], c[1], c[2]))
+                .unwrap_or_default()
+        };
+        if self.nan > 0 {
+            parts.push(format!("{} NaN voxel(s){}", self.nan, at(self.first_nan)));
+        }
+        if self.pos_inf > 0 {
+            parts.push(format!(
+                "{} +inf voxel(s){}",
+                self.pos_inf,
+                at(self.first_pos_inf)
+            ));
+        }
+        if self.neg_inf > 0 {
+            parts.push(format!(
+                "{} -inf voxel(s){}",
+                self.neg_inf,
+                at(self.first_neg_inf)
+            ));
+        }
+        f.write_str(&parts.join(", "))
+    }
+}
+
+/// How to treat non-finite values when loading.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum NonFinitePolicy {
+    /// Refuse the grid with [`LoadError::NonFinite`].
+    #[default]
+    Refuse,
+    /// Replace NaN and ±inf (stored anywhere, active or not) by 0.
+    Sanitize,
+    /// Keep them (for inspection only).
+    Keep,
+}
+
+fn transform_of(file: &VdbFile, d: &GridDescriptor) -> Result<IndexTransform, LoadError> {
+    let path = file.path().display().to_string();
+    match &d.transform {
+        GridTransform::Affine { index_to_world } => {
+            IndexTransform::from_openvdb_rows(index_to_world).map_err(|e| LoadError::BadTransform {
+                path,
+                grid: d.unique_name.clone(),
+                message: e.to_string(),
+            })
+        }
+        GridTransform::NonAffine { map_type } => Err(LoadError::NonAffine {
+            path,
+            grid: d.unique_name.clone(),
+            map_type: map_type.clone(),
+        }),
+    }
+}
+
+/// Reads scalar grid `name` of an open file into a [`ScalarGrid`].
+pub fn load_scalar(
+    file: &VdbFile,
+    name: &str,
+    centre: VoxelCentre,
+    policy: NonFinitePolicy,
+) -> Result<ScalarGrid, LoadError> {
+    let d = file.find_grid(name)?;
+    let transform = transform_of(file, d)?;
+    let data = file.read_scalar_grid(&d.unique_name)?;
+    let mut grid = SparseGrid::from_sparse(&d.unique_name, data, transform, centre);
+    match policy {
+        NonFinitePolicy::Keep => {}
+        NonFinitePolicy::Refuse => {
+            let report = NonFiniteReport::of(&grid);
+            if !report.is_clean() {
+                return Err(LoadError::NonFinite {
+                    path: file.path().display().to_string(),
+                    grid: d.unique_name.clone(),
+                    report,
+                });
+            }
+        }
+        NonFinitePolicy::Sanitize => grid.map_values(|v| if v.is_finite() { v } else { 0.0 }),
+    }
+    Ok(grid)
+}
+
+/// Reads vec3 grid `name` of an open file into a [`Vec3Grid`]; non-finite
+/// components are refused or zeroed like scalars.
+pub fn load_vec3(
+    file: &VdbFile,
+    name: &str,
+    centre: VoxelCentre,
+    policy: NonFinitePolicy,
+) -> Result<Vec3Grid, LoadError> {
+    let d = file.find_grid(name)?;
+    let transform = transform_of(file, d)?;
+    let data = file.read_vec3_grid(&d.unique_name)?;
+    let mut grid = Vec3Grid::from_sparse_xyz(&d.unique_name, data, transform, centre);
+    match policy {
+        NonFinitePolicy::Keep => {}
+        NonFinitePolicy::Refuse => {
+            let mut bad = 0u64;
+            let mut first = None;
+            grid.for_each_active(|ijk, edge, v| {
+                if !v.is_finite() {
+                    bad += (edge as u64).pow(3);
+                    first = first.or(Some(ijk.to_array()));
+                }
+            });
+            if bad > 0 {
+                return Err(LoadError::NonFinite {
+                    path: file.path().display().to_string(),
+                    grid: d.unique_name.clone(),
+                    report: NonFiniteReport {
+                        nan: bad,
+                        first_nan: first,
+                        ..Default::default()
+                    },
+                });
+            }
+        }
+        NonFinitePolicy::Sanitize => {
+            grid.map_values(|v| if v.is_finite() { v } else { glam::Vec3::ZERO })
+        }
+    }
+    Ok(grid)
+}

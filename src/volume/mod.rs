@@ -1,0 +1,569 @@
+//! The renderer's own sparse grid: OpenVDB's 8³ leaf bricks and constant tiles,
+//! an index↔world transform, nearest and trilinear lookups, and per-brick ranges.
+//!
+//! # Voxel-centre convention
+//! OpenVDB puts the value of voxel (i,j,k) at index coordinate (i,j,k): the
+//! voxel covers [i−½, i+½] and trilinear interpolation between integer
+//! coordinates reconstructs the field ([`VoxelCentre::OpenVdb`], the default).
+//! Blender Cycles 3.4 puts it at (i+½, j+½, k+½) (see `shared/docs/CYCLES.md`):
+//! `density(p) = trilinear_OpenVDB(M⁻¹p − (½,½,½))` ([`VoxelCentre::Cycles`]).
+//! Matching a Cycles 3.4 render needs the second; Cycles 5.0 uses the first.
+//!
+//! Memory scales with the active voxels: 512 values per allocated brick, one
+//! value per tile, plus a brick table over the bounding box in brick units
+//! (4 bytes per 8³ voxels of the box; a hash map replaces it when the box is
+//! far larger than the bricks it holds).
+
+mod load;
+mod transform;
+
+pub use load::{LoadError, NonFinitePolicy, NonFiniteReport, load_scalar, load_vec3};
+pub use transform::{IndexTransform, TransformError};
+
+use glam::{DVec3, IVec3, Vec3};
+use std::collections::HashMap;
+
+/// Where a voxel's value sits in index space; see the module documentation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VoxelCentre {
+    /// Value of voxel i at index coordinate i (OpenVDB, Cycles 5.0).
+    #[default]
+    #[serde(rename = "openvdb")]
+    OpenVdb,
+    /// Value of voxel i at index coordinate i + ½ (Cycles 3.4).
+    Cycles,
+}
+
+impl VoxelCentre {
+    /// The index coordinate at which voxel 0's value sits along each axis.
+    pub fn offset(self) -> f32 {
+        match self {
+            VoxelCentre::OpenVdb => 0.0,
+            VoxelCentre::Cycles => 0.5,
+        }
+    }
+}
+
+/// A value stored in a grid: something trilinear interpolation can blend.
+pub trait GridValue: Copy + Default + PartialEq + Send + Sync + 'static {
+    /// `a·(1−t) + b·t`.
+    fn lerp(a: Self, b: Self, t: f32) -> Self;
+    /// A scalar magnitude, used for brick ranges (the value itself, or the vector's length).
+    fn magnitude(self) -> f32;
+}
+
+impl GridValue for f32 {
+    #[inline]
+    fn lerp(a: f32, b: f32, t: f32) -> f32 {
+        a + (b - a) * t
+    }
+    #[inline]
+    fn magnitude(self) -> f32 {
+        self
+    }
+}
+
+impl GridValue for Vec3 {
+    #[inline]
+    fn lerp(a: Vec3, b: Vec3, t: f32) -> Vec3 {
+        a + (b - a) * t
+    }
+    #[inline]
+    fn magnitude(self) -> f32 {
+        self.length()
+    }
+}
+
+/// Edge length of a brick (an OpenVDB leaf node) in voxels.
+pub const BRICK: i32 = 8;
+const BRICK_VOXELS: usize = 512;
+
+/// A brick table entry: 0 = background, `1..=LEAF_LIMIT` a leaf, else a tile.
+type Entry = u32;
+const TILE_FLAG: u32 = 1 << 31;
+
+#[derive(Clone, Debug)]
+enum BrickTable {
+    /// One entry per brick of the bounding box (in brick units).
+    Dense {
+        min: IVec3,
+        dims: IVec3,
+        entries: Vec<Entry>,
+    },
+    /// Entries for allocated bricks only, for boxes far larger than their content.
+    Hashed(HashMap<IVec3, Entry>),
+}
+
+/// An active constant tile: a cube of `size` voxels from `min`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tile<T> {
+    pub min: IVec3,
+    pub size: i32,
+    pub value: T,
+}
+
+/// A sparse grid of `T` in OpenVDB's layout, with its transform.
+#[derive(Clone, Debug)]
+pub struct SparseGrid<T: GridValue> {
+    name: String,
+    background: T,
+    leaf_origins: Vec<IVec3>,
+    leaf_values: Vec<T>,
+    leaf_masks: Vec<[u64; 8]>,
+    tiles: Vec<Tile<T>>,
+    /// Tiles larger than a brick, checked on a miss when the table is hashed.
+    big_tiles: Vec<u32>,
+    table: BrickTable,
+    transform: IndexTransform,
+    centre: VoxelCentre,
+    active_voxels: u64,
+    active_bounds: Option<(IVec3, IVec3)>,
+    /// Per brick (leaf), min and max of the stored values' magnitudes.
+    leaf_ranges: Vec<(f32, f32)>,
+}
+
+/// Index of a voxel inside its brick, OpenVDB's order: `(x*8 + y)*8 + z`.
+#[inline]
+fn offset_in_brick(local: IVec3) -> usize {
+    ((local.x * 64) + local.y * 8 + local.z) as usize
+}
+
+#[inline]
+fn brick_of(ijk: IVec3) -> IVec3 {
+    IVec3::new(ijk.x >> 3, ijk.y >> 3, ijk.z >> 3)
+}
+
+impl<T: GridValue> SparseGrid<T> {
+    /// Builds the grid from OpenVDB's leaves and tiles (see [`crate::vdb::SparseData`]).
+    pub fn from_sparse(
+        name: &str,
+        data: crate::vdb::SparseData<T>,
+        transform: IndexTransform,
+        centre: VoxelCentre,
+    ) -> Self {
+        let crate::vdb::SparseData {
+            background,
+            leaf_origins,
+            leaf_values,
+            leaf_masks,
+            tiles,
+        } = data;
+        let leaf_origins: Vec<IVec3> = leaf_origins.into_iter().map(IVec3::from_array).collect();
+        let tiles: Vec<Tile<T>> = tiles
+            .into_iter()
+            .map(|(min, size, value)| Tile {
+                min: IVec3::from_array(min),
+                size,
+                value,
+            })
+            .collect();
+
+        // Exact active bounds and count: from the masks, then the tiles.
+        let mut active_voxels = 0u64;
+        let mut lo = IVec3::splat(i32::MAX);
+        let mut hi = IVec3::splat(i32::MIN);
+        let mut leaf_ranges = Vec::with_capacity(leaf_origins.len());
+        for (l, origin) in leaf_origins.iter().enumerate() {
+            let mask = &leaf_masks[l];
+            let values = &leaf_values[l * BRICK_VOXELS..(l + 1) * BRICK_VOXELS];
+            let mut range = (f32::INFINITY, f32::NEG_INFINITY);
+            for v in values {
+                let m = v.magnitude();
+                range.0 = range.0.min(m);
+                range.1 = range.1.max(m);
+            }
+            leaf_ranges.push(range);
+            for (w, word) in mask.iter().enumerate() {
+                let mut bits = *word;
+                active_voxels += bits.count_ones() as u64;
+                while bits != 0 {
+                    let b = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let n = w * 64 + b;
+                    let local = IVec3::new((n >> 6) as i32, ((n >> 3) & 7) as i32, (n & 7) as i32);
+                    let ijk = *origin + local;
+                    lo = lo.min(ijk);
+                    hi = hi.max(ijk);
+                }
+            }
+        }
+        for t in &tiles {
+            active_voxels += (t.size as u64).pow(3);
+            lo = lo.min(t.min);
+            hi = hi.max(t.min + IVec3::splat(t.size - 1));
+        }
+        let active_bounds = (lo.x <= hi.x).then_some((lo, hi));
+
+        // The brick table covers every allocated brick and tile.
+        let mut blo = IVec3::splat(i32::MAX);
+        let mut bhi = IVec3::splat(i32::MIN);
+        for o in &leaf_origins {
+            blo = blo.min(brick_of(*o));
+            bhi = bhi.max(brick_of(*o));
+        }
+        for t in &tiles {
+            blo = blo.min(brick_of(t.min));
+            bhi = bhi.max(brick_of(t.min + IVec3::splat(t.size - 1)));
+        }
+        let bricks_allocated = leaf_origins.len() as u64
+            + tiles
+                .iter()
+                .map(|t| ((t.size.max(BRICK) / BRICK) as u64).pow(3))
+                .sum::<u64>();
+        let dense_cells = if blo.x <= bhi.x {
+            let d = (bhi - blo + IVec3::ONE).as_i64vec3();
+            (d.x * d.y * d.z) as u64
+        } else {
+            0
+        };
+        let use_dense =
+            dense_cells <= (64 * bricks_allocated).max(1 << 16) && dense_cells < (1 << 28);
+        let mut big_tiles = Vec::new();
+        let mut table = if use_dense {
+            let dims = if dense_cells == 0 {
+                IVec3::ZERO
+            } else {
+                bhi - blo + IVec3::ONE
+            };
+            BrickTable::Dense {
+                min: if dense_cells == 0 { IVec3::ZERO } else { blo },
+                dims,
+                entries: vec![0; dense_cells as usize],
+            }
+        } else {
+            BrickTable::Hashed(HashMap::with_capacity(leaf_origins.len() + tiles.len()))
+        };
+        let set = |table: &mut BrickTable, brick: IVec3, entry: Entry| match table {
+            BrickTable::Dense { min, dims, entries } => {
+                let r = brick - *min;
+                entries[((r.z * dims.y + r.y) * dims.x + r.x) as usize] = entry;
+            }
+            BrickTable::Hashed(map) => {
+                map.insert(brick, entry);
+            }
+        };
+        for (t, tile) in tiles.iter().enumerate() {
+            let n = (tile.size / BRICK).max(1);
+            let b0 = brick_of(tile.min);
+            let hashed = matches!(table, BrickTable::Hashed(_));
+            if hashed && (n as i64).pow(3) > 4096 {
+                big_tiles.push(t as u32);
+                continue;
+            }
+            for z in 0..n {
+                for y in 0..n {
+                    for x in 0..n {
+                        set(&mut table, b0 + IVec3::new(x, y, z), TILE_FLAG | t as u32);
+                    }
+                }
+            }
+        }
+        for (l, o) in leaf_origins.iter().enumerate() {
+            set(&mut table, brick_of(*o), (l + 1) as u32);
+        }
+        SparseGrid {
+            name: name.to_string(),
+            background,
+            leaf_origins,
+            leaf_values,
+            leaf_masks,
+            tiles,
+            big_tiles,
+            table,
+            transform,
+            centre,
+            active_voxels,
+            active_bounds,
+            leaf_ranges,
+        }
+    }
+
+    /// The grid's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// The value returned outside every brick and tile.
+    pub fn background(&self) -> T {
+        self.background
+    }
+    /// The index↔world transform.
+    pub fn transform(&self) -> &IndexTransform {
+        &self.transform
+    }
+    /// The voxel-centre convention lookups use.
+    pub fn voxel_centre(&self) -> VoxelCentre {
+        self.centre
+    }
+    /// Changes the voxel-centre convention (the data is unchanged).
+    pub fn set_voxel_centre(&mut self, centre: VoxelCentre) {
+        self.centre = centre;
+    }
+    /// Number of active voxels, tiles counted voxel by voxel.
+    pub fn active_voxels(&self) -> u64 {
+        self.active_voxels
+    }
+    /// Number of allocated bricks (leaf nodes).
+    pub fn brick_count(&self) -> usize {
+        self.leaf_origins.len()
+    }
+    /// Active constant tiles.
+    pub fn tiles(&self) -> &[Tile<T>] {
+        &self.tiles
+    }
+    /// Inclusive index bounds of the active voxels and tiles (exact), or `None` when empty.
+    pub fn active_index_bounds(&self) -> Option<(IVec3, IVec3)> {
+        self.active_bounds
+    }
+    /// Origin (index of its first voxel) of brick `b`.
+    pub fn brick_origin(&self, b: usize) -> IVec3 {
+        self.leaf_origins[b]
+    }
+    /// Min and max of brick `b`'s stored values (magnitudes for vectors), active or not.
+    pub fn brick_range(&self, b: usize) -> (f32, f32) {
+        self.leaf_ranges[b]
+    }
+    /// The 512 stored values of brick `b`, in OpenVDB's `(x*8 + y)*8 + z` order.
+    pub fn brick_values(&self, b: usize) -> &[T] {
+        &self.leaf_values[b * BRICK_VOXELS..(b + 1) * BRICK_VOXELS]
+    }
+    /// Whether voxel `n` (in brick order) of brick `b` is active.
+    pub fn brick_voxel_active(&self, b: usize, n: usize) -> bool {
+        self.leaf_masks[b][n / 64] >> (n % 64) & 1 == 1
+    }
+
+    /// Visits every active value as a cube `f(min, edge, value)`: edge 1 for
+    /// each active leaf voxel, the tile's edge length (in voxels) for each tile.
+    pub fn for_each_active(&self, mut f: impl FnMut(IVec3, i32, T)) {
+        for (l, origin) in self.leaf_origins.iter().enumerate() {
+            for (w, word) in self.leaf_masks[l].iter().enumerate() {
+                let mut bits = *word;
+                while bits != 0 {
+                    let n = w * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let local = IVec3::new((n >> 6) as i32, ((n >> 3) & 7) as i32, (n & 7) as i32);
+                    f(*origin + local, 1, self.leaf_values[l * BRICK_VOXELS + n]);
+                }
+            }
+        }
+        for t in &self.tiles {
+            f(t.min, t.size, t.value);
+        }
+    }
+
+    /// Mutable access to every stored value (leaves and tiles), e.g. to sanitise.
+    pub fn map_values(&mut self, mut f: impl FnMut(T) -> T) {
+        for v in &mut self.leaf_values {
+            *v = f(*v);
+        }
+        for t in &mut self.tiles {
+            t.value = f(t.value);
+        }
+        for (l, range) in self.leaf_ranges.iter_mut().enumerate() {
+            let mut r = (f32::INFINITY, f32::NEG_INFINITY);
+            for v in &self.leaf_values[l * BRICK_VOXELS..(l + 1) * BRICK_VOXELS] {
+                r.0 = r.0.min(v.magnitude());
+                r.1 = r.1.max(v.magnitude());
+            }
+            *range = r;
+        }
+    }
+
+    #[inline]
+    fn entry(&self, brick: IVec3) -> Entry {
+        match &self.table {
+            BrickTable::Dense { min, dims, entries } => {
+                let r = brick - *min;
+                if r.x < 0 || r.y < 0 || r.z < 0 || r.x >= dims.x || r.y >= dims.y || r.z >= dims.z
+                {
+                    0
+                } else {
+                    entries[((r.z * dims.y + r.y) * dims.x + r.x) as usize]
+                }
+            }
+            BrickTable::Hashed(map) => map.get(&brick).copied().unwrap_or(0),
+        }
+    }
+
+    /// The stored value of voxel `ijk` (OpenVDB's `getValue`): a leaf value,
+    /// a tile value, or the background.
+    #[inline]
+    pub fn value(&self, ijk: IVec3) -> T {
+        let e = self.entry(brick_of(ijk));
+        if e == 0 {
+            return self.big_tile_value(ijk);
+        }
+        if e & TILE_FLAG != 0 {
+            return self.tiles[(e & !TILE_FLAG) as usize].value;
+        }
+        let l = (e - 1) as usize;
+        let local = ijk - self.leaf_origins[l];
+        self.leaf_values[l * BRICK_VOXELS + offset_in_brick(local)]
+    }
+
+    #[cold]
+    fn big_tile_value(&self, ijk: IVec3) -> T {
+        for &t in &self.big_tiles {
+            let tile = &self.tiles[t as usize];
+            let r = ijk - tile.min;
+            if r.cmpge(IVec3::ZERO).all() && r.cmplt(IVec3::splat(tile.size)).all() {
+                return tile.value;
+            }
+        }
+        self.background
+    }
+
+    /// Trilinear reconstruction at a continuous index coordinate `u` (OpenVDB's
+    /// convention, value of voxel i at u = i; the voxel-centre shift is not applied here):
+    /// `f(u) = Σ_corners Π_axis (1−|u−c|) v(c)` over the 8 voxels around `u`.
+    #[inline]
+    pub fn trilinear_index(&self, u: Vec3) -> T {
+        let base = u.floor();
+        let f = u - base;
+        let i = base.as_ivec3();
+        // Fast path: all 8 corners in one brick.
+        let local = IVec3::new(i.x & 7, i.y & 7, i.z & 7);
+        let v = if local.cmplt(IVec3::splat(7)).all() {
+            let e = self.entry(brick_of(i));
+            if e == 0 && self.big_tiles.is_empty() {
+                return self.background;
+            }
+            if e != 0 && e & TILE_FLAG != 0 {
+                return self.tiles[(e & !TILE_FLAG) as usize].value;
+            }
+            if e == 0 {
+                self.corners(i)
+            } else {
+                let l = (e - 1) as usize;
+                let vals = &self.leaf_values[l * BRICK_VOXELS..(l + 1) * BRICK_VOXELS];
+                let o = offset_in_brick(local);
+                [
+                    vals[o],
+                    vals[o + 1],
+                    vals[o + 8],
+                    vals[o + 9],
+                    vals[o + 64],
+                    vals[o + 65],
+                    vals[o + 72],
+                    vals[o + 73],
+                ]
+            }
+        } else {
+            self.corners(i)
+        };
+        // v = [000, 001, 010, 011, 100, 101, 110, 111] in (x, y, z) bits.
+        let z00 = T::lerp(v[0], v[1], f.z);
+        let z01 = T::lerp(v[2], v[3], f.z);
+        let z10 = T::lerp(v[4], v[5], f.z);
+        let z11 = T::lerp(v[6], v[7], f.z);
+        let y0 = T::lerp(z00, z01, f.y);
+        let y1 = T::lerp(z10, z11, f.y);
+        T::lerp(y0, y1, f.x)
+    }
+
+    fn corners(&self, i: IVec3) -> [T; 8] {
+        let mut v = [T::default(); 8];
+        for (n, slot) in v.iter_mut().enumerate() {
+            let d = IVec3::new((n >> 2) as i32 & 1, (n >> 1) as i32 & 1, n as i32 & 1);
+            *slot = self.value(i + d);
+        }
+        v
+    }
+
+    /// Continuous OpenVDB index coordinate of a world point, with this grid's
+    /// voxel-centre shift applied: `u = M⁻¹p − offset`.
+    #[inline]
+    pub fn index_of_world(&self, p: Vec3) -> Vec3 {
+        self.transform.world_to_index(p) - Vec3::splat(self.centre.offset())
+    }
+
+    /// Trilinear value at world point `p` under the grid's voxel-centre convention.
+    #[inline]
+    pub fn trilinear(&self, p: Vec3) -> T {
+        self.trilinear_index(self.index_of_world(p))
+    }
+
+    /// Value of the voxel whose cell contains world point `p` (nearest voxel centre).
+    #[inline]
+    pub fn nearest(&self, p: Vec3) -> T {
+        let u = self.index_of_world(p);
+        self.value((u + Vec3::splat(0.5)).floor().as_ivec3())
+    }
+
+    /// World-space axis-aligned box of the active voxels' cells: index box
+    /// `[min − ½, max + ½] + offset` mapped through the transform (all 8 corners).
+    pub fn world_bounds(&self) -> Option<(DVec3, DVec3)> {
+        let (lo, hi) = self.active_bounds?;
+        let off = self.centre.offset() as f64;
+        let a = lo.as_dvec3() - DVec3::splat(0.5 - off);
+        let b = hi.as_dvec3() + DVec3::splat(0.5 + off);
+        Some(self.transform.world_box_of_index_box(a, b))
+    }
+
+    /// World-space box outside which the trilinear field equals the background:
+    /// the index box `[min − 1, max + 1] + offset`, where each voxel's tent ends.
+    pub fn support_bounds(&self) -> Option<(DVec3, DVec3)> {
+        let (lo, hi) = self.active_bounds?;
+        let off = self.centre.offset() as f64;
+        let a = lo.as_dvec3() - DVec3::splat(1.0 - off);
+        let b = hi.as_dvec3() + DVec3::splat(1.0 + off);
+        Some(self.transform.world_box_of_index_box(a, b))
+    }
+
+    /// Min and max of the active values' magnitudes (like `vdb_print`'s), or `None` when empty.
+    pub fn active_range(&self) -> Option<(f32, f32)> {
+        let mut r = (f32::INFINITY, f32::NEG_INFINITY);
+        let mut any = false;
+        self.for_each_active(|_, _, v| {
+            any = true;
+            let m = v.magnitude();
+            r.0 = r.0.min(m);
+            r.1 = r.1.max(m);
+        });
+        any.then_some(r)
+    }
+
+    /// Bytes of memory this grid holds (values, masks, tiles, brick table).
+    pub fn memory_bytes(&self) -> usize {
+        let table = match &self.table {
+            BrickTable::Dense { entries, .. } => entries.capacity() * std::mem::size_of::<Entry>(),
+            BrickTable::Hashed(map) => map.capacity() * (std::mem::size_of::<(IVec3, Entry)>() + 1),
+        };
+        self.leaf_values.capacity() * std::mem::size_of::<T>()
+            + self.leaf_origins.capacity() * std::mem::size_of::<IVec3>()
+            + self.leaf_masks.capacity() * 64
+            + self.leaf_ranges.capacity() * 8
+            + self.tiles.capacity() * std::mem::size_of::<Tile<T>>()
+            + self.big_tiles.capacity() * 4
+            + table
+            + std::mem::size_of::<Self>()
+    }
+}
+
+/// A scalar grid (density, flame, temperature).
+pub type ScalarGrid = SparseGrid<f32>;
+/// A vector grid (velocity).
+pub type Vec3Grid = SparseGrid<Vec3>;
+
+impl Vec3Grid {
+    /// Converts OpenVDB's `[x, y, z]` values into a vector grid.
+    pub fn from_sparse_xyz(
+        name: &str,
+        data: crate::vdb::SparseData<[f32; 3]>,
+        transform: IndexTransform,
+        centre: VoxelCentre,
+    ) -> Self {
+        let converted = crate::vdb::SparseData {
+            background: Vec3::from_array(data.background),
+            leaf_origins: data.leaf_origins,
+            leaf_values: data.leaf_values.into_iter().map(Vec3::from_array).collect(),
+            leaf_masks: data.leaf_masks,
+            tiles: data
+                .tiles
+                .into_iter()
+                .map(|(o, s, v)| (o, s, Vec3::from_array(v)))
+                .collect(),
+        };
+        SparseGrid::from_sparse(name, converted, transform, centre)
+    }
+}

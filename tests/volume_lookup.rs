@@ -1,0 +1,160 @@
+//! Nearest and trilinear lookups, and the two voxel-centre conventions.
+
+use fumee::vdb::{FloatGridSpec, SparseData};
+use fumee::volume::{IndexTransform, ScalarGrid, SparseGrid, VoxelCentre};
+use glam::{DVec3, IVec3, Vec3};
+
+/// A linear field f(i,j,k) = 0.5 + 0.25 i − 0.125 j + 0.0625 k on index box [-12, 19]³,
+/// stored as OpenVDB would: leaves of 8³, values outside the box = background 0.
+fn linear_grid(centre: VoxelCentre) -> ScalarGrid {
+    let f = |i: i32, j: i32, k: i32| 0.5 + 0.25 * i as f32 - 0.125 * j as f32 + 0.0625 * k as f32;
+    let mut data = SparseData {
+        background: 0.0f32,
+        leaf_origins: Vec::new(),
+        leaf_values: Vec::new(),
+        leaf_masks: Vec::new(),
+        tiles: Vec::new(),
+    };
+    for bx in (-16..24).step_by(8) {
+        for by in (-16..24).step_by(8) {
+            for bz in (-16..24).step_by(8) {
+                data.leaf_origins.push([bx, by, bz]);
+                let mut mask = [0u64; 8];
+                for n in 0..512 {
+                    let (x, y, z) = (
+                        bx + (n >> 6) as i32,
+                        by + ((n >> 3) & 7) as i32,
+                        bz + (n & 7) as i32,
+                    );
+                    let inside = [x, y, z].iter().all(|c| (-12..=19).contains(c));
+                    data.leaf_values.push(if inside { f(x, y, z) } else { 0.0 });
+                    if inside {
+                        mask[n / 64] |= 1 << (n % 64);
+                    }
+                }
+                data.leaf_masks.push(mask);
+            }
+        }
+    }
+    let transform = IndexTransform::uniform(0.1, DVec3::new(0.3, -0.2, 1.0));
+    SparseGrid::from_sparse("linear", data, transform, centre)
+}
+
+fn field(u: Vec3) -> f32 {
+    0.5 + 0.25 * u.x - 0.125 * u.y + 0.0625 * u.z
+}
+
+fn lcg(state: &mut u64) -> f32 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*state >> 40) as f32) / (1u64 << 24) as f32
+}
+
+#[test]
+fn trilinear_is_exact_for_a_linear_field() {
+    let g = linear_grid(VoxelCentre::OpenVdb);
+    let mut s = 7u64;
+    for _ in 0..20_000 {
+        // Interior points: all 8 neighbours inside the box, across brick borders too.
+        let u = Vec3::new(
+            -12.0 + 31.0 * lcg(&mut s),
+            -12.0 + 31.0 * lcg(&mut s),
+            -12.0 + 31.0 * lcg(&mut s),
+        );
+        let got = g.trilinear_index(u);
+        assert!(
+            (got - field(u)).abs() < 2e-5,
+            "at {u}: {got} vs {}",
+            field(u)
+        );
+        // Through the world transform too.
+        let p = g.transform().index_to_world_point(u);
+        assert!((g.trilinear(p) - field(u)).abs() < 1e-4);
+    }
+}
+
+#[test]
+fn nearest_returns_the_voxel_values() {
+    let g = linear_grid(VoxelCentre::OpenVdb);
+    let mut s = 3u64;
+    for _ in 0..5000 {
+        let ijk = IVec3::new(
+            -12 + (lcg(&mut s) * 32.0) as i32,
+            -12 + (lcg(&mut s) * 32.0) as i32,
+            -12 + (lcg(&mut s) * 32.0) as i32,
+        );
+        // Anywhere inside the voxel's cell [i − ½, i + ½) the nearest lookup gives its value.
+        let jitter = Vec3::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5, lcg(&mut s) - 0.5) * 0.98;
+        let p = g.transform().index_to_world_point(ijk.as_vec3() + jitter);
+        assert_eq!(g.nearest(p), g.value(ijk));
+        assert!((g.value(ijk) - field(ijk.as_vec3())).abs() < 1e-6);
+    }
+    // Outside the active box: the background.
+    assert_eq!(g.value(IVec3::new(40, 0, 0)), 0.0);
+    assert_eq!(g.value(IVec3::new(-13, 0, 0)), 0.0);
+}
+
+#[test]
+fn cycles_convention_shifts_by_half_a_voxel() {
+    let a = linear_grid(VoxelCentre::OpenVdb);
+    let b = linear_grid(VoxelCentre::Cycles);
+    let mut s = 11u64;
+    for _ in 0..5000 {
+        let u = Vec3::new(
+            -10.0 + 27.0 * lcg(&mut s),
+            -10.0 + 27.0 * lcg(&mut s),
+            -10.0 + 27.0 * lcg(&mut s),
+        );
+        let p = a.transform().index_to_world_point(u);
+        // Cycles: density(p) = trilinear_OpenVDB(M⁻¹p − ½).
+        let shifted = a.transform().index_to_world_point(u - Vec3::splat(0.5));
+        assert!((b.trilinear(p) - a.trilinear(shifted)).abs() < 1e-4);
+        assert!((b.trilinear(p) - field(u - Vec3::splat(0.5))).abs() < 1e-4);
+    }
+    // Bounds move by half a voxel (0.05 m) along every axis.
+    let (a0, a1) = a.world_bounds().unwrap();
+    let (b0, b1) = b.world_bounds().unwrap();
+    assert!((b0 - a0 - DVec3::splat(0.05)).abs().max_element() < 1e-9);
+    assert!((b1 - a1 - DVec3::splat(0.05)).abs().max_element() < 1e-9);
+    // OpenVDB bounds of index box [-12, 19]: [-12.5, 19.5] voxels from the origin (0.3, -0.2, 1.0).
+    assert!(
+        (a0 - (DVec3::new(0.3, -0.2, 1.0) - DVec3::splat(1.25)))
+            .abs()
+            .max_element()
+            < 1e-9
+    );
+    assert!(
+        (a1 - (DVec3::new(0.3, -0.2, 1.0) + DVec3::splat(1.95)))
+            .abs()
+            .max_element()
+            < 1e-9
+    );
+}
+
+#[test]
+fn memory_scales_with_active_voxels_not_the_bounding_box() {
+    // Two 8³ bricks 4096 voxels apart: the dense box would be ~4096·8·8 voxels.
+    let mut g = FloatGridSpec::fog("sparse", 0.1, [0.0; 3]);
+    for n in 0..512i32 {
+        let (x, y, z) = (n >> 6, (n >> 3) & 7, n & 7);
+        g.voxels.push(([x, y, z], 1.0));
+        g.voxels.push(([x + 4096, y, z], 2.0));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("sparse.vdb");
+    fumee::vdb::write_float_grids(&path, &[g]).unwrap();
+    let file = fumee::vdb::VdbFile::open(&path).unwrap();
+    let grid =
+        fumee::volume::load_scalar(&file, "sparse", VoxelCentre::OpenVdb, Default::default())
+            .unwrap();
+    let payload = 2 * 512 * 4;
+    assert!(
+        grid.memory_bytes() < 4 * payload,
+        "memory {} bytes for {} bytes of values",
+        grid.memory_bytes(),
+        payload
+    );
+    assert_eq!(grid.value(IVec3::new(4096 + 3, 2, 1)), 2.0);
+    assert_eq!(grid.value(IVec3::new(2048, 2, 1)), 0.0);
+}
