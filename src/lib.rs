@@ -1,10 +1,17 @@
 //! fumee: a physically based renderer for simulated smoke stored as OpenVDB grids.
 //!
 //! Data flows one way: `vdb` (the only FFI) → `volume` (sparse grids) → `medium`
-//! (optical coefficients, majorants) and `scene` (camera, lights, surfaces) →
-//! `integrator` (path tracer, ...) → `film` (images, EXR/PNG, metrics).
+//! (optical coefficients, majorants, tracking) and `scene` (camera, lights,
+//! `surface`s from glTF) → `integrator` (path tracer) → `film` (images, EXR/PNG,
+//! metrics).
 
+pub mod film;
 pub mod info;
+pub mod integrator;
+pub mod medium;
 pub mod samples;
+pub mod sampling;
+pub mod scene;
+pub mod surface;
 pub mod vdb;
 pub mod volume;

@@ -32,6 +32,29 @@ enum Command {
         #[arg(long)]
         grid: Option<String>,
     },
+    /// Render a scene file (.toml) or a .vdb with default camera, lights and smoke.
+    Render {
+        /// Scene file (.toml) or a .vdb file.
+        scene: PathBuf,
+        /// Samples per pixel (overrides the scene).
+        #[arg(long)]
+        spp: Option<u32>,
+        /// Random seed: the same seed gives the same image at any thread count.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output EXR (a PNG is written beside it).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Image size WxH (overrides the scene), e.g. 256x256.
+        #[arg(long)]
+        resolution: Option<String>,
+        /// Print the render statistics as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write fumee's analytic sample volumes (slab, Gaussian blob) into a folder.
     Samples {
         /// Output folder (created if missing).
@@ -51,6 +74,23 @@ fn main() -> ExitCode {
             sanitize,
             grid,
         } => info(&files, json, sanitize, grid.as_deref()),
+        Command::Render {
+            scene,
+            spp,
+            seed,
+            threads,
+            output,
+            resolution,
+            json,
+        } => render(
+            &scene,
+            spp,
+            seed,
+            threads,
+            output,
+            resolution.as_deref(),
+            json,
+        ),
         Command::Samples { dir } => match fumee::samples::write_samples(&dir) {
             Ok(paths) => {
                 for p in paths {
@@ -106,4 +146,103 @@ fn info(files: &[PathBuf], json: bool, sanitize: bool, grid: Option<&str>) -> Ex
     } else {
         ExitCode::SUCCESS
     }
+}
+
+fn parse_resolution(text: &str) -> Option<(u32, u32)> {
+    let (w, h) = text.split_once(['x', 'X'])?;
+    Some((w.trim().parse().ok()?, h.trim().parse().ok()?))
+}
+
+fn render(
+    path: &std::path::Path,
+    spp: Option<u32>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+    output: Option<PathBuf>,
+    resolution: Option<&str>,
+    json: bool,
+) -> ExitCode {
+    let fail = |msg: String| {
+        eprintln!("error: {msg}");
+        ExitCode::from(EXIT_BAD_INPUT)
+    };
+    let mut scene = match fumee::scene::Scene::load(path) {
+        Ok(s) => s,
+        Err(e) => return fail(e.to_string()),
+    };
+    if let Some(n) = spp {
+        if n == 0 || n > 1_000_000 {
+            return fail(format!("--spp must be in [1, 1000000] (got {n})"));
+        }
+        scene.settings.spp = n;
+    }
+    if let Some(s) = seed {
+        scene.settings.seed = s;
+    }
+    if let Some(t) = threads {
+        if t == 0 {
+            return fail("--threads must be at least 1".into());
+        }
+        scene.settings.threads = Some(t);
+    }
+    if let Some(o) = output {
+        scene.output.exr = o;
+    }
+    if let Some(r) = resolution {
+        let Some((w, h)) = parse_resolution(r) else {
+            return fail(format!("--resolution must look like 256x256 (got '{r}')"));
+        };
+        let c = &scene.camera;
+        match fumee::scene::Camera::new(
+            c.position,
+            c.look_at,
+            c.up,
+            c.fov.to_degrees(),
+            w,
+            h,
+            c.filter,
+        ) {
+            Ok(c) => scene.camera = c,
+            Err(e) => return fail(e.to_string()),
+        }
+    }
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let (image, stats) = fumee::integrator::render(&scene, progress);
+    let written = match fumee::integrator::write_outputs(&scene, &image, &stats) {
+        Ok(w) => w,
+        Err(e) => return fail(e.to_string()),
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&stats).expect("stats serialise")
+        );
+    } else {
+        let mean = image.mean();
+        eprintln!(
+            "rendered {}x{} at {} spp in {:.2} s ({:.0} samples/s, {} threads); mean RGB ({:.4}, {:.4}, {:.4})",
+            scene.camera.width,
+            scene.camera.height,
+            scene.settings.spp,
+            stats.seconds,
+            stats.samples_per_second(),
+            stats.threads,
+            mean[0],
+            mean[1],
+            mean[2]
+        );
+        if stats.invalid_samples > 0 {
+            eprintln!(
+                "warning: {} samples were not finite and were dropped",
+                stats.invalid_samples
+            );
+        }
+        for p in written {
+            println!("wrote {}", p.display());
+        }
+    }
+    ExitCode::SUCCESS
 }

@@ -291,6 +291,10 @@ impl<T: GridValue> SparseGrid<T> {
     pub fn transform(&self) -> &IndexTransform {
         &self.transform
     }
+    /// Replaces the index↔world transform (e.g. composed with an object transform).
+    pub fn set_transform(&mut self, transform: IndexTransform) {
+        self.transform = transform;
+    }
     /// The voxel-centre convention lookups use.
     pub fn voxel_centre(&self) -> VoxelCentre {
         self.centre

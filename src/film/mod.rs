@@ -1,0 +1,35 @@
+//! Film: the rendered picture and everything that leaves the renderer as a file.
+//!
+//! * [`Image`] — linear HDR RGB pixels plus optional named AOV layers ([`Aov`]).
+//! * [`write_atomic`] — temp file + fsync + rename, used by every writer here.
+//! * [`write_exr`] / [`read_exr`] / [`read_exr_metadata`] — OpenEXR (float32, lossless ZIP),
+//!   reading also what Blender writes.
+//! * [`write_png`] / [`read_png`] / [`tonemap_srgb8`] — 8-bit sRGB with an exposure in stops.
+//! * [`false_colour_luminance`], [`false_colour_relative_difference`], [`side_by_side`] —
+//!   viridis false-colour maps with a legend drawn by a tiny built-in bitmap font.
+//! * [`compare`] — error metrics of a test image against a reference ([`Metrics`]).
+//! * [`FilmError`] — every error names the file (or the images) and the problem.
+
+mod atomic;
+mod colour_map;
+mod error;
+mod exr_io;
+mod false_colour;
+mod font;
+mod image;
+mod image8;
+mod metrics;
+mod png_io;
+
+pub use atomic::{temp_path_for, write_atomic};
+pub use colour_map::viridis;
+pub use error::FilmError;
+pub use exr_io::{read_exr, read_exr_metadata, write_exr};
+pub use false_colour::{
+    false_colour_luminance, false_colour_relative_difference, legend_width, log_range, side_by_side,
+};
+pub use font::{GLYPH_HEIGHT, GLYPH_WIDTH, draw_text, text_width};
+pub use image::{Aov, Image, luminance};
+pub use image8::Image8;
+pub use metrics::{Metrics, compare};
+pub use png_io::{linear_to_srgb, read_png, srgb_to_linear, tonemap_srgb8, write_png, write_png8};

@@ -1,0 +1,248 @@
+//! Rendering an image: tiles in parallel (rayon), one deterministic random
+//! stream per pixel sample, so a seed fixes the image whatever the thread count.
+
+pub mod path;
+
+use crate::film::{Aov, Image};
+use crate::sampling::Rng;
+use crate::scene::{AovKind, Method, Scene};
+use glam::Vec3;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Edge of a square render tile, pixels.
+const TILE: u32 = 16;
+
+/// Figures about a finished render.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RenderStats {
+    pub seconds: f64,
+    pub samples: u64,
+    /// Samples whose radiance was not finite (set to 0 and counted; should stay 0).
+    pub invalid_samples: u64,
+    pub threads: usize,
+}
+
+impl RenderStats {
+    /// Pixel samples per second.
+    pub fn samples_per_second(&self) -> f64 {
+        self.samples as f64 / self.seconds.max(1e-9)
+    }
+}
+
+struct TileResult {
+    x0: u32,
+    y0: u32,
+    w: u32,
+    h: u32,
+    rgb: Vec<Vec3>,
+    depth: Vec<f32>,
+    transmittance: Vec<f32>,
+    albedo: Vec<Vec3>,
+    normal: Vec<Vec3>,
+    invalid: u64,
+}
+
+/// Renders the scene with its method and settings; `progress` shows a bar on a terminal.
+pub fn render(scene: &Scene, progress: bool) -> (Image, RenderStats) {
+    let threads = scene
+        .settings
+        .threads
+        .unwrap_or_else(rayon::current_num_threads);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a rayon pool builds");
+    pool.install(|| render_in_pool(scene, progress, threads))
+}
+
+fn render_in_pool(scene: &Scene, progress: bool, threads: usize) -> (Image, RenderStats) {
+    let start = Instant::now();
+    let cam = &scene.camera;
+    let (w, h) = (cam.width, cam.height);
+    let mut tiles = Vec::new();
+    for y0 in (0..h).step_by(TILE as usize) {
+        for x0 in (0..w).step_by(TILE as usize) {
+            tiles.push((x0, y0, TILE.min(w - x0), TILE.min(h - y0)));
+        }
+    }
+    let bar = if progress {
+        let b = indicatif::ProgressBar::new(tiles.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} rendering [{bar:40}] {percent:>3}% tiles {pos}/{len} · {elapsed} elapsed · ETA {eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let want_tr = scene.output.aovs.contains(&AovKind::Transmittance);
+    let spp = scene.settings.spp;
+    let seed = scene.settings.seed;
+    let results: Vec<TileResult> = tiles
+        .par_iter()
+        .map(|&(x0, y0, tw, th)| {
+            let n = (tw * th) as usize;
+            let mut r = TileResult {
+                x0,
+                y0,
+                w: tw,
+                h: th,
+                rgb: vec![Vec3::ZERO; n],
+                depth: vec![0.0; n],
+                transmittance: vec![0.0; n],
+                albedo: vec![Vec3::ZERO; n],
+                normal: vec![Vec3::ZERO; n],
+                invalid: 0,
+            };
+            let tracer = match scene.settings.method {
+                Method::Path => path::PathTracer::new(scene),
+            };
+            for j in 0..th {
+                for i in 0..tw {
+                    let (px, py) = (x0 + i, y0 + j);
+                    let pixel = py as u64 * w as u64 + px as u64;
+                    let k = (j * tw + i) as usize;
+                    let mut sum = Vec3::ZERO;
+                    let mut tr_sum = 0.0;
+                    for s in 0..spp {
+                        let mut rng = Rng::for_sample(seed, pixel, s as u64);
+                        let (o, d) = cam.ray(px, py, rng.uniform(), rng.uniform());
+                        let (l, first, tr) = tracer.radiance(o, d, &mut rng, want_tr);
+                        if l.is_finite() {
+                            sum += l;
+                        } else {
+                            r.invalid += 1;
+                        }
+                        tr_sum += tr;
+                        if s == 0 {
+                            r.depth[k] = first.depth;
+                            r.albedo[k] = first.albedo;
+                            r.normal[k] = first.normal;
+                        }
+                    }
+                    r.rgb[k] = sum / spp as f32;
+                    r.transmittance[k] = tr_sum / spp as f32;
+                }
+            }
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+
+    let mut image = Image::new(w as usize, h as usize);
+    let npix = (w * h) as usize;
+    let mut depth = vec![0.0f32; npix];
+    let mut transmittance = vec![0.0f32; npix];
+    let mut albedo = vec![0.0f32; 3 * npix];
+    let mut normal = vec![0.0f32; 3 * npix];
+    let mut invalid = 0;
+    for r in &results {
+        invalid += r.invalid;
+        for j in 0..r.h {
+            for i in 0..r.w {
+                let k = (j * r.w + i) as usize;
+                let p = ((r.y0 + j) * w + r.x0 + i) as usize;
+                image.pixels[p] = r.rgb[k].to_array();
+                depth[p] = r.depth[k];
+                transmittance[p] = r.transmittance[k];
+                albedo[3 * p..3 * p + 3].copy_from_slice(&r.albedo[k].to_array());
+                normal[3 * p..3 * p + 3].copy_from_slice(&r.normal[k].to_array());
+            }
+        }
+    }
+    for a in &scene.output.aovs {
+        let aov = match a {
+            AovKind::Depth => Aov::new("depth", &["Z"], depth.clone()),
+            AovKind::Transmittance => Aov::new("transmittance", &["T"], transmittance.clone()),
+            AovKind::Albedo => Aov::new("albedo", &["R", "G", "B"], albedo.clone()),
+            AovKind::Normal => Aov::new("normal", &["X", "Y", "Z"], normal.clone()),
+        };
+        image.add_aov(aov).expect("AOV sizes match the image");
+    }
+    let stats = RenderStats {
+        seconds: start.elapsed().as_secs_f64(),
+        samples: w as u64 * h as u64 * spp as u64,
+        invalid_samples: invalid,
+        threads,
+    };
+    (image, stats)
+}
+
+/// Writes the image as EXR (with metadata) plus the PNGs the scene asks for; returns the paths written.
+pub fn write_outputs(
+    scene: &Scene,
+    image: &Image,
+    stats: &RenderStats,
+) -> Result<Vec<std::path::PathBuf>, crate::film::FilmError> {
+    let out = &scene.output;
+    let cam = &scene.camera;
+    let s = &scene.settings;
+    let meta = vec![
+        (
+            "software".to_string(),
+            format!("fumee {}", env!("CARGO_PKG_VERSION")),
+        ),
+        (
+            "fumee.method".to_string(),
+            format!("{:?}", s.method).to_lowercase(),
+        ),
+        ("fumee.spp".to_string(), s.spp.to_string()),
+        ("fumee.seed".to_string(), s.seed.to_string()),
+        (
+            "fumee.render_seconds".to_string(),
+            format!("{:.3}", stats.seconds),
+        ),
+        (
+            "fumee.camera".to_string(),
+            format!(
+                "position {:?} look_at {:?} up {:?} vfov {:.4} deg {}x{} filter {:?}",
+                cam.position.to_array(),
+                cam.look_at.to_array(),
+                cam.up.to_array(),
+                cam.fov.to_degrees(),
+                cam.width,
+                cam.height,
+                cam.filter
+            ),
+        ),
+        (
+            "fumee.bounces".to_string(),
+            format!(
+                "max {} volume {} surface {}",
+                s.max_bounces, s.volume_bounces, s.surface_bounces
+            ),
+        ),
+        (
+            "fumee.voxel_centre".to_string(),
+            scene
+                .media
+                .iter()
+                .map(|m| format!("{}={:?}", m.name, m.density.voxel_centre()))
+                .collect::<Vec<_>>()
+                .join("; "),
+        ),
+    ];
+    let mut written = Vec::new();
+    crate::film::write_exr(&out.exr, image, &meta)?;
+    written.push(out.exr.clone());
+    if out.png {
+        let p = out.exr.with_extension("png");
+        crate::film::write_png(&p, image, out.exposure)?;
+        written.push(p);
+    }
+    if out.false_colour {
+        let stem = out
+            .exr
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let p = out.exr.with_file_name(format!("{stem}_false.png"));
+        let fc = crate::film::false_colour_luminance(image, None, None)?;
+        crate::film::write_png8(&p, &fc)?;
+        written.push(p);
+    }
+    Ok(written)
+}

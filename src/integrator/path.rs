@@ -1,0 +1,354 @@
+//! The reference: unbiased unidirectional volumetric path tracing.
+//!
+//! - Free flight: delta tracking against each medium's majorant grid, with
+//!   null-collision weights so that chromatic σ_t stays unbiased (pbrt-v4's
+//!   scheme with probabilities from the channel means): at a tentative collision
+//!   with majorant σ̄, absorb with p_a = mean(σ_a)/σ̄, scatter with
+//!   p_s = mean(σ_s)/σ̄ (β ← β σ_s/(σ̄ p_s)), else null (β ← β σ_n/(σ̄ p_n)).
+//!   Emission ε is collected at every tentative collision as β ε/σ̄.
+//! - Several media superpose: each medium's tentative collisions are a Poisson
+//!   process; the earliest one across media is processed, then all restart there
+//!   (memoryless), which samples the summed process exactly.
+//! - Next-event estimation at every scattering vertex (medium or surface) for every
+//!   light kind, shadow rays through media by ratio tracking, MIS (power
+//!   heuristic) with phase/BSDF sampling for lights that rays can hit.
+//! - Lambert surfaces (cosine sampling), HG phase (exact sampling).
+//! - Bounce limits counted like Cycles: a limit of N on a kind of vertex lets the
+//!   path continue after at most N vertices of that kind, so N+1 vertices get NEE.
+//!   At the last allowed vertex, NEE takes full weight (no MIS partner follows).
+//! - Russian roulette after 3 vertices with survival q = min(0.95, max β), β ← β/q.
+
+use crate::medium::{Medium, Walk, phase};
+use crate::sampling::{Rng, cosine_hemisphere, power_heuristic};
+use crate::scene::Scene;
+use glam::Vec3;
+use std::f32::consts::PI;
+
+/// What the camera ray saw first, for AOVs.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FirstHit {
+    pub depth: f32,
+    pub albedo: Vec3,
+    pub normal: Vec3,
+}
+
+/// Outcome of tracking a ray segment through the media.
+enum MediumEvent {
+    /// No real collision before `t_max`.
+    Pass,
+    /// Absorbed: the path ends.
+    Absorbed,
+    /// Real scattering at `t` in medium `m`.
+    Scatter { t: f32, medium: usize },
+}
+
+/// Relative offset for rays leaving a surface.
+fn surface_epsilon(p: Vec3) -> f32 {
+    1e-4 * p.abs().max_element().max(1.0)
+}
+
+/// The path tracer over one scene.
+pub struct PathTracer<'a> {
+    pub scene: &'a Scene,
+}
+
+impl<'a> PathTracer<'a> {
+    pub fn new(scene: &'a Scene) -> Self {
+        Self { scene }
+    }
+
+    /// Processes one tentative collision of medium `m` at `t` with majorant `sigma`:
+    /// adds emission to `l`, then decides absorb / scatter / null and reweights `beta`.
+    #[inline]
+    fn collide(
+        m: &Medium,
+        x: Vec3,
+        sigma: f32,
+        beta: &mut Vec3,
+        l: &mut Vec3,
+        rng: &mut Rng,
+    ) -> Option<bool> {
+        let c = m.coefficients(x);
+        if c.emission != Vec3::ZERO {
+            *l += *beta * c.emission / sigma;
+        }
+        let p_a = (c.sigma_a.element_sum() / 3.0) / sigma;
+        let p_s = (c.sigma_s.element_sum() / 3.0) / sigma;
+        let u = rng.uniform();
+        if u < p_a {
+            return None;
+        }
+        if u < p_a + p_s {
+            *beta *= c.sigma_s / (sigma * p_s);
+            return Some(true);
+        }
+        let p_n = (1.0 - p_a - p_s).max(1e-12);
+        let sigma_n = (Vec3::splat(sigma) - c.sigma_a - c.sigma_s).max(Vec3::ZERO);
+        *beta *= sigma_n / (sigma * p_n);
+        Some(false)
+    }
+
+    /// Tracks `o + t d` over `(0, t_max)` through every medium (delta tracking).
+    fn track(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t_max: f32,
+        beta: &mut Vec3,
+        l: &mut Vec3,
+        rng: &mut Rng,
+    ) -> MediumEvent {
+        let media = &self.scene.media;
+        if media.len() == 1 {
+            let m = &media[0];
+            let mut event = MediumEvent::Pass;
+            m.sample_tentative(o, d, 0.0, t_max, rng, |t, sigma, rng| {
+                match Self::collide(m, o + d * t, sigma, beta, l, rng) {
+                    None => {
+                        event = MediumEvent::Absorbed;
+                        Walk::Stop
+                    }
+                    Some(true) => {
+                        event = MediumEvent::Scatter { t, medium: 0 };
+                        Walk::Stop
+                    }
+                    Some(false) => Walk::Continue,
+                }
+            });
+            return event;
+        }
+        let mut t_cur = 0.0f32;
+        loop {
+            let mut best: Option<(f32, f32, usize)> = None;
+            for (i, m) in media.iter().enumerate() {
+                let mut hit = None;
+                m.sample_tentative(o, d, t_cur, t_max, rng, |t, sigma, _| {
+                    hit = Some((t, sigma));
+                    Walk::Stop
+                });
+                if let Some((t, s)) = hit
+                    && best.is_none_or(|b| t < b.0)
+                {
+                    best = Some((t, s, i));
+                }
+            }
+            let Some((t, sigma, i)) = best else {
+                return MediumEvent::Pass;
+            };
+            match Self::collide(&media[i], o + d * t, sigma, beta, l, rng) {
+                None => return MediumEvent::Absorbed,
+                Some(true) => return MediumEvent::Scatter { t, medium: i },
+                Some(false) => t_cur = t,
+            }
+        }
+    }
+
+    /// Transmittance of all media along `o + t d`, `t ∈ (0, t_max)` (ratio tracking).
+    pub fn transmittance(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Vec3 {
+        let mut tr = Vec3::ONE;
+        for m in &self.scene.media {
+            tr *= m.transmittance(o, d, 0.0, t_max, rng);
+            if tr == Vec3::ZERO {
+                break;
+            }
+        }
+        tr
+    }
+
+    /// Next-event estimation from `x` (ray origin `origin`): one light chosen
+    /// uniformly, `eval(wi) = (f·cos or phase value, scatter pdf)`.
+    fn next_event(
+        &self,
+        x: Vec3,
+        origin: Vec3,
+        mis: bool,
+        rng: &mut Rng,
+        eval: impl Fn(Vec3) -> (Vec3, f32),
+    ) -> Vec3 {
+        let lights = &self.scene.lights;
+        let Some(light) = lights.pick(rng) else {
+            return Vec3::ZERO;
+        };
+        let sel = lights.select_pdf();
+        let Some(s) = light.sample(x, &self.scene.surfaces, rng) else {
+            return Vec3::ZERO;
+        };
+        let (f, pdf_scatter) = eval(s.wi);
+        if f == Vec3::ZERO || s.pdf <= 0.0 || !s.pdf.is_finite() {
+            return Vec3::ZERO;
+        }
+        let t_max = if s.dist.is_finite() {
+            (s.dist - (origin - x).length()) * (1.0 - 1e-4)
+        } else {
+            f32::INFINITY
+        };
+        if self.scene.surfaces.occluded(origin, s.wi, 0.0, t_max) {
+            return Vec3::ZERO;
+        }
+        let tr = self.transmittance(origin, s.wi, t_max, rng);
+        if tr == Vec3::ZERO {
+            return Vec3::ZERO;
+        }
+        let w = if s.delta || !mis {
+            1.0
+        } else {
+            power_heuristic(sel * s.pdf, pdf_scatter)
+        };
+        f * s.li * tr * (w / (sel * s.pdf))
+    }
+
+    /// Radiance along the camera ray `o + t d` (unit `d`), and what it saw first.
+    pub fn radiance(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        rng: &mut Rng,
+        want_transmittance: bool,
+    ) -> (Vec3, FirstHit, f32) {
+        let scene = &self.scene;
+        let settings = &scene.settings;
+        let mut l = Vec3::ZERO;
+        let mut beta = Vec3::ONE;
+        let (mut o, mut d) = (o, d);
+        let mut first = FirstHit {
+            depth: f32::INFINITY,
+            ..Default::default()
+        };
+        let mut camera_tr = 1.0;
+        // Counts of scattering vertices so far.
+        let (mut n_vol, mut n_surf, mut n_total) = (0u32, 0u32, 0u32);
+        // Solid-angle pdf of the last scattering direction (None: camera ray, count emitters fully).
+        let mut prev_pdf: Option<f32> = None;
+        let mut prev_x = o;
+        loop {
+            let hit = scene.surfaces.closest_hit(o, d, 0.0, f32::INFINITY);
+            let t_max = hit.map_or(f32::INFINITY, |h| h.t);
+            if n_total == 0 {
+                if let Some(h) = &hit {
+                    first.depth = h.t;
+                    first.albedo = scene.surfaces.albedo_at(h);
+                    first.normal = h.shading_normal;
+                }
+                if want_transmittance {
+                    camera_tr = self.transmittance(o, d, t_max, rng).element_sum() / 3.0;
+                }
+            }
+            match self.track(o, d, t_max, &mut beta, &mut l, rng) {
+                MediumEvent::Absorbed => break,
+                MediumEvent::Scatter { t, medium } => {
+                    let x = o + d * t;
+                    let g = scene.media[medium].g;
+                    let can_continue =
+                        n_vol < settings.volume_bounces && n_total < settings.max_bounces;
+                    n_vol += 1;
+                    n_total += 1;
+                    let wo = d;
+                    l += beta
+                        * self.next_event(x, x, can_continue, rng, |wi| {
+                            let p = phase::hg(wo.dot(wi), g);
+                            (Vec3::splat(p), p)
+                        });
+                    if !can_continue {
+                        break;
+                    }
+                    let (wi, pdf) = phase::sample_hg(wo, g, rng.uniform(), rng.uniform());
+                    prev_pdf = Some(pdf);
+                    prev_x = x;
+                    o = x;
+                    d = wi;
+                }
+                MediumEvent::Pass => {
+                    let Some(h) = hit else {
+                        // Escaped: environment and sun discs.
+                        for light in &scene.lights.lights {
+                            let le = light.escaped_radiance(d);
+                            if le == Vec3::ZERO {
+                                continue;
+                            }
+                            let w = match prev_pdf {
+                                None => 1.0,
+                                Some(p) => power_heuristic(
+                                    p,
+                                    scene.lights.select_pdf() * light.escaped_pdf(d),
+                                ),
+                            };
+                            l += beta * le * w;
+                        }
+                        break;
+                    };
+                    let mat = &scene.surfaces.materials()[h.material as usize];
+                    // Emission, on the front side or both.
+                    if (mat.double_sided || h.front_face) && mat.is_emissive() {
+                        let le = scene.surfaces.emission_at(&h);
+                        let w = match prev_pdf {
+                            None => 1.0,
+                            Some(p) => {
+                                let pl = scene.surfaces.emitters().pdf_solid_angle(
+                                    h.triangle,
+                                    prev_x,
+                                    h.position,
+                                    h.geometric_normal,
+                                );
+                                power_heuristic(p, scene.lights.select_pdf() * pl)
+                            }
+                        };
+                        l += beta * le * w;
+                    }
+                    let albedo = scene.surfaces.albedo_at(&h);
+                    if albedo == Vec3::ZERO {
+                        break;
+                    }
+                    let flip = if h.geometric_normal.dot(d) > 0.0 {
+                        -1.0
+                    } else {
+                        1.0
+                    };
+                    let ng = h.geometric_normal * flip;
+                    let mut ns = h.shading_normal * flip;
+                    if ns.dot(ng) <= 0.0 {
+                        ns = ng;
+                    }
+                    let x = h.position;
+                    let origin = x + ng * surface_epsilon(x);
+                    let can_continue =
+                        n_surf < settings.surface_bounces && n_total < settings.max_bounces;
+                    n_surf += 1;
+                    n_total += 1;
+                    let f = albedo / PI;
+                    l += beta
+                        * self.next_event(x, origin, can_continue, rng, |wi| {
+                            let c = ns.dot(wi);
+                            if c <= 0.0 || ng.dot(wi) <= 0.0 {
+                                (Vec3::ZERO, 0.0)
+                            } else {
+                                (f * c, c / PI)
+                            }
+                        });
+                    if !can_continue {
+                        break;
+                    }
+                    let wi = cosine_hemisphere(ns, rng.uniform(), rng.uniform());
+                    if ng.dot(wi) <= 0.0 {
+                        break;
+                    }
+                    beta *= albedo;
+                    prev_pdf = Some(ns.dot(wi) / PI);
+                    prev_x = x;
+                    o = origin;
+                    d = wi;
+                }
+            }
+            if n_total >= 3 {
+                let q = beta.max_element().min(0.95);
+                if q <= 0.0 || rng.uniform() >= q {
+                    break;
+                }
+                beta /= q;
+            }
+            if beta == Vec3::ZERO {
+                break;
+            }
+        }
+        (l, first, camera_tr)
+    }
+}

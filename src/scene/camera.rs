@@ -1,0 +1,146 @@
+//! A look-at pinhole camera with Blender Cycles' exact pixel convention.
+//!
+//! Frame: `f = normalize(look_at − position)`, `r = normalize(f × up)`, `u = r × f`.
+//! The ray through image point (x, y) in pixels, y counted from the top row, is
+//! `d ∝ f + (2x/W − 1)·tan(fov/2)·(W/H)·r + (1 − 2y/H)·tan(fov/2)·u` with `fov`
+//! the vertical field of view (Cycles with `sensor_fit = VERTICAL`). Pixel (i, j)
+//! spans x ∈ [i, i+1), y ∈ [j, j+1); its centre is (i+½, j+½).
+
+use super::file::PixelFilter;
+use glam::Vec3;
+
+#[derive(Clone, Debug)]
+pub struct Camera {
+    pub position: Vec3,
+    pub look_at: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view, radians.
+    pub fov: f32,
+    pub width: u32,
+    pub height: u32,
+    pub filter: PixelFilter,
+    forward: Vec3,
+    right: Vec3,
+    upv: Vec3,
+    tan_half: f32,
+}
+
+/// Why a camera cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    #[error("camera: position and look_at coincide")]
+    Degenerate,
+    #[error("camera: up is parallel to the viewing direction")]
+    UpParallel,
+    #[error("camera: fov must be in (0, 180) degrees (got {0})")]
+    Fov(f32),
+    #[error("camera: resolution must be at least 1x1 and at most 16384x16384 (got {0}x{1})")]
+    Resolution(u32, u32),
+    #[error("camera: {0} is not finite")]
+    NotFinite(&'static str),
+}
+
+impl Camera {
+    /// Builds the camera; `fov_deg` is the vertical field of view in degrees.
+    pub fn new(
+        position: Vec3,
+        look_at: Vec3,
+        up: Vec3,
+        fov_deg: f32,
+        width: u32,
+        height: u32,
+        filter: PixelFilter,
+    ) -> Result<Self, CameraError> {
+        for (v, n) in [(position, "position"), (look_at, "look_at"), (up, "up")] {
+            if !v.is_finite() {
+                return Err(CameraError::NotFinite(n));
+            }
+        }
+        if !(fov_deg > 0.0 && fov_deg < 180.0) {
+            return Err(CameraError::Fov(fov_deg));
+        }
+        if width == 0 || height == 0 || width > 16384 || height > 16384 {
+            return Err(CameraError::Resolution(width, height));
+        }
+        let to = look_at - position;
+        if to.length() < 1e-9 {
+            return Err(CameraError::Degenerate);
+        }
+        let forward = to.normalize();
+        let r = forward.cross(up);
+        if r.length() < 1e-6 * up.length().max(1e-30) {
+            return Err(CameraError::UpParallel);
+        }
+        let right = r.normalize();
+        let upv = right.cross(forward);
+        let fov = fov_deg.to_radians();
+        Ok(Camera {
+            position,
+            look_at,
+            up,
+            fov,
+            width,
+            height,
+            filter,
+            forward,
+            right,
+            upv,
+            tan_half: (fov / 2.0).tan(),
+        })
+    }
+
+    /// Unit direction of the ray through image point (x, y) in pixel units.
+    #[inline]
+    pub fn direction(&self, x: f32, y: f32) -> Vec3 {
+        let w = self.width as f32;
+        let h = self.height as f32;
+        let sx = (2.0 * x / w - 1.0) * self.tan_half * (w / h);
+        let sy = (1.0 - 2.0 * y / h) * self.tan_half;
+        (self.forward + self.right * sx + self.upv * sy).normalize()
+    }
+
+    /// The ray of pixel (i, j) for a sample with jitter (u1, u2) ∈ [0,1)²
+    /// (ignored by the point filter, which uses the pixel centre).
+    #[inline]
+    pub fn ray(&self, i: u32, j: u32, u1: f32, u2: f32) -> (Vec3, Vec3) {
+        let (dx, dy) = match self.filter {
+            PixelFilter::Box => (u1, u2),
+            PixelFilter::Point => (0.5, 0.5),
+        };
+        (self.position, self.direction(i as f32 + dx, j as f32 + dy))
+    }
+
+    /// The viewing direction.
+    pub fn forward(&self) -> Vec3 {
+        self.forward
+    }
+
+    /// A camera that frames the world box `[lo, hi]`: looking at its centre from the
+    /// direction `from` (world, e.g. front-left and a little above), far enough that the
+    /// box's bounding sphere fits the narrower field of view with a 10 % margin.
+    pub fn framing(
+        lo: Vec3,
+        hi: Vec3,
+        from: Vec3,
+        fov_deg: f32,
+        width: u32,
+        height: u32,
+        filter: PixelFilter,
+    ) -> Result<Self, CameraError> {
+        let centre = (lo + hi) * 0.5;
+        let radius = ((hi - lo) * 0.5).length().max(1e-3);
+        let vfov = fov_deg.to_radians();
+        let hfov = 2.0 * ((vfov / 2.0).tan() * width as f32 / height as f32).atan();
+        let half = vfov.min(hfov) / 2.0;
+        let dist = 1.1 * radius / half.sin();
+        Camera::new(
+            centre + from.normalize() * dist,
+            centre,
+            Vec3::Z,
+            fov_deg,
+            width,
+            height,
+            filter,
+        )
+    }
+}

@@ -1,0 +1,235 @@
+//! The TOML scene file. Every table and key is optional except where noted; an
+//! unknown key is an error naming the key and its line (serde `deny_unknown_fields`).
+//! See `examples/*.toml` for commented examples.
+//!
+//! Units: metres, W/m² for sun irradiance, W for light power, W/sr for intensity,
+//! W/(m²·sr) for radiance, 1/m for σ per unit grid value. World: Z up, right-handed.
+
+use serde::Deserialize;
+use std::path::PathBuf;
+
+/// RGB given as one number (grey) or three.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Rgb {
+    Grey(f32),
+    Colour([f32; 3]),
+}
+
+impl Rgb {
+    pub fn vec3(self) -> glam::Vec3 {
+        match self {
+            Rgb::Grey(v) => glam::Vec3::splat(v),
+            Rgb::Colour(c) => glam::Vec3::from_array(c),
+        }
+    }
+}
+
+/// The whole scene file.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub camera: Option<CameraSpec>,
+    pub render: Option<RenderSpec>,
+    #[serde(default, rename = "volume")]
+    pub volumes: Vec<VolumeSpec>,
+    /// `[[light]]` tables; when none is given, a sun and a dim sky are used.
+    #[serde(rename = "light")]
+    pub lights: Option<Vec<LightSpec>>,
+    #[serde(default, rename = "surface")]
+    pub surfaces: Vec<SurfaceSpec>,
+    #[serde(default, rename = "quad")]
+    pub quads: Vec<QuadSpec>,
+}
+
+/// Pixel filter: `box` (uniform jitter over the pixel, Cycles' BOX) or `point` (pixel centres).
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PixelFilter {
+    #[default]
+    Box,
+    Point,
+}
+
+/// `[camera]`: a look-at pinhole. Missing position/look_at are framed on the volumes.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    pub position: Option<[f32; 3]>,
+    pub look_at: Option<[f32; 3]>,
+    pub up: Option<[f32; 3]>,
+    /// Vertical field of view, degrees (default 40).
+    pub fov: Option<f32>,
+    /// [width, height] in pixels (default [512, 384]).
+    pub resolution: Option<[u32; 2]>,
+    pub pixel_filter: Option<PixelFilter>,
+}
+
+/// Rendering method.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Unbiased volumetric path tracing (the reference).
+    #[default]
+    Path,
+}
+
+/// `[render]`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSpec {
+    pub method: Option<Method>,
+    /// Samples per pixel (default 64).
+    pub spp: Option<u32>,
+    pub seed: Option<u64>,
+    /// Limits counted like Cycles': N allows N+1 scattering vertices of that kind.
+    pub max_bounces: Option<u32>,
+    pub volume_bounces: Option<u32>,
+    pub surface_bounces: Option<u32>,
+    /// Output EXR path (relative to the current directory); PNG beside it.
+    pub output: Option<PathBuf>,
+    pub png: Option<bool>,
+    /// PNG exposure in stops.
+    pub exposure: Option<f32>,
+    /// Also write a false-colour luminance PNG (`*_false.png`).
+    pub false_colour: Option<bool>,
+    /// AOV layers: any of "depth", "transmittance", "albedo", "normal".
+    pub aovs: Option<Vec<String>>,
+    pub threads: Option<usize>,
+}
+
+/// Which voxel-centre convention a volume uses.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum VoxelCentreSpec {
+    #[default]
+    Openvdb,
+    Cycles,
+}
+
+/// An object transform: scale, then rotation (XYZ Euler, degrees), then translation;
+/// or a full row-major 4×4 matrix (column-vector convention: p' = M·p).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransformSpec {
+    pub translate: Option<[f64; 3]>,
+    pub rotate_deg: Option<[f64; 3]>,
+    pub scale: Option<ScaleSpec>,
+    pub matrix: Option<[[f64; 4]; 4]>,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum ScaleSpec {
+    Uniform(f64),
+    Axes([f64; 3]),
+}
+
+/// `[volume.emission]`: `ε = scale · colour · e(x)` W/(m³·sr) from grid `grid`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EmissionSpec {
+    pub grid: String,
+    pub scale: Option<f32>,
+    pub colour: Option<Rgb>,
+}
+
+/// `[[volume]]`: one VDB file's smoke.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VolumeSpec {
+    /// The `.vdb` file (relative to the scene file). Required.
+    pub file: PathBuf,
+    /// Density grid name (default "density").
+    pub grid: Option<String>,
+    /// σ_t per unit grid value, 1/m (default 10). Grey unless sigma_s/sigma_a are given.
+    pub density_scale: Option<f32>,
+    /// Single-scattering albedo σ_s/σ_t (default 0.8).
+    pub albedo: Option<Rgb>,
+    /// Explicit σ_s and σ_a per unit grid value (1/m); replace density_scale and albedo.
+    pub sigma_s: Option<Rgb>,
+    pub sigma_a: Option<Rgb>,
+    /// Henyey–Greenstein g in (−1, 1) (default 0, isotropic).
+    pub anisotropy: Option<f32>,
+    pub voxel_centre: Option<VoxelCentreSpec>,
+    pub transform: Option<TransformSpec>,
+    pub emission: Option<EmissionSpec>,
+    /// Replace NaN/inf voxels by 0 instead of refusing the file.
+    pub sanitize: Option<bool>,
+}
+
+/// `[[light]]`, selected by `type`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum LightSpec {
+    Sun(SunSpec),
+    Point(PointSpec),
+    Spot(SpotSpec),
+    Environment(EnvironmentSpec),
+}
+
+/// A distant light: irradiance `irradiance` W/m² on a surface facing it.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SunSpec {
+    /// Direction from the scene towards the sun (need not be unit). Required.
+    pub direction_to_sun: [f32; 3],
+    pub irradiance: Rgb,
+    /// Angular diameter in degrees (default 0: a delta direction).
+    pub angle_deg: Option<f32>,
+}
+
+/// A point light: `power` W (intensity P/(4π) W/sr) or `intensity` W/sr.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointSpec {
+    pub position: [f32; 3],
+    pub power: Option<Rgb>,
+    pub intensity: Option<Rgb>,
+    /// Radius in metres: a disk facing the shaded point, as Cycles (default 0).
+    pub radius: Option<f32>,
+}
+
+/// A spot light: a point light restricted to a cone with a smooth edge.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpotSpec {
+    pub position: [f32; 3],
+    /// The direction the spot points to. Required.
+    pub direction: [f32; 3],
+    pub power: Option<Rgb>,
+    pub intensity: Option<Rgb>,
+    pub radius: Option<f32>,
+    /// Full cone angle, degrees (default 45), as Blender's spot_size.
+    pub cone_deg: Option<f32>,
+    /// Fraction of the cone over which intensity fades (smoothstep), as Blender's spot_blend (default 0.15).
+    pub blend: Option<f32>,
+}
+
+/// A constant environment of radiance `radiance` W/(m²·sr) in every direction.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSpec {
+    pub radiance: Rgb,
+}
+
+/// `[[surface]]`: a glTF 2.0 file (.gltf or .glb).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceSpec {
+    pub file: PathBuf,
+    pub transform: Option<TransformSpec>,
+}
+
+/// `[[quad]]`: a parallelogram `corner + s·edge_u + t·edge_v`, s, t ∈ [0, 1], Lambert.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuadSpec {
+    pub corner: [f32; 3],
+    pub edge_u: [f32; 3],
+    pub edge_v: [f32; 3],
+    /// Lambert albedo (default 0.8).
+    pub albedo: Option<Rgb>,
+    /// Emitted radiance W/(m²·sr) from both sides, as a Cycles emission shader on a plane (default 0).
+    pub emission: Option<Rgb>,
+}

@@ -1,0 +1,760 @@
+//! A renderable scene: camera, media, lights and surfaces, built from a TOML
+//! scene file (see [`file`]) or from a bare `.vdb` with defaults.
+//!
+//! Defaults ("model no more than a scene needs"): the camera frames the volumes'
+//! bounds from the front (−Y), a little above and to the right, vertical fov 40°,
+//! 512×384 pixels, box filter; lights are a sun of 3 W/m² from (0.3, −0.4, 0.87) and
+//! a dim sky of radiance 0.03 W/(m²·sr); smoke has σ_t = 10 /m per unit density, grey,
+//! albedo 0.8, isotropic; 64 spp, seed 1; full multiple scattering (limits of 1024);
+//! output `<stem>.exr` and `<stem>.png` in the current folder.
+
+pub mod camera;
+pub mod file;
+pub mod light;
+
+pub use camera::Camera;
+pub use file::{Method, PixelFilter, SceneFile};
+pub use light::{Light, LightSample, Lights};
+
+use crate::medium::{Emission, Medium};
+use crate::surface::{Material, SurfaceError, Surfaces, quad};
+use crate::vdb::{GridClass, VdbFile};
+use crate::volume::{self, NonFinitePolicy, VoxelCentre};
+use file::{LightSpec, Rgb, ScaleSpec, TransformSpec, VolumeSpec, VoxelCentreSpec};
+use glam::{Affine3A, DAffine3, DMat4, DQuat, DVec3, Vec3};
+use std::path::{Path, PathBuf};
+
+/// Why a scene cannot be built; every message names the file and the problem.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{path}: cannot read the scene file: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}: {message}")]
+    Invalid { path: String, message: String },
+    #[error(transparent)]
+    Volume(#[from] volume::LoadError),
+    #[error(transparent)]
+    Surface(#[from] SurfaceError),
+}
+
+/// Which AOV layers to write beside the beauty image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AovKind {
+    /// Distance along the camera ray to the first surface (∞ when none).
+    Depth,
+    /// Transmittance of the media along the camera ray up to the first surface.
+    Transmittance,
+    /// Lambert albedo of the first surface.
+    Albedo,
+    /// Shading normal of the first surface.
+    Normal,
+}
+
+/// How to render.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RenderSettings {
+    pub method: Method,
+    pub spp: u32,
+    pub seed: u64,
+    /// Cycles-style limits: a limit of N allows N+1 scattering vertices of that kind.
+    pub max_bounces: u32,
+    pub volume_bounces: u32,
+    pub surface_bounces: u32,
+    pub threads: Option<usize>,
+}
+
+/// Where and how to write the result.
+#[derive(Clone, Debug)]
+pub struct OutputSettings {
+    pub exr: PathBuf,
+    pub png: bool,
+    pub exposure: f32,
+    pub false_colour: bool,
+    pub aovs: Vec<AovKind>,
+}
+
+/// Everything the integrators need.
+#[derive(Debug)]
+pub struct Scene {
+    pub camera: Camera,
+    pub media: Vec<Medium>,
+    pub lights: Lights,
+    pub surfaces: Surfaces,
+    pub settings: RenderSettings,
+    pub output: OutputSettings,
+    /// Non-fatal remarks (empty grids, skipped primitives...).
+    pub warnings: Vec<String>,
+}
+
+const DEFAULT_DENSITY_SCALE: f32 = 10.0;
+const DEFAULT_ALBEDO: f32 = 0.8;
+
+fn invalid(path: &Path, message: impl Into<String>) -> SceneError {
+    SceneError::Invalid {
+        path: path.display().to_string(),
+        message: message.into(),
+    }
+}
+
+fn check_rgb(path: &Path, what: &str, v: Vec3, lo: f32, hi: f32) -> Result<Vec3, SceneError> {
+    if !v.is_finite() || v.min_element() < lo || v.max_element() > hi {
+        return Err(invalid(
+            path,
+            format!(
+                "{what} must be finite and within [{lo}, {hi}] (got {:?})",
+                v.to_array()
+            ),
+        ));
+    }
+    Ok(v)
+}
+
+fn check_dir(path: &Path, what: &str, v: [f32; 3]) -> Result<Vec3, SceneError> {
+    let v = Vec3::from_array(v);
+    if !v.is_finite() || v.length() < 1e-12 {
+        return Err(invalid(
+            path,
+            format!(
+                "{what} must be a non-zero finite vector (got {:?})",
+                v.to_array()
+            ),
+        ));
+    }
+    Ok(v.normalize())
+}
+
+fn check_point(path: &Path, what: &str, v: [f32; 3]) -> Result<Vec3, SceneError> {
+    let v = Vec3::from_array(v);
+    if !v.is_finite() || v.abs().max_element() > 1e7 {
+        return Err(invalid(
+            path,
+            format!(
+                "{what} must be finite and within ±1e7 m (got {:?})",
+                v.to_array()
+            ),
+        ));
+    }
+    Ok(v)
+}
+
+/// Object-to-world map of a transform table: `T · R_z R_y R_x · S`, or the given matrix.
+pub fn object_transform(
+    path: &Path,
+    what: &str,
+    t: Option<&TransformSpec>,
+) -> Result<DAffine3, SceneError> {
+    let Some(t) = t else {
+        return Ok(DAffine3::IDENTITY);
+    };
+    let m = if let Some(m) = t.matrix {
+        if t.translate.is_some() || t.rotate_deg.is_some() || t.scale.is_some() {
+            return Err(invalid(
+                path,
+                format!(
+                    "{what}.transform: give either matrix or translate/rotate_deg/scale, not both"
+                ),
+            ));
+        }
+        if m[3] != [0.0, 0.0, 0.0, 1.0] {
+            return Err(invalid(
+                path,
+                format!("{what}.transform.matrix: the last row must be [0, 0, 0, 1] (affine)"),
+            ));
+        }
+        let cols = DMat4::from_cols_array_2d(&m).transpose();
+        DAffine3::from_mat4(cols)
+    } else {
+        let s = match t.scale {
+            None => DVec3::ONE,
+            Some(ScaleSpec::Uniform(s)) => DVec3::splat(s),
+            Some(ScaleSpec::Axes(a)) => DVec3::from_array(a),
+        };
+        let r = t.rotate_deg.unwrap_or([0.0; 3]);
+        let q = DQuat::from_euler(
+            glam::EulerRot::ZYX,
+            r[2].to_radians(),
+            r[1].to_radians(),
+            r[0].to_radians(),
+        );
+        DAffine3::from_scale_rotation_translation(
+            s,
+            q,
+            DVec3::from_array(t.translate.unwrap_or([0.0; 3])),
+        )
+    };
+    let det = m.matrix3.determinant();
+    if !det.is_finite() || det.abs() < 1e-18 || !m.translation.is_finite() {
+        return Err(invalid(
+            path,
+            format!("{what}.transform is singular or not finite (determinant {det:e})"),
+        ));
+    }
+    Ok(m)
+}
+
+impl Scene {
+    /// Loads a scene: a `.toml` scene file, or a `.vdb` rendered with every default.
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let is_vdb = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("vdb"));
+        if is_vdb {
+            let spec = SceneFile {
+                volumes: vec![VolumeSpec {
+                    file: path.file_name().map(PathBuf::from).unwrap_or_default(),
+                    grid: None,
+                    density_scale: None,
+                    albedo: None,
+                    sigma_s: None,
+                    sigma_a: None,
+                    anisotropy: None,
+                    voxel_centre: None,
+                    transform: None,
+                    emission: None,
+                    sanitize: None,
+                }],
+                ..Default::default()
+            };
+            return Self::build(spec, path);
+        }
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let spec: SceneFile = toml::from_str(&text).map_err(|e| SceneError::Parse {
+            path: path.display().to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        Self::build(spec, path)
+    }
+
+    /// Builds a scene from a parsed file; relative paths are relative to `source`'s folder.
+    pub fn build(spec: SceneFile, source: &Path) -> Result<Scene, SceneError> {
+        let base = source.parent().map(Path::to_path_buf).unwrap_or_default();
+        let resolve = |p: &Path| {
+            if p.is_absolute() {
+                p.to_path_buf()
+            } else {
+                base.join(p)
+            }
+        };
+        let mut warnings = Vec::new();
+
+        // Volumes.
+        let mut media = Vec::new();
+        for (n, v) in spec.volumes.iter().enumerate() {
+            let what = format!("volume[{n}]");
+            media.push(Self::build_medium(
+                source,
+                &what,
+                v,
+                &resolve(&v.file),
+                &mut warnings,
+            )?);
+        }
+
+        // Surfaces: glTF files and quads.
+        let mut parts = Vec::new();
+        for (n, s) in spec.surfaces.iter().enumerate() {
+            let what = format!("surface[{n}]");
+            let m = object_transform(source, &what, s.transform.as_ref())?;
+            let file = resolve(&s.file);
+            parts.push((
+                Surfaces::load(&file)?,
+                Affine3A::from_mat3_translation(m.matrix3.as_mat3(), m.translation.as_vec3()),
+            ));
+        }
+        if !spec.quads.is_empty() {
+            let mut tris = Vec::new();
+            let mut mats = Vec::new();
+            for (n, q) in spec.quads.iter().enumerate() {
+                let what = format!("quad[{n}]");
+                let albedo = check_rgb(
+                    source,
+                    &format!("{what}.albedo"),
+                    q.albedo.map(Rgb::vec3).unwrap_or(Vec3::splat(0.8)),
+                    0.0,
+                    1.0,
+                )?;
+                let emission = check_rgb(
+                    source,
+                    &format!("{what}.emission"),
+                    q.emission.map(Rgb::vec3).unwrap_or(Vec3::ZERO),
+                    0.0,
+                    1e9,
+                )?;
+                let corner = check_point(source, &format!("{what}.corner"), q.corner)?;
+                let mut mat = Material::diffuse(what.clone(), albedo.to_array());
+                mat.emission = emission.to_array();
+                mat.double_sided = true;
+                mats.push(mat);
+                tris.extend(quad(
+                    corner,
+                    Vec3::from_array(q.edge_u),
+                    Vec3::from_array(q.edge_v),
+                    n as u32,
+                ));
+            }
+            let quads = Surfaces::from_triangles(tris, mats)
+                .map_err(|e| invalid(source, format!("quads: {e}")))?;
+            parts.push((quads, Affine3A::IDENTITY));
+        }
+        let surfaces = if parts.is_empty() {
+            Surfaces::empty()
+        } else {
+            Surfaces::merge(parts)?
+        };
+        warnings.extend(surfaces.warnings().iter().cloned());
+
+        // Lights.
+        let mut lights = Lights::default();
+        match &spec.lights {
+            None => {
+                lights.lights.push(Light::Sun {
+                    to_sun: Vec3::new(0.3, -0.4, 0.866).normalize(),
+                    irradiance: Vec3::splat(3.0),
+                    cos_half: 1.0,
+                });
+                lights.lights.push(Light::Environment {
+                    radiance: Vec3::splat(0.03),
+                });
+            }
+            Some(list) => {
+                for (n, l) in list.iter().enumerate() {
+                    lights
+                        .lights
+                        .push(Self::build_light(source, &format!("light[{n}]"), l)?);
+                }
+            }
+        }
+        if !surfaces.emitters().is_empty() {
+            lights.lights.push(Light::EmissiveSurfaces);
+        }
+
+        // Render and output settings.
+        let r = spec.render.clone().unwrap_or_default();
+        let spp = r.spp.unwrap_or(64);
+        if spp == 0 || spp > 1_000_000 {
+            return Err(invalid(
+                source,
+                format!("render.spp must be in [1, 1000000] (got {spp})"),
+            ));
+        }
+        if let Some(0) = r.threads {
+            return Err(invalid(source, "render.threads must be at least 1"));
+        }
+        let settings = RenderSettings {
+            method: r.method.unwrap_or_default(),
+            spp,
+            seed: r.seed.unwrap_or(1),
+            max_bounces: r.max_bounces.unwrap_or(1024),
+            volume_bounces: r.volume_bounces.unwrap_or(1024),
+            surface_bounces: r.surface_bounces.unwrap_or(1024),
+            threads: r.threads,
+        };
+        let stem = source
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "render".into());
+        let mut aovs = Vec::new();
+        for a in r
+            .aovs
+            .clone()
+            .unwrap_or_else(|| vec!["depth".into(), "transmittance".into()])
+        {
+            aovs.push(match a.as_str() {
+                "depth" => AovKind::Depth,
+                "transmittance" => AovKind::Transmittance,
+                "albedo" => AovKind::Albedo,
+                "normal" => AovKind::Normal,
+                other => {
+                    return Err(invalid(
+                        source,
+                        format!("render.aovs: unknown AOV '{other}' (known: depth, transmittance, albedo, normal)"),
+                    ));
+                }
+            });
+        }
+        let exposure = r.exposure.unwrap_or(0.0);
+        if !exposure.is_finite() || exposure.abs() > 64.0 {
+            return Err(invalid(
+                source,
+                format!("render.exposure must be within ±64 stops (got {exposure})"),
+            ));
+        }
+        let output = OutputSettings {
+            exr: r
+                .output
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(format!("{stem}.exr"))),
+            png: r.png.unwrap_or(true),
+            exposure,
+            false_colour: r.false_colour.unwrap_or(false),
+            aovs,
+        };
+
+        // Camera.
+        let c = spec.camera.clone().unwrap_or_default();
+        let [w, h] = c.resolution.unwrap_or([512, 384]);
+        let fov = c.fov.unwrap_or(40.0);
+        let filter = c.pixel_filter.unwrap_or_default();
+        let cam_err = |e: camera::CameraError| invalid(source, e.to_string());
+        let camera = match (c.position, c.look_at) {
+            (Some(p), Some(l)) => Camera::new(
+                check_point(source, "camera.position", p)?,
+                check_point(source, "camera.look_at", l)?,
+                Vec3::from_array(c.up.unwrap_or([0.0, 0.0, 1.0])),
+                fov,
+                w,
+                h,
+                filter,
+            )
+            .map_err(cam_err)?,
+            (None, None) => {
+                let mut lo = Vec3::splat(f32::INFINITY);
+                let mut hi = Vec3::splat(f32::NEG_INFINITY);
+                for m in &media {
+                    if let Some((a, b)) = m.world_bounds() {
+                        lo = lo.min(a);
+                        hi = hi.max(b);
+                    }
+                }
+                if lo.x > hi.x
+                    && let Some((a, b)) = surfaces.bounds()
+                {
+                    lo = a;
+                    hi = b;
+                }
+                if lo.x > hi.x {
+                    lo = Vec3::splat(-1.0);
+                    hi = Vec3::splat(1.0);
+                }
+                Camera::framing(lo, hi, Vec3::new(0.25, -1.0, 0.3), fov, w, h, filter)
+                    .map_err(cam_err)?
+            }
+            _ => {
+                return Err(invalid(
+                    source,
+                    "camera: give both position and look_at, or neither (to frame the volumes)",
+                ));
+            }
+        };
+        check_camera_outside_solids(source, &camera, &surfaces)?;
+
+        Ok(Scene {
+            camera,
+            media,
+            lights,
+            surfaces,
+            settings,
+            output,
+            warnings,
+        })
+    }
+
+    fn build_medium(
+        source: &Path,
+        what: &str,
+        v: &VolumeSpec,
+        file: &Path,
+        warnings: &mut Vec<String>,
+    ) -> Result<Medium, SceneError> {
+        let vdb = VdbFile::open(file).map_err(volume::LoadError::from)?;
+        let grid_name = v.grid.clone().unwrap_or_else(|| "density".to_string());
+        let centre = match v.voxel_centre.unwrap_or_default() {
+            VoxelCentreSpec::Openvdb => VoxelCentre::OpenVdb,
+            VoxelCentreSpec::Cycles => VoxelCentre::Cycles,
+        };
+        let policy = if v.sanitize.unwrap_or(false) {
+            NonFinitePolicy::Sanitize
+        } else {
+            NonFinitePolicy::Refuse
+        };
+        let d = vdb.find_grid(&grid_name).map_err(volume::LoadError::from)?;
+        let fp = file.display();
+        if d.grid_class == GridClass::LevelSet {
+            return Err(invalid(
+                source,
+                format!(
+                    "{what}: {fp}: grid '{grid_name}' is a level set (signed distance), not a density; convert it to a fog volume first"
+                ),
+            ));
+        }
+        if d.name == "shadow" {
+            warnings.push(format!(
+                "{what}: {fp}: grid 'shadow' is Blender's constant -1 shadow grid, not a density"
+            ));
+        }
+        let object = object_transform(source, what, v.transform.as_ref())?;
+        let mut density = volume::load_scalar(&vdb, &grid_name, centre, policy)?;
+        let xf = density
+            .transform()
+            .then(object)
+            .map_err(|e| invalid(source, format!("{what}: {e}")))?;
+        density.set_transform(xf);
+        if density.active_voxels() == 0 {
+            warnings.push(format!(
+                "{what}: {fp}: grid '{grid_name}' has no active voxels: no smoke"
+            ));
+        }
+        check_precision(source, what, &density)?;
+
+        let (sigma_t, sigma_s) = match (v.sigma_s, v.sigma_a) {
+            (Some(s), Some(a)) => {
+                if v.density_scale.is_some() || v.albedo.is_some() {
+                    return Err(invalid(
+                        source,
+                        format!(
+                            "{what}: give sigma_s and sigma_a, or density_scale and albedo, not both"
+                        ),
+                    ));
+                }
+                let s = check_rgb(source, &format!("{what}.sigma_s"), s.vec3(), 0.0, 1e6)?;
+                let a = check_rgb(source, &format!("{what}.sigma_a"), a.vec3(), 0.0, 1e6)?;
+                (s + a, s)
+            }
+            (None, None) => {
+                let k = v.density_scale.unwrap_or(DEFAULT_DENSITY_SCALE);
+                if !k.is_finite() || !(0.0..=1e6).contains(&k) {
+                    return Err(invalid(
+                        source,
+                        format!("{what}.density_scale must be within [0, 1e6] 1/m (got {k})"),
+                    ));
+                }
+                let albedo = check_rgb(
+                    source,
+                    &format!("{what}.albedo"),
+                    v.albedo
+                        .map(Rgb::vec3)
+                        .unwrap_or(Vec3::splat(DEFAULT_ALBEDO)),
+                    0.0,
+                    1.0,
+                )?;
+                (Vec3::splat(k), albedo * k)
+            }
+            _ => {
+                return Err(invalid(
+                    source,
+                    format!("{what}: sigma_s and sigma_a go together; give both"),
+                ));
+            }
+        };
+        let g = v.anisotropy.unwrap_or(0.0);
+        if !g.is_finite() || g <= -1.0 || g >= 1.0 {
+            return Err(invalid(
+                source,
+                format!("{what}.anisotropy must be in (-1, 1) (got {g})"),
+            ));
+        }
+        let emission = match &v.emission {
+            None => None,
+            Some(e) => {
+                let mut grid = volume::load_scalar(&vdb, &e.grid, centre, policy)?;
+                let dt = vdb.find_grid(&grid_name).map_err(volume::LoadError::from)?;
+                let et = vdb.find_grid(&e.grid).map_err(volume::LoadError::from)?;
+                if dt.transform != et.transform {
+                    return Err(invalid(
+                        source,
+                        format!(
+                            "{what}.emission: {fp}: grid '{}' does not share the density grid's transform",
+                            e.grid
+                        ),
+                    ));
+                }
+                grid.set_transform(xf);
+                let scale = e.scale.unwrap_or(1.0);
+                let colour = e.colour.map(Rgb::vec3).unwrap_or(Vec3::ONE);
+                let k = check_rgb(
+                    source,
+                    &format!("{what}.emission scale × colour"),
+                    colour * scale,
+                    0.0,
+                    1e9,
+                )?;
+                Some(Emission { grid, scale: k })
+            }
+        };
+        Ok(Medium::new(
+            format!("{}:{grid_name}", fp),
+            density,
+            sigma_t,
+            sigma_s,
+            g,
+            emission,
+        ))
+    }
+
+    fn build_light(source: &Path, what: &str, l: &LightSpec) -> Result<Light, SceneError> {
+        let intensity = |power: Option<Rgb>, intensity: Option<Rgb>| -> Result<Vec3, SceneError> {
+            match (power, intensity) {
+                (Some(p), None) => {
+                    Ok(
+                        check_rgb(source, &format!("{what}.power"), p.vec3(), 0.0, 1e12)?
+                            / (4.0 * std::f32::consts::PI),
+                    )
+                }
+                (None, Some(i)) => {
+                    check_rgb(source, &format!("{what}.intensity"), i.vec3(), 0.0, 1e12)
+                }
+                _ => Err(invalid(
+                    source,
+                    format!("{what}: give exactly one of power (W) or intensity (W/sr)"),
+                )),
+            }
+        };
+        let radius = |r: Option<f32>| -> Result<f32, SceneError> {
+            let r = r.unwrap_or(0.0);
+            if !r.is_finite() || !(0.0..=1e4).contains(&r) {
+                return Err(invalid(
+                    source,
+                    format!("{what}.radius must be within [0, 1e4] m (got {r})"),
+                ));
+            }
+            Ok(r)
+        };
+        Ok(match l {
+            LightSpec::Sun(s) => {
+                let angle = s.angle_deg.unwrap_or(0.0);
+                if !angle.is_finite() || !(0.0..=90.0).contains(&angle) {
+                    return Err(invalid(
+                        source,
+                        format!("{what}.angle_deg must be within [0, 90] (got {angle})"),
+                    ));
+                }
+                Light::Sun {
+                    to_sun: check_dir(
+                        source,
+                        &format!("{what}.direction_to_sun"),
+                        s.direction_to_sun,
+                    )?,
+                    irradiance: check_rgb(
+                        source,
+                        &format!("{what}.irradiance"),
+                        s.irradiance.vec3(),
+                        0.0,
+                        1e9,
+                    )?,
+                    cos_half: if angle > 0.0 {
+                        (angle.to_radians() / 2.0).cos()
+                    } else {
+                        1.0
+                    },
+                }
+            }
+            LightSpec::Point(p) => Light::Point {
+                position: check_point(source, &format!("{what}.position"), p.position)?,
+                intensity: intensity(p.power, p.intensity)?,
+                radius: radius(p.radius)?,
+            },
+            LightSpec::Spot(s) => {
+                let cone = s.cone_deg.unwrap_or(45.0);
+                if !cone.is_finite() || cone <= 0.0 || cone > 180.0 {
+                    return Err(invalid(
+                        source,
+                        format!("{what}.cone_deg must be in (0, 180] (got {cone})"),
+                    ));
+                }
+                let blend = s.blend.unwrap_or(0.15);
+                if !blend.is_finite() || !(0.0..=1.0).contains(&blend) {
+                    return Err(invalid(
+                        source,
+                        format!("{what}.blend must be in [0, 1] (got {blend})"),
+                    ));
+                }
+                let cos_outer = (cone.to_radians() / 2.0).cos();
+                Light::Spot {
+                    position: check_point(source, &format!("{what}.position"), s.position)?,
+                    axis: check_dir(source, &format!("{what}.direction"), s.direction)?,
+                    intensity: intensity(s.power, s.intensity)?,
+                    radius: radius(s.radius)?,
+                    cos_outer,
+                    smooth: (1.0 - cos_outer) * blend,
+                }
+            }
+            LightSpec::Environment(e) => Light::Environment {
+                radiance: check_rgb(
+                    source,
+                    &format!("{what}.radiance"),
+                    e.radiance.vec3(),
+                    0.0,
+                    1e9,
+                )?,
+            },
+        })
+    }
+}
+
+/// Refuses grids whose coordinates are too large for f32 lookups: the spacing of
+/// f32 numbers at the largest |index| or |world| coordinate must stay below 1/64 voxel.
+fn check_precision(source: &Path, what: &str, grid: &volume::ScalarGrid) -> Result<(), SceneError> {
+    let Some((lo, hi)) = grid.active_index_bounds() else {
+        return Ok(());
+    };
+    let max_index = lo.abs().max(hi.abs()).max_element() as f64 + 2.0;
+    let index_ulp = max_index * f32::EPSILON as f64;
+    let (wlo, whi) = grid.world_bounds().expect("non-empty grid has bounds");
+    let max_world = wlo.abs().max(whi.abs()).max_element();
+    let voxel = grid.transform().voxel_size().min_element();
+    let world_ulp = max_world * f32::EPSILON as f64 / voxel;
+    let worst = index_ulp.max(world_ulp);
+    if worst > 1.0 / 64.0 {
+        return Err(invalid(
+            source,
+            format!(
+                "{what}: grid '{}' has coordinates too large for float precision (index up to {max_index:.0}, world up to {max_world:.1} m with {voxel} m voxels: positions resolve only to {worst:.3} voxel); re-export it near the origin",
+                grid.name()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Refuses a camera inside a closed solid: when rays from the camera in 14
+/// directions (axes and diagonals) all hit the back face of a surface.
+fn check_camera_outside_solids(
+    source: &Path,
+    camera: &Camera,
+    surfaces: &Surfaces,
+) -> Result<(), SceneError> {
+    if surfaces.is_empty() {
+        return Ok(());
+    }
+    let mut dirs = vec![Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z];
+    for n in 0..8 {
+        dirs.push(
+            Vec3::new(
+                if n & 1 == 0 { 1.0 } else { -1.0 },
+                if n & 2 == 0 { 1.0 } else { -1.0 },
+                if n & 4 == 0 { 1.0 } else { -1.0 },
+            )
+            .normalize(),
+        );
+    }
+    let mut first = None;
+    for d in dirs {
+        match surfaces.closest_hit(camera.position, d, 0.0, f32::INFINITY) {
+            Some(h) if !h.front_face => first = first.or(Some(h)),
+            _ => return Ok(()),
+        }
+    }
+    let h = first.expect("14 back-face hits");
+    let mesh = surfaces
+        .meshes()
+        .iter()
+        .find(|m| m.triangles.contains(&h.triangle))
+        .map(|m| format!("mesh '{}' of {}", m.name, m.source))
+        .unwrap_or_else(|| "a surface".into());
+    Err(invalid(
+        source,
+        format!(
+            "camera at {:?} is inside a closed solid ({mesh}): every ray from it hits a back face; move the camera (or flip the normals if this is a room seen from inside)",
+            camera.position.to_array()
+        ),
+    ))
+}
