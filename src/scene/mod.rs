@@ -94,6 +94,8 @@ pub struct Scene {
 
 const DEFAULT_DENSITY_SCALE: f32 = 10.0;
 const DEFAULT_ALBEDO: f32 = 0.8;
+/// Largest accepted σ_t·voxel: beyond it a voxel is opaque to 4000 orders of magnitude.
+const MAX_OPTICAL_DEPTH_PER_VOXEL: f32 = 1e4;
 
 fn invalid(path: &Path, message: impl Into<String>) -> SceneError {
     SceneError::Invalid {
@@ -465,6 +467,7 @@ impl Scene {
         file: &Path,
         warnings: &mut Vec<String>,
     ) -> Result<Medium, SceneError> {
+        let what = &format!("{what} ({})", file.display());
         let vdb = VdbFile::open(file).map_err(volume::LoadError::from)?;
         let grid_name = v.grid.clone().unwrap_or_else(|| "density".to_string());
         let centre = match v.voxel_centre.unwrap_or_default() {
@@ -482,13 +485,13 @@ impl Scene {
             return Err(invalid(
                 source,
                 format!(
-                    "{what}: {fp}: grid '{grid_name}' is a level set (signed distance), not a density; convert it to a fog volume first"
+                    "{what}: grid '{grid_name}' is a level set (signed distance), not a density; convert it to a fog volume first"
                 ),
             ));
         }
         if d.name == "shadow" {
             warnings.push(format!(
-                "{what}: {fp}: grid 'shadow' is Blender's constant -1 shadow grid, not a density"
+                "{what}: grid 'shadow' is Blender's constant -1 shadow grid, not a density"
             ));
         }
         let object = object_transform(source, what, v.transform.as_ref())?;
@@ -500,7 +503,7 @@ impl Scene {
         density.set_transform(xf);
         if density.active_voxels() == 0 {
             warnings.push(format!(
-                "{what}: {fp}: grid '{grid_name}' has no active voxels: no smoke"
+                "{what}: grid '{grid_name}' has no active voxels: no smoke"
             ));
         }
         check_precision(source, what, &density)?;
@@ -545,6 +548,21 @@ impl Scene {
                 ));
             }
         };
+        // Absurd densities: an optical depth of more than 1e4 per voxel is opaque anyway
+        // and would make tracking through its majorant cell arbitrarily slow.
+        if let Some((_, vmax)) = density.active_range() {
+            let voxel = density.transform().voxel_size().min_element() as f32;
+            let tau = vmax * sigma_t.max_element() * voxel;
+            if tau > MAX_OPTICAL_DEPTH_PER_VOXEL {
+                return Err(invalid(
+                    source,
+                    format!(
+                        "{what}: grid '{grid_name}' reaches {vmax:e}, an optical depth of {tau:e} per voxel (σ_t scale {:?} 1/m, voxel {voxel} m); more than {MAX_OPTICAL_DEPTH_PER_VOXEL:e} per voxel is refused as absurd: check the grid's units or density_scale",
+                        sigma_t.to_array()
+                    ),
+                ));
+            }
+        }
         let g = v.anisotropy.unwrap_or(0.0);
         if !g.is_finite() || g <= -1.0 || g >= 1.0 {
             return Err(invalid(
@@ -562,7 +580,7 @@ impl Scene {
                     return Err(invalid(
                         source,
                         format!(
-                            "{what}.emission: {fp}: grid '{}' does not share the density grid's transform",
+                            "{what}.emission: grid '{}' does not share the density grid's transform",
                             e.grid
                         ),
                     ));

@@ -52,3 +52,40 @@ pub fn stderr(o: &Output) -> String {
 pub fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
+
+/// Writes `text` as `scene.toml` in `dir` and returns its path.
+pub fn write_scene(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("scene.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Writes a constant box of density `value` over index `[lo, hi]` (voxels, not tiles).
+pub fn write_box(
+    dir: &Path,
+    name: &str,
+    voxel: f64,
+    translation: [f64; 3],
+    lo: [i32; 3],
+    hi: [i32; 3],
+    value: f32,
+) -> PathBuf {
+    let p = dir.join(name);
+    let g = fumee::samples::constant_box("density", voxel, translation, lo, hi, value);
+    fumee::vdb::write_float_grids(&p, &[g]).unwrap();
+    p
+}
+
+/// Loads and renders a scene (no progress bar).
+pub fn render(scene: &Path) -> (fumee::film::Image, fumee::integrator::RenderStats) {
+    let scene = fumee::scene::Scene::load(scene).unwrap_or_else(|e| panic!("{e}"));
+    fumee::integrator::render(&scene, false)
+}
+
+/// Mean and standard error of a set of independent estimates.
+pub fn mean_and_se(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}

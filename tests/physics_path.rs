@@ -1,0 +1,572 @@
+//! The path tracer against closed forms and independent computations. Tolerances
+//! come from the Monte Carlo error: pixels are independent estimates, so their
+//! spread gives a standard error (SE), and a mean must agree within 4.5 SE (a
+//! false failure about once in 10⁵ runs), plus any stated discretisation bound.
+
+mod common;
+
+use common::{mean_and_se, render, write_box, write_scene};
+use std::f64::consts::PI;
+
+/// The Henyey–Greenstein phase function, written independently of fumee's.
+fn hg(cos: f64, g: f64) -> f64 {
+    (1.0 - g * g) / (4.0 * PI * (1.0 + g * g - 2.0 * g * cos).powf(1.5))
+}
+
+/// Camera ray direction of pixel centre (i, j), from CYCLES.md's formula (independent of fumee).
+fn ray_dir(
+    pos: [f64; 3],
+    look: [f64; 3],
+    up: [f64; 3],
+    vfov_deg: f64,
+    w: u32,
+    h: u32,
+    i: u32,
+    j: u32,
+) -> [f64; 3] {
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let norm = |a: [f64; 3]| {
+        let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        [a[0] / l, a[1] / l, a[2] / l]
+    };
+    let f = norm(sub(look, pos));
+    let r = norm(cross(f, up));
+    let u = cross(r, f);
+    let t = (vfov_deg.to_radians() / 2.0).tan();
+    let sx = (2.0 * (i as f64 + 0.5) / w as f64 - 1.0) * t * (w as f64 / h as f64);
+    let sy = (1.0 - 2.0 * (j as f64 + 0.5) / h as f64) * t;
+    norm([
+        f[0] + sx * r[0] + sy * u[0],
+        f[1] + sx * r[1] + sy * u[1],
+        f[2] + sx * r[2] + sy * u[2],
+    ])
+}
+
+fn lum(p: [f32; 3]) -> f64 {
+    (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0
+}
+
+#[test]
+fn transmittance_through_a_slab_is_exp_minus_sigma_t_d() {
+    let dir = tempfile::tempdir().unwrap();
+    // 1 × 1 × 0.25 m slab of density 1 (voxel 1/32): ∫ density dz = 0.25 exactly for the
+    // trilinear tent field along any vertical line inside the constant region.
+    write_box(
+        dir.path(),
+        "slab.vdb",
+        1.0 / 32.0,
+        [-0.5 + 1.0 / 64.0, -0.5 + 1.0 / 64.0, 1.0 / 64.0],
+        [0, 0, 0],
+        [31, 31, 7],
+        1.0,
+    );
+    let k = 4.0; // σ_t per unit density → τ = 1 at normal incidence
+    let scene = write_scene(
+        dir.path(),
+        &format!(
+            r#"
+[camera]
+position = [0, 0, 3]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+fov = 8
+resolution = [12, 12]
+pixel_filter = "point"
+[render]
+spp = 256
+[[volume]]
+file = "slab.vdb"
+density_scale = {k}
+albedo = 0
+[[light]]
+type = "environment"
+radiance = 2.0
+"#
+        ),
+    );
+    let (img, _) = render(&scene);
+    let mut ratios = Vec::new();
+    for j in 0..12 {
+        for i in 0..12 {
+            let d = ray_dir(
+                [0.0, 0.0, 3.0],
+                [0.0; 3],
+                [0.0, 1.0, 0.0],
+                8.0,
+                12,
+                12,
+                i,
+                j,
+            );
+            let expected = 2.0 * (-k * 0.25 / d[2].abs()).exp();
+            ratios.push(lum(img.get(i as usize, j as usize)) / expected);
+        }
+    }
+    let (m, se) = mean_and_se(&ratios);
+    assert!((m - 1.0).abs() < 4.5 * se + 1e-3, "mean ratio {m} ± {se}");
+    assert!(se < 0.02, "noise {se}");
+}
+
+#[test]
+fn transmittance_through_tiles_and_a_rotated_translated_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 1 m cube of density 1 stored only as tiles (16³ tiles of 8³ voxels of 1/64 m).
+    let mut tiles = fumee::vdb::FloatGridSpec::fog("density", 1.0 / 64.0, [0.0; 3]);
+    tiles.boxes.push(([0, 0, 0], [63, 63, 63], 1.0));
+    fumee::vdb::write_float_grids(dir.path().join("tiles.vdb"), &[tiles]).unwrap();
+    // A box of 20×10×4 voxels of 0.05 m, rotated Rz 30° · Rx 45° and translated (1, 2, 3).
+    let (cz, sz) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    let (cx, sx) = (45f64.to_radians().cos(), 45f64.to_radians().sin());
+    let rz = [[cz, sz, 0.0], [-sz, cz, 0.0], [0.0, 0.0, 1.0]];
+    let rx = [[1.0, 0.0, 0.0], [0.0, cx, sx], [0.0, -sx, cx]];
+    let mut m = [[0.0; 4]; 4];
+    for (r, row) in m.iter_mut().enumerate().take(3) {
+        for (c, v) in row.iter_mut().enumerate().take(3) {
+            *v = 0.05 * (0..3).map(|q| rz[r][q] * rx[q][c]).sum::<f64>();
+        }
+    }
+    m[3] = [1.0, 2.0, 3.0, 1.0];
+    let mut rot =
+        fumee::samples::constant_box("density", 1.0, [0.0; 3], [0, 0, 0], [19, 9, 3], 1.0);
+    rot.index_to_world = m;
+    fumee::vdb::write_float_grids(dir.path().join("rot.vdb"), &[rot]).unwrap();
+
+    // Tiles: a ray along +x through the middle crosses 64 voxels of value 1 (tile borders
+    // ramp like voxels do): τ = k · 64/64 m.
+    let k = 1.5;
+    let case = |file: &str, pos: [f64; 3], look: [f64; 3], up: [f64; 3], tau: f64| {
+        let scene = write_scene(
+            dir.path(),
+            &format!(
+                r#"
+[camera]
+position = {pos:?}
+look_at = {look:?}
+up = {up:?}
+fov = 0.5
+resolution = [4, 4]
+pixel_filter = "point"
+[render]
+spp = 1024
+[[volume]]
+file = "{file}"
+density_scale = {k}
+albedo = 0
+[[light]]
+type = "environment"
+radiance = 1.0
+"#
+            ),
+        );
+        let (img, _) = render(&scene);
+        let v: Vec<f64> = img.pixels.iter().map(|p| lum(*p)).collect();
+        let (mean, se) = mean_and_se(&v);
+        let expected = (-tau).exp();
+        assert!(
+            (mean - expected).abs() < 4.5 * se + 2e-3,
+            "{file}: T {mean} ± {se} vs {expected}"
+        );
+    };
+    case(
+        "tiles.vdb",
+        [-1.0, 0.5, 0.5],
+        [2.0, 0.5, 0.5],
+        [0.0, 0.0, 1.0],
+        k * 1.0,
+    );
+    // Rotated grid: look along the index z axis (third row of M, normalised) through the
+    // centre of the box (index (9.5, 4.5, 1.5)): 4 voxels of 0.05 m → τ = k · 0.2.
+    let world = |i: f64, j: f64, kk: f64| {
+        [0, 1, 2].map(|c| i * m[0][c] + j * m[1][c] + kk * m[2][c] + m[3][c])
+    };
+    let a = world(9.5, 4.5, 1.5);
+    let b = world(9.5, 4.5, 41.5);
+    let up = [m[0][0], m[0][1], m[0][2]];
+    case("rot.vdb", b, a, up, k * 0.2);
+}
+
+#[test]
+fn white_furnace_albedo_one_medium_is_invisible() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("blob.vdb"),
+        dir.path().join("blob.vdb"),
+    )
+    .unwrap();
+    let scene = write_scene(
+        dir.path(),
+        r#"
+[camera]
+position = [0, -2.5, 0.3]
+look_at = [0, 0, 0]
+fov = 30
+resolution = [16, 16]
+[render]
+spp = 64
+[[volume]]
+file = "blob.vdb"
+density_scale = 12
+albedo = 1
+anisotropy = 0.3
+[[light]]
+type = "environment"
+radiance = 0.7
+"#,
+    );
+    let (img, stats) = render(&scene);
+    assert_eq!(stats.invalid_samples, 0);
+    let v: Vec<f64> = img.pixels.iter().map(|p| lum(*p)).collect();
+    let (mean, se) = mean_and_se(&v);
+    assert!(
+        (mean - 0.7).abs() < 4.5 * se + 1e-4,
+        "furnace mean {mean} ± {se}"
+    );
+    for p in &v {
+        assert!(
+            (p - 0.7).abs() < 0.7 * 0.25,
+            "pixel {p} far from 0.7 (64 spp)"
+        );
+    }
+}
+
+/// Independent analog Monte Carlo for a homogeneous cube [−h, h]³ of extinction σ and
+/// albedo a, isotropic, in a uniform environment L: radiance along one ray.
+fn analog_cube(
+    o: [f64; 3],
+    d: [f64; 3],
+    h: f64,
+    sigma: f64,
+    albedo: f64,
+    l_env: f64,
+    n: usize,
+) -> (f64, f64) {
+    let mut state = 12345u64;
+    let mut u = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64) / (1u64 << 53) as f64
+    };
+    let exit = |p: [f64; 3], d: [f64; 3]| -> f64 {
+        let mut t = f64::INFINITY;
+        for a in 0..3 {
+            if d[a] > 0.0 {
+                t = t.min((h - p[a]) / d[a]);
+            } else if d[a] < 0.0 {
+                t = t.min((-h - p[a]) / d[a]);
+            }
+        }
+        t
+    };
+    // Enter the cube.
+    let mut t_in = 0.0f64;
+    for a in 0..3 {
+        if d[a] != 0.0 {
+            let (t0, t1) = ((-h - o[a]) / d[a], (h - o[a]) / d[a]);
+            t_in = t_in.max(t0.min(t1));
+        }
+    }
+    let p0 = [o[0] + d[0] * t_in, o[1] + d[1] * t_in, o[2] + d[2] * t_in];
+    let mut sum = 0.0;
+    let mut sum2 = 0.0;
+    for _ in 0..n {
+        let (mut p, mut dir) = (p0, d);
+        let v = loop {
+            let s = -(1.0 - u()).ln() / sigma;
+            let te = exit(p, dir);
+            if s >= te {
+                break l_env;
+            }
+            p = [p[0] + dir[0] * s, p[1] + dir[1] * s, p[2] + dir[2] * s];
+            if u() >= albedo {
+                break 0.0;
+            }
+            let z = 1.0 - 2.0 * u();
+            let r = (1.0 - z * z).sqrt();
+            let phi = 2.0 * PI * u();
+            dir = [r * phi.cos(), r * phi.sin(), z];
+        };
+        sum += v;
+        sum2 += v * v;
+    }
+    let mean = sum / n as f64;
+    (mean, ((sum2 / n as f64 - mean * mean) / n as f64).sqrt())
+}
+
+#[test]
+fn albedo_08_cube_matches_an_independent_random_walk() {
+    let dir = tempfile::tempdir().unwrap();
+    // Cube of 32³ voxels of 1/32 m: with the tent field, density 1 on [−15.5, 15.5]/32 and
+    // ramps to 0 over one voxel; the analog walk uses the box-filter cube [−0.5, 0.5]³
+    // (same optical depth along axis rays), a difference measured below 0.5 %.
+    write_box(
+        dir.path(),
+        "cube.vdb",
+        1.0 / 32.0,
+        [-0.5 + 1.0 / 64.0; 3],
+        [0, 0, 0],
+        [31, 31, 31],
+        1.0,
+    );
+    let scene = write_scene(
+        dir.path(),
+        r#"
+[camera]
+position = [0, -3, 0]
+look_at = [0, 0, 0]
+fov = 2
+resolution = [4, 4]
+pixel_filter = "point"
+[render]
+spp = 4096
+[[volume]]
+file = "cube.vdb"
+density_scale = 3
+albedo = 0.8
+[[light]]
+type = "environment"
+radiance = 1.0
+"#,
+    );
+    let (img, _) = render(&scene);
+    let v: Vec<f64> = img.pixels.iter().map(|p| lum(*p)).collect();
+    let (mean, se) = mean_and_se(&v);
+    let (reference, rse) = analog_cube(
+        [0.0, -3.0, 0.0],
+        [0.0, 1.0, 0.0],
+        0.5,
+        3.0,
+        0.8,
+        1.0,
+        400_000,
+    );
+    let tol = 4.5 * (se * se + rse * rse).sqrt() + 0.005 * reference;
+    assert!(
+        (mean - reference).abs() < tol,
+        "fumee {mean} ± {se}, analog walk {reference} ± {rse}"
+    );
+    assert!(
+        reference < 0.95 && reference > 0.3,
+        "the albedo-0.8 answer {reference} is not trivial"
+    );
+}
+
+/// Single scattering from a sun in a slab whose density profile along z is `rho(z)`:
+/// `L = ∫ E σ_s(z) p e^{−τ_cam(z)} e^{−τ_sun(z)} dz`, integrated numerically (independent of fumee).
+fn single_scatter_reference(e: f64, k: f64, albedo: f64, g: f64, sun_deg: f64) -> f64 {
+    let h = 1.0 / 32.0;
+    // Tent profile of 8 voxels of 1 centred at z = (m + ½)h, m = 0..7.
+    let rho = |z: f64| -> f64 {
+        (0..8)
+            .map(|m| (1.0 - ((z - (m as f64 + 0.5) * h) / h).abs()).max(0.0))
+            .sum()
+    };
+    let n = 20_000;
+    let (z0, z1) = (-h, 9.0 * h);
+    let dz = (z1 - z0) / n as f64;
+    let cos_s = sun_deg.to_radians().cos();
+    let p = hg(-cos_s, g);
+    let mut tau_above = 0.0; // ∫ from z up to the top
+    let mut l = 0.0;
+    for i in (0..n).rev() {
+        let z = z0 + (i as f64 + 0.5) * dz;
+        let s = k * rho(z);
+        let tau_mid = tau_above + 0.5 * s * dz;
+        l += e * albedo * s * p * (-tau_mid).exp() * (-tau_mid / cos_s).exp() * dz;
+        tau_above += s * dz;
+    }
+    l
+}
+
+#[test]
+fn single_scattering_slab_matches_the_closed_form() {
+    let dir = tempfile::tempdir().unwrap();
+    write_box(
+        dir.path(),
+        "slab.vdb",
+        1.0 / 32.0,
+        [-0.5 + 1.0 / 64.0, -0.5 + 1.0 / 64.0, 1.0 / 64.0],
+        [0, 0, 0],
+        [31, 31, 7],
+        1.0,
+    );
+    let (e, k, albedo) = (3.0, 4.0, 1.0);
+    for (sun, g) in [(0.0, 0.0), (60.0, 0.0), (30.0, 0.5), (30.0, -0.5)] {
+        let th = (sun as f64).to_radians();
+        let scene = write_scene(
+            dir.path(),
+            &format!(
+                r#"
+[camera]
+position = [0, 0, 3]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+fov = 1
+resolution = [4, 4]
+pixel_filter = "point"
+[render]
+spp = 2048
+volume_bounces = 0
+[[volume]]
+file = "slab.vdb"
+density_scale = {k}
+albedo = {albedo}
+anisotropy = {g}
+[[light]]
+type = "sun"
+direction_to_sun = [{}, 0, {}]
+irradiance = {e}
+"#,
+                th.sin(),
+                th.cos()
+            ),
+        );
+        let (img, _) = render(&scene);
+        let v: Vec<f64> = img.pixels.iter().map(|p| lum(*p)).collect();
+        let (mean, se) = mean_and_se(&v);
+        let reference = single_scatter_reference(e, k, albedo, g, sun);
+        assert!(
+            (mean - reference).abs() < 4.5 * se + 1e-4 * reference,
+            "sun {sun}° g {g}: {mean} ± {se} vs {reference}"
+        );
+        // The closed form for a sharp slab of D = 0.25 m differs from the tent profile by
+        // O((σ_t h)²): within 1 % here.
+        let (st, d, cs) = (k, 0.25, th.cos());
+        let kk = st * (1.0 + 1.0 / cs);
+        let closed = e * albedo * st * hg(-cs, g) * (1.0 - (-kk * d).exp()) / kk;
+        assert!(
+            (reference - closed).abs() < 0.01 * closed,
+            "profile {reference} vs closed form {closed}"
+        );
+    }
+}
+
+#[test]
+fn lambert_plane_under_sun_and_point_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let rho = 0.8;
+    let common = r#"
+[camera]
+position = [0.3, -4, 3]
+look_at = [0, 0, 0]
+fov = 30
+resolution = [24, 18]
+pixel_filter = "point"
+[render]
+spp = 1
+surface_bounces = 0
+[[quad]]
+corner = [-10, -10, 0]
+edge_u = [20, 0, 0]
+edge_v = [0, 20, 0]
+albedo = 0.8
+"#;
+    // Sun at 60° with E = 2: ρ E cos θ / π everywhere on the plane.
+    let scene = write_scene(
+        dir.path(),
+        &format!(
+            "{common}[[light]]\ntype = \"sun\"\ndirection_to_sun = [0, {}, {}]\nirradiance = 2.0\n",
+            60f64.to_radians().sin(),
+            60f64.to_radians().cos()
+        ),
+    );
+    let (img, _) = render(&scene);
+    let expected = rho * 2.0 * 0.5 / PI;
+    for p in &img.pixels {
+        assert!(
+            (lum(*p) - expected).abs() < 1e-5 * expected,
+            "{} vs {expected}",
+            lum(*p)
+        );
+    }
+    // Point light P = 100 W at (0.5, 0.2, 2): E = P/(4π) cosθ / d² at the ray's hit point.
+    let scene = write_scene(
+        dir.path(),
+        &format!("{common}[[light]]\ntype = \"point\"\nposition = [0.5, 0.2, 2]\npower = 100\n"),
+    );
+    let (img, _) = render(&scene);
+    for j in 0..18 {
+        for i in 0..24 {
+            let d = ray_dir(
+                [0.3, -4.0, 3.0],
+                [0.0; 3],
+                [0.0, 0.0, 1.0],
+                30.0,
+                24,
+                18,
+                i,
+                j,
+            );
+            let t = -3.0 / d[2];
+            let x = [0.3 + t * d[0], -4.0 + t * d[1], 0.0];
+            let v = [0.5 - x[0], 0.2 - x[1], 2.0];
+            let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            let e = 100.0 / (4.0 * PI) * (2.0 / d2.sqrt()) / d2;
+            let expected = rho * e / PI;
+            let got = lum(img.get(i as usize, j as usize));
+            assert!(
+                (got - expected).abs() < 2e-5 * expected,
+                "pixel ({i},{j}) {got} vs {expected}"
+            );
+        }
+    }
+}
+
+#[test]
+fn error_falls_as_one_over_sqrt_spp_and_threads_do_not_change_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("blob.vdb"),
+        dir.path().join("blob.vdb"),
+    )
+    .unwrap();
+    let make = |spp: u32, seed: u64, threads: usize| {
+        let scene = write_scene(
+            dir.path(),
+            &format!(
+                r#"
+[camera]
+position = [0, -2.5, 0.3]
+look_at = [0, 0, 0]
+fov = 35
+resolution = [16, 16]
+[render]
+spp = {spp}
+seed = {seed}
+threads = {threads}
+[[volume]]
+file = "blob.vdb"
+density_scale = 8
+albedo = 0.9
+"#
+            ),
+        );
+        render(&scene).0
+    };
+    let reference = make(2048, 99, 2);
+    let rmse = |spp: u32| {
+        let img = make(spp, 7, 2);
+        let m = fumee::film::compare(&img, &reference, None).unwrap();
+        m.rmse
+    };
+    let (e4, e64) = (rmse(4), rmse(64));
+    // 1/√spp: the ratio is √16 = 4 (the reference's own noise adds ≤ 1 % at 64 spp).
+    let ratio = e4 / e64;
+    assert!(
+        (3.0..5.3).contains(&ratio),
+        "RMSE ratio 4→64 spp = {ratio} ({e4} / {e64})"
+    );
+    // Determinism: bit-identical at 1 and 2 threads.
+    let a = make(8, 3, 1);
+    let b = make(8, 3, 2);
+    assert_eq!(a.pixels, b.pixels);
+    let c = make(8, 4, 2);
+    assert_ne!(a.pixels, c.pixels, "another seed gives another image");
+}
