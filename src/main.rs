@@ -60,6 +60,60 @@ enum Command {
         /// Output folder (created if missing).
         dir: PathBuf,
     },
+    /// Write a Blender Python script that renders the same scene in Cycles (and run it).
+    Cycles {
+        /// Scene file (.toml) or a .vdb file.
+        scene: PathBuf,
+        /// The script to write (default <stem>_cycles.py).
+        #[arg(short = 'o', long = "script")]
+        script: Option<PathBuf>,
+        /// Run the script (with `blender` on PATH, else python3 with bpy).
+        #[arg(long)]
+        run: bool,
+        /// Blender executable to run the script with.
+        #[arg(long, value_name = "PATH")]
+        blender: Option<PathBuf>,
+        /// Run with python3 and the bpy module instead of a Blender executable.
+        #[arg(long)]
+        bpy: bool,
+        /// Samples per pixel (overrides the scene).
+        #[arg(long)]
+        spp: Option<u32>,
+        /// Cycles seed (overrides the scene's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// The EXR Cycles writes (default <stem>_cycles.exr).
+        #[arg(long)]
+        output: Option<PathBuf>,
+    },
+    /// Compare image A with the reference B (EXR or PNG): metrics and difference pictures.
+    Compare {
+        /// Test image.
+        a: PathBuf,
+        /// Reference image.
+        b: PathBuf,
+        /// Only the smoke pixels: transmittance AOV (of B, else A) below T.
+        #[arg(long, value_name = "T", conflicts_with = "roi")]
+        mask_transmittance_below: Option<f32>,
+        /// Only the region x,y,w,h (row 0 at the top).
+        #[arg(long, value_name = "X,Y,W,H")]
+        roi: Option<String>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Write a false-colour relative-difference PNG with a legend.
+        #[arg(long, value_name = "PNG")]
+        diff: Option<PathBuf>,
+        /// Write an A | B | difference PNG.
+        #[arg(long, value_name = "PNG")]
+        side_by_side: Option<PathBuf>,
+        /// Relative difference (%) at the top of the colour scale.
+        #[arg(long, default_value_t = 8.0)]
+        max_pct: f32,
+        /// Exposure (stops) of A and B in the side-by-side PNG.
+        #[arg(long, default_value_t = 0.0)]
+        exposure: f32,
+    },
 }
 
 /// Exit code for bad input (missing or invalid files, bad values).
@@ -103,6 +157,50 @@ fn main() -> ExitCode {
                 ExitCode::from(EXIT_BAD_INPUT)
             }
         },
+        Command::Cycles {
+            scene,
+            script,
+            run,
+            blender,
+            bpy,
+            spp,
+            seed,
+            output,
+        } => ExitCode::from(fumee::cycles::cli::cycles_command(
+            &fumee::cycles::cli::CyclesArgs {
+                scene,
+                script,
+                run,
+                blender,
+                bpy,
+                spp,
+                seed,
+                output,
+            },
+        )),
+        Command::Compare {
+            a,
+            b,
+            mask_transmittance_below,
+            roi,
+            json,
+            diff,
+            side_by_side,
+            max_pct,
+            exposure,
+        } => ExitCode::from(fumee::cycles::cli::compare_command(
+            &fumee::cycles::cli::CompareArgs {
+                a,
+                b,
+                mask_transmittance_below,
+                roi,
+                json,
+                diff,
+                side_by_side,
+                max_pct,
+                exposure,
+            },
+        )),
     }
 }
 

@@ -1,0 +1,184 @@
+//! The `fumee cycles` and `fumee compare` commands (called from `main.rs`); they return
+//! the process exit code: 0 success, 1 the Cycles render failed, 2 bad input.
+
+use super::compare::{CompareOptions, Selection, compare_files, format_report, parse_roi};
+use super::{CyclesError, Runner, ScriptOptions, find_runner, generate, run, voxel_centre_note};
+use std::path::PathBuf;
+
+/// Exit code for bad input.
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code when Blender ran but failed.
+pub const EXIT_RENDER_FAILED: u8 = 1;
+
+/// Arguments of `fumee cycles`.
+#[derive(Clone, Debug, Default)]
+pub struct CyclesArgs {
+    pub scene: PathBuf,
+    pub script: Option<PathBuf>,
+    pub run: bool,
+    pub blender: Option<PathBuf>,
+    pub bpy: bool,
+    pub spp: Option<u32>,
+    pub seed: Option<u64>,
+    pub output: Option<PathBuf>,
+}
+
+/// `fumee cycles`.
+pub fn cycles_command(a: &CyclesArgs) -> u8 {
+    let fail = |e: &dyn std::fmt::Display| {
+        eprintln!("error: {e}");
+        EXIT_BAD_INPUT
+    };
+    if a.blender.is_some() && a.bpy {
+        return fail(&"give --blender PATH or --bpy, not both");
+    }
+    let opts = ScriptOptions {
+        spp: a.spp,
+        seed: a.seed,
+        output: a.output.clone(),
+    };
+    let script = match generate(&a.scene, &opts) {
+        Ok(s) => s,
+        Err(e) => return fail(&e),
+    };
+    let stem = a
+        .scene
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scene".into());
+    let path = a
+        .script
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{stem}_cycles.py")));
+    if let Err(e) = crate::film::write_atomic(&path, |w| {
+        w.write_all(script.text.as_bytes())
+            .map_err(|e| crate::film::FilmError::io(&path, "write", e))
+    }) {
+        return fail(&e);
+    }
+    for w in &script.warnings {
+        eprintln!("warning: {w}");
+    }
+    eprintln!("note: {}", voxel_centre_note(script.voxel_centre));
+    println!("wrote {}", path.display());
+    if !a.run {
+        eprintln!(
+            "run it with: blender -b --factory-startup --python-exit-code 2 -P {} (or python3 {} with bpy); it writes {}",
+            path.display(),
+            path.display(),
+            script.output.display()
+        );
+        return 0;
+    }
+    let runner = if let Some(b) = &a.blender {
+        let found = b.is_file()
+            || (b.components().count() == 1 && super::on_path(&b.to_string_lossy()).is_some());
+        if !found {
+            return fail(&format!("--blender {}: no such file", b.display()));
+        }
+        Runner::Blender(b.clone())
+    } else if a.bpy {
+        if !super::bpy_available() {
+            return fail(&"--bpy: python3 cannot import bpy (pip install bpy==5.0.1)");
+        }
+        Runner::Bpy(PathBuf::from("python3"))
+    } else {
+        match find_runner() {
+            Some(r) => r,
+            None => {
+                return fail(
+                    &"--run: no Blender found: install it (apt-get install -y --no-install-recommends blender), or pip install bpy==5.0.1, or give --blender PATH",
+                );
+            }
+        }
+    };
+    match run(&path, &runner, &[]) {
+        Ok(rep) => {
+            for m in &rep.messages {
+                eprintln!("{m}");
+            }
+            let needed = rep.result["voxel_centre_needed"].as_str().unwrap_or("?");
+            let version = rep.result["blender"].as_str().unwrap_or("?");
+            if let Some(vc) = script.voxel_centre {
+                let have = super::vc_name(vc);
+                if have != needed {
+                    eprintln!(
+                        "warning: Blender {version} places voxel centres as fumee's voxel_centre = \"{needed}\", but the scene uses \"{have}\": the comparison is off by half a voxel"
+                    );
+                } else {
+                    eprintln!(
+                        "note: Blender {version} matches the scene's voxel_centre = \"{have}\""
+                    );
+                }
+            }
+            println!(
+                "wrote {} ({:.1} s)",
+                script.output.display(),
+                rep.wall_seconds
+            );
+            0
+        }
+        Err(CyclesError::Run(m)) => {
+            eprintln!("error: {m}");
+            EXIT_RENDER_FAILED
+        }
+        Err(e) => fail(&e),
+    }
+}
+
+/// Arguments of `fumee compare`.
+#[derive(Clone, Debug, Default)]
+pub struct CompareArgs {
+    pub a: PathBuf,
+    pub b: PathBuf,
+    pub mask_transmittance_below: Option<f32>,
+    pub roi: Option<String>,
+    pub json: bool,
+    pub diff: Option<PathBuf>,
+    pub side_by_side: Option<PathBuf>,
+    pub max_pct: f32,
+    pub exposure: f32,
+}
+
+/// `fumee compare`.
+pub fn compare_command(a: &CompareArgs) -> u8 {
+    let fail = |e: &dyn std::fmt::Display| {
+        eprintln!("error: {e}");
+        EXIT_BAD_INPUT
+    };
+    let selection = match (a.mask_transmittance_below, &a.roi) {
+        (Some(_), Some(_)) => {
+            return fail(&"give --mask-transmittance-below or --roi, not both");
+        }
+        (Some(t), None) => Selection::TransmittanceBelow(t),
+        (None, Some(r)) => match parse_roi(r) {
+            Some(s) => s,
+            None => return fail(&format!("--roi must be x,y,w,h with w, h > 0 (got '{r}')")),
+        },
+        (None, None) => Selection::All,
+    };
+    let opts = CompareOptions {
+        selection,
+        diff: a.diff.clone(),
+        side_by_side: a.side_by_side.clone(),
+        max_pct: a.max_pct,
+        exposure: a.exposure,
+    };
+    match compare_files(&a.a, &a.b, &opts) {
+        Ok(r) => {
+            if a.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&r).expect("report serialises")
+                );
+            } else {
+                print!("{}", format_report(&r));
+                for p in &r.written {
+                    println!("wrote {p}");
+                }
+            }
+            0
+        }
+        Err(e) => fail(&e),
+    }
+}
