@@ -135,7 +135,7 @@ fn overrides_and_units() {
     let m = &c["matrix_world"];
     assert!(close(&m[0][3], 0.0) && close(&m[1][3], -3.0) && close(&m[2][3], 1.0));
     // Column 2 (local +Z) points away from the view direction.
-    let f = [0.0, 3.0, -0.9];
+    let f: [f64; 3] = [0.0, 3.0, -0.9];
     let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
     for (k, fk) in f.iter().enumerate() {
         assert!(close(&m[k][2], -fk / n), "{m}");
