@@ -529,6 +529,8 @@ pub struct RunReport {
 
 /// Runs `script` with `runner`; `extra` goes after `--` (e.g. `--seed 2`).
 pub fn run(script: &Path, runner: &Runner, extra: &[String]) -> Result<RunReport, CyclesError> {
+    // Absolute: Blender resolves a relative -P path against $PWD, not the working folder.
+    let script = &std::path::absolute(script).unwrap_or(script.to_path_buf());
     let mut cmd = match runner {
         Runner::Blender(b) => {
             let mut c = Command::new(b);
