@@ -2,6 +2,7 @@
 //! stream per pixel sample, so a seed fixes the image whatever the thread count.
 
 pub mod path;
+pub mod single;
 
 use crate::film::{Aov, Image};
 use crate::sampling::Rng;
@@ -12,6 +13,35 @@ use std::time::Instant;
 
 /// Edge of a square render tile, pixels.
 const TILE: u32 = 16;
+
+/// The integrator a render uses, by [`Method`].
+enum Tracer<'a> {
+    Path(path::PathTracer<'a>),
+    Single(single::SingleTracer<'a>),
+}
+
+impl<'a> Tracer<'a> {
+    fn new(scene: &'a Scene) -> Self {
+        match scene.settings.method {
+            Method::Path => Tracer::Path(path::PathTracer::new(scene)),
+            Method::Single => Tracer::Single(single::SingleTracer::new(scene)),
+        }
+    }
+
+    #[inline]
+    fn radiance(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        rng: &mut Rng,
+        want_tr: bool,
+    ) -> (Vec3, path::FirstHit, f32) {
+        match self {
+            Tracer::Path(t) => t.radiance(o, d, rng, want_tr),
+            Tracer::Single(t) => t.radiance(o, d, rng, want_tr),
+        }
+    }
+}
 
 /// Figures about a finished render.
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -96,9 +126,7 @@ fn render_in_pool(scene: &Scene, progress: bool, threads: usize) -> (Image, Rend
                 normal: vec![Vec3::ZERO; n],
                 invalid: 0,
             };
-            let tracer = match scene.settings.method {
-                Method::Path => path::PathTracer::new(scene),
-            };
+            let tracer = Tracer::new(scene);
             for j in 0..th {
                 for i in 0..tw {
                     let (px, py) = (x0 + i, y0 + j);
@@ -214,6 +242,10 @@ pub fn write_outputs(
                 "max {} volume {} surface {}",
                 s.max_bounces, s.volume_bounces, s.surface_bounces
             ),
+        ),
+        (
+            "fumee.step_voxels".to_string(),
+            format!("camera {} shadow {}", s.step_voxels, s.shadow_step_voxels),
         ),
         (
             "fumee.voxel_centre".to_string(),

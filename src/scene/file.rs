@@ -72,6 +72,9 @@ pub enum Method {
     /// Unbiased volumetric path tracing (the reference).
     #[default]
     Path,
+    /// Single-scattering preview by ray marching (no multiple scattering), see
+    /// `integrator::single`.
+    Single,
 }
 
 /// `[render]`.
@@ -96,6 +99,10 @@ pub struct RenderSpec {
     /// AOV layers: any of "depth", "transmittance", "albedo", "normal".
     pub aovs: Option<Vec<String>>,
     pub threads: Option<usize>,
+    /// `method = "single"`: march step along camera rays, in voxels (default 1).
+    pub step_voxels: Option<f32>,
+    /// `method = "single"`: march step along shadow rays, in voxels (default: step_voxels).
+    pub shadow_step_voxels: Option<f32>,
 }
 
 /// Which voxel-centre convention a volume uses.

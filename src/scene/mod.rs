@@ -67,6 +67,10 @@ pub struct RenderSettings {
     pub volume_bounces: u32,
     pub surface_bounces: u32,
     pub threads: Option<usize>,
+    /// `method = "single"`: camera-ray march step, voxels.
+    pub step_voxels: f32,
+    /// `method = "single"`: shadow-ray march step, voxels.
+    pub shadow_step_voxels: f32,
 }
 
 /// Where and how to write the result.
@@ -349,6 +353,21 @@ impl Scene {
         if let Some(0) = r.threads {
             return Err(invalid(source, "render.threads must be at least 1"));
         }
+        let step_voxels = r
+            .step_voxels
+            .unwrap_or(crate::integrator::single::DEFAULT_STEP_VOXELS);
+        let shadow_step_voxels = r.shadow_step_voxels.unwrap_or(step_voxels);
+        for (key, v) in [
+            ("render.step_voxels", step_voxels),
+            ("render.shadow_step_voxels", shadow_step_voxels),
+        ] {
+            if !v.is_finite() || !(0.01..=64.0).contains(&v) {
+                return Err(invalid(
+                    source,
+                    format!("{key} must be within [0.01, 64] voxels (got {v})"),
+                ));
+            }
+        }
         let settings = RenderSettings {
             method: r.method.unwrap_or_default(),
             spp,
@@ -357,6 +376,8 @@ impl Scene {
             volume_bounces: r.volume_bounces.unwrap_or(1024),
             surface_bounces: r.surface_bounces.unwrap_or(1024),
             threads: r.threads,
+            step_voxels,
+            shadow_step_voxels,
         };
         let stem = source
             .file_stem()
