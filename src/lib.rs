@@ -5,6 +5,7 @@
 //! `surface`s from glTF) → `integrator` (path tracer) → `film` (images, EXR/PNG,
 //! metrics).
 
+pub mod bench;
 pub mod film;
 pub mod info;
 pub mod integrator;

@@ -55,10 +55,48 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Benchmarks that print figures: `bench load`, `bench render`.
+    Bench {
+        #[command(subcommand)]
+        which: BenchCommand,
+    },
     /// Write fumee's analytic sample volumes (slab, Gaussian blob) into a folder.
     Samples {
         /// Output folder (created if missing).
         dir: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Time loading every grid (fumee vs OpenVDB's vdb_print -l), memory per grid, peak RSS.
+    Load {
+        /// .vdb files (default: every frame of ../shared/data/mantaflow_corridor).
+        files: Vec<PathBuf>,
+        /// Timed passes; the minimum is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
+    /// Path-tracer samples/s and time to a relative RMSE; preview vs vdb_render.
+    Render {
+        /// Scene file or .vdb (default: volumes/fluid_data_0040.vdb).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Image size WxH.
+        #[arg(long, default_value = "256x256")]
+        resolution: String,
+        /// Samples per pixel of the path-traced reference.
+        #[arg(long, default_value_t = 1024)]
+        reference_spp: u32,
+        /// Largest spp of the measured series 1, 2, 4, ...
+        #[arg(long, default_value_t = 64)]
+        max_spp: u32,
+        /// March step of the preview comparison, voxels.
+        #[arg(long, default_value_t = 1.0)]
+        step: f32,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
     },
 }
 
@@ -91,6 +129,7 @@ fn main() -> ExitCode {
             resolution.as_deref(),
             json,
         ),
+        Command::Bench { which } => bench(which),
         Command::Samples { dir } => match fumee::samples::write_samples(&dir) {
             Ok(paths) => {
                 for p in paths {
@@ -103,6 +142,58 @@ fn main() -> ExitCode {
                 ExitCode::from(EXIT_BAD_INPUT)
             }
         },
+    }
+}
+
+fn bench(which: BenchCommand) -> ExitCode {
+    let result = match which {
+        BenchCommand::Load { files, repeat } => {
+            let files = if files.is_empty() {
+                fumee::bench::default_load_files()
+            } else {
+                Ok(files)
+            };
+            files.and_then(|f| fumee::bench::load(&f, repeat))
+        }
+        BenchCommand::Render {
+            scene,
+            resolution,
+            reference_spp,
+            max_spp,
+            step,
+            threads,
+        } => {
+            let Some((width, height)) = parse_resolution(&resolution) else {
+                eprintln!("error: --resolution must look like 256x256 (got '{resolution}')");
+                return ExitCode::from(EXIT_BAD_INPUT);
+            };
+            if threads == Some(0)
+                || max_spp == 0
+                || !(step.is_finite() && (0.01..=64.0).contains(&step))
+            {
+                eprintln!(
+                    "error: --threads and --max-spp must be at least 1 and --step within [0.01, 64]"
+                );
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
+            fumee::bench::render(&fumee::bench::RenderBench {
+                scene,
+                width,
+                height,
+                reference_spp,
+                max_spp,
+                step,
+                threads,
+                ..Default::default()
+            })
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_BAD_INPUT)
+        }
     }
 }
 
