@@ -165,9 +165,15 @@ impl<'a> SingleTracer<'a> {
                 continue;
             }
             let u = rng.uniform();
+            // σ_t only, in index space (the map is affine: one transform per ray).
+            let grid = &m.density;
+            let (io, id) = (
+                grid.index_of_world(o),
+                grid.transform().world_to_index_vector(d),
+            );
+            let k = m.sigma_t_scale * h;
             march(&iv, h, u, |t| {
-                let c = m.coefficients(o + d * t);
-                tau += (c.sigma_a + c.sigma_s) * h;
+                tau += k * grid.trilinear_index(io + id * t).max(0.0);
                 tau.min_element() < TAU_CUTOFF
             });
             if tau.min_element() >= TAU_CUTOFF {
