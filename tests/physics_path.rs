@@ -14,6 +14,7 @@ fn hg(cos: f64, g: f64) -> f64 {
 }
 
 /// Camera ray direction of pixel centre (i, j), from CYCLES.md's formula (independent of fumee).
+#[allow(clippy::too_many_arguments)] // a camera is 8 numbers; a struct would hide the formula
 fn ray_dir(
     pos: [f64; 3],
     look: [f64; 3],
@@ -399,7 +400,7 @@ fn single_scattering_slab_matches_the_closed_form() {
     );
     let (e, k, albedo) = (3.0, 4.0, 1.0);
     for (sun, g) in [(0.0, 0.0), (60.0, 0.0), (30.0, 0.5), (30.0, -0.5)] {
-        let th = (sun as f64).to_radians();
+        let th = f64::to_radians(sun);
         let scene = write_scene(
             dir.path(),
             &format!(
