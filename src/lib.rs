@@ -6,6 +6,7 @@
 //! metrics).
 
 pub mod bench;
+pub mod cache;
 pub mod cycles;
 pub mod film;
 pub mod info;

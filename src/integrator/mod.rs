@@ -1,6 +1,7 @@
 //! Rendering an image: tiles in parallel (rayon), one deterministic random
 //! stream per pixel sample, so a seed fixes the image whatever the thread count.
 
+pub mod cached;
 pub mod path;
 pub mod single;
 
@@ -18,13 +19,15 @@ const TILE: u32 = 16;
 enum Tracer<'a> {
     Path(path::PathTracer<'a>),
     Single(single::SingleTracer<'a>),
+    Cached(&'a cached::CachedTracer<'a>),
 }
 
 impl<'a> Tracer<'a> {
-    fn new(scene: &'a Scene) -> Self {
-        match scene.settings.method {
-            Method::Path => Tracer::Path(path::PathTracer::new(scene)),
-            Method::Single => Tracer::Single(single::SingleTracer::new(scene)),
+    fn new(scene: &'a Scene, cache: Option<&'a cached::CachedTracer<'a>>) -> Self {
+        match (scene.settings.method, cache) {
+            (Method::Single, _) => Tracer::Single(single::SingleTracer::new(scene)),
+            (Method::Cached, Some(c)) => Tracer::Cached(c),
+            _ => Tracer::Path(path::PathTracer::new(scene)),
         }
     }
 
@@ -39,6 +42,7 @@ impl<'a> Tracer<'a> {
         match self {
             Tracer::Path(t) => t.radiance(o, d, rng, want_tr),
             Tracer::Single(t) => t.radiance(o, d, rng, want_tr),
+            Tracer::Cached(t) => t.radiance(o, d, rng, want_tr),
         }
     }
 }
@@ -51,6 +55,11 @@ pub struct RenderStats {
     /// Samples whose radiance was not finite (set to 0 and counted; should stay 0).
     pub invalid_samples: u64,
     pub threads: usize,
+    /// Cache figures for `method = "cached"`.
+    pub cache: Option<cached::CacheStats>,
+    /// Record positions of the cached method (for the record image).
+    #[serde(skip)]
+    pub record_positions: Vec<Vec3>,
 }
 
 impl RenderStats {
@@ -88,6 +97,8 @@ pub fn render(scene: &Scene, progress: bool) -> (Image, RenderStats) {
 
 fn render_in_pool(scene: &Scene, progress: bool, threads: usize) -> (Image, RenderStats) {
     let start = Instant::now();
+    let cache = (scene.settings.method == Method::Cached)
+        .then(|| cached::CachedTracer::fill(scene, progress));
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
     let mut tiles = Vec::new();
@@ -126,7 +137,7 @@ fn render_in_pool(scene: &Scene, progress: bool, threads: usize) -> (Image, Rend
                 normal: vec![Vec3::ZERO; n],
                 invalid: 0,
             };
-            let tracer = Tracer::new(scene);
+            let tracer = Tracer::new(scene, cache.as_ref());
             for j in 0..th {
                 for i in 0..tw {
                     let (px, py) = (x0 + i, y0 + j);
@@ -195,6 +206,11 @@ fn render_in_pool(scene: &Scene, progress: bool, threads: usize) -> (Image, Rend
         samples: w as u64 * h as u64 * spp as u64,
         invalid_samples: invalid,
         threads,
+        cache: cache.as_ref().map(|c| c.finish_stats()),
+        record_positions: cache
+            .as_ref()
+            .map(|c| c.cache.records.iter().map(|r| r.position).collect())
+            .unwrap_or_default(),
     };
     (image, stats)
 }
@@ -265,6 +281,16 @@ pub fn write_outputs(
         crate::film::write_png(&p, image, out.exposure)?;
         written.push(p);
     }
+    if scene.settings.method == Method::Cached && scene.settings.cache.record_image {
+        let stem = out
+            .exr
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let p = out.exr.with_file_name(format!("{stem}_records.png"));
+        crate::film::write_png8(&p, &record_image(scene, image, &stats.record_positions))?;
+        written.push(p);
+    }
     if out.false_colour {
         let stem = out
             .exr
@@ -277,4 +303,23 @@ pub fn write_outputs(
         written.push(p);
     }
     Ok(written)
+}
+
+/// The thesis' diagnostic picture: the render in grey, darkened, with each record's
+/// projected position marked in white.
+pub fn record_image(scene: &Scene, image: &Image, positions: &[Vec3]) -> crate::film::Image8 {
+    let mut img = crate::film::tonemap_srgb8(image, scene.output.exposure);
+    for p in img.pixels.iter_mut() {
+        let g = ((p[0] as u32 + p[1] as u32 + p[2] as u32) / 6) as u8;
+        *p = [g, g, g];
+    }
+    for &x in positions {
+        if let Some((px, py)) = scene.camera.project(x)
+            && (px as usize) < img.width
+            && (py as usize) < img.height
+        {
+            img.set(px as usize, py as usize, [255, 255, 255]);
+        }
+    }
+    img
 }

@@ -30,6 +30,8 @@ pub struct FirstHit {
     pub depth: f32,
     pub albedo: Vec3,
     pub normal: Vec3,
+    /// Position of the path's first scattering vertex (medium or surface), if any.
+    pub vertex: Option<Vec3>,
 }
 
 /// Outcome of tracking a ray segment through the media.
@@ -43,7 +45,7 @@ enum MediumEvent {
 }
 
 /// Relative offset for rays leaving a surface.
-fn surface_epsilon(p: Vec3) -> f32 {
+pub fn surface_epsilon(p: Vec3) -> f32 {
     1e-4 * p.abs().max_element().max(1.0)
 }
 
@@ -237,6 +239,9 @@ impl<'a> PathTracer<'a> {
                 MediumEvent::Absorbed => break,
                 MediumEvent::Scatter { t, medium } => {
                     let x = o + d * t;
+                    if n_total == 0 {
+                        first.vertex = Some(x);
+                    }
                     let g = scene.media[medium].g;
                     let can_continue =
                         n_vol < settings.volume_bounces && n_total < settings.max_bounces;
@@ -309,6 +314,9 @@ impl<'a> PathTracer<'a> {
                         ns = ng;
                     }
                     let x = h.position;
+                    if n_total == 0 {
+                        first.vertex = Some(x);
+                    }
                     let origin = x + ng * surface_epsilon(x);
                     let can_continue =
                         n_surf < settings.surface_bounces && n_total < settings.max_bounces;

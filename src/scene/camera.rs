@@ -110,6 +110,20 @@ impl Camera {
         (self.position, self.direction(i as f32 + dx, j as f32 + dy))
     }
 
+    /// Pixel coordinates (x right, y down, in pixels) of world point `p`, if in front.
+    pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
+        let v = p - self.position;
+        let z = v.dot(self.forward);
+        if z <= 0.0 {
+            return None;
+        }
+        let (w, h) = (self.width as f32, self.height as f32);
+        let sx = v.dot(self.right) / (z * self.tan_half * (w / h));
+        let sy = v.dot(self.upv) / (z * self.tan_half);
+        let (x, y) = ((sx + 1.0) * 0.5 * w, (1.0 - sy) * 0.5 * h);
+        (x >= 0.0 && y >= 0.0).then_some((x, y))
+    }
+
     /// The viewing direction.
     pub fn forward(&self) -> Vec3 {
         self.forward

@@ -40,6 +40,8 @@ pub struct SceneFile {
     pub surfaces: Vec<SurfaceSpec>,
     #[serde(default, rename = "quad")]
     pub quads: Vec<QuadSpec>,
+    /// `[cache]`: settings of `method = "cached"` (see `cache::CacheSettings`).
+    pub cache: Option<crate::cache::CacheSettings>,
 }
 
 /// Pixel filter: `box` (uniform jitter over the pixel, Cycles' BOX) or `point` (pixel centres).
@@ -75,6 +77,8 @@ pub enum Method {
     /// Single-scattering preview by ray marching (no multiple scattering), see
     /// `integrator::single`.
     Single,
+    /// The thesis' volume irradiance cache (`integrator::cached`, settings in `[cache]`).
+    Cached,
 }
 
 /// `[render]`.

@@ -58,6 +58,7 @@ pub struct LightSample {
     pub li: Vec3,
     /// Solid-angle pdf of `wi` (1 for delta lights), not including light selection.
     pub pdf: f32,
+    /// No ray can hit this light (points, spots, delta suns): next-event estimation takes full weight.
     pub delta: bool,
 }
 
@@ -213,12 +214,13 @@ impl Light {
             return None;
         }
         let area = PI * r * r;
+        // The disc cannot be hit by rays, so it has no MIS partner: flagged like a delta light.
         Some(LightSample {
             wi,
             dist,
             li: i / area,
             pdf: dist * dist / (cos_l * area),
-            delta: false,
+            delta: true,
         })
     }
 

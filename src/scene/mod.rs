@@ -71,6 +71,8 @@ pub struct RenderSettings {
     pub step_voxels: f32,
     /// `method = "single"`: shadow-ray march step, voxels.
     pub shadow_step_voxels: f32,
+    /// Settings of the cached method.
+    pub cache: crate::cache::CacheSettings,
 }
 
 /// Where and how to write the result.
@@ -378,6 +380,12 @@ impl Scene {
             volume_bounces: r.volume_bounces.unwrap_or(1024),
             surface_bounces: r.surface_bounces.unwrap_or(1024),
             threads: r.threads,
+            cache: {
+                let c = spec.cache.clone().unwrap_or_default();
+                c.validate()
+                    .map_err(|m| invalid(source, format!("cache.{m}")))?;
+                c
+            },
             step_voxels,
             shadow_step_voxels,
         };
@@ -470,7 +478,7 @@ impl Scene {
         };
         check_camera_outside_solids(source, &camera, &surfaces)?;
 
-        Ok(Scene {
+        let scene = Scene {
             camera,
             media,
             lights,
@@ -478,7 +486,12 @@ impl Scene {
             settings,
             output,
             warnings,
-        })
+        };
+        if scene.settings.method == Method::Cached {
+            crate::integrator::cached::CachedTracer::check(&scene)
+                .map_err(|m| invalid(source, m))?;
+        }
+        Ok(scene)
     }
 
     fn build_medium(

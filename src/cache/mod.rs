@@ -1,0 +1,226 @@
+//! The thesis' irradiance-cache machinery for volumes (METHOD.md §3): records
+//! with adaptive 18-axis zones ([`zone`], [`record`]), equivalent point sources and
+//! second-order fits ([`sources`]), the record tree ([`tree`]) and ray coverage by
+//! dichotomic zone intersection with trapezoid integration ([`coverage`]).
+//! The fill and render passes that use it live in `integrator::cached`.
+
+pub mod coverage;
+pub mod record;
+pub mod sources;
+pub mod tree;
+pub mod zone;
+
+pub use record::{VolumeRecord, ZoneShape};
+
+use glam::Vec3;
+use tree::SphereTree;
+
+/// Records and their tree.
+#[derive(Clone, Debug, Default)]
+pub struct VolumeCache {
+    pub records: Vec<VolumeRecord>,
+    tree: SphereTree,
+}
+
+impl VolumeCache {
+    /// Adds records and rebuilds the tree.
+    pub fn extend(&mut self, new: impl IntoIterator<Item = VolumeRecord>) {
+        self.records.extend(new);
+        let c: Vec<Vec3> = self.records.iter().map(|r| r.position).collect();
+        let r: Vec<f32> = self.records.iter().map(|r| r.max_length).collect();
+        self.tree = SphereTree::build(&c, &r);
+    }
+
+    /// Interpolated E_4π at `p`: `Σ w_R E_R(p) / Σ w_R` over records whose zone
+    /// contains p; `None` when no zone does.
+    pub fn interpolate(&self, p: Vec3) -> Option<Vec3> {
+        let mut sw = 0.0f32;
+        let mut se = Vec3::ZERO;
+        self.tree.point(p, |i| {
+            if let Some((w, e)) = self.records[i as usize].lookup(p) {
+                let w = w.min(1e6);
+                sw += w;
+                se += w * e;
+            }
+        });
+        (sw > 0.0).then(|| se / sw)
+    }
+
+    /// Indices of the records whose zone contains `p` (via the tree).
+    pub fn covering(&self, p: Vec3) -> Vec<u32> {
+        let mut v = Vec::new();
+        self.tree.point(p, |i| {
+            if self.records[i as usize].contains(p) {
+                v.push(i)
+            }
+        });
+        v.sort_unstable();
+        v
+    }
+
+    /// Sorted disjoint intervals of `[t0, t1]` (ray `o + t d`, unit d) covered by zones:
+    /// for each record whose bounding sphere the ray crosses, the dichotomic zone interval.
+    pub fn covered(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, bisections: u32) -> Vec<(f32, f32)> {
+        let mut spans = Vec::new();
+        self.tree.segment(o, d, t0, t1, |i| {
+            let r = &self.records[i as usize];
+            if let Some((a, b)) = coverage::sphere_span(o, d, r.position, r.max_length, t0, t1)
+                && let Some(iv) =
+                    coverage::dichotomic_interval(a, b, bisections, |t| r.contains(o + d * t))
+            {
+                spans.push(iv);
+            }
+        });
+        coverage::union(spans)
+    }
+
+    /// Records whose bounding sphere the segment crosses (via the tree), sorted.
+    pub fn crossing(&self, o: Vec3, d: Vec3, t0: f32, t1: f32) -> Vec<u32> {
+        let mut v = Vec::new();
+        self.tree.segment(o, d, t0, t1, |i| {
+            let r = &self.records[i as usize];
+            if coverage::sphere_span(o, d, r.position, r.max_length, t0, t1).is_some() {
+                v.push(i)
+            }
+        });
+        v.sort_unstable();
+        v
+    }
+}
+
+/// How the cached method integrates along camera rays.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integration {
+    /// Interpolate only L_i from the records; integrate T σ_s at voxel resolution (default:
+    /// heterogeneous smoke varies at voxel scale, where sparse control points fail).
+    #[default]
+    Voxel,
+    /// The thesis' trapezoid rule on T σ_s L_i at the entry, middle and exit of each covered interval.
+    Trapezoid,
+}
+
+/// Where the direct light of point, spot and sun lights comes from in the cached method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DirectLight {
+    /// Stored in the records with the indirect light (the thesis' volume records).
+    Records,
+    /// Computed exactly at every integration point (records hold indirect light only, as
+    /// the MDIC/HMDIC surface baselines do): sharp smoke self-shadowing and point lights in
+    /// the smoke, at the cost of one shadow march per light per point. The default: on the
+    /// Mantaflow frame it halves the cache's error and needs half the records.
+    #[default]
+    Exact,
+}
+
+/// `[cache]`: settings of `method = "cached"`, with the defaults used when absent.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CacheSettings {
+    /// Records created per ray per fill iteration (the thesis' n).
+    pub records_per_step: usize,
+    /// Fill iterations per ray (Algorithm 1's loop), at most.
+    pub max_iterations: usize,
+    /// Stop filling a ray when its estimate changes by at most this fraction.
+    pub variability: f32,
+    /// Bisections of the dichotomic zone search.
+    pub bisections: u32,
+    /// Stratified sphere directions per record (each one path).
+    pub directions: usize,
+    /// Interpolation-error threshold ρ of the axis shortening.
+    pub threshold: f32,
+    /// Halvings of an axis, at most.
+    pub max_halvings: u32,
+    /// Longest axis before shortening, in voxels of the density grid.
+    pub max_radius_voxels: f32,
+    /// Stop creating records beyond this count.
+    pub max_records: usize,
+    pub zone: ZoneShape,
+    pub integration: Integration,
+    pub direct: DirectLight,
+    /// Write an image of the record positions projected on the view (`*_records.png`).
+    pub record_image: bool,
+}
+
+impl Default for CacheSettings {
+    fn default() -> Self {
+        Self {
+            records_per_step: 2,
+            max_iterations: 4,
+            variability: 0.05,
+            bisections: 5,
+            directions: 128,
+            threshold: 0.05,
+            max_halvings: 4,
+            max_radius_voxels: 6.0,
+            max_records: 50_000,
+            zone: ZoneShape::Adaptive,
+            integration: Integration::Voxel,
+            direct: DirectLight::Exact,
+            record_image: false,
+        }
+    }
+}
+
+impl CacheSettings {
+    /// Checks ranges; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let checks: [(&str, bool, String); 8] = [
+            (
+                "records_per_step",
+                (1..=64).contains(&self.records_per_step),
+                self.records_per_step.to_string(),
+            ),
+            (
+                "max_iterations",
+                (1..=64).contains(&self.max_iterations),
+                self.max_iterations.to_string(),
+            ),
+            (
+                "variability",
+                self.variability.is_finite() && self.variability > 0.0,
+                self.variability.to_string(),
+            ),
+            (
+                "bisections",
+                self.bisections <= 30,
+                self.bisections.to_string(),
+            ),
+            (
+                "directions",
+                (1..=1_000_000).contains(&self.directions),
+                self.directions.to_string(),
+            ),
+            (
+                "threshold",
+                self.threshold.is_finite() && self.threshold > 0.0,
+                self.threshold.to_string(),
+            ),
+            (
+                "max_radius_voxels",
+                self.max_radius_voxels.is_finite()
+                    && self.max_radius_voxels > 0.0
+                    && self.max_radius_voxels <= 1e4,
+                self.max_radius_voxels.to_string(),
+            ),
+            (
+                "max_records",
+                (1..=50_000_000).contains(&self.max_records),
+                self.max_records.to_string(),
+            ),
+        ];
+        for (key, ok, got) in checks {
+            if !ok {
+                return Err(format!("{key} is out of range (got {got})"));
+            }
+        }
+        if self.max_halvings > 16 {
+            return Err(format!(
+                "max_halvings is out of range (got {})",
+                self.max_halvings
+            ));
+        }
+        Ok(())
+    }
+}

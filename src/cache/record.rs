@@ -1,0 +1,147 @@
+//! A volume record: scalar irradiance E_4π at a point with its 18-axis zone and
+//! per-axis second-order fits, and how it is shaped from its equivalent sources.
+
+use super::sources;
+use super::zone::{self, AXES, AXIS_DIRECTIONS};
+use crate::surface::luminance;
+use glam::Vec3;
+
+/// The shape of a record's zone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZoneShape {
+    /// The thesis' 18 axes, each shortened on its own.
+    #[default]
+    Adaptive,
+    /// Classic baseline: a sphere of radius min_k d_k (minimum distance), shortened as one.
+    Spherical,
+}
+
+/// A volume irradiance record.
+#[derive(Clone, Debug)]
+pub struct VolumeRecord {
+    pub position: Vec3,
+    /// E_4π (RGB), W/m².
+    pub irradiance: Vec3,
+    pub lengths: [f32; AXES],
+    pub max_length: f32,
+    pub g1: [Vec3; AXES],
+    pub g2: [Vec3; AXES],
+}
+
+/// Relative difference of two RGB values by luminance.
+fn rel_err(fit: Vec3, truth: Vec3) -> f32 {
+    let t = luminance(truth).abs();
+    let f = luminance(fit);
+    (f - t).abs() / t.max(1e-12)
+}
+
+impl VolumeRecord {
+    /// Shapes a record from its sources: axis k starts at `initial[k]` and is halved
+    /// (at most `max_halvings` times) while the second-order fit from d/2 and d misses
+    /// the equivalent-source value at d/4 or 3d/4 by more than `threshold` (relative,
+    /// luminance). Spherical zones use one length for all axes, min of `initial`, shortened
+    /// until every axis passes.
+    /// `e_at(p)` re-estimates E at p (equivalent sources, and exact transmittance for
+    /// delta lights).
+    pub fn shape(
+        position: Vec3,
+        irradiance: Vec3,
+        e_at: impl Fn(Vec3) -> Vec3,
+        initial: [f32; AXES],
+        threshold: f32,
+        max_halvings: u32,
+        shape: ZoneShape,
+    ) -> VolumeRecord {
+        let e_at = |k: usize, d: f32| e_at(position + AXIS_DIRECTIONS[k] * d);
+        let axis_ok = |k: usize, d: f32| -> (bool, Vec3, Vec3) {
+            let (ea, eb) = (e_at(k, 0.5 * d), e_at(k, d));
+            let (g1, g2) = sources::fit(irradiance, ea, eb, d);
+            let ok = [0.25f32, 0.75].iter().all(|&f| {
+                let truth = e_at(k, f * d);
+                rel_err(sources::eval_fit(irradiance, g1, g2, f * d), truth) <= threshold
+            });
+            (ok, g1, g2)
+        };
+        let mut lengths = initial;
+        let mut g1 = [Vec3::ZERO; AXES];
+        let mut g2 = [Vec3::ZERO; AXES];
+        match shape {
+            ZoneShape::Adaptive => {
+                for k in 0..AXES {
+                    let mut d = lengths[k];
+                    for h in 0..=max_halvings {
+                        let (ok, a, b) = axis_ok(k, d);
+                        g1[k] = a;
+                        g2[k] = b;
+                        if ok {
+                            break;
+                        }
+                        if h == max_halvings {
+                            // The fit is not trusted even at the shortest length: hold E constant.
+                            g1[k] = Vec3::ZERO;
+                            g2[k] = Vec3::ZERO;
+                            break;
+                        }
+                        d *= 0.5;
+                    }
+                    lengths[k] = d;
+                }
+            }
+            ZoneShape::Spherical => {
+                let mut d = initial.iter().copied().fold(f32::INFINITY, f32::min);
+                for h in 0..=max_halvings {
+                    let mut all = true;
+                    for k in 0..AXES {
+                        let (ok, a, b) = axis_ok(k, d);
+                        g1[k] = a;
+                        g2[k] = b;
+                        all &= ok;
+                    }
+                    if all || h == max_halvings {
+                        break;
+                    }
+                    d *= 0.5;
+                }
+                lengths = [d; AXES];
+            }
+        }
+        let max_length = lengths.iter().copied().fold(0.0, f32::max);
+        VolumeRecord {
+            position,
+            irradiance,
+            lengths,
+            max_length,
+            g1,
+            g2,
+        }
+    }
+
+    /// `Some((w, E))` when `p` is inside the zone: the weight `|RP'|/|RP| − 1` and the
+    /// barycentric blend of the three axes' fits, each evaluated at the same relative
+    /// position `|RP|/|RP'|` of its own length.
+    #[inline]
+    pub fn lookup(&self, p: Vec3) -> Option<(f32, Vec3)> {
+        let rp = p - self.position;
+        let (w, b) = zone::weight(&self.lengths, self.max_length, rp)?;
+        let rel = rp.length() / b.distance.max(1e-12);
+        let mut e = Vec3::ZERO;
+        for i in 0..3 {
+            let k = b.axes[i];
+            e += b.bary[i]
+                * sources::eval_fit(
+                    self.irradiance,
+                    self.g1[k],
+                    self.g2[k],
+                    rel * self.lengths[k],
+                );
+        }
+        Some((w, e))
+    }
+
+    /// Whether `p` is inside the zone.
+    #[inline]
+    pub fn contains(&self, p: Vec3) -> bool {
+        zone::weight(&self.lengths, self.max_length, p - self.position).is_some()
+    }
+}

@@ -1,0 +1,146 @@
+//! A binary tree over records' bounding spheres (centre, radius = longest axis).
+//!
+//! Nodes split, once over capacity, on the x, y or z coordinate (at the node box's
+//! centre) that gives the most balanced halves, as the thesis describes; a split that
+//! leaves one side empty falls back to the median of the widest axis.
+
+use glam::Vec3;
+
+const LEAF: usize = 8;
+
+#[derive(Clone, Debug)]
+enum Node {
+    Leaf {
+        lo: Vec3,
+        hi: Vec3,
+        items: Vec<u32>,
+    },
+    Inner {
+        lo: Vec3,
+        hi: Vec3,
+        children: [Box<Node>; 2],
+    },
+}
+
+/// The tree; it stores indices into the caller's record list.
+#[derive(Clone, Debug, Default)]
+pub struct SphereTree {
+    root: Option<Node>,
+}
+
+fn bounds(items: &[u32], c: &[Vec3], r: &[f32]) -> (Vec3, Vec3) {
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    for &i in items {
+        lo = lo.min(c[i as usize] - Vec3::splat(r[i as usize]));
+        hi = hi.max(c[i as usize] + Vec3::splat(r[i as usize]));
+    }
+    (lo, hi)
+}
+
+fn build(mut items: Vec<u32>, c: &[Vec3], r: &[f32]) -> Node {
+    let (lo, hi) = bounds(&items, c, r);
+    if items.len() <= LEAF {
+        return Node::Leaf { lo, hi, items };
+    }
+    let mid = (lo + hi) * 0.5;
+    let mut best = (usize::MAX, 0usize);
+    for a in 0..3 {
+        let left = items.iter().filter(|&&i| c[i as usize][a] < mid[a]).count();
+        let imbalance = left.abs_diff(items.len() - left);
+        if left > 0 && left < items.len() && imbalance < best.0 {
+            best = (imbalance, a);
+        }
+    }
+    let (left, right): (Vec<u32>, Vec<u32>) = if best.0 != usize::MAX {
+        let a = best.1;
+        items.iter().partition(|&&i| c[i as usize][a] < mid[a])
+    } else {
+        let ext = hi - lo;
+        let a = if ext.x >= ext.y && ext.x >= ext.z {
+            0
+        } else if ext.y >= ext.z {
+            1
+        } else {
+            2
+        };
+        items.sort_by(|&x, &y| {
+            c[x as usize][a]
+                .total_cmp(&c[y as usize][a])
+                .then(x.cmp(&y))
+        });
+        let right = items.split_off(items.len() / 2);
+        (items, right)
+    };
+    Node::Inner {
+        lo,
+        hi,
+        children: [Box::new(build(left, c, r)), Box::new(build(right, c, r))],
+    }
+}
+
+/// Parametric overlap of the segment `o + t d`, t ∈ [t0, t1], with box [lo, hi].
+#[inline]
+fn segment_hits_box(o: Vec3, inv_d: Vec3, t0: f32, t1: f32, lo: Vec3, hi: Vec3) -> bool {
+    let a = (lo - o) * inv_d;
+    let b = (hi - o) * inv_d;
+    let tmin = a.min(b).max_element().max(t0);
+    let tmax = a.max(b).min_element().min(t1);
+    tmin <= tmax
+}
+
+impl SphereTree {
+    /// Builds the tree over spheres (centres `c`, radii `r`).
+    pub fn build(c: &[Vec3], r: &[f32]) -> Self {
+        if c.is_empty() {
+            return Self { root: None };
+        }
+        Self {
+            root: Some(build((0..c.len() as u32).collect(), c, r)),
+        }
+    }
+
+    /// Calls `f(i)` for every sphere whose box the segment crosses (candidates; the
+    /// caller tests the sphere itself).
+    pub fn segment(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, mut f: impl FnMut(u32)) {
+        let Some(root) = &self.root else { return };
+        let inv = Vec3::new(1.0 / d.x, 1.0 / d.y, 1.0 / d.z);
+        let mut stack = vec![root];
+        while let Some(n) = stack.pop() {
+            match n {
+                Node::Leaf { lo, hi, items } => {
+                    if segment_hits_box(o, inv, t0, t1, *lo, *hi) {
+                        items.iter().for_each(|&i| f(i));
+                    }
+                }
+                Node::Inner { lo, hi, children } => {
+                    if segment_hits_box(o, inv, t0, t1, *lo, *hi) {
+                        stack.push(&children[0]);
+                        stack.push(&children[1]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Calls `f(i)` for every sphere whose box contains `p` (candidates).
+    pub fn point(&self, p: Vec3, mut f: impl FnMut(u32)) {
+        let Some(root) = &self.root else { return };
+        let mut stack = vec![root];
+        while let Some(n) = stack.pop() {
+            let (lo, hi) = match n {
+                Node::Leaf { lo, hi, .. } | Node::Inner { lo, hi, .. } => (*lo, *hi),
+            };
+            if p.cmplt(lo).any() || p.cmpgt(hi).any() {
+                continue;
+            }
+            match n {
+                Node::Leaf { items, .. } => items.iter().for_each(|&i| f(i)),
+                Node::Inner { children, .. } => {
+                    stack.push(&children[0]);
+                    stack.push(&children[1]);
+                }
+            }
+        }
+    }
+}

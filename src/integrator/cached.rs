@@ -1,0 +1,602 @@
+//! `method = "cached"`: the thesis' volume irradiance cache (METHOD.md §3).
+//!
+//! **Fill pass** (Algorithm 1, batch-synchronous so that it is parallel and
+//! deterministic): pixel-centre rays in coarse-to-fine order (every 16th pixel, then
+//! 8th, 4th, 2nd, all), in chunks of 512 rays. For each ray crossing a medium on
+//! [x_e, x_s]: collect the zones it crosses (bounding sphere + dichotomic search);
+//! if parts are uncovered, propose `n` new records there, placed with density ∝
+//! `T(x_e, x) σ_s(x)` over the uncovered parts (METHOD.md's proposed importance: an
+//! interval's expected contribution to the pixel); repeat until the ray's estimate
+//! `∫ T σ_s L_i` changes by at most `variability` (relative) or the ray is covered.
+//! Proposals of a chunk are created in parallel, each record with its own random
+//! stream (seed, record index), appended in ray order, then the tree is rebuilt.
+//!
+//! **Records**: E_4π from (a) every delta light (point, spot, sun) with its
+//! transmittance (voxel-step quadrature) and (b) `directions` stratified uniform
+//! sphere directions, each one path of the reference path tracer (so multiple
+//! scattering, surfaces and non-delta lights are included): `E = Σ e_i`,
+//! `e_i = 4π L_i / N`. Each contribution becomes an equivalent source; axes start at
+//! the distance to surfaces along them (capped at `max_radius_voxels`) and are halved
+//! by the interpolation-error test.
+//!
+//! **Render pass**: per sample, `L = ∫ T (σ_s E/4π + ε) dx + T(x_e, x_s) L_behind`, with
+//! E interpolated from the records (0 where no zone covers the point, as the thesis),
+//! integrated at voxel resolution (default) or by the trapezoid rule on control points
+//! (entry, middle, exit of each covered interval). The surface behind is shaded by the
+//! path tracer's estimator (correct, slower) until the surface cache exists.
+//!
+//! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
+//! is refused with a message (use `method = "path"`).
+
+use super::path::{FirstHit, PathTracer, surface_epsilon};
+use crate::cache::{
+    CacheSettings, DirectLight, Integration, VolumeCache, VolumeRecord, coverage, sources::Source,
+    zone,
+};
+use crate::sampling::{Rng, uniform_sphere};
+use crate::scene::{Light, Scene};
+use crate::surface::luminance;
+use glam::Vec3;
+use rayon::prelude::*;
+use std::f32::consts::PI;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Path vertices closer than this many voxels to a record are held constant in its
+/// equivalent-source model (their 1/d² would dominate the fits).
+const NEAR_SOURCE_VOXELS: f32 = 2.0;
+
+/// Figures about the cache.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct CacheStats {
+    pub records: usize,
+    /// Proposals dropped because `max_records` was reached.
+    pub rejected: usize,
+    pub fill_rays: usize,
+    pub fill_seconds: f64,
+    pub lookups: u64,
+    /// Lookups that no zone covered (integrated as 0).
+    pub uncovered_lookups: u64,
+}
+
+/// One step of a ray's voxel-step profile, coefficients held at the step's midpoint.
+#[derive(Clone, Copy, Debug)]
+struct ProfilePoint {
+    /// Midpoint of the step.
+    x: Vec3,
+    t: f32,
+    dt: f32,
+    /// `∫_step T(x_e, x) dx` per channel, exact for constant coefficients:
+    /// `T(x_e, step start) · (1 − e^{−σ_t dt})/σ_t` (→ `T·dt` as σ_t → 0).
+    tr: Vec3,
+    sigma_s: Vec3,
+    emission: Vec3,
+}
+
+/// The cached method over one scene, after its fill pass.
+pub struct CachedTracer<'a> {
+    scene: &'a Scene,
+    path: PathTracer<'a>,
+    pub cache: VolumeCache,
+    pub settings: CacheSettings,
+    bounds: Option<(Vec3, Vec3)>,
+    /// World step of the voxel-resolution marches.
+    step: f32,
+    lookups: AtomicU64,
+    uncovered: AtomicU64,
+    pub stats: CacheStats,
+}
+
+impl<'a> CachedTracer<'a> {
+    /// Checks that the scene suits the method.
+    pub fn check(scene: &Scene) -> Result<(), String> {
+        if let Some(m) = scene.media.iter().find(|m| m.g != 0.0) {
+            return Err(format!(
+                "{}: method \"cached\" stores scalar irradiance and needs an isotropic medium (anisotropy = 0, got {}); use method = \"path\"",
+                m.name, m.g
+            ));
+        }
+        Ok(())
+    }
+
+    /// Builds the tracer and runs the fill pass.
+    pub fn fill(scene: &'a Scene, progress: bool) -> Self {
+        let start = Instant::now();
+        let mut bounds: Option<(Vec3, Vec3)> = None;
+        for m in &scene.media {
+            if let Some((a, b)) = m.world_bounds() {
+                bounds = Some(match bounds {
+                    None => (a, b),
+                    Some((lo, hi)) => (lo.min(a), hi.max(b)),
+                });
+            }
+        }
+        let step = scene
+            .media
+            .iter()
+            .map(|m| m.density.transform().voxel_size().min_element() as f32)
+            .fold(f32::INFINITY, f32::min);
+        let mut t = CachedTracer {
+            scene,
+            path: PathTracer::new(scene),
+            cache: VolumeCache::default(),
+            settings: scene.settings.cache.clone(),
+            bounds,
+            step: if step.is_finite() { step } else { 1.0 },
+            lookups: AtomicU64::new(0),
+            uncovered: AtomicU64::new(0),
+            stats: CacheStats::default(),
+        };
+        if bounds.is_some() {
+            t.run_fill(progress);
+        }
+        t.stats.records = t.cache.records.len();
+        t.stats.fill_seconds = start.elapsed().as_secs_f64();
+        t
+    }
+
+    /// `[t_e, t_s]`: the part of `(0, t_max)` inside the media's bounding box.
+    fn medium_span(&self, o: Vec3, d: Vec3, t_max: f32) -> Option<(f32, f32)> {
+        let (lo, hi) = self.bounds?;
+        let inv = Vec3::ONE / d;
+        let a = (lo - o) * inv;
+        let b = (hi - o) * inv;
+        let t0 = a.min(b).max_element().max(0.0);
+        let t1 = a.max(b).min_element().min(t_max);
+        (t0 < t1).then_some((t0, t1))
+    }
+
+    /// Optical depth of all media along `[0, t]` (t clipped to the media box), by the
+    /// midpoint rule at one point per voxel.
+    fn tau(&self, o: Vec3, d: Vec3, t: f32) -> (f32, f32) {
+        let Some((a, b)) = self.medium_span(o, d, t) else {
+            return (0.0, t.min(1e30));
+        };
+        let mut tau = 0.0;
+        for m in &self.scene.media {
+            tau += luminance(m.optical_depth(o, d, a, b, 1.0));
+        }
+        (tau, if t.is_finite() { t } else { b })
+    }
+
+    /// Voxel-step profile of `[t_e, t_s]` starting at offset `u` ∈ [0, 1) of a step, and
+    /// the transmittance through the whole span.
+    fn profile(&self, o: Vec3, d: Vec3, te: f32, ts: f32, u: f32) -> (Vec<ProfilePoint>, Vec3) {
+        let h = self.step;
+        let mut pts = Vec::with_capacity(((ts - te) / h) as usize + 2);
+        let mut tr = Vec3::ONE;
+        let mut t0 = te;
+        let mut t1 = (te + u * h).min(ts);
+        if t1 <= t0 {
+            t1 = (te + h).min(ts);
+        }
+        loop {
+            let dt = t1 - t0;
+            if dt > 0.0 {
+                let t = 0.5 * (t0 + t1);
+                let x = o + d * t;
+                let (mut st, mut ss, mut em) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
+                for m in &self.scene.media {
+                    let c = m.coefficients(x);
+                    st += c.sigma_a + c.sigma_s;
+                    ss += c.sigma_s;
+                    em += c.emission;
+                }
+                let step_tr = (-st * dt).exp();
+                let integral = Vec3::select(
+                    st.cmpgt(Vec3::splat(1e-6)),
+                    (Vec3::ONE - step_tr) / st,
+                    Vec3::splat(dt),
+                );
+                pts.push(ProfilePoint {
+                    x,
+                    t,
+                    dt,
+                    tr: tr * integral,
+                    sigma_s: ss,
+                    emission: em,
+                });
+                tr *= step_tr;
+            }
+            if t1 >= ts {
+                break;
+            }
+            t0 = t1;
+            t1 = (t1 + h).min(ts);
+        }
+        (pts, tr)
+    }
+
+    /// Interpolated E_4π at x, counting lookups.
+    fn irradiance_at(&self, x: Vec3) -> Vec3 {
+        self.lookups.fetch_add(1, Ordering::Relaxed);
+        match self.cache.interpolate(x) {
+            Some(e) => e,
+            None => {
+                self.uncovered.fetch_add(1, Ordering::Relaxed);
+                Vec3::ZERO
+            }
+        }
+    }
+
+    /// `∫ T σ_s E/(4π)` over a profile with the current records (0 where uncovered).
+    fn estimate(&self, pts: &[ProfilePoint]) -> Vec3 {
+        pts.iter()
+            .filter(|p| p.sigma_s != Vec3::ZERO)
+            .map(|p| {
+                let e = self.cache.interpolate(p.x).unwrap_or(Vec3::ZERO);
+                p.tr * p.sigma_s * e / (4.0 * PI)
+            })
+            .sum()
+    }
+
+    fn run_fill(&mut self, progress: bool) {
+        let cam = &self.scene.camera;
+        let (w, h) = (cam.width, cam.height);
+        let mut levels: Vec<Vec<(u32, u32)>> = Vec::new();
+        for s in [16u32, 8, 4, 2, 1] {
+            let mut v = Vec::new();
+            for j in (0..h).step_by(s as usize) {
+                for i in (0..w).step_by(s as usize) {
+                    let coarser = s < 16 && i % (2 * s) == 0 && j % (2 * s) == 0;
+                    if !coarser {
+                        v.push((i, j));
+                    }
+                }
+            }
+            levels.push(v);
+        }
+        let total: usize = levels.iter().map(Vec::len).sum();
+        let bar = if progress {
+            let b = indicatif::ProgressBar::new(total as u64);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} filling cache [{bar:40}] {percent:>3}% rays {pos}/{len} · {msg} · ETA {eta}")
+                    .expect("valid template")
+                    .progress_chars("=> "),
+            );
+            b
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        let seed = self.scene.settings.seed;
+        for level in levels {
+            for chunk in level.chunks(512) {
+                self.fill_chunk(chunk, seed);
+                bar.inc(chunk.len() as u64);
+                bar.set_message(format!("{} records", self.cache.records.len()));
+                self.stats.fill_rays += chunk.len();
+            }
+        }
+        bar.finish_and_clear();
+    }
+
+    fn fill_chunk(&mut self, chunk: &[(u32, u32)], seed: u64) {
+        let cam = &self.scene.camera;
+        let s = self.settings.clone();
+        struct RayState {
+            o: Vec3,
+            d: Vec3,
+            pixel: u64,
+            pts: Vec<ProfilePoint>,
+            prev: Option<f32>,
+            active: bool,
+        }
+        let mut rays: Vec<RayState> = chunk
+            .par_iter()
+            .filter_map(|&(i, j)| {
+                let o = cam.position;
+                let d = cam.direction(i as f32 + 0.5, j as f32 + 0.5);
+                let t_max = self
+                    .scene
+                    .surfaces
+                    .closest_hit(o, d, 0.0, f32::INFINITY)
+                    .map_or(f32::INFINITY, |h| h.t);
+                let (te, ts) = self.medium_span(o, d, t_max)?;
+                let (pts, _) = self.profile(o, d, te, ts, 0.5);
+                pts.iter()
+                    .any(|p| p.sigma_s != Vec3::ZERO)
+                    .then_some(RayState {
+                        o,
+                        d,
+                        pixel: j as u64 * cam.width as u64 + i as u64,
+                        pts,
+                        prev: None,
+                        active: true,
+                    })
+            })
+            .collect();
+        for it in 0..s.max_iterations {
+            let proposals: Vec<(usize, Vec<Vec3>)> = rays
+                .par_iter()
+                .enumerate()
+                .filter(|(_, r)| r.active)
+                .map(|(k, r)| {
+                    let (te, ts) = (
+                        r.pts[0].t - 0.5 * r.pts[0].dt,
+                        r.pts.last().map_or(0.0, |p| p.t + 0.5 * p.dt),
+                    );
+                    let covered = self.cache.covered(r.o, r.d, te, ts, s.bisections);
+                    let uncovered = coverage::complement(&covered, te, ts);
+                    let est = luminance(self.estimate(&r.pts));
+                    let converged = r
+                        .prev
+                        .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
+                    if uncovered.is_empty() || converged {
+                        return (k, Vec::new());
+                    }
+                    // Importance: T σ_s over profile points in uncovered parts.
+                    let in_unc = |t: f32| uncovered.iter().any(|&(a, b)| t >= a && t <= b);
+                    let weights: Vec<f32> = r
+                        .pts
+                        .iter()
+                        .map(|p| {
+                            if in_unc(p.t) {
+                                luminance(p.tr * p.sigma_s)
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect();
+                    let total: f32 = weights.iter().sum();
+                    if total <= 0.0 {
+                        return (k, Vec::new());
+                    }
+                    let mut rng = Rng::for_sample(seed ^ 0x000F_111C_AC4E, r.pixel, it as u64);
+                    let mut out = Vec::with_capacity(s.records_per_step);
+                    for _ in 0..s.records_per_step {
+                        let mut u = rng.uniform() * total;
+                        let mut idx = weights.len() - 1;
+                        for (n, wgt) in weights.iter().enumerate() {
+                            if u < *wgt {
+                                idx = n;
+                                break;
+                            }
+                            u -= wgt;
+                        }
+                        let p = r.pts[idx];
+                        let t = p.t + (rng.uniform() - 0.5) * p.dt;
+                        out.push(r.o + r.d * t);
+                    }
+                    (k, out)
+                })
+                .collect();
+            let mut positions = Vec::new();
+            for (k, props) in &proposals {
+                if props.is_empty() {
+                    rays[*k].active = false;
+                } else {
+                    rays[*k].prev = Some(luminance(self.estimate(&rays[*k].pts)));
+                    positions.extend_from_slice(props);
+                }
+            }
+            if positions.is_empty() {
+                break;
+            }
+            let room = s.max_records.saturating_sub(self.cache.records.len());
+            if positions.len() > room {
+                self.stats.rejected += positions.len() - room;
+                positions.truncate(room);
+            }
+            let base = self.cache.records.len() as u64;
+            let new: Vec<VolumeRecord> = positions
+                .par_iter()
+                .enumerate()
+                .map(|(n, &x)| self.create_record(x, seed, base + n as u64))
+                .collect();
+            self.cache.extend(new);
+            if self.cache.records.len() >= s.max_records {
+                break;
+            }
+        }
+    }
+
+    /// Length of the media box along `o + t d` from `o` (0 when outside).
+    fn exit_distance(&self, o: Vec3, d: Vec3) -> f32 {
+        self.medium_span(o, d, f32::INFINITY)
+            .map_or(0.0, |(_, b)| b)
+    }
+
+    /// Computes one record at `x`: its estimate, equivalent sources and zone.
+    pub fn create_record(&self, x: Vec3, seed: u64, index: u64) -> VolumeRecord {
+        let scene = self.scene;
+        let s = &self.settings;
+        let mut rng = Rng::for_sample(seed ^ 0x05EC_04D5, u64::MAX - 7, index);
+        let mut srcs: Vec<Source> = Vec::new();
+        let mut e = Vec3::ZERO;
+        // (a) Delta lights, with their exact transmittance (also when shaping the zone:
+        // self-shadowing of smoke varies at voxel scale, which average extinction misses).
+        let with_direct = s.direct == DirectLight::Records;
+        let direct = |p: Vec3, rng: &mut Rng| {
+            if with_direct {
+                self.direct(p, rng)
+            } else {
+                Vec3::ZERO
+            }
+        };
+        e += direct(x, &mut rng);
+        // (b) Stratified directions, one reference path each.
+        // Stratified: `rows` bands of u2, each cut into its own number of cells of u1 (the
+        // last band may hold fewer); each sample weighs 4π/(rows·cells in its band), so
+        // the weights sum to 4π and the estimate stays unbiased for any N.
+        let n = s.directions.max(1);
+        let side = (n as f32).sqrt().ceil() as usize;
+        let rows = n.div_ceil(side);
+        for k in 0..n {
+            let (a, b) = (k % side, k / side);
+            let cells = side.min(n - b * side);
+            let weight = 4.0 * PI / (rows * cells) as f32;
+            let u1 = ((a as f32) + rng.uniform()) / cells as f32;
+            let u2 = ((b as f32 + rng.uniform()) / rows as f32).min(0.999_999);
+            let w = uniform_sphere(u1, u2);
+            let (l, first, _) = self.path.radiance(x, w, &mut rng, false);
+            if !l.is_finite() || l == Vec3::ZERO {
+                continue;
+            }
+            let ek = l * weight;
+            e += ek;
+            match first.vertex {
+                Some(v) if (v - x).length() < NEAR_SOURCE_VOXELS * self.step => {
+                    srcs.push(Source::Constant { irradiance: ek })
+                }
+                Some(v) => {
+                    let dist = (v - x).length();
+                    let (tau, _) = self.tau(x, w, dist);
+                    srcs.push(Source::near(x, v, ek, tau / dist.max(1e-6)));
+                }
+                None => {
+                    let len = self.exit_distance(x, w);
+                    let (tau, _) = self.tau(x, w, len);
+                    srcs.push(Source::Distant {
+                        direction: w,
+                        irradiance: ek,
+                        kappa: tau / len.max(1e-6),
+                    });
+                }
+            }
+        }
+        // Initial axes: distance to surfaces along each axis, capped by max_radius and by
+        // half the distance to every point or spot light (a zone never reaches a light,
+        // so 1/d² varies by at most 4× across it).
+        let mut cap = s.max_radius_voxels * self.step;
+        for light in &scene.lights.lights {
+            if let Light::Point { position, .. } | Light::Spot { position, .. } = light {
+                cap = cap.min(0.5 * (*position - x).length());
+            }
+        }
+        let mut initial = [cap; zone::AXES];
+        for (k, len) in initial.iter_mut().enumerate() {
+            if let Some(h) = scene
+                .surfaces
+                .closest_hit(x, zone::AXIS_DIRECTIONS[k], 0.0, cap)
+            {
+                *len = h.t.max(0.25 * self.step).min(cap);
+            }
+        }
+        let e_at = |p: Vec3| {
+            let mut r = Rng::new(index);
+            direct(p, &mut r) + crate::cache::sources::irradiance(&srcs, x, p)
+        };
+        VolumeRecord::shape(x, e, e_at, initial, s.threshold, s.max_halvings, s.zone)
+    }
+
+    /// Irradiance E_4π at `p` from the point, spot and delta-sun lights, with exact
+    /// (voxel-step quadrature) transmittance and surface occlusion.
+    fn direct(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
+        let scene = self.scene;
+        let mut sum = Vec3::ZERO;
+        for light in scene.lights.lights.iter().filter(|l| l.is_delta()) {
+            let Some(ls) = light.sample(p, &scene.surfaces, rng) else {
+                continue;
+            };
+            let t_occ = if ls.dist.is_finite() {
+                ls.dist * (1.0 - 1e-4)
+            } else {
+                f32::INFINITY
+            };
+            if scene.surfaces.occluded(p, ls.wi, 0.0, t_occ) {
+                continue;
+            }
+            let (tau, _) = self.tau(p, ls.wi, ls.dist);
+            sum += ls.li * ((-tau).exp() / ls.pdf);
+        }
+        sum
+    }
+
+    /// E_4π at `p`: interpolated from the records, plus the exact direct light when the
+    /// records hold indirect light only.
+    fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
+        let e = self.irradiance_at(p);
+        if self.settings.direct == DirectLight::Exact {
+            e + self.direct(p, rng)
+        } else {
+            e
+        }
+    }
+
+    /// Radiance along a camera ray.
+    pub fn radiance(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        rng: &mut Rng,
+        _want_tr: bool,
+    ) -> (Vec3, FirstHit, f32) {
+        let scene = self.scene;
+        let hit = scene.surfaces.closest_hit(o, d, 0.0, f32::INFINITY);
+        let t_max = hit.map_or(f32::INFINITY, |h| h.t);
+        let mut first = FirstHit {
+            depth: t_max,
+            ..Default::default()
+        };
+        if let Some(h) = &hit {
+            first.albedo = scene.surfaces.albedo_at(h);
+            first.normal = h.shading_normal;
+        }
+        let mut l = Vec3::ZERO;
+        let mut tr = Vec3::ONE;
+        if let Some((te, ts)) = self.medium_span(o, d, t_max) {
+            let (pts, span_tr) = self.profile(o, d, te, ts, rng.uniform());
+            tr = span_tr;
+            for p in &pts {
+                l += p.tr * p.emission;
+            }
+            match self.settings.integration {
+                Integration::Voxel => {
+                    for p in &pts {
+                        if p.sigma_s != Vec3::ZERO {
+                            l += p.tr * p.sigma_s * self.lookup(p.x, rng) / (4.0 * PI);
+                        }
+                    }
+                }
+                Integration::Trapezoid => {
+                    let covered = self.cache.covered(o, d, te, ts, self.settings.bisections);
+                    for (a, b) in covered {
+                        let ctrl: Vec<(f32, Vec3)> = [a, 0.5 * (a + b), b]
+                            .iter()
+                            .map(|&t| {
+                                let x = o + d * t;
+                                let (tau, _) = self.tau_between(o, d, te, t);
+                                let ss: Vec3 =
+                                    scene.media.iter().map(|m| m.coefficients(x).sigma_s).sum();
+                                (t, (-tau).exp() * ss * self.lookup(x, rng) / (4.0 * PI))
+                            })
+                            .collect();
+                        l += coverage::trapezoid(&ctrl);
+                    }
+                }
+            }
+        }
+        match hit {
+            Some(h) => {
+                let start = h.position - d * surface_epsilon(h.position);
+                let (ls, _, _) = self.path.radiance(start, d, rng, false);
+                l += tr * ls;
+            }
+            None => {
+                for light in &scene.lights.lights {
+                    l += tr * light.escaped_radiance(d);
+                }
+            }
+        }
+        (l, first, tr.element_sum() / 3.0)
+    }
+
+    /// Optical depth (RGB) over `[t0, t1]` of the ray, one point per voxel.
+    fn tau_between(&self, o: Vec3, d: Vec3, t0: f32, t1: f32) -> (Vec3, f32) {
+        let mut tau = Vec3::ZERO;
+        if t1 > t0 {
+            for m in &self.scene.media {
+                tau += m.optical_depth(o, d, t0, t1, 1.0);
+            }
+        }
+        (tau, t1 - t0)
+    }
+
+    /// Final figures (lookups counted during the render).
+    pub fn finish_stats(&self) -> CacheStats {
+        let mut s = self.stats.clone();
+        s.lookups = self.lookups.load(Ordering::Relaxed);
+        s.uncovered_lookups = self.uncovered.load(Ordering::Relaxed);
+        s
+    }
+}

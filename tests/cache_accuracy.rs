@@ -1,0 +1,325 @@
+//! The volume irradiance cache (`method = "cached"`) against the path tracer, and where
+//! it is stressed. Bounds are set from measured behaviour (noted at each assertion) with
+//! the reference's own noise in mind.
+
+mod common;
+
+use common::{render, write_box, write_scene};
+use fumee::film::{Image, compare};
+
+fn smoke_mask(reference: &Image, below: f32) -> Vec<bool> {
+    let t = reference.aov("transmittance").expect("transmittance AOV");
+    t.data.iter().map(|&v| v < below).collect()
+}
+
+fn mean(img: &Image) -> f64 {
+    img.pixels
+        .iter()
+        .map(|p| (p[0] + p[1] + p[2]) as f64 / 3.0)
+        .sum::<f64>()
+        / img.pixels.len() as f64
+}
+
+#[test]
+fn white_furnace_holds_for_the_cached_method() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("blob.vdb"),
+        dir.path().join("blob.vdb"),
+    )
+    .unwrap();
+    for integration in ["voxel", "trapezoid"] {
+        let scene = write_scene(
+            dir.path(),
+            &format!(
+                r#"
+[camera]
+position = [0, -2.5, 0.3]
+look_at = [0, 0, 0]
+fov = 30
+resolution = [24, 24]
+[render]
+method = "cached"
+spp = 2
+[cache]
+integration = "{integration}"
+[[volume]]
+file = "blob.vdb"
+density_scale = 12
+albedo = 1
+[[light]]
+type = "environment"
+radiance = 0.7
+"#
+            ),
+        );
+        let (img, stats) = render(&scene);
+        let m = mean(&img);
+        // Each record's paths return L unless Russian roulette ends them (then 0, survivors
+        // L/q): E = 4πL in expectation with ~1 % noise per record at 128 directions, and
+        // the voxel rule integrates exactly per step (measured 0.2–1.6 % off with 32–128
+        // directions). The trapezoid rule on 3 control points per interval, with nothing
+        // where zones leave gaps, undershoots: measured 8.6 % low.
+        let tol = if integration == "voxel" { 0.02 } else { 0.12 };
+        assert!(
+            (m / 0.7 - 1.0).abs() < tol,
+            "{integration}: furnace mean {m}"
+        );
+        assert!(stats.cache.unwrap().records > 10);
+    }
+}
+
+fn mantaflow_scene(
+    dir: &std::path::Path,
+    method: &str,
+    spp: u32,
+    extra: &str,
+) -> std::path::PathBuf {
+    write_scene(
+        dir,
+        &format!(
+            r#"
+[camera]
+resolution = [64, 48]
+[render]
+method = "{method}"
+spp = {spp}
+{extra}
+[[volume]]
+file = "smoke.vdb"
+"#
+        ),
+    )
+}
+
+#[test]
+fn mantaflow_frame_agrees_with_the_path_tracer() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("fluid_data_0040.vdb"),
+        dir.path().join("smoke.vdb"),
+    )
+    .unwrap();
+    let (reference, _) = render(&mantaflow_scene(dir.path(), "path", 2048, ""));
+    let (cached, stats) = render(&mantaflow_scene(dir.path(), "cached", 4, ""));
+    let mask = smoke_mask(&reference, 0.95);
+    let m = compare(&cached, &reference, Some(&mask)).unwrap();
+    let all = compare(&cached, &reference, None).unwrap();
+    eprintln!("cached vs path on smoke pixels: {m:?}\nall pixels: {all:?}\n{stats:?}");
+    // Measured at 128×96: smoke-pixel mean ratio 1.02–1.03, relative RMSE 6.5 % of which the
+    // 2048-spp reference's own noise is 5 %; mean relative difference over the whole image
+    // 1.2 %. Bounds leave room for the smaller image's noise.
+    assert!(
+        (m.mean_ratio - 1.0).abs() < 0.05,
+        "smoke mean ratio {}",
+        m.mean_ratio
+    );
+    assert!(
+        m.relative_rmse < 0.12,
+        "smoke relative RMSE {}",
+        m.relative_rmse
+    );
+    assert!(
+        all.mean_relative_difference < 0.03,
+        "image mean relative difference {}",
+        all.mean_relative_difference
+    );
+    // Trapezoid integration between sparse control points fails in heterogeneous smoke:
+    // it must not beat the voxel-resolution variant.
+    let (trap, _) = render(&mantaflow_scene(
+        dir.path(),
+        "cached",
+        4,
+        "[cache]\nintegration = \"trapezoid\"",
+    ));
+    let t = compare(&trap, &reference, Some(&mask)).unwrap();
+    eprintln!("trapezoid: {t:?}");
+    assert!(
+        t.relative_rmse >= m.relative_rmse,
+        "trapezoid {} vs voxel {}",
+        t.relative_rmse,
+        m.relative_rmse
+    );
+}
+
+#[test]
+fn homogeneous_corridor_with_five_lights() {
+    // The thesis' corridor (§3.2) scaled to 6 m: a 6 × 1 × 1 m box of smoke (σ_t = 0.8/m,
+    // albedo 0.7) with 5 point lights along its axis, inside the smoke; the camera at one
+    // end looks down the corridor.
+    let dir = tempfile::tempdir().unwrap();
+    write_box(
+        dir.path(),
+        "corridor.vdb",
+        0.1,
+        [0.05, -0.45, 0.05],
+        [0, 0, 0],
+        [59, 9, 9],
+        1.0,
+    );
+    let lights: String = (0..5)
+        .map(|i| {
+            format!(
+                "[[light]]\ntype = \"point\"\nposition = [{}, 0, 0.9]\npower = 20\n",
+                0.6 + 1.2 * i as f64
+            )
+        })
+        .collect();
+    let make = |method: &str, spp: u32| {
+        write_scene(
+            dir.path(),
+            &format!(
+                r#"
+[camera]
+position = [-0.5, 0, 0.4]
+look_at = [6, 0, 0.4]
+fov = 50
+resolution = [48, 24]
+[render]
+method = "{method}"
+spp = {spp}
+[[volume]]
+file = "corridor.vdb"
+density_scale = 0.8
+albedo = 0.7
+{lights}"#
+            ),
+        )
+    };
+    let (reference, _) = render(&make("path", 1024));
+    let (cached, stats) = render(&make("cached", 4));
+    let mask = smoke_mask(&reference, 0.999);
+    let m = compare(&cached, &reference, Some(&mask)).unwrap();
+    eprintln!("corridor: {m:?} {:?}", stats.cache);
+    if let Ok(dir) = std::env::var("FUMEE_TEST_DUMP") {
+        fumee::film::write_exr(format!("{dir}/corridor_path.exr"), &reference, &[]).unwrap();
+        fumee::film::write_exr(format!("{dir}/corridor_cached.exr"), &cached, &[]).unwrap();
+    }
+    assert!(
+        cached
+            .pixels
+            .iter()
+            .all(|p| p.iter().all(|v| v.is_finite()))
+    );
+    // The path tracer's estimate near point lights in a medium has infinite variance (1/r²
+    // at NEE from nearby scattering points), so per-pixel differences measure the
+    // reference's fireflies (30 % here), not the cache: only the mean is compared.
+    // Measured mean ratio 1.03 with exact direct light, 0.89 with direct light in records.
+    assert!(
+        (m.mean_ratio - 1.0).abs() < 0.06,
+        "corridor mean ratio {}",
+        m.mean_ratio
+    );
+}
+
+#[test]
+fn stressed_scenes_stay_finite_and_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::copy(common::volumes().join("blob.vdb"), d.join("blob.vdb")).unwrap();
+    // A one-voxel-thin sheet of density 5 (τ 0.25 across it).
+    write_box(
+        d,
+        "sheet.vdb",
+        0.05,
+        [-1.6, -1.6, 0.0],
+        [0, 0, 0],
+        [63, 63, 0],
+        5.0,
+    );
+    let empty = fumee::vdb::FloatGridSpec::fog("density", 0.1, [0.0; 3]);
+    fumee::vdb::write_float_grids(d.join("empty.vdb"), &[empty]).unwrap();
+    let cases = [
+        // (name, volume table, lights, bound on |mean ratio − 1|)
+        // Bounds on |mean ratio − 1| from the measured values (3 %, 2 %, 2.5 %, 8 %, exact)
+        // with room for the 512-spp reference's noise, which is large near point lights.
+        (
+            "tiny bright light",
+            "file = \"blob.vdb\"\ndensity_scale = 6",
+            "[[light]]\ntype = \"point\"\nposition = [0.1, -0.3, 0.35]\npower = 50\nradius = 0.001",
+            0.1,
+        ),
+        (
+            "optically thick",
+            "file = \"blob.vdb\"\ndensity_scale = 300",
+            "[[light]]\ntype = \"sun\"\ndirection_to_sun = [0, -0.5, 1]\nirradiance = 3",
+            0.1,
+        ),
+        (
+            "thin sheet",
+            "file = \"sheet.vdb\"\ndensity_scale = 1",
+            "[[light]]\ntype = \"sun\"\ndirection_to_sun = [0.2, -0.3, 1]\nirradiance = 3",
+            0.05,
+        ),
+        (
+            "light inside the smoke",
+            "file = \"blob.vdb\"\ndensity_scale = 6",
+            "[[light]]\ntype = \"point\"\nposition = [0, 0, 0]\npower = 30",
+            0.15,
+        ),
+        (
+            "empty grid",
+            "file = \"empty.vdb\"",
+            "[[light]]\ntype = \"environment\"\nradiance = 0.5",
+            1e-6,
+        ),
+    ];
+    for (name, vol, light, bound) in cases {
+        let make = |method: &str, spp: u32| {
+            write_scene(
+                d,
+                &format!(
+                    "[camera]\nposition = [0, -2.5, 0.6]\nlook_at = [0, 0, 0]\nfov = 40\nresolution = [24, 24]\n[render]\nmethod = \"{method}\"\nspp = {spp}\n[cache]\ndirections = 32\n[[volume]]\n{vol}\n{light}\n"
+                ),
+            )
+        };
+        let (cached, stats) = render(&make("cached", 2));
+        assert_eq!(stats.invalid_samples, 0, "{name}");
+        assert!(
+            cached
+                .pixels
+                .iter()
+                .all(|p| p.iter().all(|v| v.is_finite() && *v >= 0.0)),
+            "{name}: non-finite output"
+        );
+        let (reference, _) = render(&make("path", 512));
+        let (a, b) = (mean(&cached), mean(&reference));
+        eprintln!("{name}: cached mean {a}, path mean {b}, {:?}", stats.cache);
+        if b > 0.0 {
+            assert!((a / b - 1.0).abs() < bound, "{name}: mean ratio {}", a / b);
+        } else {
+            assert!(a.abs() < 1e-9, "{name}: {a}");
+        }
+    }
+}
+
+#[test]
+fn cached_renders_are_deterministic_and_anisotropy_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("fluid_data_0040.vdb"),
+        dir.path().join("smoke.vdb"),
+    )
+    .unwrap();
+    let one = mantaflow_scene(
+        dir.path(),
+        "cached",
+        2,
+        "threads = 1\n[cache]\ndirections = 16",
+    );
+    let (a, _) = render(&one);
+    let two = mantaflow_scene(
+        dir.path(),
+        "cached",
+        2,
+        "threads = 2\n[cache]\ndirections = 16",
+    );
+    let (b, _) = render(&two);
+    assert_eq!(a.pixels, b.pixels, "1 and 2 threads give the same image");
+    let aniso = write_scene(
+        dir.path(),
+        "[render]\nmethod = \"cached\"\n[[volume]]\nfile = \"smoke.vdb\"\nanisotropy = 0.4\n",
+    );
+    let err = fumee::scene::Scene::load(&aniso).unwrap_err().to_string();
+    assert!(err.contains("isotropic") && err.contains("path"), "{err}");
+}

@@ -1,0 +1,296 @@
+//! The volume cache's geometry, each against brute force.
+
+use fumee::cache::coverage::{complement, dichotomic_interval, sphere_span, trapezoid, union};
+use fumee::cache::sources::{eval_fit, fit};
+use fumee::cache::tree::SphereTree;
+use fumee::cache::zone::{AXES, AXIS_DIRECTIONS, all_triangles, weight};
+use fumee::cache::{VolumeCache, VolumeRecord, ZoneShape};
+use fumee::sampling::{Rng, uniform_sphere};
+use glam::Vec3;
+
+fn random_lengths(rng: &mut Rng) -> [f32; AXES] {
+    let mut l = [0.0; AXES];
+    for v in l.iter_mut() {
+        *v = 0.2 + 1.8 * rng.uniform();
+    }
+    l
+}
+
+/// Brute force border: intersect the ray t·v with all 32 flat sub-triangles (Möller–Trumbore
+/// with barycentric bounds, no cone test) and keep the nearest hit.
+fn brute_border(lengths: &[f32; AXES], v: Vec3) -> f32 {
+    let mut best = f32::INFINITY;
+    for tri in all_triangles() {
+        let p = tri.map(|k| AXIS_DIRECTIONS[k] * lengths[k]);
+        let e1 = p[1] - p[0];
+        let e2 = p[2] - p[0];
+        let h = v.cross(e2);
+        let det = e1.dot(h);
+        if det.abs() < 1e-12 {
+            continue;
+        }
+        let s = -p[0];
+        let u = s.dot(h) / det;
+        let q = s.cross(e1);
+        let w = v.dot(q) / det;
+        let t = e2.dot(q) / det;
+        let eps = 1e-5;
+        if u >= -eps && w >= -eps && u + w <= 1.0 + eps && t > 0.0 {
+            best = best.min(t);
+        }
+    }
+    best
+}
+
+#[test]
+fn the_32_sub_triangles_tile_the_sphere_of_directions() {
+    let tris = all_triangles();
+    assert_eq!(tris.len(), 32);
+    let mut rng = Rng::new(5);
+    for _ in 0..20_000 {
+        let v = uniform_sphere(rng.uniform(), rng.uniform());
+        let inside = tris
+            .iter()
+            .filter(|t| {
+                let [a, b, c] = t.map(|k| AXIS_DIRECTIONS[k]);
+                let n = a.cross(b).dot(c).signum();
+                n * v.dot(a.cross(b)) > 1e-4
+                    && n * v.dot(b.cross(c)) > 1e-4
+                    && n * v.dot(c.cross(a)) > 1e-4
+            })
+            .count();
+        assert!(inside <= 1, "direction {v} in {inside} sub-triangles");
+    }
+}
+
+#[test]
+fn inside_test_and_border_distance_match_brute_force() {
+    let mut rng = Rng::new(1);
+    let mut inside_count = 0;
+    for _ in 0..200 {
+        let l = random_lengths(&mut rng);
+        let max = l.iter().copied().fold(0.0, f32::max);
+        for _ in 0..200 {
+            let v = uniform_sphere(rng.uniform(), rng.uniform());
+            let r = 2.2 * rng.uniform();
+            let border = brute_border(&l, v);
+            let got = weight(&l, max, v * r);
+            let expect_inside = r < border;
+            // Points within 1e-4 of the border may go either way.
+            if (r - border).abs() > 1e-4 * border.max(1.0) {
+                assert_eq!(
+                    got.is_some(),
+                    expect_inside,
+                    "r {r} border {border} dir {v}"
+                );
+            }
+            if let Some((w, b)) = got {
+                inside_count += 1;
+                assert!(
+                    (b.distance - border).abs() < 1e-4 * border,
+                    "border {} vs {border}",
+                    b.distance
+                );
+                assert!((w - (border / r - 1.0)).abs() < 1e-3 * (1.0 + w));
+                let s: f32 = b.bary.iter().sum();
+                assert!((s - 1.0).abs() < 1e-5 && b.bary.iter().all(|&x| x >= 0.0));
+            }
+        }
+    }
+    assert!(inside_count > 5_000);
+}
+
+#[test]
+fn dichotomic_entry_and_exit_are_within_the_bisection_bound() {
+    let mut rng = Rng::new(2);
+    let l = random_lengths(&mut rng);
+    let rec = VolumeRecord {
+        position: Vec3::ZERO,
+        irradiance: Vec3::ONE,
+        lengths: l,
+        max_length: l.iter().copied().fold(0.0, f32::max),
+        g1: [Vec3::ZERO; AXES],
+        g2: [Vec3::ZERO; AXES],
+    };
+    let mut tested = 0;
+    for _ in 0..2000 {
+        let o = uniform_sphere(rng.uniform(), rng.uniform()) * 3.0;
+        let target = uniform_sphere(rng.uniform(), rng.uniform()) * 0.3 * rng.uniform();
+        let d = (target - o).normalize();
+        let Some((t1, t2)) = sphere_span(o, d, rec.position, rec.max_length, 0.0, 10.0) else {
+            continue;
+        };
+        let inside = |t: f32| rec.contains(o + d * t);
+        let Some((a, b)) = dichotomic_interval(t1, t2, 5, inside) else {
+            continue;
+        };
+        // Fine scan of the chord: the inside runs.
+        let n = 20_000;
+        let h = (t2 - t1) / n as f32;
+        let flags: Vec<bool> = (0..=n).map(|i| inside(t1 + i as f32 * h)).collect();
+        let runs = flags.windows(2).filter(|w| w[0] != w[1]).count();
+        // Each bisection halves the bracket: 5 of them leave (t2 − t1)/2/2⁵.
+        let bound = (t2 - t1) / 2.0 / 32.0 + 2.0 * h;
+        assert!(inside(a) && inside(b), "returned ends are inside");
+        // Just outside each end (within the bound) there is a point outside or the chord's end.
+        let out_before = (1..=64).any(|i| {
+            let t = a - bound * i as f32 / 64.0;
+            t <= t1 || !inside(t)
+        });
+        let out_after = (1..=64).any(|i| {
+            let t = b + bound * i as f32 / 64.0;
+            t >= t2 || !inside(t)
+        });
+        assert!(
+            out_before && out_after,
+            "ends {a}, {b} are within {bound} of the border"
+        );
+        if runs <= 2 {
+            // One inside run (convex along this ray): the ends match the scan.
+            let first = flags.iter().position(|&f| f).unwrap();
+            let last = flags.iter().rposition(|&f| f).unwrap();
+            let (entry, exit) = (t1 + first as f32 * h, t1 + last as f32 * h);
+            assert!(
+                a >= entry - 2.0 * h && a - entry <= bound,
+                "entry {a} vs {entry} (bound {bound})"
+            );
+            assert!(
+                b <= exit + 2.0 * h && exit - b <= bound,
+                "exit {b} vs {exit}"
+            );
+        }
+        tested += 1;
+    }
+    assert!(tested > 500, "{tested}");
+}
+
+#[test]
+fn tree_queries_find_exactly_what_a_linear_scan_finds() {
+    let mut rng = Rng::new(3);
+    let mut cache = VolumeCache::default();
+    let recs: Vec<VolumeRecord> = (0..3000)
+        .map(|_| {
+            let mut l = random_lengths(&mut rng);
+            for v in l.iter_mut() {
+                *v *= 0.3;
+            }
+            VolumeRecord {
+                position: Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 10.0,
+                irradiance: Vec3::ONE,
+                lengths: l,
+                max_length: l.iter().copied().fold(0.0, f32::max),
+                g1: [Vec3::ZERO; AXES],
+                g2: [Vec3::ZERO; AXES],
+            }
+        })
+        .collect();
+    cache.extend(recs.clone());
+    for _ in 0..500 {
+        let p = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 10.0;
+        let brute: Vec<u32> = (0..recs.len() as u32)
+            .filter(|&i| recs[i as usize].contains(p))
+            .collect();
+        assert_eq!(cache.covering(p), brute);
+        let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
+        let d = uniform_sphere(rng.uniform(), rng.uniform());
+        let brute: Vec<u32> = (0..recs.len() as u32)
+            .filter(|&i| {
+                sphere_span(
+                    o,
+                    d,
+                    recs[i as usize].position,
+                    recs[i as usize].max_length,
+                    0.0,
+                    5.0,
+                )
+                .is_some()
+            })
+            .collect();
+        assert_eq!(cache.crossing(o, d, 0.0, 5.0), brute);
+    }
+    let empty = SphereTree::build(&[], &[]);
+    empty.point(Vec3::ZERO, |_| panic!("empty tree"));
+}
+
+#[test]
+fn trapezoid_rule_is_exact_for_piecewise_linear_integrands() {
+    // f(t) piecewise linear with kinks at the control points: exact integral by pieces.
+    let pts = [
+        (0.0f32, 1.0f32),
+        (0.5, 3.0),
+        (1.25, -1.0),
+        (2.0, 0.5),
+        (4.0, 0.5),
+    ];
+    let exact =
+        0.5 * (1.0 + 3.0) * 0.5 + 0.75 * (3.0 - 1.0) * 0.5 + 0.75 * (-1.0 + 0.5) * 0.5 + 2.0 * 0.5;
+    let got = trapezoid(&pts.map(|(t, f)| (t, Vec3::splat(f))));
+    assert!((got.x - exact).abs() < 1e-6, "{} vs {exact}", got.x);
+    let u = union(vec![(0.0, 1.0), (0.5, 2.0), (3.0, 4.0), (3.5, 3.6)]);
+    assert_eq!(u, vec![(0.0, 2.0), (3.0, 4.0)]);
+    assert_eq!(
+        complement(&u, -1.0, 5.0),
+        vec![(-1.0, 0.0), (2.0, 3.0), (4.0, 5.0)]
+    );
+}
+
+#[test]
+fn second_order_fit_is_exact_for_quadratics() {
+    let (a, b, c) = (
+        Vec3::new(2.0, 1.0, 0.5),
+        Vec3::new(-0.7, 0.3, 0.1),
+        Vec3::new(0.2, 0.05, 0.4),
+    );
+    let q = |x: f32| a + b * x + c * x * x;
+    let d = 1.7;
+    let (g1, g2) = fit(q(0.0), q(0.5 * d), q(d), d);
+    for x in [0.0, 0.3, 0.85, 1.2, 1.7] {
+        assert!((eval_fit(q(0.0), g1, g2, x) - q(x)).abs().max_element() < 1e-5);
+    }
+    assert!((g1 - b).abs().max_element() < 1e-5 && (g2 - 2.0 * c).abs().max_element() < 1e-5);
+    // A record shaped on a quadratic field keeps its full axes (the fit passes the test)
+    // and its lookups reproduce the field along the axes.
+    let field = |p: Vec3| Vec3::splat(3.0 + 0.4 * p.x - 0.2 * p.y + 0.3 * p.z * p.z);
+    let rec = VolumeRecord::shape(
+        Vec3::ZERO,
+        field(Vec3::ZERO),
+        field,
+        [1.0; AXES],
+        0.01,
+        4,
+        ZoneShape::Adaptive,
+    );
+    assert!(rec.lengths.iter().all(|&l| l == 1.0));
+    for (k, a) in AXIS_DIRECTIONS.iter().enumerate() {
+        let p = *a * 0.6;
+        let (_, e) = rec.lookup(p).unwrap();
+        assert!(
+            (e - field(p)).abs().max_element() < 1e-4,
+            "axis {k}: {e} vs {}",
+            field(p)
+        );
+    }
+    // A field the fit cannot follow (a step) shortens the axes that cross the step.
+    let step = |p: Vec3| Vec3::splat(if p.x > 0.3 { 10.0 } else { 1.0 });
+    let rec = VolumeRecord::shape(
+        Vec3::ZERO,
+        step(Vec3::ZERO),
+        step,
+        [1.0; AXES],
+        0.05,
+        4,
+        ZoneShape::Adaptive,
+    );
+    assert!(rec.lengths[0] <= 0.3, "+x axis {}", rec.lengths[0]);
+    assert_eq!(rec.lengths[4], 1.0, "-x axis keeps its length");
+    let sph = VolumeRecord::shape(
+        Vec3::ZERO,
+        step(Vec3::ZERO),
+        step,
+        [1.0; AXES],
+        0.05,
+        4,
+        ZoneShape::Spherical,
+    );
+    assert!(sph.lengths.iter().all(|&l| l == sph.lengths[0] && l <= 0.3));
+}
