@@ -14,6 +14,7 @@ pub mod medium;
 pub mod samples;
 pub mod sampling;
 pub mod scene;
+pub mod sequence;
 pub mod surface;
 pub mod vdb;
 pub mod volume;

@@ -91,6 +91,55 @@ enum Command {
         #[arg(long)]
         output: Option<PathBuf>,
     },
+    /// Render a frame sequence (time-step grids, camera path): resumable and shardable.
+    Sequence {
+        /// Scene file (.toml) whose [[volume]] file is a pattern (####, %04d, glob).
+        scene: PathBuf,
+        /// Only frames a-b (inclusive) of the sequence, or one frame a.
+        #[arg(long, value_name = "A-B")]
+        frames: Option<String>,
+        /// Shard i of n (0 <= i < n): the frames at positions k with k mod n == i.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Re-render frames that are already done.
+        #[arg(long)]
+        force: bool,
+        /// Samples per pixel (overrides the scene).
+        #[arg(long)]
+        spp: Option<u32>,
+        /// Image size WxH (overrides the scene).
+        #[arg(long)]
+        resolution: Option<String>,
+        /// Random seed (overrides the scene).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Assemble every frame's PNG into a video with ffmpeg (after rendering).
+        #[arg(long, value_name = "OUT.mp4")]
+        video: Option<PathBuf>,
+        /// Print the frames, steps and outputs of this run; render nothing.
+        #[arg(long)]
+        dry_run: bool,
+    },
+    /// Temporal flicker of frames: mean frame-to-frame relative difference over a static region.
+    Flicker {
+        /// Frame pattern, e.g. 'frames/frame_####.exr' (or %04d, or a glob).
+        pattern: String,
+        /// A reference frame set (e.g. independently converged frames), same region.
+        #[arg(long, value_name = "PATTERN")]
+        reference: Option<String>,
+        /// Static region: pixels whose transmittance AOV stays >= T in every frame.
+        #[arg(long, value_name = "T", default_value_t = 0.99, conflicts_with = "roi")]
+        mask_transmittance_above: f32,
+        /// Static region: x,y,w,h (row 0 at the top).
+        #[arg(long, value_name = "X,Y,W,H")]
+        roi: Option<String>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Compare image A with the reference B (EXR or PNG): metrics and difference pictures.
     Compare {
         /// Test image.
@@ -217,6 +266,55 @@ fn main() -> ExitCode {
                 output,
             },
         )),
+        Command::Sequence {
+            scene,
+            frames,
+            shard,
+            force,
+            spp,
+            resolution,
+            seed,
+            threads,
+            video,
+            dry_run,
+        } => {
+            let resolution = match resolution.as_deref().map(parse_resolution) {
+                None => None,
+                Some(Some(r)) => Some(r),
+                Some(None) => {
+                    eprintln!(
+                        "error: --resolution must look like 256x256 (got '{}')",
+                        resolution.unwrap_or_default()
+                    );
+                    return ExitCode::from(EXIT_BAD_INPUT);
+                }
+            };
+            ExitCode::from(fumee::sequence::run(&fumee::sequence::SequenceArgs {
+                scene,
+                frames,
+                shard,
+                force,
+                spp,
+                resolution,
+                seed,
+                threads,
+                video,
+                dry_run,
+            }))
+        }
+        Command::Flicker {
+            pattern,
+            reference,
+            mask_transmittance_above,
+            roi,
+            json,
+        } => flicker(
+            &pattern,
+            reference.as_deref(),
+            mask_transmittance_above,
+            roi.as_deref(),
+            json,
+        ),
         Command::Compare {
             a,
             b,
@@ -334,6 +432,42 @@ fn info(files: &[PathBuf], json: bool, sanitize: bool, grid: Option<&str>) -> Ex
         ExitCode::from(EXIT_BAD_INPUT)
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+fn flicker(
+    pattern: &str,
+    reference: Option<&str>,
+    t: f32,
+    roi: Option<&str>,
+    json: bool,
+) -> ExitCode {
+    use fumee::sequence::flicker::{Region, run};
+    let region = match roi {
+        Some(r) => {
+            let v: Vec<Option<usize>> = r.split(',').map(|x| x.trim().parse().ok()).collect();
+            match v.as_slice() {
+                [Some(x), Some(y), Some(w), Some(h)] => Region::Roi(*x, *y, *w, *h),
+                _ => {
+                    eprintln!("error: --roi must look like x,y,w,h (got '{r}')");
+                    return ExitCode::from(EXIT_BAD_INPUT);
+                }
+            }
+        }
+        None => {
+            if !t.is_finite() || !(0.0..=1.0).contains(&t) {
+                eprintln!("error: --mask-transmittance-above must be within [0, 1] (got {t})");
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
+            Region::TransmittanceAbove(t)
+        }
+    };
+    match run(pattern, reference, region, json) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_BAD_INPUT)
+        }
     }
 }
 

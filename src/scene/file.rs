@@ -40,6 +40,9 @@ pub struct SceneFile {
     pub surfaces: Vec<SurfaceSpec>,
     #[serde(default, rename = "quad")]
     pub quads: Vec<QuadSpec>,
+    /// `[sequence]`: frames, time mapping, camera and light keyframes (`fumee sequence`;
+    /// ignored by `fumee render`). See `crate::sequence`.
+    pub sequence: Option<crate::sequence::SequenceSpec>,
 }
 
 /// Pixel filter: `box` (uniform jitter over the pixel, Cycles' BOX) or `point` (pixel centres).

@@ -14,9 +14,11 @@
 //! (4 bytes per 8³ voxels of the box; a hash map replaces it when the box is
 //! far larger than the bricks it holds).
 
+mod blend;
 mod load;
 mod transform;
 
+pub use blend::{BlendError, MAX_BLEND_TILE, blend};
 pub use load::{LoadError, NonFinitePolicy, NonFiniteReport, load_scalar, load_vec3};
 pub use transform::{IndexTransform, TransformError};
 
