@@ -42,6 +42,9 @@ pub struct SceneFile {
     pub quads: Vec<QuadSpec>,
     /// `[cache]`: settings of `method = "cached"` (see `cache::CacheSettings`).
     pub cache: Option<crate::cache::CacheSettings>,
+    /// `[sequence]`: frames, time mapping, camera and light keyframes (`fumee sequence`;
+    /// ignored by `fumee render`). See `crate::sequence`.
+    pub sequence: Option<crate::sequence::SequenceSpec>,
 }
 
 /// Pixel filter: `box` (uniform jitter over the pixel, Cycles' BOX) or `point` (pixel centres).
