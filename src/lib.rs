@@ -15,5 +15,6 @@ pub mod samples;
 pub mod sampling;
 pub mod scene;
 pub mod surface;
+pub mod sweep;
 pub mod vdb;
 pub mod volume;

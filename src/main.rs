@@ -91,6 +91,8 @@ enum Command {
         #[arg(long)]
         output: Option<PathBuf>,
     },
+    /// Speed against accuracy: every method over a ladder of settings, CSV and chart.
+    Sweep(Box<SweepArgs>),
     /// Compare image A with the reference B (EXR or PNG): metrics and difference pictures.
     Compare {
         /// Test image.
@@ -119,6 +121,51 @@ enum Command {
         #[arg(long, default_value_t = 0.0)]
         exposure: f32,
     },
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// Scene file (.toml) or .vdb (not with --suite).
+    scene: Option<PathBuf>,
+    /// A converged reference EXR (default: a path-traced one made on the spot).
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    /// Methods, comma separated (default: all: path,single,cycles).
+    #[arg(long, value_delimiter = ',')]
+    methods: Vec<String>,
+    /// Time budget per method, seconds (rungs predicted to exceed it are skipped).
+    #[arg(long)]
+    budget_seconds: Option<f64>,
+    /// Output folder (sweep.csv, sweep.png, sweep.svg, readings.txt).
+    #[arg(short, long, default_value = "sweep")]
+    output: PathBuf,
+    /// Image size WxH (overrides the scene; then Cycles is skipped).
+    #[arg(long)]
+    resolution: Option<String>,
+    /// Largest spp of the path tracer's ladder 1, 2, 4, ... (and Cycles' 1, 4, 16, ...).
+    #[arg(long, default_value_t = 256)]
+    max_spp: u32,
+    /// spp of the on-the-spot reference (default 16 x --max-spp; stability: 1024).
+    #[arg(long)]
+    reference_spp: Option<u32>,
+    /// spp of each single-scattering rung.
+    #[arg(long, default_value_t = 4)]
+    single_spp: u32,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run a suite instead of one scene: `stability`.
+    #[arg(long)]
+    suite: Option<String>,
+    /// Stability suite: image edge, pixels.
+    #[arg(long, default_value_t = 32)]
+    suite_resolution: u32,
+    /// Stability suite: spp of the path tracer.
+    #[arg(long, default_value_t = 64)]
+    path_spp: u32,
+    /// Stability suite: only these scenes (comma separated).
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
 }
 
 #[derive(Subcommand)]
@@ -184,6 +231,7 @@ fn main() -> ExitCode {
             json,
         ),
         Command::Bench { which } => bench(which),
+        Command::Sweep(args) => sweep(&args),
         Command::Samples { dir } => match fumee::samples::write_samples(&dir) {
             Ok(paths) => {
                 for p in paths {
@@ -291,6 +339,85 @@ fn bench(which: BenchCommand) -> ExitCode {
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(EXIT_BAD_INPUT)
+        }
+    }
+}
+
+fn sweep(a: &SweepArgs) -> ExitCode {
+    let fail = |msg: String| {
+        eprintln!("error: {msg}");
+        ExitCode::from(EXIT_BAD_INPUT)
+    };
+    if a.threads == Some(0) {
+        return fail("--threads must be at least 1".into());
+    }
+    let result = match a.suite.as_deref() {
+        Some("stability") => {
+            if a.scene.is_some() || a.reference.is_some() {
+                return fail(
+                    "--suite stability makes its own scenes: give no SCENE or --reference".into(),
+                );
+            }
+            let opts = fumee::sweep::stability::SuiteOptions {
+                out_dir: a.output.clone(),
+                resolution: a.suite_resolution,
+                path_spp: a.path_spp,
+                reference_spp: a.reference_spp.unwrap_or(1024),
+                single_spp: a.single_spp.max(1),
+                threads: a.threads,
+                only: a.only.clone(),
+                progress: true,
+            };
+            fumee::sweep::stability::run_suite(&opts).map(|rows| {
+                for r in &rows {
+                    println!("{}", fumee::sweep::stability::format_row(r));
+                }
+                println!("wrote {}", a.output.join("stability.csv").display());
+                println!("wrote {}", a.output.join("stability.md").display());
+            })
+        }
+        Some(other) => {
+            return fail(format!(
+                "--suite: unknown suite '{other}' (known: stability)"
+            ));
+        }
+        None => {
+            let Some(scene) = a.scene.clone() else {
+                return fail("give a SCENE (.toml or .vdb) or --suite stability".into());
+            };
+            let resolution = match a.resolution.as_deref() {
+                None => None,
+                Some(r) => match parse_resolution(r) {
+                    Some(wh) => Some(wh),
+                    None => {
+                        return fail(format!("--resolution must look like 256x256 (got '{r}')"));
+                    }
+                },
+            };
+            let opts = fumee::sweep::SweepOptions {
+                scene,
+                reference: a.reference.clone(),
+                methods: a.methods.clone(),
+                budget_seconds: a.budget_seconds,
+                out_dir: a.output.clone(),
+                resolution,
+                max_spp: a.max_spp,
+                reference_spp: a.reference_spp,
+                single_spp: a.single_spp,
+                threads: a.threads,
+                ..Default::default()
+            };
+            fumee::sweep::run(&opts).map(|r| {
+                let _ = fumee::sweep::print_report(&r, &mut std::io::stdout());
+            })
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e @ fumee::sweep::SweepError::Input(_)) => fail(e.to_string()),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
         }
     }
 }

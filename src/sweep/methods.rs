@@ -1,0 +1,281 @@
+//! The methods a sweep measures: each is a [`SweepMethod`], a name plus a ladder of
+//! quality settings and a way to render one setting. [`registry`] lists them; adding a
+//! method (the lead's `cached`) is one `impl` and one line in [`registry`], e.g.
+//!
+//! ```ignore
+//! struct CachedMethod;
+//! impl SweepMethod for CachedMethod {
+//!     fn name(&self) -> &'static str { "cached" }
+//!     fn ladder(&self, o: &LadderOptions) -> Vec<Setting> {
+//!         [0.1, 0.03, 0.01].iter().map(|&e| Setting::new(4).with("threshold", e)).collect()
+//!     }
+//!     fn render(&self, ctx: &mut RenderContext, s: &Setting, seed: u64) -> Result<Rendered, SweepError> {
+//!         ctx.render_fumee(Method::Cached, s.spp, seed, |r| r.cache_threshold = s.param("threshold").unwrap() as f32)
+//!     }
+//! }
+//! ```
+
+use super::SweepError;
+use crate::film::Image;
+use crate::scene::{Method, RenderSettings, Scene};
+use std::path::{Path, PathBuf};
+
+/// One rung of a method's quality ladder: samples per pixel plus named parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setting {
+    pub spp: u32,
+    pub params: Vec<(&'static str, f64)>,
+}
+
+impl Setting {
+    pub fn new(spp: u32) -> Self {
+        Self {
+            spp,
+            params: Vec::new(),
+        }
+    }
+
+    pub fn with(mut self, name: &'static str, value: f64) -> Self {
+        self.params.push((name, value));
+        self
+    }
+
+    pub fn param(&self, name: &str) -> Option<f64> {
+        self.params.iter().find(|p| p.0 == name).map(|p| p.1)
+    }
+
+    /// The CSV/table label, e.g. `spp=4` or `step_voxels=0.5 spp=4`.
+    pub fn label(&self) -> String {
+        let mut parts: Vec<String> = self
+            .params
+            .iter()
+            .map(|(n, v)| format!("{n}={v}"))
+            .collect();
+        parts.push(format!("spp={}", self.spp));
+        parts.join(" ")
+    }
+}
+
+/// What bounds the ladders.
+#[derive(Clone, Debug)]
+pub struct LadderOptions {
+    /// Largest spp of the path tracer's ladder 1, 2, 4, …
+    pub max_spp: u32,
+    /// spp of the single-scattering ladder (each step).
+    pub single_spp: u32,
+}
+
+/// One measured render.
+pub struct Rendered {
+    pub image: Image,
+    /// Wall time of the render, seconds.
+    pub seconds: f64,
+    /// Samples the integrator dropped as not finite (0 for external renderers).
+    pub invalid_samples: u64,
+}
+
+/// What a method needs to render: the loaded scene (settings restored after each
+/// render), its file, a scratch folder.
+pub struct RenderContext<'a> {
+    pub scene: &'a mut Scene,
+    pub scene_path: PathBuf,
+    pub work_dir: PathBuf,
+    /// The sweep changed the scene's resolution (Cycles renders the file's own).
+    pub resolution_overridden: bool,
+}
+
+impl RenderContext<'_> {
+    /// Renders with fumee's integrator `method` at `spp`/`seed`, after `tweak` sets any
+    /// other setting; the scene's settings are restored afterwards.
+    pub fn render_fumee(
+        &mut self,
+        method: Method,
+        spp: u32,
+        seed: u64,
+        tweak: impl FnOnce(&mut RenderSettings),
+    ) -> Result<Rendered, SweepError> {
+        let saved = self.scene.settings.clone();
+        self.scene.settings.method = method;
+        self.scene.settings.spp = spp;
+        self.scene.settings.seed = seed;
+        tweak(&mut self.scene.settings);
+        let (image, stats) = crate::integrator::render(self.scene, false);
+        self.scene.settings = saved;
+        Ok(Rendered {
+            image,
+            seconds: stats.seconds,
+            invalid_samples: stats.invalid_samples,
+        })
+    }
+}
+
+/// A method of the sweep: a name, a ladder of settings (increasing quality), a render.
+pub trait SweepMethod {
+    /// The name used by `--methods` and in the CSV.
+    fn name(&self) -> &'static str;
+    /// Unbiased (error → 0 as 1/√time): its equal-error time may be extrapolated.
+    fn unbiased(&self) -> bool {
+        false
+    }
+    /// `Some(reason)` when the method cannot run here (it is then skipped with the reason).
+    fn unavailable(&self, _ctx: &RenderContext) -> Option<String> {
+        None
+    }
+    /// The settings to measure, from the cheapest to the best.
+    fn ladder(&self, opts: &LadderOptions) -> Vec<Setting>;
+    fn render(
+        &self,
+        ctx: &mut RenderContext,
+        setting: &Setting,
+        seed: u64,
+    ) -> Result<Rendered, SweepError>;
+}
+
+/// Every method, in chart order.
+pub fn registry() -> Vec<Box<dyn SweepMethod>> {
+    vec![
+        Box::new(PathMethod),
+        Box::new(SingleMethod),
+        Box::new(CyclesMethod),
+    ]
+}
+
+/// The names of [`registry`].
+pub fn method_names() -> Vec<&'static str> {
+    registry().iter().map(|m| m.name()).collect()
+}
+
+/// The reference path tracer: spp 1, 2, 4, …, max_spp.
+pub struct PathMethod;
+
+impl SweepMethod for PathMethod {
+    fn name(&self) -> &'static str {
+        "path"
+    }
+    fn unbiased(&self) -> bool {
+        true
+    }
+    fn ladder(&self, o: &LadderOptions) -> Vec<Setting> {
+        doubling(o.max_spp).into_iter().map(Setting::new).collect()
+    }
+    fn render(
+        &self,
+        ctx: &mut RenderContext,
+        s: &Setting,
+        seed: u64,
+    ) -> Result<Rendered, SweepError> {
+        ctx.render_fumee(Method::Path, s.spp, seed, |_| {})
+    }
+}
+
+/// The single-scattering preview: step 4, 2, 1, 0.5, 0.25 voxels (shadow step the same).
+pub struct SingleMethod;
+
+/// Steps of the single-scattering ladder, voxels.
+pub const SINGLE_STEPS: [f64; 5] = [4.0, 2.0, 1.0, 0.5, 0.25];
+
+impl SweepMethod for SingleMethod {
+    fn name(&self) -> &'static str {
+        "single"
+    }
+    fn ladder(&self, o: &LadderOptions) -> Vec<Setting> {
+        SINGLE_STEPS
+            .iter()
+            .map(|&h| Setting::new(o.single_spp).with("step_voxels", h))
+            .collect()
+    }
+    fn render(
+        &self,
+        ctx: &mut RenderContext,
+        s: &Setting,
+        seed: u64,
+    ) -> Result<Rendered, SweepError> {
+        let h = s.param("step_voxels").unwrap_or(1.0) as f32;
+        ctx.render_fumee(Method::Single, s.spp, seed, |r| {
+            r.step_voxels = h;
+            r.shadow_step_voxels = h;
+        })
+    }
+}
+
+/// Blender Cycles through `fumee cycles` (script generation and run): spp 1, 4, 16, …
+/// up to max_spp. Its time is the whole Blender process (start-up and scene load included).
+pub struct CyclesMethod;
+
+impl SweepMethod for CyclesMethod {
+    fn name(&self) -> &'static str {
+        "cycles"
+    }
+    fn unbiased(&self) -> bool {
+        // Unbiased, but its time has a fixed start-up: no 1/√t extrapolation.
+        false
+    }
+    fn unavailable(&self, ctx: &RenderContext) -> Option<String> {
+        if crate::cycles::find_runner().is_none() {
+            return Some("Blender is not installed (apt-get install -y --no-install-recommends blender, or pip install bpy==5.0.1)".into());
+        }
+        if ctx.resolution_overridden {
+            return Some(
+                "--resolution changes the image size, but Cycles renders the scene file's own: set [camera] resolution in the scene instead".into(),
+            );
+        }
+        None
+    }
+    fn ladder(&self, o: &LadderOptions) -> Vec<Setting> {
+        let mut v = Vec::new();
+        let mut n = 1u32;
+        while n <= o.max_spp.max(1) {
+            v.push(Setting::new(n));
+            n *= 4;
+        }
+        v
+    }
+    fn render(
+        &self,
+        ctx: &mut RenderContext,
+        s: &Setting,
+        seed: u64,
+    ) -> Result<Rendered, SweepError> {
+        let runner = crate::cycles::find_runner()
+            .ok_or_else(|| SweepError::Render("Blender is not installed".into()))?;
+        let exr = ctx.work_dir.join(format!("cycles_{}_{seed}.exr", s.spp));
+        let script_path = ctx.work_dir.join(format!("cycles_{}_{seed}.py", s.spp));
+        let script = crate::cycles::generate(
+            &ctx.scene_path,
+            &crate::cycles::ScriptOptions {
+                spp: Some(s.spp),
+                seed: Some(seed),
+                output: Some(exr.clone()),
+            },
+        )
+        .map_err(|e| SweepError::Input(e.to_string()))?;
+        write_text(&script_path, &script.text)?;
+        let rep = crate::cycles::run(&script_path, &runner, &[])
+            .map_err(|e| SweepError::Render(e.to_string()))?;
+        let image = crate::film::read_exr(&exr).map_err(|e| SweepError::Render(e.to_string()))?;
+        let _ = std::fs::remove_file(&exr);
+        let _ = std::fs::remove_file(&script_path);
+        Ok(Rendered {
+            image,
+            seconds: rep.wall_seconds,
+            invalid_samples: 0,
+        })
+    }
+}
+
+/// 1, 2, 4, … ≤ max (at least [1]).
+pub fn doubling(max: u32) -> Vec<u32> {
+    let mut v = vec![1u32];
+    while let Some(&l) = v.last() {
+        if l.saturating_mul(2) > max {
+            break;
+        }
+        v.push(l * 2);
+    }
+    v
+}
+
+pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), SweepError> {
+    std::fs::write(path, text)
+        .map_err(|e| SweepError::Output(format!("{}: cannot write: {e}", path.display())))
+}

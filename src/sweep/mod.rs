@@ -1,0 +1,632 @@
+//! `fumee sweep`: speed against accuracy (issue 8).
+//!
+//! Every method of [`methods::registry`] renders the scene over its ladder of quality
+//! settings; each render's wall time and its error against a reference are written to
+//! `sweep.csv` and charted (`sweep.png`, `sweep.svg`: relative RMSE against time, both
+//! log), and the equal-error / equal-time readings are printed ([`readings`]).
+//!
+//! The reference is `--reference REF.exr`, or a path-traced render made on the spot as
+//! two independent halves A and B of `reference_spp / 2` each: the reference is
+//! (A + B)/2 and its own relative RMSE is estimated as `relrmse(A, B) / 2` (A − B has
+//! twice the variance of a half, the average half the variance of a half). That noise
+//! adds in quadrature to every measured error; the column
+//! `relative_rmse_minus_reference_noise = sqrt(max(0, e² − n_ref²))` removes it, and the
+//! chart and readings use it.
+//!
+//! [`stability`] is the suite of scenes built to break methods (`--suite stability`).
+
+pub mod chart;
+pub mod methods;
+pub mod stability;
+
+use crate::film::{Image, Metrics, compare};
+use crate::scene::{Camera, Scene};
+pub use methods::{LadderOptions, RenderContext, Rendered, Setting, SweepMethod, registry};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Why a sweep failed. `Input` is bad input (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    #[error("{0}")]
+    Input(String),
+    #[error("{0}")]
+    Output(String),
+    #[error("{0}")]
+    Render(String),
+}
+
+/// Options of `fumee sweep SCENE`.
+#[derive(Clone, Debug)]
+pub struct SweepOptions {
+    pub scene: PathBuf,
+    pub reference: Option<PathBuf>,
+    /// Method names (of [`methods::registry`]); empty: all.
+    pub methods: Vec<String>,
+    /// Time budget per method, seconds: a rung is skipped when the time spent plus the
+    /// predicted time of the next rung exceeds it.
+    pub budget_seconds: Option<f64>,
+    pub out_dir: PathBuf,
+    pub resolution: Option<(u32, u32)>,
+    pub max_spp: u32,
+    /// spp of the on-the-spot reference (default 16 × max_spp).
+    pub reference_spp: Option<u32>,
+    pub single_spp: u32,
+    pub threads: Option<usize>,
+    /// Relative-RMSE targets of the equal-error readings.
+    pub targets: Vec<f64>,
+    /// Progress on stderr.
+    pub progress: bool,
+}
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        Self {
+            scene: PathBuf::new(),
+            reference: None,
+            methods: Vec::new(),
+            budget_seconds: None,
+            out_dir: PathBuf::from("sweep"),
+            resolution: None,
+            max_spp: 256,
+            reference_spp: None,
+            single_spp: 4,
+            threads: None,
+            targets: vec![0.1, 0.05, 0.02],
+            progress: true,
+        }
+    }
+}
+
+/// One measured render of the sweep.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub method: String,
+    pub setting: String,
+    pub spp: u32,
+    pub seconds: f64,
+    pub metrics: Metrics,
+    /// `relative_rmse` with the reference's own noise removed in quadrature.
+    pub corrected: f64,
+}
+
+/// The result of a sweep.
+#[derive(Clone, Debug)]
+pub struct SweepReport {
+    pub rows: Vec<Row>,
+    /// Methods skipped, with why.
+    pub skipped: Vec<(String, String)>,
+    /// How the reference was made.
+    pub reference_note: String,
+    /// Estimated relative RMSE of the reference (0 when given as a file).
+    pub reference_noise: f64,
+    /// Methods in chart order that produced rows, with whether unbiased.
+    pub methods: Vec<(String, bool)>,
+    pub readings: Vec<String>,
+    pub written: Vec<PathBuf>,
+}
+
+fn say(progress: bool, msg: &str) {
+    if progress {
+        eprintln!("{msg}");
+    }
+}
+
+/// Checks the options and resolves the method list (bad input → `SweepError::Input`).
+pub fn select_methods(names: &[String]) -> Result<Vec<Box<dyn SweepMethod>>, SweepError> {
+    let all = registry();
+    if names.is_empty() {
+        return Ok(all);
+    }
+    let known = methods::method_names();
+    for n in names {
+        if !known.contains(&n.as_str()) {
+            return Err(SweepError::Input(format!(
+                "--methods: unknown method '{n}' (known: {})",
+                known.join(", ")
+            )));
+        }
+    }
+    Ok(all
+        .into_iter()
+        .filter(|m| names.iter().any(|n| n == m.name()))
+        .collect())
+}
+
+/// Loads the scene with an optional resolution override.
+pub fn load_scene(path: &Path, resolution: Option<(u32, u32)>) -> Result<Scene, SweepError> {
+    if !path.is_file() {
+        return Err(SweepError::Input(format!(
+            "{}: no such file",
+            path.display()
+        )));
+    }
+    let mut scene = Scene::load(path).map_err(|e| SweepError::Input(e.to_string()))?;
+    if let Some((w, h)) = resolution {
+        let c = &scene.camera;
+        scene.camera = Camera::new(
+            c.position,
+            c.look_at,
+            c.up,
+            c.fov.to_degrees(),
+            w,
+            h,
+            c.filter,
+        )
+        .map_err(|e| SweepError::Input(e.to_string()))?;
+    }
+    Ok(scene)
+}
+
+/// Average of two images of one size.
+pub fn average(a: &Image, b: &Image) -> Image {
+    let mut out = a.clone();
+    out.aovs.clear();
+    for (o, q) in out.pixels.iter_mut().zip(&b.pixels) {
+        for c in 0..3 {
+            o[c] = 0.5 * (o[c] + q[c]);
+        }
+    }
+    out
+}
+
+/// Whether every pixel of the image is finite.
+pub fn all_finite(img: &Image) -> bool {
+    img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite()))
+}
+
+/// A path-traced reference of `spp` as two halves; returns (reference, its relative RMSE).
+pub fn path_reference(
+    scene: &mut Scene,
+    spp: u32,
+    tweak: impl Fn(&mut crate::scene::RenderSettings),
+) -> Result<(Image, f64, f64), SweepError> {
+    let half = (spp / 2).max(1);
+    let mut ctx = RenderContext {
+        scene,
+        scene_path: PathBuf::new(),
+        work_dir: PathBuf::new(),
+        resolution_overridden: false,
+    };
+    let a = ctx.render_fumee(crate::scene::Method::Path, half, 1_000_003, &tweak)?;
+    let b = ctx.render_fumee(crate::scene::Method::Path, half, 2_000_029, &tweak)?;
+    let m = compare(&a.image, &b.image, None).map_err(|e| SweepError::Render(e.to_string()))?;
+    // relrmse(A,B) is relative to B's mean; the reference's mean is the same to noise.
+    let noise = if m.relative_rmse.is_finite() {
+        m.relative_rmse / 2.0
+    } else {
+        0.0
+    };
+    Ok((average(&a.image, &b.image), noise, a.seconds + b.seconds))
+}
+
+/// `fumee sweep SCENE`: see the module documentation.
+pub fn run(opts: &SweepOptions) -> Result<SweepReport, SweepError> {
+    let methods = select_methods(&opts.methods)?;
+    if opts.max_spp == 0 || opts.max_spp > 1_000_000 {
+        return Err(SweepError::Input(format!(
+            "--max-spp must be in [1, 1000000] (got {})",
+            opts.max_spp
+        )));
+    }
+    if let Some(b) = opts.budget_seconds
+        && !(b.is_finite() && b > 0.0)
+    {
+        return Err(SweepError::Input(format!(
+            "--budget-seconds must be a positive number (got {b})"
+        )));
+    }
+    let ref_spp = opts.reference_spp.unwrap_or(16 * opts.max_spp);
+    if opts.reference.is_none() && ref_spp < 2 {
+        return Err(SweepError::Input(
+            "--reference-spp must be at least 2".into(),
+        ));
+    }
+    let mut scene = load_scene(&opts.scene, opts.resolution)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    scene.settings.threads = opts.threads;
+    let given_reference = match &opts.reference {
+        Some(p) => Some(crate::film::read_exr(p).map_err(|e| SweepError::Input(e.to_string()))?),
+        None => None,
+    };
+    if let Some(r) = &given_reference
+        && (r.width, r.height) != (scene.camera.width as usize, scene.camera.height as usize)
+    {
+        return Err(SweepError::Input(format!(
+            "--reference {}: {}x{} but the scene renders {}x{}",
+            opts.reference.as_ref().unwrap().display(),
+            r.width,
+            r.height,
+            scene.camera.width,
+            scene.camera.height
+        )));
+    }
+    std::fs::create_dir_all(&opts.out_dir).map_err(|e| {
+        SweepError::Output(format!(
+            "{}: cannot create the folder: {e}",
+            opts.out_dir.display()
+        ))
+    })?;
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    say(
+        opts.progress,
+        &format!(
+            "sweep: {} at {w}x{h}, methods {}",
+            opts.scene.display(),
+            methods
+                .iter()
+                .map(|m| m.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    );
+
+    let (reference, reference_noise, reference_note) = match given_reference {
+        Some(r) => (
+            r,
+            0.0,
+            format!(
+                "reference {} (given; its noise is unknown and not removed)",
+                opts.reference.as_ref().unwrap().display()
+            ),
+        ),
+        None => {
+            say(
+                opts.progress,
+                &format!(
+                    "sweep: reference: path tracer, {ref_spp} spp (two halves of {})…",
+                    ref_spp / 2
+                ),
+            );
+            let t = Instant::now();
+            let (r, noise, _) = path_reference(&mut scene, ref_spp, |_| {})?;
+            let note = format!(
+                "reference: path tracer {} spp rendered on the spot in {:.1} s; its own relative RMSE ≈ {:.2} % (half the difference of two independent halves), removed in quadrature",
+                2 * (ref_spp / 2),
+                t.elapsed().as_secs_f64(),
+                100.0 * noise
+            );
+            say(opts.progress, &format!("sweep: {note}"));
+            (r, noise, note)
+        }
+    };
+    let mean = reference.mean();
+    if mean.iter().all(|&v| v == 0.0) {
+        return Err(SweepError::Input(format!(
+            "{}: the reference is black: nothing to measure relative errors against",
+            opts.scene.display()
+        )));
+    }
+
+    let ladder_opts = LadderOptions {
+        max_spp: opts.max_spp,
+        single_spp: opts.single_spp.max(1),
+    };
+    let work_dir = opts.out_dir.join("work");
+    let mut ctx = RenderContext {
+        scene: &mut scene,
+        scene_path: opts.scene.clone(),
+        work_dir: work_dir.clone(),
+        resolution_overridden: opts.resolution.is_some(),
+    };
+    let mut rows = Vec::new();
+    let mut skipped = Vec::new();
+    let mut used = Vec::new();
+    for m in &methods {
+        if let Some(why) = m.unavailable(&ctx) {
+            eprintln!("sweep: skipping {}: {why}", m.name());
+            skipped.push((m.name().to_string(), why));
+            continue;
+        }
+        if m.name() == "cycles" {
+            std::fs::create_dir_all(&work_dir).map_err(|e| {
+                SweepError::Output(format!("{}: cannot create: {e}", work_dir.display()))
+            })?;
+        }
+        let ladder = m.ladder(&ladder_opts);
+        let mut spent = 0.0;
+        let mut last: Option<(f64, f64)> = None; // (seconds, work)
+        let mut any = false;
+        for (i, s) in ladder.iter().enumerate() {
+            let work = s.spp as f64 / s.param("step_voxels").unwrap_or(1.0);
+            if let (Some(b), Some((ls, lw))) = (opts.budget_seconds, last) {
+                let predicted = ls * work / lw;
+                if spent + predicted > b {
+                    say(
+                        opts.progress,
+                        &format!(
+                            "sweep: {} {}: skipped, predicted {:.1} s would exceed the budget ({:.1} of {b} s spent)",
+                            m.name(),
+                            s.label(),
+                            predicted,
+                            spent
+                        ),
+                    );
+                    break;
+                }
+            }
+            let seed = 17 + 7919 * i as u64;
+            let r = match m.render(&mut ctx, s, seed) {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("sweep: {} {} failed: {e}", m.name(), s.label());
+                    break;
+                }
+            };
+            spent += r.seconds;
+            last = Some((r.seconds.max(1e-6), work));
+            let metrics = compare(&r.image, &reference, None)
+                .map_err(|e| SweepError::Render(format!("{} {}: {e}", m.name(), s.label())))?;
+            let corrected = (metrics.relative_rmse.powi(2) - reference_noise.powi(2))
+                .max(0.0)
+                .sqrt();
+            say(
+                opts.progress,
+                &format!(
+                    "sweep: {:<7} {:<24} {:>9.3} s  relative RMSE {:>7.3} % ({:.3} % without the reference's noise)  mean ratio {:.4}{}",
+                    m.name(),
+                    s.label(),
+                    r.seconds,
+                    100.0 * metrics.relative_rmse,
+                    100.0 * corrected,
+                    metrics.mean_ratio,
+                    if all_finite(&r.image) {
+                        ""
+                    } else {
+                        "  NOT FINITE"
+                    }
+                ),
+            );
+            rows.push(Row {
+                method: m.name().to_string(),
+                setting: s.label(),
+                spp: s.spp,
+                seconds: r.seconds,
+                metrics,
+                corrected,
+            });
+            any = true;
+        }
+        if any {
+            used.push((m.name().to_string(), m.unbiased()));
+        }
+    }
+    let _ = std::fs::remove_dir(&work_dir);
+    let mut report = SweepReport {
+        readings: readings(&rows, &used, &opts.targets),
+        rows,
+        skipped,
+        reference_note,
+        reference_noise,
+        methods: used,
+        written: Vec::new(),
+    };
+    let csv = opts.out_dir.join("sweep.csv");
+    write_csv(&csv, &report.rows)?;
+    report.written.push(csv);
+    let title = format!(
+        "{} ({w}x{h})",
+        opts.scene
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    );
+    let png = opts.out_dir.join("sweep.png");
+    let svg = opts.out_dir.join("sweep.svg");
+    if let Some(warning) = chart::write_charts(&report, &title, &opts.targets, &png, &svg)? {
+        eprintln!("warning: {warning}");
+    }
+    report.written.push(png);
+    report.written.push(svg);
+    let txt = opts.out_dir.join("readings.txt");
+    let mut text = format!("{}\n", report.reference_note);
+    for l in &report.readings {
+        text.push_str(l);
+        text.push('\n');
+    }
+    methods::write_text(&txt, &text)?;
+    report.written.push(txt);
+    Ok(report)
+}
+
+/// Writes the rows as CSV.
+pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), SweepError> {
+    let mut s = String::from(
+        "method,setting,seconds,relative_rmse,mean_relative_difference,mean_ratio,relative_rmse_minus_reference_noise,spp\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{:.6},{:.6e},{:.6e},{:.6},{:.6e},{}\n",
+            r.method,
+            r.setting,
+            r.seconds,
+            r.metrics.relative_rmse,
+            r.metrics.mean_relative_difference,
+            r.metrics.mean_ratio,
+            r.corrected,
+            r.spp
+        ));
+    }
+    methods::write_text(path, &s)
+}
+
+/// (seconds, error) of one method's rows, in ladder order.
+pub fn curve(rows: &[Row], method: &str) -> Vec<(f64, f64)> {
+    rows.iter()
+        .filter(|r| r.method == method)
+        .map(|r| (r.seconds.max(1e-6), r.corrected.max(1e-9)))
+        .collect()
+}
+
+/// Log-log interpolation of y at x between (x0,y0) and (x1,y1).
+fn loglog(x0: f64, y0: f64, x1: f64, y1: f64, x: f64) -> f64 {
+    if (x1 / x0).ln().abs() < 1e-12 {
+        return y0;
+    }
+    let t = (x / x0).ln() / (x1 / x0).ln();
+    (y0.ln() + t * (y1 / y0).ln()).exp()
+}
+
+/// Time at which the curve (in ladder order) first reaches `target`: `Ok(seconds,
+/// extrapolated)` or `Err(best error)` when never reached.
+pub fn time_to(curve: &[(f64, f64)], target: f64, unbiased: bool) -> Result<(f64, bool), f64> {
+    let Some(&(t0, e0)) = curve.first() else {
+        return Err(f64::NAN);
+    };
+    if e0 <= target {
+        return Ok((t0, false));
+    }
+    for w in curve.windows(2) {
+        let ((ta, ea), (tb, eb)) = (w[0], w[1]);
+        if ea > target && eb <= target {
+            // Interpolate error against time in log-log: t = ta (target/ea)^(ln(tb/ta)/ln(eb/ea)).
+            return Ok((loglog(ea, ta, eb, tb, target), false));
+        }
+    }
+    let (tl, el) = *curve.last().unwrap();
+    if unbiased {
+        // e ∝ 1/√t beyond the last point.
+        Ok((tl * (el / target).powi(2), true))
+    } else {
+        Err(curve.iter().map(|p| p.1).fold(f64::INFINITY, f64::min))
+    }
+}
+
+/// Error of the curve at time `t` (None before its first point).
+pub fn error_at(curve: &[(f64, f64)], t: f64, unbiased: bool) -> Option<(f64, bool)> {
+    let mut pts = curve.to_vec();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let &(t0, e0) = pts.first()?;
+    if t < t0 * 0.999 {
+        return None;
+    }
+    // The best error reached by time t (a user stops at the best setting affordable).
+    let mut best: Option<f64> = Some(e0);
+    for w in pts.windows(2) {
+        let ((ta, ea), (tb, eb)) = (w[0], w[1]);
+        if t >= tb {
+            best = Some(best.unwrap().min(eb));
+        } else if t >= ta {
+            best = Some(best.unwrap().min(loglog(ta, ea, tb, eb, t).max(ea.min(eb))));
+        }
+    }
+    let (tl, el) = *pts.last().unwrap();
+    if t > tl && unbiased {
+        return Some((el * (tl / t).sqrt(), true));
+    }
+    best.map(|b| (b, false))
+}
+
+fn fmt_s(s: f64) -> String {
+    if s >= 100.0 {
+        format!("{s:.0} s")
+    } else if s >= 10.0 {
+        format!("{s:.1} s")
+    } else if s >= 0.1 {
+        format!("{s:.2} s")
+    } else {
+        format!("{:.1} ms", 1e3 * s)
+    }
+}
+
+fn fmt_pct(e: f64) -> String {
+    if e >= 0.1 {
+        format!("{:.1} %", 100.0 * e)
+    } else {
+        format!("{:.2} %", 100.0 * e)
+    }
+}
+
+/// The lowest error a method reaches (its floor when biased).
+pub fn floor(curve: &[(f64, f64)]) -> f64 {
+    curve.iter().map(|p| p.1).fold(f64::INFINITY, f64::min)
+}
+
+/// Equal-error ("to reach 2 %: path 41 s, single 3 s (biased floor 1.2 %)") and
+/// equal-time readings.
+pub fn readings(rows: &[Row], methods: &[(String, bool)], targets: &[f64]) -> Vec<String> {
+    let mut out = Vec::new();
+    for &target in targets {
+        let mut parts = Vec::new();
+        for (m, unbiased) in methods {
+            let c = curve(rows, m);
+            let fl = floor(&c);
+            let note = if *unbiased {
+                String::new()
+            } else {
+                format!(" (floor {})", fmt_pct(fl))
+            };
+            match time_to(&c, target, *unbiased) {
+                Ok((t, false)) => parts.push(format!("{m} {}{note}", fmt_s(t))),
+                Ok((t, true)) => parts.push(format!("{m} ≈{} (extrapolated ∝ 1/√t)", fmt_s(t))),
+                Err(best) => parts.push(format!("{m} not reached (best {})", fmt_pct(best))),
+            }
+        }
+        out.push(format!(
+            "to reach {}: {}",
+            fmt_pct(target),
+            parts.join(", ")
+        ));
+    }
+    // Equal time: at each non-path method's time to its best setting.
+    let mut times: Vec<(String, f64)> = Vec::new();
+    for (m, _) in methods {
+        let c = curve(rows, m);
+        if let Some(&(t, _)) = c.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
+            times.push((m.clone(), t));
+        }
+    }
+    for (who, t) in times {
+        let mut parts = Vec::new();
+        for (m, unbiased) in methods {
+            let c = curve(rows, m);
+            match error_at(&c, t, *unbiased) {
+                Some((e, false)) => parts.push(format!("{m} {}", fmt_pct(e))),
+                Some((e, true)) => parts.push(format!("{m} ≈{} (extrapolated)", fmt_pct(e))),
+                None => parts.push(format!("{m} — (its fastest setting takes longer)")),
+            }
+        }
+        out.push(format!(
+            "in {} ({who}'s best setting): {}",
+            fmt_s(t),
+            parts.join(", ")
+        ));
+    }
+    out
+}
+
+/// Prints the report's summary to stdout.
+pub fn print_report(r: &SweepReport, out: &mut impl Write) -> std::io::Result<()> {
+    writeln!(out, "{}", r.reference_note)?;
+    writeln!(
+        out,
+        "{:<8} {:<26} {:>10} {:>10} {:>10} {:>10} {:>9}",
+        "method", "setting", "seconds", "rel RMSE", "−ref noise", "mean rel", "ratio"
+    )?;
+    for row in &r.rows {
+        writeln!(
+            out,
+            "{:<8} {:<26} {:>10.3} {:>9.3}% {:>9.3}% {:>9.3}% {:>9.4}",
+            row.method,
+            row.setting,
+            row.seconds,
+            100.0 * row.metrics.relative_rmse,
+            100.0 * row.corrected,
+            100.0 * row.metrics.mean_relative_difference,
+            row.metrics.mean_ratio
+        )?;
+    }
+    for (m, why) in &r.skipped {
+        writeln!(out, "skipped {m}: {why}")?;
+    }
+    for l in &r.readings {
+        writeln!(out, "{l}")?;
+    }
+    for p in &r.written {
+        writeln!(out, "wrote {}", p.display())?;
+    }
+    Ok(())
+}
