@@ -75,7 +75,8 @@ where
     let curves: Vec<(String, Vec<(f64, f64)>)> = report
         .methods
         .iter()
-        .map(|(m, _)| {
+        .map(|mi| {
+            let m = &mi.name;
             let c = curve(&report.rows, m)
                 .into_iter()
                 .map(|(t, err)| (t, 100.0 * err))

@@ -113,9 +113,14 @@ impl RenderContext<'_> {
 pub trait SweepMethod {
     /// The name used by `--methods` and in the CSV.
     fn name(&self) -> &'static str;
-    /// Unbiased (error → 0 as 1/√time): its equal-error time may be extrapolated.
+    /// Unbiased: its error goes to 0 with quality (else the lowest error is a biased floor).
     fn unbiased(&self) -> bool {
         false
+    }
+    /// Its error falls as 1/√time beyond the ladder, so an equal-error time may be
+    /// extrapolated (unbiased and no fixed start-up cost).
+    fn extrapolates(&self) -> bool {
+        self.unbiased()
     }
     /// `Some(reason)` when the method cannot run here (it is then skipped with the reason).
     fn unavailable(&self, _ctx: &RenderContext) -> Option<String> {
@@ -207,7 +212,10 @@ impl SweepMethod for CyclesMethod {
         "cycles"
     }
     fn unbiased(&self) -> bool {
-        // Unbiased, but its time has a fixed start-up: no 1/√t extrapolation.
+        true
+    }
+    fn extrapolates(&self) -> bool {
+        // Its time includes Blender's start-up: no 1/√t extrapolation.
         false
     }
     fn unavailable(&self, ctx: &RenderContext) -> Option<String> {

@@ -91,6 +91,14 @@ pub struct Row {
     pub corrected: f64,
 }
 
+/// A measured method: its name, whether unbiased, whether its time may be extrapolated.
+#[derive(Clone, Debug)]
+pub struct MethodInfo {
+    pub name: String,
+    pub unbiased: bool,
+    pub extrapolates: bool,
+}
+
 /// The result of a sweep.
 #[derive(Clone, Debug)]
 pub struct SweepReport {
@@ -101,8 +109,8 @@ pub struct SweepReport {
     pub reference_note: String,
     /// Estimated relative RMSE of the reference (0 when given as a file).
     pub reference_noise: f64,
-    /// Methods in chart order that produced rows, with whether unbiased.
-    pub methods: Vec<(String, bool)>,
+    /// Methods in chart order that produced rows.
+    pub methods: Vec<MethodInfo>,
     pub readings: Vec<String>,
     pub written: Vec<PathBuf>,
 }
@@ -391,7 +399,11 @@ pub fn run(opts: &SweepOptions) -> Result<SweepReport, SweepError> {
             any = true;
         }
         if any {
-            used.push((m.name().to_string(), m.unbiased()));
+            used.push(MethodInfo {
+                name: m.name().to_string(),
+                unbiased: m.unbiased(),
+                extrapolates: m.extrapolates(),
+            });
         }
     }
     let _ = std::fs::remove_dir(&work_dir);
@@ -547,22 +559,29 @@ pub fn floor(curve: &[(f64, f64)]) -> f64 {
 
 /// Equal-error ("to reach 2 %: path 41 s, single 3 s (biased floor 1.2 %)") and
 /// equal-time readings.
-pub fn readings(rows: &[Row], methods: &[(String, bool)], targets: &[f64]) -> Vec<String> {
+pub fn readings(rows: &[Row], methods: &[MethodInfo], targets: &[f64]) -> Vec<String> {
     let mut out = Vec::new();
     for &target in targets {
         let mut parts = Vec::new();
-        for (m, unbiased) in methods {
+        for mi in methods {
+            let m = &mi.name;
             let c = curve(rows, m);
             let fl = floor(&c);
-            let note = if *unbiased {
+            let note = if mi.unbiased {
                 String::new()
             } else {
-                format!(" (floor {})", fmt_pct(fl))
+                format!(" (biased floor {})", fmt_pct(fl))
             };
-            match time_to(&c, target, *unbiased) {
+            match time_to(&c, target, mi.extrapolates) {
                 Ok((t, false)) => parts.push(format!("{m} {}{note}", fmt_s(t))),
                 Ok((t, true)) => parts.push(format!("{m} ≈{} (extrapolated ∝ 1/√t)", fmt_s(t))),
-                Err(best) => parts.push(format!("{m} not reached (best {})", fmt_pct(best))),
+                Err(best) if !mi.unbiased => {
+                    parts.push(format!("{m} not reached (biased floor {})", fmt_pct(best)))
+                }
+                Err(best) => parts.push(format!(
+                    "{m} not reached (best {} at its largest setting)",
+                    fmt_pct(best)
+                )),
             }
         }
         out.push(format!(
@@ -571,19 +590,20 @@ pub fn readings(rows: &[Row], methods: &[(String, bool)], targets: &[f64]) -> Ve
             parts.join(", ")
         ));
     }
-    // Equal time: at each non-path method's time to its best setting.
+    // Equal time: at each method's time to its best setting.
     let mut times: Vec<(String, f64)> = Vec::new();
-    for (m, _) in methods {
-        let c = curve(rows, m);
+    for mi in methods {
+        let c = curve(rows, &mi.name);
         if let Some(&(t, _)) = c.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
-            times.push((m.clone(), t));
+            times.push((mi.name.clone(), t));
         }
     }
     for (who, t) in times {
         let mut parts = Vec::new();
-        for (m, unbiased) in methods {
+        for mi in methods {
+            let m = &mi.name;
             let c = curve(rows, m);
-            match error_at(&c, t, *unbiased) {
+            match error_at(&c, t, mi.extrapolates) {
                 Some((e, false)) => parts.push(format!("{m} {}", fmt_pct(e))),
                 Some((e, true)) => parts.push(format!("{m} ≈{} (extrapolated)", fmt_pct(e))),
                 None => parts.push(format!("{m} — (its fastest setting takes longer)")),

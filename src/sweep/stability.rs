@@ -218,6 +218,8 @@ pub struct StabilityRow {
     pub invalid_samples: u64,
     pub seconds: f64,
     pub relative_rmse: f64,
+    /// Mean relative luminance difference per pixel (robust to a few fireflies).
+    pub mean_relative_difference: f64,
     pub mean_ratio: f64,
     /// `single` only: relative RMSE against the path tracer with max_bounces = 0.
     pub vs_single_scatter: Option<f64>,
@@ -254,15 +256,21 @@ impl Default for SuiteOptions {
     }
 }
 
-fn rel_rmse(test: &Image, reference: &Image) -> Result<(f64, f64), SweepError> {
+/// (relative RMSE, mean ratio, mean relative difference) against the reference.
+fn rel_rmse(test: &Image, reference: &Image) -> Result<(f64, f64, f64), SweepError> {
     let m = compare(test, reference, None).map_err(|e| SweepError::Render(e.to_string()))?;
+    let mrd = if m.mean_relative_difference.is_finite() {
+        m.mean_relative_difference
+    } else {
+        0.0
+    };
     if m.relative_rmse.is_finite() {
-        Ok((m.relative_rmse, m.mean_ratio))
+        Ok((m.relative_rmse, m.mean_ratio, mrd))
     } else if m.rmse == 0.0 {
         // A black reference matched exactly.
-        Ok((0.0, 1.0))
+        Ok((0.0, 1.0, 0.0))
     } else {
-        Ok((f64::INFINITY, m.mean_ratio))
+        Ok((f64::INFINITY, m.mean_ratio, mrd))
     }
 }
 
@@ -297,9 +305,10 @@ pub fn run_scene(
     };
     // path
     let r = ctx.render_fumee(Method::Path, opts.path_spp, 77, |_| {})?;
-    let (e, ratio) = rel_rmse(&r.image, &reference)?;
+    let (e, ratio, mrd) = rel_rmse(&r.image, &reference)?;
     let finite = all_finite(&r.image);
     rows.push(StabilityRow {
+        mean_relative_difference: mrd,
         scene: name.into(),
         method: "path".into(),
         setting: format!("spp={}", opts.path_spp),
@@ -317,8 +326,8 @@ pub fn run_scene(
         s.step_voxels = 1.0;
         s.shadow_step_voxels = 1.0;
     })?;
-    let (e, ratio) = rel_rmse(&r.image, &reference)?;
-    let (e_ss, _) = rel_rmse(&r.image, &ss_reference)?;
+    let (e, ratio, mrd) = rel_rmse(&r.image, &reference)?;
+    let (e_ss, _, _) = rel_rmse(&r.image, &ss_reference)?;
     let finite = all_finite(&r.image);
     let mut v = verdict(finite, r.invalid_samples, e, bound("single"));
     if v == "ok" && e_ss > bound_single_vs_ss() {
@@ -327,6 +336,7 @@ pub fn run_scene(
     rows.push(StabilityRow {
         scene: name.into(),
         method: "single".into(),
+        mean_relative_difference: mrd,
         setting: format!("step_voxels=1 spp={}", opts.single_spp),
         finite,
         invalid_samples: r.invalid_samples,
@@ -398,7 +408,7 @@ fn pct(e: f64) -> String {
 /// One line of the printed table.
 pub fn format_row(r: &StabilityRow) -> String {
     format!(
-        "{:<18} {:<7} {:<22} finite {:<3} dropped {:<3} {:>8.3} s  rel RMSE {:>9}  ratio {:>6.3}  vs single-scatter {:>9}  (ref noise {:>7})  {}",
+        "{:<18} {:<7} {:<22} finite {:<3} dropped {:<3} {:>8.3} s  rel RMSE {:>9}  mean rel {:>8}  ratio {:>6.3}  vs single-scatter {:>9}  (ref noise {:>7})  {}",
         r.scene,
         r.method,
         r.setting,
@@ -406,6 +416,7 @@ pub fn format_row(r: &StabilityRow) -> String {
         r.invalid_samples,
         r.seconds,
         pct(r.relative_rmse),
+        pct(r.mean_relative_difference),
         r.mean_ratio,
         r.vs_single_scatter.map(pct).unwrap_or_else(|| "—".into()),
         pct(r.reference_noise),
@@ -416,11 +427,11 @@ pub fn format_row(r: &StabilityRow) -> String {
 /// The rows as CSV.
 pub fn to_csv(rows: &[StabilityRow]) -> String {
     let mut s = String::from(
-        "scene,method,setting,finite,dropped_samples,seconds,relative_rmse,mean_ratio,relative_rmse_vs_single_scatter,reference_noise,verdict\n",
+        "scene,method,setting,finite,dropped_samples,seconds,relative_rmse,mean_relative_difference,mean_ratio,relative_rmse_vs_single_scatter,reference_noise,verdict\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{},{},{},{},{:.6},{:.6e},{:.6},{},{:.6e},{}\n",
+            "{},{},{},{},{},{:.6},{:.6e},{:.6e},{:.6},{},{:.6e},{}\n",
             r.scene,
             r.method,
             r.setting,
@@ -428,6 +439,7 @@ pub fn to_csv(rows: &[StabilityRow]) -> String {
             r.invalid_samples,
             r.seconds,
             r.relative_rmse,
+            r.mean_relative_difference,
             r.mean_ratio,
             r.vs_single_scatter
                 .map(|e| format!("{e:.6e}"))
@@ -449,16 +461,17 @@ pub fn to_markdown(rows: &[StabilityRow], opts: &SuiteOptions) -> String {
         opts.single_spp,
         opts.reference_spp / 2
     );
-    s.push_str("| scene | method | finite (dropped samples) | time | rel. RMSE | mean ratio | vs single-scatter ref. | ref. noise | verdict |\n|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| scene | method | finite (dropped samples) | time | rel. RMSE | mean rel. diff. | mean ratio | vs single-scatter ref. | ref. noise | verdict |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
         s.push_str(&format!(
-            "| {} | {} | {} ({}) | {:.3} s | {} | {:.3} | {} | {} | {} |\n",
+            "| {} | {} | {} ({}) | {:.3} s | {} | {} | {:.3} | {} | {} | {} |\n",
             r.scene,
             r.method,
             if r.finite { "yes" } else { "**no**" },
             r.invalid_samples,
             r.seconds,
             pct(r.relative_rmse),
+            pct(r.mean_relative_difference),
             r.mean_ratio,
             r.vs_single_scatter.map(pct).unwrap_or_else(|| "—".into()),
             pct(r.reference_noise),
