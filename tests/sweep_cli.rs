@@ -200,3 +200,33 @@ fn sweep_bad_input_exits_2() {
         assert!(common::stderr(&o).contains("error:"), "{args:?}");
     }
 }
+
+/// Without a font (a CI without fonts-dejavu-core) the charts are still written, without
+/// text, and a warning says so.
+#[test]
+fn sweep_chart_without_font() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = tiny_scene(dir.path());
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_fumee"))
+        .env("FUMEE_CHART_FONT", "none")
+        .args([
+            "sweep",
+            scene.to_str().unwrap(),
+            "--methods",
+            "path",
+            "--max-spp",
+            "4",
+        ])
+        .args(["--reference-spp", "64", "-o", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    assert!(common::stderr(&o).contains("without text"));
+    image::open(out.join("sweep.png")).expect("the chart PNG decodes");
+    assert!(
+        std::fs::read_to_string(out.join("sweep.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
+}

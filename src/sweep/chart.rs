@@ -113,18 +113,43 @@ where
     let mut chart = b
         .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
         .map_err(e)?;
-    let mut mesh = chart.configure_mesh();
-    mesh.light_line_style(RGBColor(235, 235, 235));
     if text {
-        mesh.x_desc("wall time, s (log)")
+        chart
+            .configure_mesh()
+            .light_line_style(RGBColor(235, 235, 235))
+            .x_desc("wall time, s (log)")
             .y_desc("relative RMSE, % (log)")
             .label_style(("sans-serif", 14))
             .x_label_formatter(&|v| format!("{v}"))
-            .y_label_formatter(&|v| format!("{v}"));
+            .y_label_formatter(&|v| format!("{v}"))
+            .draw()
+            .map_err(e)?;
     } else {
-        mesh.x_labels(0).y_labels(0);
+        // plotters' mesh always lays out label text: draw decade lines and a frame instead.
+        let line = RGBColor(215, 215, 215);
+        let decades = |lo: f64, hi: f64| {
+            (lo.log10().floor() as i32..=hi.log10().ceil() as i32)
+                .map(|k| 10f64.powi(k))
+                .filter(move |v| *v >= lo && *v <= hi)
+                .collect::<Vec<_>>()
+        };
+        for x in decades(x0, x1) {
+            chart
+                .draw_series(LineSeries::new(vec![(x, y0), (x, y1)], line))
+                .map_err(e)?;
+        }
+        for y in decades(y0, y1) {
+            chart
+                .draw_series(LineSeries::new(vec![(x0, y), (x1, y)], line))
+                .map_err(e)?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)],
+                BLACK,
+            ))
+            .map_err(e)?;
     }
-    mesh.draw().map_err(e)?;
     let grey = RGBColor(150, 150, 150);
     for &t in targets {
         let y = 100.0 * t;

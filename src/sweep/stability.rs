@@ -184,14 +184,17 @@ pub fn write_scenes(
 /// reference 2 × 512 spp):
 ///
 /// - `path`: unbiased, so its error is its own noise plus the reference's. At 64 spp the
-///   measured relative RMSE was 4–28 % on these scenes (the largest: the 1 mm light seen
-///   through the smoke and the light inside the smoke, whose in-scattered radiance
-///   varies as 1/r² around the light); 0.5 (50 %) leaves a margin of about 2× over the
-///   worst: a NaN-poisoned, biased or exploding estimator is far above it.
+///   measured relative RMSE was 13.8–29.1 % on these scenes (largest: the one-voxel
+///   sheet, whose bright edge-on pixels are few), except the light inside the smoke (see
+///   below); 0.5 (50 %) leaves a margin of about 2× over the worst: a NaN-poisoned,
+///   biased or exploding estimator is far above it.
 /// - `single`: the error against the full reference is the missing multiple scattering,
-///   up to ~70 % where the albedo is 0.95 and the plume thick (the preview is darker:
-///   mean ratio ≈ 0.4). Bounded by 0.9 (it must stay a picture of the right scene, not
-///   garbage); its consistency is checked by [`bound_single_vs_ss`].
+///   up to 77 % where the albedo is 0.95 and the plume thick (the preview is darker:
+///   mean ratio 0.53). Bounded by 0.9 (it must stay a picture of the right scene);
+///   its consistency is checked by [`bound_single_vs_ss`].
+/// - The light inside the smoke breaks both (infinite-variance next-event estimation
+///   near a point light, 230–890 % at 64 spp): the suite reports it as degraded and its
+///   test checks only finiteness and mean brightness.
 pub fn bound(method: &str) -> f64 {
     match method {
         "path" => 0.5,
@@ -203,7 +206,7 @@ pub fn bound(method: &str) -> f64 {
 /// Bound of the preview against the single-scattering path tracer (`max_bounces = 0`):
 /// the same estimand, so only the step bias (σ_t² h²/12 per unit optical depth, larger
 /// for the 31-per-voxel density ramp and the one-voxel sheet) and the reference's noise
-/// remain. Measured at most 12 % (step 1, 4 spp); bound 0.3.
+/// remain. Measured at most 13.8 % (density ramp, step 1, 4 spp, 16×16); bound 0.3.
 pub fn bound_single_vs_ss() -> f64 {
     0.3
 }
