@@ -17,5 +17,6 @@ pub mod sampling;
 pub mod scene;
 pub mod sequence;
 pub mod surface;
+pub mod sweep;
 pub mod vdb;
 pub mod volume;
