@@ -682,3 +682,121 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
     );
     Ok(())
 }
+
+/// Options of `fumee bench cache`.
+#[derive(Clone, Debug)]
+pub struct CacheBench {
+    /// Scene file or .vdb (default: the bundled Mantaflow frame).
+    pub scene: Option<PathBuf>,
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel of the path-traced reference.
+    pub reference_spp: u32,
+    pub threads: Option<usize>,
+}
+
+/// `fumee bench cache`: the volume cache against the path tracer at equal error, and
+/// adaptive against spherical zones at equal settings.
+///
+/// Errors are relative RMSE over smoke pixels (reference transmittance < 0.95), with the
+/// reference's own noise removed in quadrature. The path tracer's error follows
+/// `c/√spp` (fitted on 4, 16, 64 spp), so its time to reach an error e is
+/// `(c/e)² · seconds per spp`; the speed-up is that time over the cached render's.
+pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
+    let path = opts
+        .scene
+        .clone()
+        .unwrap_or_else(|| locate("volumes/fluid_data_0040.vdb"));
+    if !path.is_file() {
+        return Err(BenchError::Input(format!(
+            "{}: no such file",
+            path.display()
+        )));
+    }
+    let mut scene = Scene::load(&path)?;
+    let c = &scene.camera;
+    scene.camera = Camera::new(
+        c.position,
+        c.look_at,
+        c.up,
+        c.fov.to_degrees(),
+        opts.width,
+        opts.height,
+        c.filter,
+    )
+    .map_err(|e| BenchError::Input(e.to_string()))?;
+    scene.settings.threads = opts.threads;
+    crate::integrator::cached::CachedTracer::check(&scene).map_err(BenchError::Input)?;
+    println!(
+        "bench cache: {} at {}x{}",
+        path.display(),
+        opts.width,
+        opts.height
+    );
+    let (reference, t_ref) = render_image(&mut scene, Method::Path, opts.reference_spp, 1);
+    let mask: Vec<bool> = reference
+        .aov("transmittance")
+        .map(|a| a.data.iter().map(|&t| t < 0.95).collect())
+        .unwrap_or_else(|| vec![true; reference.pixels.len()]);
+    println!(
+        "  reference: path tracer {} spp in {t_ref:.1} s; {} smoke pixels",
+        opts.reference_spp,
+        mask.iter().filter(|&&m| m).count()
+    );
+    let err = |img: &Image| {
+        compare(img, &reference, Some(&mask))
+            .map(|m| m.relative_rmse)
+            .unwrap_or(f64::NAN)
+    };
+    let mut fit = Vec::new();
+    let mut sec_per_spp = Vec::new();
+    for spp in [4u32, 16, 64] {
+        let (img, t) = render_image(&mut scene, Method::Path, spp, 2);
+        let e = err(&img);
+        fit.push(e * (spp as f64).sqrt());
+        sec_per_spp.push(t / spp as f64);
+        println!(
+            "  path {spp:>3} spp: relative RMSE {:.2} % in {t:.2} s",
+            100.0 * e
+        );
+    }
+    let c = fit.iter().sum::<f64>() / fit.len() as f64;
+    let per_spp = sec_per_spp[1..].iter().sum::<f64>() / (sec_per_spp.len() - 1) as f64;
+    let ref_noise = c / (opts.reference_spp as f64).sqrt();
+    println!(
+        "  path error ≈ {:.3}/√spp; the reference's own noise ≈ {:.2} %",
+        c,
+        100.0 * ref_noise
+    );
+    println!(
+        "  zone       threshold  radius  records  seconds  rel.RMSE  (−ref noise)  path time to it  speed-up"
+    );
+    for zone in [
+        crate::cache::ZoneShape::Adaptive,
+        crate::cache::ZoneShape::Spherical,
+    ] {
+        for &(threshold, radius) in &crate::sweep::methods::CACHED_RUNGS {
+            scene.settings.cache.zone = zone;
+            scene.settings.cache.threshold = threshold as f32;
+            scene.settings.cache.max_radius_voxels = radius as f32;
+            scene.settings.method = Method::Cached;
+            scene.settings.spp = 4;
+            scene.settings.seed = 3;
+            let (img, stats) = crate::integrator::render(&scene, false);
+            let e = err(&img);
+            let e_net = (e * e - ref_noise * ref_noise).max(0.0).sqrt();
+            let t_path = (c / e_net.max(1e-6)).powi(2) * per_spp;
+            let records = stats.cache.as_ref().map_or(0, |s| s.records);
+            println!(
+                "  {:<10} {threshold:>9} {radius:>7} {records:>8} {:>8.2} {:>8.2} % {:>10.2} % {:>14.1} s {:>8.1}x",
+                format!("{zone:?}").to_lowercase(),
+                stats.seconds,
+                100.0 * e,
+                100.0 * e_net,
+                t_path,
+                t_path / stats.seconds
+            );
+        }
+    }
+    Ok(())
+}

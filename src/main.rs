@@ -248,6 +248,21 @@ enum BenchCommand {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Volume cache vs path tracer at equal error; adaptive vs spherical zones (records).
+    Cache {
+        /// Scene file or .vdb (default: volumes/fluid_data_0040.vdb).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Image size WxH.
+        #[arg(long, default_value = "128x96")]
+        resolution: String,
+        /// Samples per pixel of the path-traced reference.
+        #[arg(long, default_value_t = 2048)]
+        reference_spp: u32,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
 
 /// Exit code for bad input (missing or invalid files, bad values).
@@ -429,6 +444,28 @@ fn bench(which: BenchCommand) -> ExitCode {
                 step,
                 threads,
                 ..Default::default()
+            })
+        }
+        BenchCommand::Cache {
+            scene,
+            resolution,
+            reference_spp,
+            threads,
+        } => {
+            let Some((width, height)) = parse_resolution(&resolution) else {
+                eprintln!("error: --resolution must look like 128x96 (got '{resolution}')");
+                return ExitCode::from(EXIT_BAD_INPUT);
+            };
+            if threads == Some(0) || reference_spp < 64 {
+                eprintln!("error: --threads must be at least 1 and --reference-spp at least 64");
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
+            fumee::bench::cache(&fumee::bench::CacheBench {
+                scene,
+                width,
+                height,
+                reference_spp,
+                threads,
             })
         }
     };

@@ -141,6 +141,7 @@ pub fn registry() -> Vec<Box<dyn SweepMethod>> {
     vec![
         Box::new(PathMethod),
         Box::new(SingleMethod),
+        Box::new(CachedMethod),
         Box::new(CyclesMethod),
     ]
 }
@@ -199,6 +200,45 @@ impl SweepMethod for SingleMethod {
         ctx.render_fumee(Method::Single, s.spp, seed, |r| {
             r.step_voxels = h;
             r.shadow_step_voxels = h;
+        })
+    }
+}
+
+/// The volume irradiance cache: interpolation-error threshold 0.2, 0.1, 0.05, 0.03 with
+/// zones of 12, 8, 6, 4 voxels at most, 4 spp (the surfaces behind, if any, are path traced).
+pub struct CachedMethod;
+
+/// (threshold, max_radius_voxels) rungs of the cached ladder.
+pub const CACHED_RUNGS: [(f64, f64); 4] = [(0.2, 12.0), (0.1, 8.0), (0.05, 6.0), (0.03, 4.0)];
+
+impl SweepMethod for CachedMethod {
+    fn name(&self) -> &'static str {
+        "cached"
+    }
+    fn extrapolates(&self) -> bool {
+        false
+    }
+    fn ladder(&self, _o: &LadderOptions) -> Vec<Setting> {
+        CACHED_RUNGS
+            .iter()
+            .map(|&(t, r)| {
+                Setting::new(4)
+                    .with("threshold", t)
+                    .with("max_radius_voxels", r)
+            })
+            .collect()
+    }
+    fn render(
+        &self,
+        ctx: &mut RenderContext,
+        s: &Setting,
+        seed: u64,
+    ) -> Result<Rendered, SweepError> {
+        let t = s.param("threshold").unwrap_or(0.05) as f32;
+        let r = s.param("max_radius_voxels").unwrap_or(6.0) as f32;
+        ctx.render_fumee(Method::Cached, s.spp, seed, |rs| {
+            rs.cache.threshold = t;
+            rs.cache.max_radius_voxels = r;
         })
     }
 }
