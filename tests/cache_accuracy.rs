@@ -145,8 +145,9 @@ fn mantaflow_frame_agrees_with_the_path_tracer() {
 #[test]
 fn homogeneous_corridor_with_five_lights() {
     // The thesis' corridor (§3.2) scaled to 6 m: a 6 × 1 × 1 m box of smoke (σ_t = 0.8/m,
-    // albedo 0.7) with 5 point lights along its axis, inside the smoke; the camera at one
-    // end looks down the corridor.
+    // albedo 0.7) with 5 point lights along it, 15 cm above the smoke (inside it the
+    // path-traced reference has infinite variance: 1/r² at nearby scattering points); the
+    // camera at one end looks down the corridor.
     let dir = tempfile::tempdir().unwrap();
     write_box(
         dir.path(),
@@ -160,7 +161,7 @@ fn homogeneous_corridor_with_five_lights() {
     let lights: String = (0..5)
         .map(|i| {
             format!(
-                "[[light]]\ntype = \"point\"\nposition = [{}, 0, 0.9]\npower = 20\n",
+                "[[light]]\ntype = \"point\"\nposition = [{}, 0, 1.15]\npower = 20\n",
                 0.6 + 1.2 * i as f64
             )
         })
@@ -201,14 +202,18 @@ albedo = 0.7
             .iter()
             .all(|p| p.iter().all(|v| v.is_finite()))
     );
-    // The path tracer's estimate near point lights in a medium has infinite variance (1/r²
-    // at NEE from nearby scattering points), so per-pixel differences measure the
-    // reference's fireflies (30 % here), not the cache: only the mean is compared.
-    // Measured mean ratio 1.03 with exact direct light, 0.89 with direct light in records.
+    // Measured: mean ratio 1.007, mean relative difference 16 % per pixel, most of it the
+    // 1024-spp reference's own noise (fumee's path tracer reaches ~12 % per pixel at 64 spp
+    // on smoke; at 1024 spp about 3 %, more next to the lights).
     assert!(
-        (m.mean_ratio - 1.0).abs() < 0.06,
+        (m.mean_ratio - 1.0).abs() < 0.03,
         "corridor mean ratio {}",
         m.mean_ratio
+    );
+    assert!(
+        m.mean_relative_difference < 0.25,
+        "corridor mean relative difference {}",
+        m.mean_relative_difference
     );
 }
 

@@ -3,8 +3,8 @@
 //! - Free flight: delta tracking against each medium's majorant grid, with
 //!   null-collision weights so that chromatic σ_t stays unbiased (pbrt-v4's
 //!   scheme with probabilities from the channel means): at a tentative collision
-//!   with majorant σ̄, absorb with p_a = mean(σ_a)/σ̄, scatter with
-//!   p_s = mean(σ_s)/σ̄ (β ← β σ_s/(σ̄ p_s)), else null (β ← β σ_n/(σ̄ p_n)).
+//!   with majorant σ̄, a real collision with p_t = mean(σ_t)/σ̄ scatters with
+//!   β ← β σ_s/(σ̄ p_t) (absorption as a weight), else null (β ← β σ_n/(σ̄ (1 − p_t))).
 //!   Emission ε is collected at every tentative collision as β ε/σ̄.
 //! - Several media superpose: each medium's tentative collisions are a Poisson
 //!   process; the earliest one across media is processed, then all restart there
@@ -59,8 +59,13 @@ impl<'a> PathTracer<'a> {
         Self { scene }
     }
 
-    /// Processes one tentative collision of medium `m` at `t` with majorant `sigma`:
-    /// adds emission to `l`, then decides absorb / scatter / null and reweights `beta`.
+    /// Processes one tentative collision of medium `m` at `x` with majorant `sigma`:
+    /// adds emission `β ε/σ̄` to `l`, then decides real / null and reweights `beta`.
+    /// Absorption is a weight, not an event: a real collision (probability
+    /// `p_t = mean(σ_t)/σ̄`) always scatters with `β ← β σ_s/(σ̄ p_t)` (grey: β·albedo),
+    /// a null one has `β ← β σ_n/(σ̄ (1 − p_t))`; Russian roulette ends weak paths. This
+    /// has lower variance than terminating at absorption events (analog absorption).
+    /// Returns `None` when the path carries no more energy, `Some(true)` to scatter.
     #[inline]
     fn collide(
         m: &Medium,
@@ -74,18 +79,17 @@ impl<'a> PathTracer<'a> {
         if c.emission != Vec3::ZERO {
             *l += *beta * c.emission / sigma;
         }
-        let p_a = (c.sigma_a.element_sum() / 3.0) / sigma;
-        let p_s = (c.sigma_s.element_sum() / 3.0) / sigma;
-        let u = rng.uniform();
-        if u < p_a {
-            return None;
-        }
-        if u < p_a + p_s {
-            *beta *= c.sigma_s / (sigma * p_s);
+        let sigma_t = c.sigma_a + c.sigma_s;
+        let p_t = ((sigma_t.element_sum() / 3.0) / sigma).min(1.0);
+        if rng.uniform() < p_t {
+            if c.sigma_s == Vec3::ZERO {
+                return None;
+            }
+            *beta *= c.sigma_s / (sigma * p_t);
             return Some(true);
         }
-        let p_n = (1.0 - p_a - p_s).max(1e-12);
-        let sigma_n = (Vec3::splat(sigma) - c.sigma_a - c.sigma_s).max(Vec3::ZERO);
+        let p_n = (1.0 - p_t).max(1e-12);
+        let sigma_n = (Vec3::splat(sigma) - sigma_t).max(Vec3::ZERO);
         *beta *= sigma_n / (sigma * p_n);
         Some(false)
     }
@@ -168,10 +172,10 @@ impl<'a> PathTracer<'a> {
         eval: impl Fn(Vec3) -> (Vec3, f32),
     ) -> Vec3 {
         let lights = &self.scene.lights;
-        let Some(light) = lights.pick(rng) else {
+        let Some((index, light)) = lights.pick(rng) else {
             return Vec3::ZERO;
         };
-        let sel = lights.select_pdf();
+        let sel = lights.select_pdf(index);
         let Some(s) = light.sample(x, &self.scene.surfaces, rng) else {
             return Vec3::ZERO;
         };
@@ -265,7 +269,7 @@ impl<'a> PathTracer<'a> {
                 MediumEvent::Pass => {
                     let Some(h) = hit else {
                         // Escaped: environment and sun discs.
-                        for light in &scene.lights.lights {
+                        for (i, light) in scene.lights.lights.iter().enumerate() {
                             let le = light.escaped_radiance(d);
                             if le == Vec3::ZERO {
                                 continue;
@@ -274,7 +278,7 @@ impl<'a> PathTracer<'a> {
                                 None => 1.0,
                                 Some(p) => power_heuristic(
                                     p,
-                                    scene.lights.select_pdf() * light.escaped_pdf(d),
+                                    scene.lights.select_pdf(i) * light.escaped_pdf(d),
                                 ),
                             };
                             l += beta * le * w;
@@ -294,7 +298,11 @@ impl<'a> PathTracer<'a> {
                                     h.position,
                                     h.geometric_normal,
                                 );
-                                power_heuristic(p, scene.lights.select_pdf() * pl)
+                                let sel = scene
+                                    .lights
+                                    .emissive_surfaces()
+                                    .map_or(0.0, |i| scene.lights.select_pdf(i));
+                                power_heuristic(p, sel * pl)
                             }
                         };
                         l += beta * le * w;

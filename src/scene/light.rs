@@ -251,35 +251,73 @@ impl Light {
     }
 }
 
-/// The scene's lights with uniform selection for next-event estimation.
+/// The scene's lights, selected for next-event estimation with probability ∝ a rough
+/// measure of the irradiance each brings (sun: E; environment: 4πL; point and spot: I at
+/// 1 m; emissive surfaces: their power over 4π·(1 m)²), floored at 5 % of the mean so
+/// that no light is starved (selection only changes variance, never the expectation).
 #[derive(Clone, Debug, Default)]
 pub struct Lights {
     pub lights: Vec<Light>,
+    /// Selection probabilities, same order as `lights`; filled by [`Lights::finalize`].
+    probabilities: Vec<f32>,
 }
 
 impl Lights {
-    /// Probability of selecting any one light.
-    pub fn select_pdf(&self) -> f32 {
-        if self.lights.is_empty() {
+    /// Computes the selection probabilities; call after the last light is added.
+    pub fn finalize(&mut self, surfaces: &Surfaces) {
+        let lum = |v: Vec3| (0.2126 * v.x + 0.7152 * v.y + 0.0722 * v.z).max(0.0);
+        let raw: Vec<f32> = self
+            .lights
+            .iter()
+            .map(|l| match l {
+                Light::Sun { irradiance, .. } => lum(*irradiance),
+                Light::Environment { radiance } => 4.0 * PI * lum(*radiance),
+                Light::Point { intensity, .. } | Light::Spot { intensity, .. } => lum(*intensity),
+                Light::EmissiveSurfaces => surfaces.emitters().total_power() as f32 / (4.0 * PI),
+            })
+            .collect();
+        let n = raw.len().max(1) as f32;
+        let mean = raw.iter().sum::<f32>() / n;
+        let floored: Vec<f32> = raw
+            .iter()
+            .map(|&w| if mean > 0.0 { w.max(0.05 * mean) } else { 1.0 })
+            .collect();
+        let total: f32 = floored.iter().sum();
+        self.probabilities = floored.iter().map(|w| w / total).collect();
+    }
+
+    /// Probability of selecting light `i`.
+    pub fn select_pdf(&self, i: usize) -> f32 {
+        if self.probabilities.len() == self.lights.len() {
+            self.probabilities[i]
+        } else if self.lights.is_empty() {
             0.0
         } else {
             1.0 / self.lights.len() as f32
         }
     }
 
-    /// Picks a light uniformly.
-    pub fn pick(&self, rng: &mut Rng) -> Option<&Light> {
+    /// Picks a light by the selection probabilities: (index, light).
+    pub fn pick(&self, rng: &mut Rng) -> Option<(usize, &Light)> {
         if self.lights.is_empty() {
             return None;
         }
-        let k = ((rng.uniform() * self.lights.len() as f32) as usize).min(self.lights.len() - 1);
-        Some(&self.lights[k])
+        let mut u = rng.uniform();
+        for i in 0..self.lights.len() {
+            let p = self.select_pdf(i);
+            if u < p {
+                return Some((i, &self.lights[i]));
+            }
+            u -= p;
+        }
+        let last = self.lights.len() - 1;
+        Some((last, &self.lights[last]))
     }
 
     /// Index of the emissive-surfaces light, if any.
-    pub fn has_emissive_surfaces(&self) -> bool {
+    pub fn emissive_surfaces(&self) -> Option<usize> {
         self.lights
             .iter()
-            .any(|l| matches!(l, Light::EmissiveSurfaces))
+            .position(|l| matches!(l, Light::EmissiveSurfaces))
     }
 }

@@ -344,6 +344,7 @@ impl Scene {
         if !surfaces.emitters().is_empty() {
             lights.lights.push(Light::EmissiveSurfaces);
         }
+        lights.finalize(&surfaces);
 
         // Render and output settings.
         let r = spec.render.clone().unwrap_or_default();

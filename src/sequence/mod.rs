@@ -570,6 +570,10 @@ pub fn build_frame(plan: &Plan, args: &SequenceArgs, fs: &FrameSteps) -> Result<
             }
         }
     }
+    if !plan.lights.is_empty() {
+        // Light selection follows the animated intensities.
+        scene.lights.finalize(&scene.surfaces);
+    }
     if let Some(n) = args.spp {
         scene.settings.spp = n;
     }
