@@ -317,3 +317,54 @@ anisotropy = 0.3
     write_scene(d.path(), &scene);
     check(d.path(), "single-scattering-slab", &t, 4096, 256, &[]);
 }
+
+#[test]
+fn mantaflow_frame_with_multiple_scattering_and_a_floor() {
+    let t = need_blender!();
+    let d = tempfile::tempdir().unwrap();
+    let scene = format!(
+        r#"
+[camera]
+position = [1.0, -3.2, 1.9]
+look_at = [1.0, 1.5, 1.3]
+fov = 45
+resolution = [40, 30]
+
+[render]
+max_bounces = 16
+volume_bounces = 16
+surface_bounces = 16
+
+[[light]]
+type = "sun"
+direction_to_sun = [0.3, -0.4, 0.866]
+irradiance = 3.0
+
+[[light]]
+type = "environment"
+radiance = 0.05
+
+[[quad]]
+corner = [-1, -1, 0]
+edge_u = [6, 0, 0]
+edge_v = [0, 5, 0]
+albedo = 0.5
+
+[[volume]]
+file = "VOLUMES/fluid_data_0040.vdb"
+density_scale = 10
+albedo = 0.8
+{}
+"#,
+        voxel_centre(&t)
+    );
+    write_scene(d.path(), &scene);
+    check(
+        d.path(),
+        "mantaflow-multiple-scattering-floor",
+        &t,
+        512,
+        512,
+        &[],
+    );
+}
