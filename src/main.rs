@@ -179,7 +179,7 @@ struct SweepArgs {
     /// A converged reference EXR (default: a path-traced one made on the spot).
     #[arg(long)]
     reference: Option<PathBuf>,
-    /// Methods, comma separated (default: all: path,single,cycles).
+    /// Methods, comma separated (default: all: path,single,cached,cycles).
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
     /// Time budget per method, seconds (rungs predicted to exceed it are skipped).

@@ -67,6 +67,13 @@ pub fn sample_files() -> Vec<(&'static str, Vec<FloatGridSpec>)> {
             "blob.vdb",
             vec![gaussian_blob("density", 0.25, 1.0 / 16.0, 1e-3)],
         ),
+        (
+            // The thesis' corridor (§3.2): 18 m × 1.2 m × 2.4 m of homogeneous smoke of
+            // density 1 in 0.2 m voxels, x ∈ [0, 18], y ∈ [−0.6, 0.6], z ∈ [0, 2.4]
+            // (box-filter extent).
+            "corridor.vdb",
+            vec![constant_box("density", 0.2, [0.1, -0.5, 0.1], [0, 0, 0], [89, 5, 11], 1.0)],
+        ),
     ]
 }
 
