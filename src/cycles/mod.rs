@@ -19,7 +19,7 @@
 pub mod cli;
 pub mod compare;
 
-use crate::scene::file::{LightSpec, Rgb, VolumeSpec, VoxelCentreSpec};
+use crate::scene::file::{LightSpec, Rgb, VoxelCentreSpec};
 use crate::scene::{Light, PixelFilter, Scene, SceneError, SceneFile, object_transform};
 use glam::{DAffine3, Vec3};
 use serde_json::{Value, json};
@@ -143,37 +143,7 @@ pub fn voxel_centre_note(v: Option<VoxelCentreSpec>) -> String {
 /// Parses the scene file again (the script needs file names, grid names and object
 /// transforms, which [`Scene`] does not keep).
 fn parse_spec(path: &Path) -> Result<SceneFile, CyclesError> {
-    let is_vdb = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("vdb"));
-    if is_vdb {
-        return Ok(SceneFile {
-            volumes: vec![VolumeSpec {
-                file: path.file_name().map(PathBuf::from).unwrap_or_default(),
-                grid: None,
-                density_scale: None,
-                albedo: None,
-                sigma_s: None,
-                sigma_a: None,
-                anisotropy: None,
-                voxel_centre: None,
-                transform: None,
-                emission: None,
-                sanitize: None,
-            }],
-            ..Default::default()
-        });
-    }
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
-        path: path.display().to_string(),
-        source,
-    })?;
-    toml::from_str(&text).map_err(|e| {
-        CyclesError::Scene(SceneError::Parse {
-            path: path.display().to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })
-    })
+    Ok(crate::scene::read_scene_file(path)?)
 }
 
 /// Generates the Blender script for the scene file (or bare `.vdb`) at `path`.

@@ -209,37 +209,7 @@ pub fn object_transform(
 impl Scene {
     /// Loads a scene: a `.toml` scene file, or a `.vdb` rendered with every default.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let is_vdb = path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("vdb"));
-        if is_vdb {
-            let spec = SceneFile {
-                volumes: vec![VolumeSpec {
-                    file: path.file_name().map(PathBuf::from).unwrap_or_default(),
-                    grid: None,
-                    density_scale: None,
-                    albedo: None,
-                    sigma_s: None,
-                    sigma_a: None,
-                    anisotropy: None,
-                    voxel_centre: None,
-                    transform: None,
-                    emission: None,
-                    sanitize: None,
-                }],
-                ..Default::default()
-            };
-            return Self::build(spec, path);
-        }
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
-            path: path.display().to_string(),
-            source,
-        })?;
-        let spec: SceneFile = toml::from_str(&text).map_err(|e| SceneError::Parse {
-            path: path.display().to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
-        Self::build(spec, path)
+        Self::build(read_scene_file(path)?, path)
     }
 
     /// Builds a scene from a parsed file; relative paths are relative to `source`'s folder.
@@ -741,6 +711,37 @@ impl Scene {
             },
         })
     }
+}
+
+/// Parses a scene file: a `.toml`, or a bare `.vdb` standing for a scene with only that
+/// volume and every default.
+pub fn read_scene_file(path: &Path) -> Result<SceneFile, SceneError> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("vdb")) {
+        return Ok(SceneFile {
+            volumes: vec![VolumeSpec {
+                file: path.file_name().map(PathBuf::from).unwrap_or_default(),
+                grid: None,
+                density_scale: None,
+                albedo: None,
+                sigma_s: None,
+                sigma_a: None,
+                anisotropy: None,
+                voxel_centre: None,
+                transform: None,
+                emission: None,
+                sanitize: None,
+            }],
+            ..Default::default()
+        });
+    }
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
+    toml::from_str(&text).map_err(|e| SceneError::Parse {
+        path: path.display().to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })
 }
 
 /// Refuses grids whose coordinates are too large for f32 lookups: the spacing of
