@@ -7,6 +7,8 @@
 pub mod coverage;
 pub mod record;
 pub mod sources;
+pub mod surface_record;
+pub mod surface_zone;
 pub mod tree;
 pub mod zone;
 
@@ -114,6 +116,21 @@ pub enum DirectLight {
     Exact,
 }
 
+/// How `method = "cached"` shades the surfaces (METHOD.md §2, `integrator::surface_cache`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SurfaceMethod {
+    /// The path tracer's estimator at every surface hit (no surface cache).
+    #[default]
+    Path,
+    /// Adaptive 8-sector records storing direct + indirect light.
+    Aric,
+    /// Circular records, radius = minimum hit distance, a = 1, indirect only.
+    Mdic,
+    /// Circular records, harmonic mean distance, a = 0.4, indirect only.
+    Hmdic,
+}
+
 /// `[cache]`: settings of `method = "cached"`, with the defaults used when absent.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -141,6 +158,19 @@ pub struct CacheSettings {
     pub direct: DirectLight,
     /// Write an image of the record positions projected on the view (`*_records.png`).
     pub record_image: bool,
+    /// Surface shading: "path" (default), "aric", "mdic", "hmdic".
+    pub surfaces: SurfaceMethod,
+    /// Stratified cosine-weighted hemisphere paths per surface record.
+    pub surface_directions: usize,
+    /// Light samples per ARIC surface record (its direct part).
+    pub surface_light_samples: usize,
+    /// ρ_min of the surface axes' shortening (the automatic threshold raises it for dark records).
+    pub surface_threshold: f32,
+    /// α_max, degrees: largest normal difference a surface record accepts.
+    pub surface_alpha_max: f32,
+    /// Axis length bounds of surface records, as fractions of the surfaces' bounding diagonal.
+    pub surface_min_radius: f32,
+    pub surface_max_radius: f32,
 }
 
 impl Default for CacheSettings {
@@ -159,6 +189,13 @@ impl Default for CacheSettings {
             integration: Integration::Voxel,
             direct: DirectLight::Exact,
             record_image: false,
+            surfaces: SurfaceMethod::Path,
+            surface_directions: 256,
+            surface_light_samples: 64,
+            surface_threshold: 0.05,
+            surface_alpha_max: 20.0,
+            surface_min_radius: 0.005,
+            surface_max_radius: 0.2,
         }
     }
 }
@@ -214,6 +251,27 @@ impl CacheSettings {
             if !ok {
                 return Err(format!("{key} is out of range (got {got})"));
             }
+        }
+        let ok_frac = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0;
+        let surface_ok = (1..=1_000_000).contains(&self.surface_directions)
+            && self.surface_light_samples <= 1_000_000
+            && self.surface_threshold.is_finite()
+            && self.surface_threshold > 0.0
+            && self.surface_alpha_max > 0.0
+            && self.surface_alpha_max <= 90.0
+            && ok_frac(self.surface_min_radius)
+            && ok_frac(self.surface_max_radius)
+            && self.surface_min_radius <= self.surface_max_radius;
+        if !surface_ok {
+            return Err(format!(
+                "surface_* is out of range (directions {}, light_samples {}, threshold {}, alpha_max {}, min_radius {}, max_radius {})",
+                self.surface_directions,
+                self.surface_light_samples,
+                self.surface_threshold,
+                self.surface_alpha_max,
+                self.surface_min_radius,
+                self.surface_max_radius
+            ));
         }
         if self.max_halvings > 16 {
             return Err(format!(

@@ -57,6 +57,8 @@ pub struct CacheStats {
     pub lookups: u64,
     /// Lookups that no zone covered (integrated as 0).
     pub uncovered_lookups: u64,
+    /// The surface cache's figures (`[cache] surfaces` other than "path").
+    pub surface: Option<super::surface_cache::SurfaceStats>,
 }
 
 /// One step of a ray's voxel-step profile, coefficients held at the step's midpoint.
@@ -85,6 +87,8 @@ pub struct CachedTracer<'a> {
     lookups: AtomicU64,
     uncovered: AtomicU64,
     pub stats: CacheStats,
+    /// The surface cache (`[cache] surfaces`), if any.
+    pub surface: Option<super::surface_cache::SurfaceTracer<'a>>,
 }
 
 impl<'a> CachedTracer<'a> {
@@ -126,10 +130,13 @@ impl<'a> CachedTracer<'a> {
             lookups: AtomicU64::new(0),
             uncovered: AtomicU64::new(0),
             stats: CacheStats::default(),
+            surface: None,
         };
         if bounds.is_some() {
             t.run_fill(progress);
         }
+        t.surface = super::surface_cache::SurfaceTracer::fill(scene, progress);
+        t.stats.surface = t.surface.as_ref().map(|s| s.stats.clone());
         t.stats.records = t.cache.records.len();
         t.stats.fill_seconds = start.elapsed().as_secs_f64();
         t
@@ -568,8 +575,11 @@ impl<'a> CachedTracer<'a> {
         }
         match hit {
             Some(h) => {
-                let start = h.position - d * surface_epsilon(h.position);
-                let (ls, _, _) = self.path.radiance(start, d, rng, false);
+                let cached = self.surface.as_ref().and_then(|s| s.shade(&h, d, rng));
+                let ls = cached.unwrap_or_else(|| {
+                    let start = h.position - d * surface_epsilon(h.position);
+                    self.path.radiance(start, d, rng, false).0
+                });
                 l += tr * ls;
             }
             None => {

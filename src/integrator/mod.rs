@@ -4,6 +4,7 @@
 pub mod cached;
 pub mod path;
 pub mod single;
+pub mod surface_cache;
 
 use crate::film::{Aov, Image};
 use crate::sampling::Rng;

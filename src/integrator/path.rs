@@ -207,6 +207,20 @@ impl<'a> PathTracer<'a> {
         rng: &mut Rng,
         want_transmittance: bool,
     ) -> (Vec3, FirstHit, f32) {
+        self.radiance_ex(o, d, rng, want_transmittance, true)
+    }
+
+    /// [`radiance`](Self::radiance); with `first_emission = false` the light seen without
+    /// any scattering (emitters hit and escaped radiance on the first segment) is left out:
+    /// the indirect part, for caches that sample the direct part from the lights.
+    pub fn radiance_ex(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        rng: &mut Rng,
+        want_transmittance: bool,
+        first_emission: bool,
+    ) -> (Vec3, FirstHit, f32) {
         let scene = &self.scene;
         let settings = &scene.settings;
         let mut l = Vec3::ZERO;
@@ -264,6 +278,9 @@ impl<'a> PathTracer<'a> {
                 }
                 MediumEvent::Pass => {
                     let Some(h) = hit else {
+                        if n_total == 0 && !first_emission {
+                            break;
+                        }
                         // Escaped: environment and sun discs.
                         for light in &scene.lights.lights {
                             let le = light.escaped_radiance(d);
@@ -283,7 +300,10 @@ impl<'a> PathTracer<'a> {
                     };
                     let mat = &scene.surfaces.materials()[h.material as usize];
                     // Emission, on the front side or both.
-                    if (mat.double_sided || h.front_face) && mat.is_emissive() {
+                    if (mat.double_sided || h.front_face)
+                        && mat.is_emissive()
+                        && (n_total > 0 || first_emission)
+                    {
                         let le = scene.surfaces.emission_at(&h);
                         let w = match prev_pdf {
                             None => 1.0,

@@ -1,0 +1,330 @@
+//! Surface irradiance records (METHOD.md §2): ARIC's adaptive 8-sector records with
+//! second-order translation and rotation gradients, and the circular MDIC/HMDIC
+//! baselines with Ward's weight. The second-order fits are [`sources::fit`] and
+//! [`sources::eval_fit`], shared with the volume records; the tree is [`SphereTree`].
+//!
+//! **Equivalent sources on surfaces.** Each contribution `e_i` of a record's estimate
+//! (a hemisphere path, or a light sample) whose first vertex is `x_i`, at distance `d_i`
+//! in direction `ω_i`, becomes a point source `I_i = e_i d_i² / (n_R·ω_i)`. At a point p
+//! with normal n: `E_i(p, n) = I_i ρ_i (n·ω'_i) / d'_i²` (0 if `n·ω'_i ≤ 0`), with
+//! `ρ_i = cos α'/cos α` the change of the cosine at the source's own surface normal
+//! (diffuse reflector or Lambertian emitter; clamped to [0, 4]; 1 for a medium vertex).
+//! Sources closer than the record's minimum radius are held constant (their 1/d² would
+//! dominate the fits), and distant ones (escaped paths, sun) keep their direction:
+//! `E_i = e_i (n·ω_i)/(n_R·ω_i)`. Visibility between the sources and p is **not**
+//! retested (V = 1): the axes are already limited by the nearest hits in their sector,
+//! a documented approximation (the thesis tests V; shadows cast by occluders farther
+//! than the axis length but between p and a source are missed by the fits, and caught
+//! only by the shortening test's own samples, which share the approximation).
+
+use super::sources;
+use super::surface_zone::{self, SECTORS};
+use super::tree::SphereTree;
+use crate::surface::luminance;
+use glam::Vec3;
+
+/// One equivalent source of a surface record.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SurfaceSource {
+    Constant {
+        irradiance: Vec3,
+    },
+    Near {
+        position: Vec3,
+        intensity: Vec3,
+        /// The source's surface normal (sign irrelevant) and `|cos α|` toward the record.
+        normal: Option<(Vec3, f32)>,
+    },
+    Distant {
+        direction: Vec3,
+        irradiance: Vec3,
+        /// `n_R·ω` at the record.
+        cos_r: f32,
+    },
+}
+
+impl SurfaceSource {
+    /// The source reproducing `e` at record `(r, n_r)` from a first vertex at `position`
+    /// (with surface normal `normal`, if on a surface); constant closer than `near`.
+    pub fn new(
+        r: Vec3,
+        n_r: Vec3,
+        position: Vec3,
+        normal: Option<Vec3>,
+        e: Vec3,
+        near: f32,
+    ) -> Self {
+        let v = position - r;
+        let d = v.length();
+        let w = v / d.max(1e-12);
+        let c = n_r.dot(w);
+        if d < near || c <= 1e-3 {
+            return SurfaceSource::Constant { irradiance: e };
+        }
+        SurfaceSource::Near {
+            position,
+            intensity: e * (d * d / c),
+            normal: normal.map(|m| (m, m.dot(w).abs().max(1e-3))),
+        }
+    }
+
+    /// Irradiance at `p` with normal `n`.
+    #[inline]
+    pub fn irradiance(&self, p: Vec3, n: Vec3) -> Vec3 {
+        match *self {
+            SurfaceSource::Constant { irradiance } => irradiance,
+            SurfaceSource::Near {
+                position,
+                intensity,
+                normal,
+            } => {
+                let v = position - p;
+                let d2 = v.length_squared().max(1e-12);
+                let w = v / d2.sqrt();
+                let c = n.dot(w);
+                if c <= 0.0 {
+                    return Vec3::ZERO;
+                }
+                let rho = normal.map_or(1.0, |(m, c0)| (m.dot(w).abs() / c0).min(4.0));
+                intensity * (rho * c / d2)
+            }
+            SurfaceSource::Distant {
+                direction,
+                irradiance,
+                cos_r,
+            } => irradiance * (n.dot(direction).max(0.0) / cos_r.max(1e-3)),
+        }
+    }
+}
+
+/// Re-estimated irradiance at `(p, n)` from all sources.
+pub fn irradiance(srcs: &[SurfaceSource], p: Vec3, n: Vec3) -> Vec3 {
+    srcs.iter().map(|s| s.irradiance(p, n)).sum()
+}
+
+/// The zone model of a surface record.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SurfaceShape {
+    /// ARIC: 8 axes, translation and rotation gradients, `w = (|RP''|/|Rp| − 1)(1 − α/α_max)`.
+    Adaptive,
+    /// MDIC/HMDIC: a disc of radius `lengths[0]`, constant E, Ward's weight
+    /// `w = 1/(|Rp|/R + sqrt(1 − n·n_R))`, used when `w > 1/a`.
+    Circular { a: f32 },
+}
+
+/// A surface irradiance record.
+#[derive(Clone, Debug)]
+pub struct SurfaceRecord {
+    pub position: Vec3,
+    pub normal: Vec3,
+    pub tangent: Vec3,
+    pub bitangent: Vec3,
+    /// Irradiance (RGB), W/m²: direct + indirect (ARIC) or indirect only (MDIC/HMDIC).
+    pub irradiance: Vec3,
+    pub lengths: [f32; SECTORS],
+    /// Bounding radius: longest axis (adaptive) or a·R (circular).
+    pub max_length: f32,
+    pub g1: [Vec3; SECTORS],
+    pub g2: [Vec3; SECTORS],
+    /// Rotation fits per axis, in radians of tilt toward the axis.
+    pub r1: [Vec3; SECTORS],
+    pub r2: [Vec3; SECTORS],
+    /// Largest normal difference accepted, radians.
+    pub alpha_max: f32,
+    pub shape: SurfaceShape,
+}
+
+fn rel_err(fit: Vec3, truth: Vec3) -> f32 {
+    let t = luminance(truth).abs();
+    (luminance(fit) - t).abs() / t.max(1e-12)
+}
+
+/// Inputs of [`SurfaceRecord::shape`].
+pub struct ShapeParams {
+    pub threshold: f32,
+    pub max_halvings: u32,
+    pub alpha_max: f32,
+    /// Fit rotation gradients (ARIC).
+    pub rotation: bool,
+}
+
+impl SurfaceRecord {
+    /// An ARIC record: axis k starts at `initial[k]` and is halved (at most `max_halvings`
+    /// times) while the second-order fit from d/2 and d misses the equivalent-source value
+    /// at d/4 or 3d/4 by more than `threshold` (relative, luminance); after the last
+    /// halving the axis holds E constant. Rotation fits from tilts α_max/2 and α_max.
+    pub fn shape(
+        position: Vec3,
+        normal: Vec3,
+        irradiance: Vec3,
+        e_at: impl Fn(Vec3, Vec3) -> Vec3,
+        initial: [f32; SECTORS],
+        p: &ShapeParams,
+    ) -> SurfaceRecord {
+        let (tangent, bitangent) = crate::sampling::basis(normal);
+        let dir = |k: usize| {
+            let (c, s) = surface_zone::axis(k);
+            tangent * c + bitangent * s
+        };
+        let mut lengths = initial;
+        let mut g1 = [Vec3::ZERO; SECTORS];
+        let mut g2 = [Vec3::ZERO; SECTORS];
+        let mut r1 = [Vec3::ZERO; SECTORS];
+        let mut r2 = [Vec3::ZERO; SECTORS];
+        for k in 0..SECTORS {
+            let a = dir(k);
+            let at = |d: f32| e_at(position + a * d, normal);
+            let mut d = lengths[k];
+            for h in 0..=p.max_halvings {
+                let (ea, eb) = (at(0.5 * d), at(d));
+                let (x, y) = sources::fit(irradiance, ea, eb, d);
+                let ok = [0.25f32, 0.75].iter().all(|&f| {
+                    rel_err(sources::eval_fit(irradiance, x, y, f * d), at(f * d)) <= p.threshold
+                });
+                g1[k] = x;
+                g2[k] = y;
+                if ok {
+                    break;
+                }
+                if h == p.max_halvings {
+                    g1[k] = Vec3::ZERO;
+                    g2[k] = Vec3::ZERO;
+                    break;
+                }
+                d *= 0.5;
+            }
+            lengths[k] = d;
+            if p.rotation && p.alpha_max > 0.0 {
+                let tilt = |al: f32| e_at(position, (normal * al.cos() + a * al.sin()).normalize());
+                let (x, y) = sources::fit(
+                    irradiance,
+                    tilt(0.5 * p.alpha_max),
+                    tilt(p.alpha_max),
+                    p.alpha_max,
+                );
+                r1[k] = x;
+                r2[k] = y;
+            }
+        }
+        let max_length = lengths.iter().copied().fold(0.0, f32::max);
+        SurfaceRecord {
+            position,
+            normal,
+            tangent,
+            bitangent,
+            irradiance,
+            lengths,
+            max_length,
+            g1,
+            g2,
+            r1,
+            r2,
+            alpha_max: p.alpha_max,
+            shape: SurfaceShape::Adaptive,
+        }
+    }
+
+    /// A circular record (MDIC/HMDIC) of radius `radius` and Ward parameter `a`.
+    pub fn circular(position: Vec3, normal: Vec3, irradiance: Vec3, radius: f32, a: f32) -> Self {
+        let (tangent, bitangent) = crate::sampling::basis(normal);
+        SurfaceRecord {
+            position,
+            normal,
+            tangent,
+            bitangent,
+            irradiance,
+            lengths: [radius; SECTORS],
+            // w > 1/a ⇔ |Rp|/R + sqrt(1 − n·n_R) < a: at most a·R away.
+            max_length: a * radius,
+            g1: [Vec3::ZERO; SECTORS],
+            g2: [Vec3::ZERO; SECTORS],
+            r1: [Vec3::ZERO; SECTORS],
+            r2: [Vec3::ZERO; SECTORS],
+            alpha_max: std::f32::consts::FRAC_PI_2,
+            shape: SurfaceShape::Circular { a },
+        }
+    }
+
+    /// `Some((w, E))` when `(p, n)` is inside the zone.
+    #[inline]
+    pub fn lookup(&self, p: Vec3, n: Vec3) -> Option<(f32, Vec3)> {
+        let rp = p - self.position;
+        let r2 = rp.length_squared();
+        if r2 >= self.max_length * self.max_length {
+            return None;
+        }
+        // Off the tangent plane (another surface, or the other side of a thin wall).
+        if rp.dot(self.normal).abs() > 0.05 * self.max_length + 1e-6 {
+            return None;
+        }
+        let cos_a = n.dot(self.normal).clamp(-1.0, 1.0);
+        match self.shape {
+            SurfaceShape::Circular { a } => {
+                if cos_a <= 0.0 {
+                    return None;
+                }
+                let w = 1.0 / (r2.sqrt() / self.lengths[0] + (1.0 - cos_a).max(0.0).sqrt());
+                (w > 1.0 / a).then_some((w.min(1e6), self.irradiance))
+            }
+            SurfaceShape::Adaptive => {
+                let alpha = cos_a.acos();
+                if alpha >= self.alpha_max {
+                    return None;
+                }
+                let (x, y) = (rp.dot(self.tangent), rp.dot(self.bitangent));
+                let (w, b) = surface_zone::weight(&self.lengths, self.max_length, x, y)?;
+                let rel = r2.sqrt() / b.radius.max(1e-12);
+                let e = self.irradiance;
+                let tr = (1.0 - b.t)
+                    * sources::eval_fit(e, self.g1[b.k1], self.g2[b.k1], rel * self.lengths[b.k1])
+                    + b.t
+                        * sources::eval_fit(
+                            e,
+                            self.g1[b.k2],
+                            self.g2[b.k2],
+                            rel * self.lengths[b.k2],
+                        );
+                let mut rot = Vec3::ZERO;
+                if alpha > 1e-4 {
+                    let (k1, tau) =
+                        surface_zone::sector(n.dot(self.bitangent).atan2(n.dot(self.tangent)));
+                    let k2 = (k1 + 1) % SECTORS;
+                    let f = |k: usize| sources::eval_fit(e, self.r1[k], self.r2[k], alpha) - e;
+                    rot = (1.0 - tau) * f(k1) + tau * f(k2);
+                }
+                let w = w * (1.0 - alpha / self.alpha_max);
+                (w > 0.0).then_some((w.min(1e6), (tr + rot).max(Vec3::ZERO)))
+            }
+        }
+    }
+}
+
+/// Surface records and their tree.
+#[derive(Clone, Debug, Default)]
+pub struct SurfaceCache {
+    pub records: Vec<SurfaceRecord>,
+    tree: SphereTree,
+}
+
+impl SurfaceCache {
+    /// Adds records and rebuilds the tree.
+    pub fn extend(&mut self, new: impl IntoIterator<Item = SurfaceRecord>) {
+        self.records.extend(new);
+        let c: Vec<Vec3> = self.records.iter().map(|r| r.position).collect();
+        let r: Vec<f32> = self.records.iter().map(|r| r.max_length).collect();
+        self.tree = SphereTree::build(&c, &r);
+    }
+
+    /// `Σ w E(p) / Σ w` over the records whose zone holds `(p, n)`; `None` when none does.
+    pub fn interpolate(&self, p: Vec3, n: Vec3) -> Option<Vec3> {
+        let mut sw = 0.0f32;
+        let mut se = Vec3::ZERO;
+        self.tree.point(p, |i| {
+            if let Some((w, e)) = self.records[i as usize].lookup(p, n) {
+                sw += w;
+                se += w * e;
+            }
+        });
+        (sw > 0.0).then(|| se / sw)
+    }
+}

@@ -1,0 +1,136 @@
+//! The surface cache (`[cache] surfaces = "aric" | "mdic" | "hmdic"`) on a Cornell-like
+//! box of `[[quad]]`s against the path tracer, and a small bright light case.
+
+mod common;
+
+use common::{render, write_scene};
+use fumee::film::compare;
+use std::time::Instant;
+
+/// A unit room (z up) open toward the camera: white floor, ceiling and back wall, red
+/// left and green right walls, an emissive ceiling quad (side `light`, radiance `le`) and
+/// a white box.
+fn cornell(render_section: &str, light: f32, le: f32) -> String {
+    let q = |c: [f32; 3], u: [f32; 3], v: [f32; 3], albedo: &str| {
+        format!("[[quad]]\ncorner = {c:?}\nedge_u = {u:?}\nedge_v = {v:?}\nalbedo = {albedo}\n")
+    };
+    let white = "[0.73, 0.73, 0.73]";
+    let mut s = format!(
+        "[camera]\nposition = [0.5, -1.3, 0.5]\nlook_at = [0.5, 0.5, 0.5]\nfov = 40\nresolution = [48, 48]\n{render_section}\n"
+    );
+    s += &q([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], white);
+    s += &q([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], white);
+    s += &q([0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], white);
+    s += &q(
+        [0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "[0.63, 0.065, 0.05]",
+    );
+    s += &q(
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "[0.14, 0.45, 0.09]",
+    );
+    // Box [0.2, 0.5] × [0.45, 0.75] × [0, 0.45].
+    let (x0, x1, y0, y1, h) = (0.2f32, 0.5f32, 0.45f32, 0.75f32, 0.45f32);
+    s += &q([x0, y0, h], [x1 - x0, 0.0, 0.0], [0.0, y1 - y0, 0.0], white);
+    s += &q([x0, y0, 0.0], [x1 - x0, 0.0, 0.0], [0.0, 0.0, h], white);
+    s += &q([x0, y1, 0.0], [x1 - x0, 0.0, 0.0], [0.0, 0.0, h], white);
+    s += &q([x0, y0, 0.0], [0.0, y1 - y0, 0.0], [0.0, 0.0, h], white);
+    s += &q([x1, y0, 0.0], [0.0, y1 - y0, 0.0], [0.0, 0.0, h], white);
+    let c = 0.5 - 0.5 * light;
+    s += &format!(
+        "[[quad]]\ncorner = [{c}, {c}, 0.999]\nedge_u = [{light}, 0, 0]\nedge_v = [0, {light}, 0]\nalbedo = 0\nemission = {le}\n"
+    );
+    s
+}
+
+fn cache_section(method: &str) -> String {
+    format!("[render]\nmethod = \"cached\"\nspp = 16\n[cache]\nsurfaces = \"{method}\"\n")
+}
+
+#[test]
+fn aric_matches_the_path_tracer_on_a_cornell_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    let (reference, _) = render(&write_scene(
+        dir.path(),
+        &cornell("[render]\nspp = 2048\n", 0.3, 12.0),
+    ));
+    let t_ref = t0.elapsed().as_secs_f64();
+    // The reference's own noise: an independent half as long, against it.
+    let t0 = Instant::now();
+    let (path_half, _) = render(&write_scene(
+        dir.path(),
+        &cornell("[render]\nspp = 256\nseed = 7\n", 0.3, 12.0),
+    ));
+    let t_path = t0.elapsed().as_secs_f64();
+    let mp = compare(&path_half, &reference, None).unwrap();
+    println!(
+        "path 2048 spp {t_ref:.1} s; path 256 spp {t_path:.1} s: mean rel diff {:.4}",
+        mp.mean_relative_difference
+    );
+    let mut rows = Vec::new();
+    for method in ["aric", "mdic", "hmdic"] {
+        let t0 = Instant::now();
+        let (img, stats) = render(&write_scene(
+            dir.path(),
+            &cornell(&cache_section(method), 0.3, 12.0),
+        ));
+        let secs = t0.elapsed().as_secs_f64();
+        let m = compare(&img, &reference, None).unwrap();
+        let s = stats.cache.unwrap().surface.unwrap();
+        println!(
+            "{method}: {} records, fill {:.2} s, total {secs:.2} s, mean rel diff {:.4}, p95 {:.4}, mean ratio {:.4}",
+            s.records,
+            s.fill_seconds,
+            m.mean_relative_difference,
+            m.p95_relative_difference,
+            m.mean_ratio
+        );
+        assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+        rows.push((method, s.records, m));
+    }
+    let aric = &rows[0].2;
+    // Bound: see the README section "Surface cache" for the measured values.
+    assert!(
+        aric.mean_relative_difference < 0.16,
+        "ARIC mean relative difference {}",
+        aric.mean_relative_difference
+    );
+    assert!(
+        (aric.mean_ratio - 1.0).abs() < 0.07,
+        "ARIC mean ratio {}",
+        aric.mean_ratio
+    );
+    // The baselines' records: fewer than the pixels, more than a handful.
+    for (m, n, _) in &rows {
+        assert!(*n > 10 && *n < 48 * 48, "{m}: {n} records");
+    }
+}
+
+/// Failure case: a small, very bright light (sharp shadows of the box) stays finite and
+/// within a bounded error.
+#[test]
+fn small_bright_light_stays_finite_and_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let (reference, _) = render(&write_scene(
+        dir.path(),
+        &cornell("[render]\nspp = 512\n", 0.04, 700.0),
+    ));
+    let (img, stats) = render(&write_scene(
+        dir.path(),
+        &cornell(&cache_section("aric"), 0.04, 700.0),
+    ));
+    assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+    let m = compare(&img, &reference, None).unwrap();
+    println!(
+        "small light: {} records, mean rel diff {:.4}, mean ratio {:.4}",
+        stats.cache.unwrap().surface.unwrap().records,
+        m.mean_relative_difference,
+        m.mean_ratio
+    );
+    assert!(m.mean_relative_difference < 0.5 && (m.mean_ratio - 1.0).abs() < 0.2);
+}
