@@ -94,14 +94,16 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
         rows.push((method, s.records, m));
     }
     let aric = &rows[0].2;
-    // Bound: see the README section "Surface cache" for the measured values.
+    // Measured 0.087 (ratio 0.983) with the defaults; the reference's own noise is about
+    // 0.028 (the 256-spp image is 0.08 from it, ×√(256/2048)), record noise ≈ 3 % per
+    // record and the box's sharp shadow add the rest: bound 0.12, ratio ±4 %.
     assert!(
-        aric.mean_relative_difference < 0.16,
+        aric.mean_relative_difference < 0.12,
         "ARIC mean relative difference {}",
         aric.mean_relative_difference
     );
     assert!(
-        (aric.mean_ratio - 1.0).abs() < 0.07,
+        (aric.mean_ratio - 1.0).abs() < 0.04,
         "ARIC mean ratio {}",
         aric.mean_ratio
     );

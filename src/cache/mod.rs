@@ -190,12 +190,12 @@ impl Default for CacheSettings {
             direct: DirectLight::Exact,
             record_image: false,
             surfaces: SurfaceMethod::Path,
-            surface_directions: 256,
-            surface_light_samples: 64,
+            surface_directions: 512,
+            surface_light_samples: 256,
             surface_threshold: 0.05,
             surface_alpha_max: 20.0,
             surface_min_radius: 0.005,
-            surface_max_radius: 0.2,
+            surface_max_radius: 0.1,
         }
     }
 }
