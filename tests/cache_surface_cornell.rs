@@ -136,3 +136,55 @@ fn small_bright_light_stays_finite_and_bounded() {
     );
     assert!(m.mean_relative_difference < 0.5 && (m.mean_ratio - 1.0).abs() < 0.2);
 }
+
+/// Failure cases: thin geometry (a 2 mm shelf, lit on top, dark below, records on both
+/// faces 2 mm apart) and the concave corners it makes with the walls: finite output, no
+/// light leaking through the shelf (the floor below keeps its brightness), bounded error.
+#[test]
+fn thin_shelf_does_not_leak_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut shelf = String::new();
+    for z in [0.25f32, 0.252] {
+        shelf += &format!(
+            "[[quad]]\ncorner = [0.55, 0.05, {z}]\nedge_u = [0.45, 0, 0]\nedge_v = [0, 0.55, 0]\nalbedo = 0.73\n"
+        );
+    }
+    let reference_text = cornell("[render]\nspp = 1024\n", 0.3, 12.0) + &shelf;
+    let (reference, _) = render(&write_scene(dir.path(), &reference_text));
+    let (img, stats) = render(&write_scene(
+        dir.path(),
+        &(cornell(&cache_section("aric"), 0.3, 12.0) + &shelf),
+    ));
+    assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+    let m = compare(&img, &reference, None).unwrap();
+    // The floor under the shelf: camera rays hitting z ≈ 0 with x > 0.55, y < 0.6.
+    let cam = fumee::scene::Scene::load(&write_scene(dir.path(), &reference_text)).unwrap();
+    let mask: Vec<bool> = (0..48 * 48)
+        .map(|k| {
+            let (i, j) = (k % 48, k / 48);
+            let d = cam.camera.direction(i as f32 + 0.5, j as f32 + 0.5);
+            cam.surfaces
+                .closest_hit(cam.camera.position, d, 0.0, f32::INFINITY)
+                .is_some_and(|h| h.position.z < 1e-3 && h.position.x > 0.6 && h.position.y < 0.55)
+        })
+        .collect();
+    let under = compare(&img, &reference, Some(&mask)).unwrap();
+    println!(
+        "thin shelf: {} records, mean rel diff {:.4} (ratio {:.4}); under the shelf ({} px): {:.4} (ratio {:.4})",
+        stats.cache.unwrap().surface.unwrap().records,
+        m.mean_relative_difference,
+        m.mean_ratio,
+        under.pixels,
+        under.mean_relative_difference,
+        under.mean_ratio
+    );
+    // Measured: 264 records, 0.115 overall (ratio 0.988); under the shelf (103 px) 0.40 per
+    // pixel with ratio 0.895: darker, not leaking (the reference is noisy there too).
+    assert!(under.pixels > 10);
+    assert!(m.mean_relative_difference < 0.2);
+    assert!(
+        (under.mean_ratio - 1.0).abs() < 0.25,
+        "under the shelf {}",
+        under.mean_ratio
+    );
+}
