@@ -101,3 +101,38 @@ fn sources_reproduce_the_record_and_fits_are_exact_on_quadratics() {
         );
     }
 }
+
+#[test]
+fn rotation_gradients_follow_a_tilted_normal_and_reject_beyond_alpha_max() {
+    let (r, n) = (Vec3::ZERO, Vec3::Z);
+    let light = Vec3::new(1.0, 0.3, 1.0).normalize();
+    let e = |_p: Vec3, nn: Vec3| Vec3::splat(1.0 + 2.0 * nn.dot(light).max(0.0));
+    let params = ShapeParams {
+        threshold: 0.05,
+        max_halvings: 2,
+        alpha_max: 20f32.to_radians(),
+        rotation: true,
+    };
+    let rec = SurfaceRecord::shape(r, n, e(r, n), e, [0.5; SECTORS], &params);
+    for k in 0..16 {
+        let phi = k as f32 * TAU / 16.0;
+        let t = rec.tangent * phi.cos() + rec.bitangent * phi.sin();
+        for alpha in [5f32, 12.0, 18.0] {
+            let a = alpha.to_radians();
+            let nn = (n * a.cos() + t * a.sin()).normalize();
+            let (w, got) = rec.lookup(r, nn).expect("within alpha_max");
+            assert!(w > 0.0);
+            let truth = e(r, nn).x;
+            // On the axes the fit is second order; between them the angular blend adds
+            // O(α²) error: within 2 % of E here.
+            assert!(
+                (got.x - truth).abs() < 0.02 * truth,
+                "phi {phi} alpha {alpha}: {} vs {truth}",
+                got.x
+            );
+        }
+        let a = 21f32.to_radians();
+        let nn = (n * a.cos() + t * a.sin()).normalize();
+        assert!(rec.lookup(r, nn).is_none(), "beyond alpha_max");
+    }
+}
