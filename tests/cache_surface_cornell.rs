@@ -73,12 +73,13 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
         mp.mean_relative_difference
     );
     let mut rows = Vec::new();
-    for method in ["aric", "mdic", "hmdic"] {
+    for method in ["aric", "mdic", "hmdic", "aric-reuse"] {
         let t0 = Instant::now();
-        let (img, stats) = render(&write_scene(
-            dir.path(),
-            &cornell(&cache_section(method), 0.3, 12.0),
-        ));
+        let section = match method {
+            "aric-reuse" => cache_section("aric") + "surface_reuse = true\n",
+            m => cache_section(m),
+        };
+        let (img, stats) = render(&write_scene(dir.path(), &cornell(&section, 0.3, 12.0)));
         let secs = t0.elapsed().as_secs_f64();
         let m = compare(&img, &reference, None).unwrap();
         let s = stats.cache.unwrap().surface.unwrap();

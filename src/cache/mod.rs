@@ -171,6 +171,8 @@ pub struct CacheSettings {
     /// Axis length bounds of surface records, as fractions of the surfaces' bounding diagonal.
     pub surface_min_radius: f32,
     pub surface_max_radius: f32,
+    /// ARIC: record paths stop at surfaces already covered by records (smoke-free scenes).
+    pub surface_reuse: bool,
 }
 
 impl Default for CacheSettings {
@@ -196,6 +198,7 @@ impl Default for CacheSettings {
             surface_alpha_max: 20.0,
             surface_min_radius: 0.005,
             surface_max_radius: 0.1,
+            surface_reuse: false,
         }
     }
 }

@@ -28,7 +28,11 @@
 //!
 //! **Render**: a camera ray's diffuse hit covered by records is shaded as
 //! `L_e + albedo/π · E`; an uncovered hit (or a non-diffuse one) uses the path tracer.
-//! Not implemented: cache reuse inside the record paths, HMDIC's neighbour clamping,
+//! **Cache reuse** (`surface_reuse`, ARIC in smoke-free scenes): a record's hemisphere
+//! ray whose first hit is a diffuse surface already covered by records takes
+//! `albedo/π · E` there instead of continuing the path (records of the same round do not
+//! see each other, so the fill stays deterministic).
+//! Not implemented: reuse with smoke, HMDIC's neighbour clamping,
 //! glossy materials (the renderer has Lambert surfaces only), visibility retests in the
 //! equivalent-source model.
 
@@ -87,6 +91,8 @@ pub struct SurfaceTracer<'a> {
     settings: CacheSettings,
     min_r: f32,
     max_r: f32,
+    /// Reuse the cache inside record paths (ARIC, `surface_reuse`, no media).
+    reuse: bool,
     pub stats: SurfaceStats,
 }
 
@@ -107,6 +113,9 @@ impl<'a> SurfaceTracer<'a> {
             path: PathTracer::new(scene),
             method: settings.surfaces,
             cache: SurfaceCache::default(),
+            reuse: settings.surface_reuse
+                && settings.surfaces == SurfaceMethod::Aric
+                && scene.media.is_empty(),
             min_r: settings.surface_min_radius * diag,
             max_r: settings.surface_max_radius * diag,
             settings,
@@ -190,13 +199,34 @@ impl<'a> SurfaceTracer<'a> {
                 let (ks, _) = sector(w.dot(b).atan2(w.dot(t)) + std::f32::consts::PI / 8.0);
                 lengths[ks] = lengths[ks].min(h.t);
             }
-            let (l, first, _) = self.path.radiance_ex(origin, w, &mut rng, false, false);
+            // Cache reuse (ARIC, smoke-free scenes): a path reaching a covered diffuse
+            // surface stops there with the interpolated irradiance (albedo/π · E).
+            let reused = if self.reuse {
+                hit.as_ref().and_then(|h| {
+                    let albedo = surfaces.albedo_at(h);
+                    if albedo == Vec3::ZERO {
+                        return None;
+                    }
+                    let (hx, _, hn, _) = frame(h, w);
+                    let e = self.cache.interpolate(hx, hn)?;
+                    Some((albedo * e / PI, Some(hx)))
+                })
+            } else {
+                None
+            };
+            let (l, vertex) = match reused {
+                Some((l, v)) => (l, v),
+                None => {
+                    let (l, first, _) = self.path.radiance_ex(origin, w, &mut rng, false, false);
+                    (l, first.vertex)
+                }
+            };
             if !l.is_finite() || l == Vec3::ZERO {
                 continue;
             }
             let ek = l * (PI / n as f32);
             e += ek;
-            let src = match (first.vertex, &hit) {
+            let src = match (vertex, &hit) {
                 (Some(v), Some(h)) if (v - h.position).length() <= 1e-3 * h.t.max(1e-3) => {
                     SurfaceSource::new(x, ns, v, Some(h.geometric_normal), ek, self.min_r)
                 }
