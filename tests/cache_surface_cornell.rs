@@ -1,0 +1,191 @@
+//! The surface cache (`[cache] surfaces = "aric" | "mdic" | "hmdic"`) on a Cornell-like
+//! box of `[[quad]]`s against the path tracer, and a small bright light case.
+
+mod common;
+
+use common::{render, write_scene};
+use fumee::film::compare;
+use std::time::Instant;
+
+/// A unit room (z up) open toward the camera: white floor, ceiling and back wall, red
+/// left and green right walls, an emissive ceiling quad (side `light`, radiance `le`) and
+/// a white box.
+fn cornell(render_section: &str, light: f32, le: f32) -> String {
+    let q = |c: [f32; 3], u: [f32; 3], v: [f32; 3], albedo: &str| {
+        format!("[[quad]]\ncorner = {c:?}\nedge_u = {u:?}\nedge_v = {v:?}\nalbedo = {albedo}\n")
+    };
+    let white = "[0.73, 0.73, 0.73]";
+    let mut s = format!(
+        "[camera]\nposition = [0.5, -1.3, 0.5]\nlook_at = [0.5, 0.5, 0.5]\nfov = 40\nresolution = [48, 48]\n{render_section}\n"
+    );
+    s += &q([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], white);
+    s += &q([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], white);
+    s += &q([0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], white);
+    s += &q(
+        [0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "[0.63, 0.065, 0.05]",
+    );
+    s += &q(
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "[0.14, 0.45, 0.09]",
+    );
+    // Box [0.2, 0.5] × [0.45, 0.75] × [0, 0.45].
+    let (x0, x1, y0, y1, h) = (0.2f32, 0.5f32, 0.45f32, 0.75f32, 0.45f32);
+    s += &q([x0, y0, h], [x1 - x0, 0.0, 0.0], [0.0, y1 - y0, 0.0], white);
+    s += &q([x0, y0, 0.0], [x1 - x0, 0.0, 0.0], [0.0, 0.0, h], white);
+    s += &q([x0, y1, 0.0], [x1 - x0, 0.0, 0.0], [0.0, 0.0, h], white);
+    s += &q([x0, y0, 0.0], [0.0, y1 - y0, 0.0], [0.0, 0.0, h], white);
+    s += &q([x1, y0, 0.0], [0.0, y1 - y0, 0.0], [0.0, 0.0, h], white);
+    let c = 0.5 - 0.5 * light;
+    s += &format!(
+        "[[quad]]\ncorner = [{c}, {c}, 0.999]\nedge_u = [{light}, 0, 0]\nedge_v = [0, {light}, 0]\nalbedo = 0\nemission = {le}\n"
+    );
+    s
+}
+
+fn cache_section(method: &str) -> String {
+    format!("[render]\nmethod = \"cached\"\nspp = 16\n[cache]\nsurfaces = \"{method}\"\n")
+}
+
+#[test]
+fn aric_matches_the_path_tracer_on_a_cornell_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    let (reference, _) = render(&write_scene(
+        dir.path(),
+        &cornell("[render]\nspp = 2048\n", 0.3, 12.0),
+    ));
+    let t_ref = t0.elapsed().as_secs_f64();
+    // The reference's own noise: an independent half as long, against it.
+    let t0 = Instant::now();
+    let (path_half, _) = render(&write_scene(
+        dir.path(),
+        &cornell("[render]\nspp = 256\nseed = 7\n", 0.3, 12.0),
+    ));
+    let t_path = t0.elapsed().as_secs_f64();
+    let mp = compare(&path_half, &reference, None).unwrap();
+    println!(
+        "path 2048 spp {t_ref:.1} s; path 256 spp {t_path:.1} s: mean rel diff {:.4}",
+        mp.mean_relative_difference
+    );
+    let mut rows = Vec::new();
+    for method in ["aric", "mdic", "hmdic", "aric-reuse"] {
+        let t0 = Instant::now();
+        let section = match method {
+            "aric-reuse" => cache_section("aric") + "surface_reuse = true\n",
+            m => cache_section(m),
+        };
+        let (img, stats) = render(&write_scene(dir.path(), &cornell(&section, 0.3, 12.0)));
+        let secs = t0.elapsed().as_secs_f64();
+        let m = compare(&img, &reference, None).unwrap();
+        let s = stats.cache.unwrap().surface.unwrap();
+        println!(
+            "{method}: {} records, fill {:.2} s, total {secs:.2} s, mean rel diff {:.4}, p95 {:.4}, mean ratio {:.4}",
+            s.records,
+            s.fill_seconds,
+            m.mean_relative_difference,
+            m.p95_relative_difference,
+            m.mean_ratio
+        );
+        assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+        rows.push((method, s.records, m));
+    }
+    let aric = &rows[0].2;
+    // Measured 0.087 (ratio 0.983) with the defaults; the reference's own noise is about
+    // 0.028 (the 256-spp image is 0.08 from it, ×√(256/2048)), record noise ≈ 3 % per
+    // record and the box's sharp shadow add the rest: bound 0.12, ratio ±4 %.
+    assert!(
+        aric.mean_relative_difference < 0.12,
+        "ARIC mean relative difference {}",
+        aric.mean_relative_difference
+    );
+    assert!(
+        (aric.mean_ratio - 1.0).abs() < 0.04,
+        "ARIC mean ratio {}",
+        aric.mean_ratio
+    );
+    // The baselines' records: fewer than the pixels, more than a handful.
+    for (m, n, _) in &rows {
+        assert!(*n > 10 && *n < 48 * 48, "{m}: {n} records");
+    }
+}
+
+/// Failure case: a small, very bright light (sharp shadows of the box) stays finite and
+/// within a bounded error.
+#[test]
+fn small_bright_light_stays_finite_and_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let (reference, _) = render(&write_scene(
+        dir.path(),
+        &cornell("[render]\nspp = 512\n", 0.04, 700.0),
+    ));
+    let (img, stats) = render(&write_scene(
+        dir.path(),
+        &cornell(&cache_section("aric"), 0.04, 700.0),
+    ));
+    assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+    let m = compare(&img, &reference, None).unwrap();
+    println!(
+        "small light: {} records, mean rel diff {:.4}, mean ratio {:.4}",
+        stats.cache.unwrap().surface.unwrap().records,
+        m.mean_relative_difference,
+        m.mean_ratio
+    );
+    assert!(m.mean_relative_difference < 0.5 && (m.mean_ratio - 1.0).abs() < 0.2);
+}
+
+/// Failure cases: thin geometry (a 2 mm shelf, lit on top, dark below, records on both
+/// faces 2 mm apart) and the concave corners it makes with the walls: finite output, no
+/// light leaking through the shelf (the floor below keeps its brightness), bounded error.
+#[test]
+fn thin_shelf_does_not_leak_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut shelf = String::new();
+    for z in [0.25f32, 0.252] {
+        shelf += &format!(
+            "[[quad]]\ncorner = [0.55, 0.05, {z}]\nedge_u = [0.45, 0, 0]\nedge_v = [0, 0.55, 0]\nalbedo = 0.73\n"
+        );
+    }
+    let reference_text = cornell("[render]\nspp = 1024\n", 0.3, 12.0) + &shelf;
+    let (reference, _) = render(&write_scene(dir.path(), &reference_text));
+    let (img, stats) = render(&write_scene(
+        dir.path(),
+        &(cornell(&cache_section("aric"), 0.3, 12.0) + &shelf),
+    ));
+    assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+    let m = compare(&img, &reference, None).unwrap();
+    // The floor under the shelf: camera rays hitting z ≈ 0 with x > 0.55, y < 0.6.
+    let cam = fumee::scene::Scene::load(&write_scene(dir.path(), &reference_text)).unwrap();
+    let mask: Vec<bool> = (0..48 * 48)
+        .map(|k| {
+            let (i, j) = (k % 48, k / 48);
+            let d = cam.camera.direction(i as f32 + 0.5, j as f32 + 0.5);
+            cam.surfaces
+                .closest_hit(cam.camera.position, d, 0.0, f32::INFINITY)
+                .is_some_and(|h| h.position.z < 1e-3 && h.position.x > 0.6 && h.position.y < 0.55)
+        })
+        .collect();
+    let under = compare(&img, &reference, Some(&mask)).unwrap();
+    println!(
+        "thin shelf: {} records, mean rel diff {:.4} (ratio {:.4}); under the shelf ({} px): {:.4} (ratio {:.4})",
+        stats.cache.unwrap().surface.unwrap().records,
+        m.mean_relative_difference,
+        m.mean_ratio,
+        under.pixels,
+        under.mean_relative_difference,
+        under.mean_ratio
+    );
+    // Measured: 264 records, 0.115 overall (ratio 0.988); under the shelf (103 px) 0.40 per
+    // pixel with ratio 0.895: darker, not leaking (the reference is noisy there too).
+    assert!(under.pixels > 10);
+    assert!(m.mean_relative_difference < 0.2);
+    assert!(
+        (under.mean_ratio - 1.0).abs() < 0.25,
+        "under the shelf {}",
+        under.mean_ratio
+    );
+}
