@@ -137,8 +137,8 @@ impl<'a> SurfaceTracer<'a> {
         rng: &mut Rng,
     ) -> Option<DirectSample> {
         let lights = &self.scene.lights;
-        let light = lights.pick(rng)?;
-        let sel = lights.select_pdf();
+        let (index, light) = lights.pick(rng)?;
+        let sel = lights.select_pdf(index);
         let s = light.sample(x, &self.scene.surfaces, rng)?;
         let c = ns.dot(s.wi);
         if c <= 0.0 || ng.dot(s.wi) <= 0.0 || s.pdf <= 0.0 || !s.pdf.is_finite() {
