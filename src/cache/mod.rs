@@ -130,6 +130,11 @@ pub struct CacheSettings {
     pub directions: usize,
     /// Interpolation-error threshold ρ of the axis shortening.
     pub threshold: f32,
+    /// Temporal reuse in sequences: seed each frame's fill with the previous frame's
+    /// still-valid records (`integrator::cached`'s module doc).
+    pub temporal: bool,
+    /// Largest relative change of a record zone's optical depth for it to be kept.
+    pub temporal_tolerance: f32,
     /// Halvings of an axis, at most.
     pub max_halvings: u32,
     /// Longest axis before shortening, in voxels of the density grid.
@@ -152,6 +157,8 @@ impl Default for CacheSettings {
             bisections: 5,
             directions: 128,
             threshold: 0.05,
+            temporal: true,
+            temporal_tolerance: 0.05,
             max_halvings: 4,
             max_radius_voxels: 6.0,
             max_records: 50_000,
@@ -214,6 +221,12 @@ impl CacheSettings {
             if !ok {
                 return Err(format!("{key} is out of range (got {got})"));
             }
+        }
+        if !(self.temporal_tolerance.is_finite() && self.temporal_tolerance >= 0.0) {
+            return Err(format!(
+                "temporal_tolerance is out of range (got {})",
+                self.temporal_tolerance
+            ));
         }
         if self.max_halvings > 16 {
             return Err(format!(

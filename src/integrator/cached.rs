@@ -25,6 +25,26 @@
 //! (entry, middle, exit of each covered interval). The surface behind is shaded by the
 //! path tracer's estimator (correct, slower) until the surface cache exists.
 //!
+//! **Temporal reuse** (sequences; `[cache] temporal`, on by default): a render can be
+//! seeded with the previous frame's records ([`FrameCache`], from
+//! `integrator::render_with_cache`). Before the fill, a validation pass keeps a record
+//! only if
+//! (a) the geometry is the same (hash of triangles and materials), (b) the lights, the
+//! media's coefficients per unit density and the cache/bounce settings are the same
+//! (else every record is dropped: a record's E holds light from everywhere),
+//! (c) the smoke around it has not changed: σ_t is sampled at the centre and at the
+//! midpoint and end of each of its 18 axes; per axis the optical depth τ_k (Simpson's
+//! rule) is compared with the one stored when the record was *created*, and the record
+//! is kept while `Σ_k |τ'_k − τ_k| ≤ tolerance · (Σ_k τ_k + 18 · 0.02)` (the floor
+//! makes changes in nearly clear air, τ < 0.02 per axis, count as relative to 0.02;
+//! comparing with the creating frame, not the previous one, bounds slow drift), and
+//! (d) its zone is still in view (the centre or an axis end projects into the image).
+//! The normal fill then runs over the kept records: rays already covered create
+//! nothing, uncovered parts get new records (with record streams numbered after every
+//! earlier frame's, so no random stream is reused). The image therefore depends on the
+//! previous frames by design, within the cache's tolerance, but not on the thread
+//! count (validation is a per-record pure function, kept in record order).
+//!
 //! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
 //! is refused with a message (use `method = "path"`).
 
@@ -57,6 +77,63 @@ pub struct CacheStats {
     pub lookups: u64,
     /// Lookups that no zone covered (integrated as 0).
     pub uncovered_lookups: u64,
+    /// Temporal reuse: records kept from the previous frame.
+    pub kept: usize,
+    /// Temporal reuse: previous records dropped because the smoke around them changed.
+    pub dropped_smoke: usize,
+    /// Temporal reuse: previous records dropped because they left the view.
+    pub dropped_view: usize,
+    /// Temporal reuse: previous records dropped because geometry, lights or settings changed.
+    pub dropped_scene: usize,
+    /// Records created in this frame's fill.
+    pub new_records: usize,
+}
+
+/// Optical depth per axis below which a zone counts as clear air (temporal reuse).
+const CLEAR_TAU: f32 = 0.02;
+
+/// What a cached render hands to the next frame of a sequence (temporal reuse).
+#[derive(Clone, Debug, Default)]
+pub struct FrameCache {
+    pub cache: VolumeCache,
+    /// Per record: optical depth along each axis in the frame that created it.
+    depths: Vec<[f32; zone::AXES]>,
+    /// Hash of what every record depends on besides the local smoke.
+    signature: u64,
+    /// First record stream index free for the next frame.
+    next_index: u64,
+}
+
+impl FrameCache {
+    pub fn len(&self) -> usize {
+        self.cache.records.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.cache.records.is_empty()
+    }
+}
+
+/// Hash of the geometry, lights, media coefficients and settings a scene's records depend on.
+fn scene_signature(scene: &Scene) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    scene.surfaces.fingerprint().hash(&mut h);
+    format!("{:?}", scene.lights.lights).hash(&mut h);
+    for m in &scene.media {
+        format!("{:?} {:?} {}", m.sigma_t_scale, m.sigma_s_scale, m.g).hash(&mut h);
+        m.emission.is_some().hash(&mut h);
+    }
+    let s = &scene.settings;
+    let mut c = s.cache.clone();
+    c.temporal_tolerance = 0.0;
+    c.record_image = false;
+    format!(
+        "{:?} {} {} {}",
+        c, s.max_bounces, s.volume_bounces, s.surface_bounces
+    )
+    .hash(&mut h);
+    h.finish()
 }
 
 /// One step of a ray's voxel-step profile, coefficients held at the step's midpoint.
@@ -85,6 +162,10 @@ pub struct CachedTracer<'a> {
     lookups: AtomicU64,
     uncovered: AtomicU64,
     pub stats: CacheStats,
+    /// Temporal reuse: stream index of record 0 (after earlier frames' records).
+    index_base: u64,
+    /// Temporal reuse: creation-frame axis depths of the kept records (a prefix of `cache`).
+    kept_depths: Vec<[f32; zone::AXES]>,
 }
 
 impl<'a> CachedTracer<'a> {
@@ -101,6 +182,12 @@ impl<'a> CachedTracer<'a> {
 
     /// Builds the tracer and runs the fill pass.
     pub fn fill(scene: &'a Scene, progress: bool) -> Self {
+        Self::fill_from(scene, progress, None)
+    }
+
+    /// Builds the tracer, keeps the still-valid records of `previous` (temporal reuse,
+    /// when `[cache] temporal`), then runs the fill pass over them.
+    pub fn fill_from(scene: &'a Scene, progress: bool, previous: Option<FrameCache>) -> Self {
         let start = Instant::now();
         let mut bounds: Option<(Vec3, Vec3)> = None;
         for m in &scene.media {
@@ -126,11 +213,19 @@ impl<'a> CachedTracer<'a> {
             lookups: AtomicU64::new(0),
             uncovered: AtomicU64::new(0),
             stats: CacheStats::default(),
+            index_base: 0,
+            kept_depths: Vec::new(),
         };
+        if let Some(prev) = previous
+            && t.settings.temporal
+        {
+            t.reuse(prev);
+        }
         if bounds.is_some() {
             t.run_fill(progress);
         }
         t.stats.records = t.cache.records.len();
+        t.stats.new_records = t.stats.records - t.stats.kept;
         t.stats.fill_seconds = start.elapsed().as_secs_f64();
         t
     }
@@ -377,7 +472,7 @@ impl<'a> CachedTracer<'a> {
                 self.stats.rejected += positions.len() - room;
                 positions.truncate(room);
             }
-            let base = self.cache.records.len() as u64;
+            let base = self.index_base + self.cache.records.len() as u64;
             let new: Vec<VolumeRecord> = positions
                 .par_iter()
                 .enumerate()
@@ -590,6 +685,96 @@ impl<'a> CachedTracer<'a> {
             }
         }
         (tau, t1 - t0)
+    }
+
+    /// σ_t (luminance, all media) at `x`.
+    fn sigma_t(&self, x: Vec3) -> f32 {
+        self.scene
+            .media
+            .iter()
+            .map(|m| {
+                let c = m.coefficients(x);
+                luminance(c.sigma_a + c.sigma_s)
+            })
+            .sum()
+    }
+
+    /// Optical depth along each axis of `r`'s zone in this frame (Simpson's rule on σ_t at
+    /// the centre, midpoint and end).
+    fn axis_depths(&self, r: &VolumeRecord) -> [f32; zone::AXES] {
+        let s0 = self.sigma_t(r.position);
+        std::array::from_fn(|k| {
+            let (dir, l) = (zone::AXIS_DIRECTIONS[k], r.lengths[k]);
+            let mid = self.sigma_t(r.position + dir * (0.5 * l));
+            let end = self.sigma_t(r.position + dir * l);
+            l * (s0 + 4.0 * mid + end) / 6.0
+        })
+    }
+
+    /// Whether some point of `r`'s zone (centre, axis ends) projects into the image.
+    fn in_view(&self, r: &VolumeRecord) -> bool {
+        let cam = &self.scene.camera;
+        let (w, h) = (cam.width as f32, cam.height as f32);
+        std::iter::once(r.position)
+            .chain((0..zone::AXES).map(|k| r.position + zone::AXIS_DIRECTIONS[k] * r.lengths[k]))
+            .any(|p| cam.project(p).is_some_and(|(x, y)| x <= w && y <= h))
+    }
+
+    /// The validation pass of temporal reuse (module doc): keeps the valid records of
+    /// `prev` as this frame's initial cache.
+    fn reuse(&mut self, prev: FrameCache) {
+        self.index_base = prev.next_index;
+        if prev.signature != scene_signature(self.scene) {
+            self.stats.dropped_scene = prev.cache.records.len();
+            return;
+        }
+        let tol = self.settings.temporal_tolerance;
+        // 0 keep, 1 smoke, 2 view.
+        let verdict: Vec<u8> = prev
+            .cache
+            .records
+            .par_iter()
+            .zip(prev.depths.par_iter())
+            .map(|(r, old)| {
+                if !self.in_view(r) {
+                    return 2;
+                }
+                let new = self.axis_depths(r);
+                let change: f32 = new.iter().zip(old).map(|(a, b)| (a - b).abs()).sum();
+                let scale: f32 = old.iter().sum::<f32>() + zone::AXES as f32 * CLEAR_TAU;
+                if change <= tol * scale { 0 } else { 1 }
+            })
+            .collect();
+        let mut kept = Vec::new();
+        for ((r, d), v) in prev.cache.records.into_iter().zip(prev.depths).zip(verdict) {
+            match v {
+                0 => {
+                    kept.push(r);
+                    self.kept_depths.push(d);
+                }
+                1 => self.stats.dropped_smoke += 1,
+                _ => self.stats.dropped_view += 1,
+            }
+        }
+        self.stats.kept = kept.len();
+        self.cache.extend(kept);
+    }
+
+    /// The records for the next frame: the kept ones with their creation-frame depths,
+    /// the new ones with this frame's.
+    pub fn into_frame_cache(self) -> FrameCache {
+        let mut depths = self.kept_depths.clone();
+        let fresh: Vec<[f32; zone::AXES]> = self.cache.records[depths.len()..]
+            .par_iter()
+            .map(|r| self.axis_depths(r))
+            .collect();
+        depths.extend(fresh);
+        FrameCache {
+            next_index: self.index_base + self.cache.records.len() as u64,
+            signature: scene_signature(self.scene),
+            depths,
+            cache: self.cache,
+        }
     }
 
     /// Final figures (lookups counted during the render).

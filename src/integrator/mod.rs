@@ -84,6 +84,18 @@ struct TileResult {
 
 /// Renders the scene with its method and settings; `progress` shows a bar on a terminal.
 pub fn render(scene: &Scene, progress: bool) -> (Image, RenderStats) {
+    let (image, stats, _) = render_with_cache(scene, progress, None);
+    (image, stats)
+}
+
+/// As [`render`], seeding `method = "cached"` with the still-valid records of the
+/// previous frame (temporal reuse, `cached`'s module doc); returns the records for the
+/// next frame (`None` for the other methods).
+pub fn render_with_cache(
+    scene: &Scene,
+    progress: bool,
+    previous: Option<cached::FrameCache>,
+) -> (Image, RenderStats, Option<cached::FrameCache>) {
     let threads = scene
         .settings
         .threads
@@ -92,13 +104,18 @@ pub fn render(scene: &Scene, progress: bool) -> (Image, RenderStats) {
         .num_threads(threads)
         .build()
         .expect("a rayon pool builds");
-    pool.install(|| render_in_pool(scene, progress, threads))
+    pool.install(|| render_in_pool(scene, progress, threads, previous))
 }
 
-fn render_in_pool(scene: &Scene, progress: bool, threads: usize) -> (Image, RenderStats) {
+fn render_in_pool(
+    scene: &Scene,
+    progress: bool,
+    threads: usize,
+    previous: Option<cached::FrameCache>,
+) -> (Image, RenderStats, Option<cached::FrameCache>) {
     let start = Instant::now();
     let cache = (scene.settings.method == Method::Cached)
-        .then(|| cached::CachedTracer::fill(scene, progress));
+        .then(|| cached::CachedTracer::fill_from(scene, progress, previous));
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
     let mut tiles = Vec::new();
@@ -212,7 +229,11 @@ fn render_in_pool(scene: &Scene, progress: bool, threads: usize) -> (Image, Rend
             .map(|c| c.cache.records.iter().map(|r| r.position).collect())
             .unwrap_or_default(),
     };
-    (image, stats)
+    (
+        image,
+        stats,
+        cache.map(cached::CachedTracer::into_frame_cache),
+    )
 }
 
 /// Writes the image as EXR (with metadata) plus the PNGs the scene asks for; returns the paths written.

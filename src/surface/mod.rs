@@ -266,6 +266,24 @@ pub struct Surfaces {
     emitters: EmitterTable,
 }
 
+impl Surfaces {
+    /// A hash of the geometry (triangle positions, material indices, materials): equal for
+    /// the same surfaces, used by the cached method's temporal reuse.
+    pub fn fingerprint(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        self.triangles.len().hash(&mut h);
+        for t in &self.triangles {
+            for p in t.positions {
+                p.to_array().map(f32::to_bits).hash(&mut h);
+            }
+            t.material.hash(&mut h);
+        }
+        format!("{:?}", self.materials).hash(&mut h);
+        h.finish()
+    }
+}
+
 impl std::fmt::Debug for Surfaces {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Surfaces")
