@@ -101,6 +101,10 @@ enum Command {
         /// Shard i of n (0 <= i < n): the frames at positions k with k mod n == i.
         #[arg(long, value_name = "I/N")]
         shard: Option<String>,
+        /// How --shard splits the frames: round-robin (spread over the film) or blocks
+        /// (contiguous: keeps the cached method's temporal reuse within each shard).
+        #[arg(long, value_name = "MODE", default_value = "round-robin", value_parser = ["round-robin", "blocks"])]
+        shard_mode: String,
         /// Re-render frames that are already done.
         #[arg(long)]
         force: bool,
@@ -263,6 +267,30 @@ enum BenchCommand {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Temporal reuse of the cached method: a Mantaflow sequence with a moving camera,
+    /// independent frames vs reuse (time, records rebuilt, flicker).
+    Temporal {
+        /// Folder of .vdb steps (default: ../shared/data/mantaflow_corridor).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// Number of frames (the first steps of the folder).
+        #[arg(long, default_value_t = 10)]
+        frames: usize,
+        /// Image size WxH.
+        #[arg(long, default_value = "96x72")]
+        resolution: String,
+        #[arg(long, default_value_t = 2)]
+        spp: u32,
+        /// Camera orbit per frame, degrees.
+        #[arg(long, default_value_t = 1.0)]
+        orbit: f32,
+        /// temporal_tolerance of the reuse run.
+        #[arg(long, default_value_t = 0.05)]
+        tolerance: f32,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
 
 /// Exit code for bad input (missing or invalid files, bad values).
@@ -333,6 +361,7 @@ fn main() -> ExitCode {
             scene,
             frames,
             shard,
+            shard_mode,
             force,
             spp,
             resolution,
@@ -356,6 +385,7 @@ fn main() -> ExitCode {
                 scene,
                 frames,
                 shard,
+                shard_blocks: shard_mode == "blocks",
                 force,
                 spp,
                 resolution,
@@ -465,6 +495,42 @@ fn bench(which: BenchCommand) -> ExitCode {
                 width,
                 height,
                 reference_spp,
+                threads,
+            })
+        }
+        BenchCommand::Temporal {
+            dir,
+            frames,
+            resolution,
+            spp,
+            orbit,
+            tolerance,
+            threads,
+        } => {
+            let Some((width, height)) = parse_resolution(&resolution) else {
+                eprintln!("error: --resolution must look like 96x72 (got '{resolution}')");
+                return ExitCode::from(EXIT_BAD_INPUT);
+            };
+            if threads == Some(0)
+                || frames < 2
+                || spp == 0
+                || !orbit.is_finite()
+                || tolerance.is_nan()
+                || tolerance < 0.0
+            {
+                eprintln!(
+                    "error: --threads must be at least 1, --frames at least 2, --spp at least 1"
+                );
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
+            fumee::bench::temporal(&fumee::bench::TemporalBench {
+                dir,
+                frames,
+                width,
+                height,
+                spp,
+                orbit_degrees: orbit,
+                tolerance,
                 threads,
             })
         }

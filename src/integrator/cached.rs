@@ -412,6 +412,9 @@ impl<'a> CachedTracer<'a> {
                     );
                     let covered = self.cache.covered(r.o, r.d, te, ts, s.bisections);
                     let uncovered = coverage::complement(&covered, te, ts);
+                    if uncovered.is_empty() {
+                        return (k, Vec::new());
+                    }
                     let est = luminance(self.estimate(&r.pts));
                     let converged = r
                         .prev

@@ -96,6 +96,8 @@ pub struct SequenceArgs {
     pub scene: PathBuf,
     pub frames: Option<String>,
     pub shard: Option<String>,
+    /// `--shard-mode blocks`: contiguous blocks instead of round-robin ([`shard`]).
+    pub shard_blocks: bool,
     pub force: bool,
     pub spp: Option<u32>,
     pub resolution: Option<(u32, u32)>,
@@ -226,7 +228,11 @@ pub fn plan(args: &SequenceArgs) -> Result<Plan, String> {
         Some(s) => Shard::parse(s)?,
         None => Shard::ALL,
     };
-    let mine = shard.select(&all);
+    let mine = if args.shard_blocks {
+        shard.select_blocks(&all)
+    } else {
+        shard.select(&all)
+    };
     let map = seq.time_map.unwrap_or_default();
     let start_step = seq.start_step.unwrap_or(first as f64);
     let per_frame = seq.steps_per_frame.unwrap_or(1.0);
@@ -686,10 +692,14 @@ pub fn run(args: &SequenceArgs) -> u8 {
     signal::install();
     let start = Instant::now();
     let mut sum = Summary::default();
+    // Temporal reuse (method = "cached"): the previous frame's records, if it was rendered
+    // in this run; a skipped or failed frame starts the next one with a fresh cache.
+    let mut carry: Option<crate::integrator::cached::FrameCache> = None;
     for (k, (fs, outs)) in plan.frames.iter().zip(&outputs).enumerate() {
         let tag = format!("frame {}/{total} (#{})", k + 1, fs.frame);
         if !args.force && frame_done(outs) {
             sum.skipped += 1;
+            carry = None;
             eprintln!("{tag}: skipped, already done ({})", outs[0].display());
             continue;
         }
@@ -698,6 +708,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
             Ok(s) => s,
             Err(e) => {
                 sum.failed += 1;
+                carry = None;
                 eprintln!("{tag}: FAILED: {e}");
                 continue;
             }
@@ -705,7 +716,18 @@ pub fn run(args: &SequenceArgs) -> u8 {
         for w in &scene.warnings {
             eprintln!("{tag}: warning: {w}");
         }
-        let (image, stats) = crate::integrator::render(&scene, false);
+        let (image, stats, next) =
+            crate::integrator::render_with_cache(&scene, false, carry.take());
+        carry = next;
+        let reuse = stats.cache.as_ref().map_or(String::new(), |c| {
+            format!(
+                ", records {} kept {} new {} dropped {}",
+                c.records,
+                c.kept,
+                c.new_records,
+                c.dropped_smoke + c.dropped_view + c.dropped_scene
+            )
+        });
         let (res, sig) =
             signal::writing(|| crate::integrator::write_outputs(&scene, &image, &stats));
         match res {
@@ -716,7 +738,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
                     Some((b, w)) => format!("steps {}+{b} w={w:.3}", fs.a),
                 };
                 eprintln!(
-                    "{tag}: {step}, rendered in {:.2} s -> {}",
+                    "{tag}: {step}, rendered in {:.2} s{reuse} -> {}",
                     t0.elapsed().as_secs_f64(),
                     outs[0].display()
                 );

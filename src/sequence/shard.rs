@@ -6,6 +6,13 @@
 //! at most one frame, and each shard's frames are spread over the whole film (a
 //! partly finished array already covers the film evenly). Shards are numbered from 0,
 //! as Slurm arrays `--array=0-(n-1)`.
+//!
+//! `--shard-mode blocks` gives shard `i` the contiguous positions
+//! `[⌊i·N/n⌋, ⌊(i+1)·N/n⌋)` instead: the cached method's temporal reuse carries records
+//! from one frame to the next *within a shard*, so round-robin (consecutive frames on
+//! different jobs) defeats it, while blocks keep it for all but each block's first
+//! frame. The trade-off: a partly finished blocks array covers the film in runs, not
+//! evenly, and a slow block (heavy frames) is not spread over the jobs.
 
 /// A shard `index` of `count`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,6 +44,14 @@ impl Shard {
             ));
         }
         Ok(Shard { index, count })
+    }
+
+    /// The frames of `frames` this shard renders as one contiguous block.
+    pub fn select_blocks(&self, frames: &[i64]) -> Vec<i64> {
+        let n = frames.len() as u64;
+        let a = (self.index * n / self.count) as usize;
+        let b = ((self.index + 1) * n / self.count) as usize;
+        frames[a..b].to_vec()
     }
 
     /// The frames of `frames` this shard renders (round-robin by position).
@@ -91,4 +106,23 @@ pub fn parse_frames(text: &str) -> Result<(i64, i64), String> {
         ));
     }
     Ok((a, b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_cover_every_frame_once_in_order() {
+        let frames: Vec<i64> = (1..=40).collect();
+        for count in 1..=13 {
+            let mut all = Vec::new();
+            for index in 0..count {
+                let b = Shard { index, count }.select_blocks(&frames);
+                assert!(b.windows(2).all(|w| w[1] == w[0] + 1));
+                all.extend(b);
+            }
+            assert_eq!(all, frames);
+        }
+    }
 }
