@@ -124,3 +124,21 @@ fn a_light_change_drops_every_record() {
     assert_eq!(st.dropped_scene, n);
     assert_eq!(st.kept, 0);
 }
+
+#[test]
+fn a_reused_frame_does_not_depend_on_the_thread_count() {
+    let s1 = scene("fluid_data_0039.vdb");
+    let mut images = Vec::new();
+    for threads in [1, 2] {
+        let mut a = scene("fluid_data_0039.vdb");
+        a.settings.threads = Some(threads);
+        let mut b = scene("fluid_data_0040.vdb");
+        b.camera = s1.camera.clone();
+        b.lights = s1.lights.clone();
+        b.settings.threads = Some(threads);
+        let (_, _, cache) = run(&a, None);
+        let (img, st, _) = run(&b, Some(cache));
+        images.push((img.pixels, st.kept, st.records));
+    }
+    assert_eq!(images[0], images[1]);
+}
