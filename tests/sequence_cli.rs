@@ -371,3 +371,35 @@ fn camera_and_light_keyframes_move_the_view() {
         "{b}"
     );
 }
+
+#[test]
+fn blocks_shard_mode_gives_contiguous_frames() {
+    let (dir, first) = setup("");
+    let d = dir.path();
+    let toml = std::fs::read_to_string(d.join("s.toml")).unwrap();
+    let extra = format!(
+        "[sequence]\nframes = [0, 5]\nstart_step = {first}\nsteps_per_frame = 0.25\ntime_map = \"hold\"\n"
+    );
+    std::fs::write(d.join("s.toml"), toml + &extra).unwrap();
+    let mut seen = Vec::new();
+    for i in 0..2 {
+        let out = fumee_in(
+            d,
+            &[
+                "sequence",
+                "s.toml",
+                "--dry-run",
+                "--shard",
+                &format!("{i}/2"),
+                "--shard-mode",
+                "blocks",
+            ],
+        );
+        let frames: Vec<i64> = stdout(&out)
+            .lines()
+            .filter_map(|l| l.strip_prefix("frame ")?.split(' ').next()?.parse().ok())
+            .collect();
+        seen.push(frames);
+    }
+    assert_eq!(seen, vec![vec![0, 1, 2], vec![3, 4, 5]], "{seen:?}");
+}
