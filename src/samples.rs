@@ -72,7 +72,14 @@ pub fn sample_files() -> Vec<(&'static str, Vec<FloatGridSpec>)> {
             // density 1 in 0.2 m voxels, x ∈ [0, 18], y ∈ [−0.6, 0.6], z ∈ [0, 2.4]
             // (box-filter extent).
             "corridor.vdb",
-            vec![constant_box("density", 0.2, [0.1, -0.5, 0.1], [0, 0, 0], [89, 5, 11], 1.0)],
+            vec![constant_box(
+                "density",
+                0.2,
+                [0.1, -0.5, 0.1],
+                [0, 0, 0],
+                [89, 5, 11],
+                1.0,
+            )],
         ),
     ]
 }

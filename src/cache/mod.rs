@@ -147,6 +147,11 @@ pub struct CacheSettings {
     pub directions: usize,
     /// Interpolation-error threshold ρ of the axis shortening.
     pub threshold: f32,
+    /// Temporal reuse in sequences: seed each frame's fill with the previous frame's
+    /// still-valid records (`integrator::cached`'s module doc).
+    pub temporal: bool,
+    /// Largest relative change of a record zone's optical depth for it to be kept.
+    pub temporal_tolerance: f32,
     /// Halvings of an axis, at most.
     pub max_halvings: u32,
     /// Longest axis before shortening, in voxels of the density grid.
@@ -184,6 +189,8 @@ impl Default for CacheSettings {
             bisections: 5,
             directions: 128,
             threshold: 0.05,
+            temporal: true,
+            temporal_tolerance: 0.05,
             max_halvings: 4,
             max_radius_voxels: 6.0,
             max_records: 50_000,
@@ -274,6 +281,12 @@ impl CacheSettings {
                 self.surface_alpha_max,
                 self.surface_min_radius,
                 self.surface_max_radius
+            ));
+        }
+        if !(self.temporal_tolerance.is_finite() && self.temporal_tolerance >= 0.0) {
+            return Err(format!(
+                "temporal_tolerance is out of range (got {})",
+                self.temporal_tolerance
             ));
         }
         if self.max_halvings > 16 {

@@ -716,7 +716,10 @@ impl Scene {
 /// Parses a scene file: a `.toml`, or a bare `.vdb` standing for a scene with only that
 /// volume and every default.
 pub fn read_scene_file(path: &Path) -> Result<SceneFile, SceneError> {
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("vdb")) {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vdb"))
+    {
         return Ok(SceneFile {
             volumes: vec![VolumeSpec {
                 file: path.file_name().map(PathBuf::from).unwrap_or_default(),
