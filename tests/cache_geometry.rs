@@ -294,3 +294,17 @@ fn second_order_fit_is_exact_for_quadratics() {
     );
     assert!(sph.lengths.iter().all(|&l| l == sph.lengths[0] && l <= 0.3));
 }
+
+#[test]
+fn the_fill_order_visits_every_pixel_once_coarse_first() {
+    let levels = fumee::integrator::cached::coarse_to_fine_levels(37, 21);
+    let mut seen = std::collections::HashSet::new();
+    for l in &levels {
+        for p in l {
+            assert!(seen.insert(*p), "pixel {p:?} twice");
+        }
+    }
+    assert_eq!(seen.len(), 37 * 21);
+    assert!(levels[0].iter().all(|(i, j)| i % 16 == 0 && j % 16 == 0));
+    assert_eq!(levels[0].len(), 3 * 2);
+}

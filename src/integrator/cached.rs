@@ -66,6 +66,25 @@ use std::time::Instant;
 /// equivalent-source model (their 1/d² would dominate the fits).
 const NEAR_SOURCE_VOXELS: f32 = 2.0;
 
+/// The thesis' hierarchical pixel order for filling: every 16th pixel in both
+/// directions, then the pixels new at spacing 8, 4, 2 and 1; each pixel once.
+pub fn coarse_to_fine_levels(w: u32, h: u32) -> Vec<Vec<(u32, u32)>> {
+    let mut levels = Vec::new();
+    for s in [16u32, 8, 4, 2, 1] {
+        let mut v = Vec::new();
+        for j in (0..h).step_by(s as usize) {
+            for i in (0..w).step_by(s as usize) {
+                let coarser = s < 16 && i % (2 * s) == 0 && j % (2 * s) == 0;
+                if !coarser {
+                    v.push((i, j));
+                }
+            }
+        }
+        levels.push(v);
+    }
+    levels
+}
+
 /// Figures about the cache.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct CacheStats {
@@ -335,19 +354,7 @@ impl<'a> CachedTracer<'a> {
     fn run_fill(&mut self, progress: bool) {
         let cam = &self.scene.camera;
         let (w, h) = (cam.width, cam.height);
-        let mut levels: Vec<Vec<(u32, u32)>> = Vec::new();
-        for s in [16u32, 8, 4, 2, 1] {
-            let mut v = Vec::new();
-            for j in (0..h).step_by(s as usize) {
-                for i in (0..w).step_by(s as usize) {
-                    let coarser = s < 16 && i % (2 * s) == 0 && j % (2 * s) == 0;
-                    if !coarser {
-                        v.push((i, j));
-                    }
-                }
-            }
-            levels.push(v);
-        }
+        let levels = coarse_to_fine_levels(w, h);
         let total: usize = levels.iter().map(Vec::len).sum();
         let bar = if progress {
             let b = indicatif::ProgressBar::new(total as u64);

@@ -341,21 +341,10 @@ impl<'a> SurfaceTracer<'a> {
     }
 
     fn run_fill(&mut self, progress: bool) {
+        use super::cached::coarse_to_fine_levels;
         let cam = &self.scene.camera;
         let (w, h) = (cam.width, cam.height);
-        let mut levels: Vec<Vec<(u32, u32)>> = Vec::new();
-        for s in [16u32, 8, 4, 2, 1] {
-            let mut v = Vec::new();
-            for j in (0..h).step_by(s as usize) {
-                for i in (0..w).step_by(s as usize) {
-                    let coarser = s < 16 && i % (2 * s) == 0 && j % (2 * s) == 0;
-                    if !coarser {
-                        v.push((i, j));
-                    }
-                }
-            }
-            levels.push(v);
-        }
+        let levels = coarse_to_fine_levels(w, h);
         let bar = if progress {
             let total: usize = levels.iter().map(Vec::len).sum();
             indicatif::ProgressBar::new(total as u64)
