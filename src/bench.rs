@@ -457,17 +457,10 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let c = &scene.camera;
-    scene.camera = Camera::new(
-        c.position,
-        c.look_at,
-        c.up,
-        c.fov.to_degrees(),
-        opts.width,
-        opts.height,
-        c.filter,
-    )
-    .map_err(|e| BenchError::Input(e.to_string()))?;
+    scene.camera = scene
+        .camera
+        .with_resolution(opts.width, opts.height)
+        .map_err(|e| BenchError::Input(e.to_string()))?;
     scene.settings.threads = opts.threads;
     let threads = opts.threads.unwrap_or_else(rayon::current_num_threads);
     let pixels = (opts.width * opts.height) as f64;
@@ -714,17 +707,10 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         )));
     }
     let mut scene = Scene::load(&path)?;
-    let c = &scene.camera;
-    scene.camera = Camera::new(
-        c.position,
-        c.look_at,
-        c.up,
-        c.fov.to_degrees(),
-        opts.width,
-        opts.height,
-        c.filter,
-    )
-    .map_err(|e| BenchError::Input(e.to_string()))?;
+    scene.camera = scene
+        .camera
+        .with_resolution(opts.width, opts.height)
+        .map_err(|e| BenchError::Input(e.to_string()))?;
     scene.settings.threads = opts.threads;
     crate::integrator::cached::CachedTracer::check(&scene).map_err(BenchError::Input)?;
     println!(

@@ -745,16 +745,7 @@ fn render(
         let Some((w, h)) = parse_resolution(r) else {
             return fail(format!("--resolution must look like 256x256 (got '{r}')"));
         };
-        let c = &scene.camera;
-        match fumee::scene::Camera::new(
-            c.position,
-            c.look_at,
-            c.up,
-            c.fov.to_degrees(),
-            w,
-            h,
-            c.filter,
-        ) {
+        match scene.camera.with_resolution(w, h) {
             Ok(c) => scene.camera = c,
             Err(e) => return fail(e.to_string()),
         }

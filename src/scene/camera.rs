@@ -110,6 +110,19 @@ impl Camera {
         (self.position, self.direction(i as f32 + dx, j as f32 + dy))
     }
 
+    /// The same camera with another image size (the vertical field of view is kept).
+    pub fn with_resolution(&self, width: u32, height: u32) -> Result<Self, CameraError> {
+        Camera::new(
+            self.position,
+            self.look_at,
+            self.up,
+            self.fov.to_degrees(),
+            width,
+            height,
+            self.filter,
+        )
+    }
+
     /// Pixel coordinates (x right, y down, in pixels) of world point `p`, if in front.
     pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
         let v = p - self.position;
