@@ -48,7 +48,7 @@
 //! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
 //! is refused with a message (use `method = "path"`).
 
-use super::path::{FirstHit, PathTracer, surface_epsilon};
+use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
 use crate::cache::{
     CacheSettings, DirectLight, Integration, VolumeCache, VolumeRecord, coverage, sources::Source,
     zone,
@@ -540,7 +540,9 @@ impl<'a> CachedTracer<'a> {
             let u1 = ((a as f32) + rng.uniform()) / cells as f32;
             let u2 = ((b as f32 + rng.uniform()) / rows as f32).min(0.999_999);
             let w = uniform_sphere(u1, u2);
-            let (l, first, _) = self.path.radiance(x, w, &mut rng, false);
+            let (l, first, _) =
+                self.path
+                    .radiance_ex(x, w, &mut rng, false, true, Prior::VOLUME_VERTEX);
             if !l.is_finite() || l == Vec3::ZERO {
                 continue;
             }

@@ -25,6 +25,47 @@ use glam::Vec3;
 use std::f32::consts::PI;
 
 /// What the camera ray saw first, for AOVs.
+/// Scattering vertices on a path before the point a [`PathTracer::radiance_ex`] call
+/// starts from: none for a camera ray, one for a cache record's own vertex.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Prior {
+    pub volume: u32,
+    pub surface: u32,
+}
+
+impl Prior {
+    /// A camera ray.
+    pub const CAMERA: Prior = Prior {
+        volume: 0,
+        surface: 0,
+    };
+    /// A path leaving a volume record (a scattering vertex in the medium).
+    pub const VOLUME_VERTEX: Prior = Prior {
+        volume: 1,
+        surface: 0,
+    };
+    /// A path leaving a surface record (a diffuse bounce).
+    pub const SURFACE_VERTEX: Prior = Prior {
+        volume: 0,
+        surface: 1,
+    };
+
+    /// Whether the last of these vertices may scatter on (Cycles' limits: N bounces of a
+    /// kind allow N + 1 vertices of it); always true for a camera ray.
+    pub fn continues(self, settings: &crate::scene::RenderSettings) -> bool {
+        let total = self.volume + self.surface;
+        if total == 0 {
+            return true;
+        }
+        let kind_ok = if self.volume > 0 {
+            self.volume - 1 < settings.volume_bounces
+        } else {
+            self.surface - 1 < settings.surface_bounces
+        };
+        kind_ok && total - 1 < settings.max_bounces
+    }
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FirstHit {
     pub depth: f32,
@@ -211,12 +252,14 @@ impl<'a> PathTracer<'a> {
         rng: &mut Rng,
         want_transmittance: bool,
     ) -> (Vec3, FirstHit, f32) {
-        self.radiance_ex(o, d, rng, want_transmittance, true)
+        self.radiance_ex(o, d, rng, want_transmittance, true, Prior::CAMERA)
     }
 
     /// [`radiance`](Self::radiance); with `first_emission = false` the light seen without
     /// any scattering (emitters hit and escaped radiance on the first segment) is left out:
     /// the indirect part, for caches that sample the direct part from the lights.
+    /// `prior` counts the scattering vertices already on the path before `o` (a cache
+    /// record's own vertex), so that the bounce limits count the whole path.
     pub fn radiance_ex(
         &self,
         o: Vec3,
@@ -224,6 +267,7 @@ impl<'a> PathTracer<'a> {
         rng: &mut Rng,
         want_transmittance: bool,
         first_emission: bool,
+        prior: Prior,
     ) -> (Vec3, FirstHit, f32) {
         let scene = &self.scene;
         let settings = &scene.settings;
@@ -235,15 +279,21 @@ impl<'a> PathTracer<'a> {
             ..Default::default()
         };
         let mut camera_tr = 1.0;
-        // Counts of scattering vertices so far.
-        let (mut n_vol, mut n_surf, mut n_total) = (0u32, 0u32, 0u32);
+        // Counts of scattering vertices so far on the whole path (limits), and on this
+        // call's part of it (`n_here`: first-hit bookkeeping, first-segment emission).
+        let (mut n_vol, mut n_surf) = (prior.volume, prior.surface);
+        let mut n_total = n_vol + n_surf;
+        let mut n_here = 0u32;
+        // Whether the vertex before `o` may continue the path at all: if not, only the
+        // light reaching `o` unscattered counts (first-segment emission).
+        let prior_continues = prior.continues(settings);
         // Solid-angle pdf of the last scattering direction (None: camera ray, count emitters fully).
         let mut prev_pdf: Option<f32> = None;
         let mut prev_x = o;
         loop {
             let hit = scene.surfaces.closest_hit(o, d, 0.0, f32::INFINITY);
             let t_max = hit.map_or(f32::INFINITY, |h| h.t);
-            if n_total == 0 {
+            if n_here == 0 {
                 if let Some(h) = &hit {
                     first.depth = h.t;
                     first.albedo = scene.surfaces.albedo_at(h);
@@ -257,14 +307,18 @@ impl<'a> PathTracer<'a> {
                 MediumEvent::Absorbed => break,
                 MediumEvent::Scatter { t, medium } => {
                     let x = o + d * t;
-                    if n_total == 0 {
+                    if n_here == 0 {
                         first.vertex = Some(x);
+                        if !prior_continues {
+                            break;
+                        }
                     }
                     let g = scene.media[medium].g;
                     let can_continue =
                         n_vol < settings.volume_bounces && n_total < settings.max_bounces;
                     n_vol += 1;
                     n_total += 1;
+                    n_here += 1;
                     let wo = d;
                     l += beta
                         * self.next_event(x, x, can_continue, rng, |wi| {
@@ -282,7 +336,7 @@ impl<'a> PathTracer<'a> {
                 }
                 MediumEvent::Pass => {
                     let Some(h) = hit else {
-                        if n_total == 0 && !first_emission {
+                        if n_here == 0 && !first_emission {
                             break;
                         }
                         // Escaped: environment and sun discs.
@@ -306,7 +360,7 @@ impl<'a> PathTracer<'a> {
                     // Emission, on the front side or both.
                     if (mat.double_sided || h.front_face)
                         && mat.is_emissive()
-                        && (n_total > 0 || first_emission)
+                        && (n_here > 0 || first_emission)
                     {
                         let le = scene.surfaces.emission_at(&h);
                         let w = match prev_pdf {
@@ -328,7 +382,7 @@ impl<'a> PathTracer<'a> {
                         l += beta * le * w;
                     }
                     let albedo = scene.surfaces.albedo_at(&h);
-                    if albedo == Vec3::ZERO {
+                    if albedo == Vec3::ZERO || (n_here == 0 && !prior_continues) {
                         break;
                     }
                     let flip = if h.geometric_normal.dot(d) > 0.0 {
@@ -342,7 +396,7 @@ impl<'a> PathTracer<'a> {
                         ns = ng;
                     }
                     let x = h.position;
-                    if n_total == 0 {
+                    if n_here == 0 {
                         first.vertex = Some(x);
                     }
                     let origin = x + ng * surface_epsilon(x);
@@ -350,6 +404,7 @@ impl<'a> PathTracer<'a> {
                         n_surf < settings.surface_bounces && n_total < settings.max_bounces;
                     n_surf += 1;
                     n_total += 1;
+                    n_here += 1;
                     let f = albedo / PI;
                     l += beta
                         * self.next_event(x, origin, can_continue, rng, |wi| {
@@ -374,7 +429,7 @@ impl<'a> PathTracer<'a> {
                     d = wi;
                 }
             }
-            if n_total >= 3 {
+            if n_here >= 3 {
                 let q = beta.max_element().min(0.95);
                 if q <= 0.0 || rng.uniform() >= q {
                     break;

@@ -36,7 +36,7 @@
 //! glossy materials (the renderer has Lambert surfaces only), visibility retests in the
 //! equivalent-source model.
 
-use super::path::{PathTracer, surface_epsilon};
+use super::path::{PathTracer, Prior, surface_epsilon};
 use crate::cache::surface_record::{ShapeParams, SurfaceCache, SurfaceRecord, SurfaceSource};
 use crate::cache::surface_zone::{SECTORS, sector};
 use crate::cache::{CacheSettings, SurfaceMethod};
@@ -217,7 +217,14 @@ impl<'a> SurfaceTracer<'a> {
             let (l, vertex) = match reused {
                 Some((l, v)) => (l, v),
                 None => {
-                    let (l, first, _) = self.path.radiance_ex(origin, w, &mut rng, false, false);
+                    let (l, first, _) = self.path.radiance_ex(
+                        origin,
+                        w,
+                        &mut rng,
+                        false,
+                        false,
+                        Prior::SURFACE_VERTEX,
+                    );
                     (l, first.vertex)
                 }
             };
