@@ -676,6 +676,11 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
     Ok(())
 }
 
+/// Samples per pixel of the cached renders in `fumee bench cache`: with the render
+/// pass's lattice a sample costs little, and 16 samples bring the pixel-footprint
+/// noise (about 8.6 %/√spp on the Mantaflow frame at 128×96) below the records' error.
+const CACHED_SPP: u32 = 16;
+
 /// Options of `fumee bench cache`.
 #[derive(Clone, Debug)]
 pub struct CacheBench {
@@ -755,7 +760,7 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         100.0 * ref_noise
     );
     println!(
-        "  zone       threshold  radius  records  seconds  rel.RMSE  (−ref noise)  path time to it  speed-up"
+        "  zone       threshold  radius  records  seconds (fill)  rel.RMSE  (−ref noise)  path time to it  speed-up"
     );
     for zone in [
         crate::cache::ZoneShape::Adaptive,
@@ -766,15 +771,16 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
             scene.settings.cache.threshold = threshold as f32;
             scene.settings.cache.max_radius_voxels = radius as f32;
             scene.settings.method = Method::Cached;
-            scene.settings.spp = 4;
+            scene.settings.spp = CACHED_SPP;
             scene.settings.seed = 3;
             let (img, stats) = crate::integrator::render(&scene, false);
             let e = err(&img);
             let e_net = (e * e - ref_noise * ref_noise).max(0.0).sqrt();
             let t_path = (c / e_net.max(1e-6)).powi(2) * per_spp;
             let records = stats.cache.as_ref().map_or(0, |s| s.records);
+            let fill = stats.cache.as_ref().map_or(0.0, |s| s.fill_seconds);
             println!(
-                "  {:<10} {threshold:>9} {radius:>7} {records:>8} {:>8.2} {:>8.2} % {:>10.2} % {:>14.1} s {:>8.1}x",
+                "  {:<10} {threshold:>9} {radius:>7} {records:>8} {:>8.2} ({fill:>4.2}) {:>8.2} % {:>10.2} % {:>14.1} s {:>8.1}x",
                 format!("{zone:?}").to_lowercase(),
                 stats.seconds,
                 100.0 * e,

@@ -328,3 +328,64 @@ fn cached_renders_are_deterministic_and_anisotropy_is_refused() {
     let err = fumee::scene::Scene::load(&aniso).unwrap_err().to_string();
     assert!(err.contains("isotropic") && err.contains("path"), "{err}");
 }
+
+/// With limited volume bounces the records' paths count the record's own vertex: the
+/// cached single-scattering image (`volume_bounces = 0`, sun only) equals the path
+/// tracer's. Before the records counted their vertex, they held one scattering too
+/// many and this image was 37 % too bright on the 128×96 frame.
+#[test]
+fn bounce_limits_count_the_record_vertex() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("fluid_data_0040.vdb"),
+        dir.path().join("smoke.vdb"),
+    )
+    .unwrap();
+    let sun = "volume_bounces = 0\n[[light]]\ntype = \"sun\"\ndirection_to_sun = [0.3, -0.4, 0.866]\nirradiance = 3\n[[light]]\ntype = \"environment\"\nradiance = 0.03";
+    let (reference, _) = render(&mantaflow_scene(dir.path(), "path", 512, sun));
+    let (cached, _) = render(&mantaflow_scene(dir.path(), "cached", 16, sun));
+    let mask = smoke_mask(&reference, 0.95);
+    let m = compare(&cached, &reference, Some(&mask)).unwrap();
+    eprintln!("single scattering, cached vs path: {m:?}");
+    // Measured at 128×96: mean ratio 1.016 (the sky's share interpolated by the records).
+    assert!(
+        (m.mean_ratio - 1.0).abs() < 0.04,
+        "smoke mean ratio {}",
+        m.mean_ratio
+    );
+}
+
+/// The render pass's voxel lattice (`[cache] lattice`, trilinear blend of E evaluated
+/// once per corner) gives the image of the per-sample evaluation of the same records:
+/// both are seeded alike and the records are identical, so what differs is the blend
+/// within a voxel and the sample noise (measured 128×96, 16 spp: 4.40 % vs 4.34 %
+/// smoke RMSE against a 16384-spp reference, mean ratios 1.024 and 1.022).
+#[test]
+fn the_lattice_agrees_with_per_sample_lookups() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("fluid_data_0040.vdb"),
+        dir.path().join("smoke.vdb"),
+    )
+    .unwrap();
+    let (exact, s_exact) = render(&mantaflow_scene(
+        dir.path(),
+        "cached",
+        32,
+        "[cache]\nlattice = false",
+    ));
+    let (lattice, s_lat) = render(&mantaflow_scene(dir.path(), "cached", 32, ""));
+    let mask = smoke_mask(&exact, 0.95);
+    let m = compare(&lattice, &exact, Some(&mask)).unwrap();
+    eprintln!("lattice vs per-sample: {m:?}\n{s_exact:?}\n{s_lat:?}");
+    let (ca, cb) = (s_exact.cache.unwrap(), s_lat.cache.unwrap());
+    assert_eq!(ca.records, cb.records, "same fill, same records");
+    assert!(
+        cb.lookups < ca.lookups,
+        "the lattice evaluates fewer points ({} vs {})",
+        cb.lookups,
+        ca.lookups
+    );
+    assert!((m.mean_ratio - 1.0).abs() < 0.01, "mean ratio {}", m.mean_ratio);
+    assert!(m.relative_rmse < 0.04, "relative RMSE {}", m.relative_rmse);
+}

@@ -5,6 +5,7 @@
 //! The fill and render passes that use it live in `integrator::cached`.
 
 pub mod coverage;
+pub mod lattice;
 pub mod record;
 pub mod sources;
 pub mod surface_record;
@@ -156,11 +157,18 @@ pub struct CacheSettings {
     pub max_halvings: u32,
     /// Longest axis before shortening, in voxels of the density grid.
     pub max_radius_voxels: f32,
+    /// Longest axis in optical depth (σ_t along the axis, luminance): in dense smoke,
+    /// self-shadowing makes E vary at the scale of one mean free path, which the
+    /// equivalent sources' average extinction does not see. `inf` turns it off.
+    pub max_optical_radius: f32,
     /// Stop creating records beyond this count.
     pub max_records: usize,
     pub zone: ZoneShape,
     pub integration: Integration,
     pub direct: DirectLight,
+    /// Render pass: evaluate E once per corner of a voxel lattice and blend trilinearly
+    /// (`cache::lattice`) instead of at every sample's every step.
+    pub lattice: bool,
     /// Write an image of the record positions projected on the view (`*_records.png`).
     pub record_image: bool,
     /// Surface shading: "path" (default), "aric", "mdic", "hmdic".
@@ -193,10 +201,12 @@ impl Default for CacheSettings {
             temporal_tolerance: 0.05,
             max_halvings: 4,
             max_radius_voxels: 6.0,
+            max_optical_radius: 1.0,
             max_records: 50_000,
             zone: ZoneShape::Adaptive,
             integration: Integration::Voxel,
             direct: DirectLight::Exact,
+            lattice: true,
             record_image: false,
             surfaces: SurfaceMethod::Path,
             surface_directions: 512,
@@ -213,7 +223,7 @@ impl Default for CacheSettings {
 impl CacheSettings {
     /// Checks ranges; the error names the key.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(&str, bool, String); 8] = [
+        let checks: [(&str, bool, String); 9] = [
             (
                 "records_per_step",
                 (1..=64).contains(&self.records_per_step),
@@ -250,6 +260,11 @@ impl CacheSettings {
                     && self.max_radius_voxels > 0.0
                     && self.max_radius_voxels <= 1e4,
                 self.max_radius_voxels.to_string(),
+            ),
+            (
+                "max_optical_radius",
+                self.max_optical_radius > 0.0,
+                self.max_optical_radius.to_string(),
             ),
             (
                 "max_records",

@@ -50,7 +50,9 @@
 
 use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
 use crate::cache::{
-    CacheSettings, DirectLight, Integration, VolumeCache, VolumeRecord, coverage, sources::Source,
+    CacheSettings, DirectLight, Integration, VolumeCache, VolumeRecord, coverage,
+    lattice::{CornerValue, Lattice},
+    sources::Source,
     zone,
 };
 use crate::sampling::{Rng, uniform_sphere};
@@ -189,6 +191,8 @@ pub struct CachedTracer<'a> {
     index_base: u64,
     /// Temporal reuse: creation-frame axis depths of the kept records (a prefix of `cache`).
     kept_depths: Vec<[f32; zone::AXES]>,
+    /// The render pass's lattice of E values (`[cache] lattice`), built after the fill.
+    lattice: Option<Lattice>,
 }
 
 impl<'a> CachedTracer<'a> {
@@ -239,6 +243,7 @@ impl<'a> CachedTracer<'a> {
             surface: None,
             index_base: 0,
             kept_depths: Vec::new(),
+            lattice: None,
         };
         if let Some(prev) = previous
             && t.settings.temporal
@@ -247,6 +252,11 @@ impl<'a> CachedTracer<'a> {
         }
         if bounds.is_some() {
             t.run_fill(progress);
+        }
+        if t.settings.lattice
+            && let Some((lo, hi)) = bounds
+        {
+            t.lattice = Lattice::new(lo, hi, t.step);
         }
         t.surface = super::surface_cache::SurfaceTracer::fill(scene, progress);
         t.stats.surface = t.surface.as_ref().map(|s| s.stats.clone());
@@ -526,6 +536,7 @@ impl<'a> CachedTracer<'a> {
             }
         };
         e += direct(x, &mut rng);
+        let near_limit = NEAR_SOURCE_VOXELS * self.step;
         // (b) Stratified directions, one reference path each.
         // Stratified: `rows` bands of u2, each cut into its own number of cells of u1 (the
         // last band may hold fewer); each sample weighs 4π/(rows·cells in its band), so
@@ -549,7 +560,7 @@ impl<'a> CachedTracer<'a> {
             let ek = l * weight;
             e += ek;
             match first.vertex {
-                Some(v) if (v - x).length() < NEAR_SOURCE_VOXELS * self.step => {
+                Some(v) if (v - x).length() < near_limit => {
                     srcs.push(Source::Constant { irradiance: ek })
                 }
                 Some(v) => {
@@ -586,6 +597,11 @@ impl<'a> CachedTracer<'a> {
                 *len = h.t.max(0.25 * self.step).min(cap);
             }
         }
+        if s.max_optical_radius.is_finite() {
+            for (k, len) in initial.iter_mut().enumerate() {
+                *len = self.optical_reach(x, zone::AXIS_DIRECTIONS[k], s.max_optical_radius, *len);
+            }
+        }
         let e_at = |p: Vec3| {
             let mut r = Rng::new(index);
             direct(p, &mut r) + crate::cache::sources::irradiance(&srcs, x, p)
@@ -593,12 +609,42 @@ impl<'a> CachedTracer<'a> {
         VolumeRecord::shape(x, e, e_at, initial, s.threshold, s.max_halvings, s.zone)
     }
 
+    /// Distance along `x + t d`, at most `cap`, at which the optical depth (luminance,
+    /// all media; midpoint rule at quarter-voxel steps) reaches `tau_max`; at least a
+    /// quarter voxel.
+    fn optical_reach(&self, x: Vec3, d: Vec3, tau_max: f32, cap: f32) -> f32 {
+        let h = 0.25 * self.step;
+        let mut tau = 0.0;
+        let mut t = 0.0;
+        while t < cap {
+            let dt = h.min(cap - t);
+            let st = self.sigma_t(x + d * (t + 0.5 * dt));
+            if tau + st * dt >= tau_max {
+                let reach = t + (tau_max - tau) / st.max(1e-12);
+                return reach.max(h);
+            }
+            tau += st * dt;
+            t += dt;
+        }
+        cap
+    }
+
     /// Irradiance E_4π at `p` from the point, spot and delta-sun lights, with exact
     /// (voxel-step quadrature) transmittance and surface occlusion.
     fn direct(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
+        self.direct_from(p, rng, |_| true)
+    }
+
+    /// [`direct`](Self::direct) from the delta lights `which` accepts.
+    fn direct_from(&self, p: Vec3, rng: &mut Rng, which: impl Fn(&Light) -> bool) -> Vec3 {
         let scene = self.scene;
         let mut sum = Vec3::ZERO;
-        for light in scene.lights.lights.iter().filter(|l| l.is_delta()) {
+        for light in scene
+            .lights
+            .lights
+            .iter()
+            .filter(|l| l.is_delta() && which(l))
+        {
             let Some(ls) = light.sample(p, &scene.surfaces, rng) else {
                 continue;
             };
@@ -619,12 +665,43 @@ impl<'a> CachedTracer<'a> {
     /// E_4π at `p`: interpolated from the records, plus the exact direct light when the
     /// records hold indirect light only.
     fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
+        let exact = self.settings.direct == DirectLight::Exact;
+        if let Some(lattice) = &self.lattice
+            && let Some((distant, indirect)) =
+                lattice.sample(p, &|x, index| self.corner_value(x, index))
+        {
+            let near = if exact {
+                self.direct_from(p, rng, |l| !matches!(l, Light::Sun { .. }))
+            } else {
+                Vec3::ZERO
+            };
+            return distant + indirect.unwrap_or(Vec3::ZERO) + near;
+        }
         let e = self.irradiance_at(p);
         if self.settings.direct == DirectLight::Exact {
             e + self.direct(p, rng)
         } else {
             e
         }
+    }
+
+    /// A lattice corner's value (`cache::lattice`): the records' indirect E_4π (counted as
+    /// a lookup) and, with `direct = "exact"`, the exact direct light of the delta suns.
+    /// Point and spot lights stay exact per sample: their 1/d² near the light is not
+    /// trilinear.
+    fn corner_value(&self, x: Vec3, index: u64) -> CornerValue {
+        self.lookups.fetch_add(1, Ordering::Relaxed);
+        let indirect = self.cache.interpolate(x);
+        if indirect.is_none() {
+            self.uncovered.fetch_add(1, Ordering::Relaxed);
+        }
+        let direct = if self.settings.direct == DirectLight::Exact {
+            let mut rng = Rng::for_sample(self.scene.settings.seed ^ 0x1A77_1CE5, index, 0);
+            self.direct_from(x, &mut rng, |l| matches!(l, Light::Sun { .. }))
+        } else {
+            Vec3::ZERO
+        };
+        CornerValue { direct, indirect }
     }
 
     /// Radiance along a camera ray.
