@@ -95,9 +95,12 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
         rows.push((method, s.records, m));
     }
     let aric = &rows[0].2;
-    // Measured 0.087 (ratio 0.983) with the defaults; the reference's own noise is about
-    // 0.028 (the 256-spp image is 0.08 from it, ×√(256/2048)), record noise ≈ 3 % per
-    // record and the box's sharp shadow add the rest: bound 0.12, ratio ±4 %.
+    // Measured 0.078 (ratio 1.003) with the defaults (0.087, ratio 0.983, before occluded
+    // light samples were kept as sources, lights sampled one by one and record rays
+    // started back toward the viewer); the reference's own noise is about 0.034 (the
+    // 256-spp image is 0.097 from it, ×√(256/2048)); record noise (2–5 % per record) and
+    // the scene's default sun's sharp shadows through the open front add the rest:
+    // bound 0.12, ratio ±4 %.
     assert!(
         aric.mean_relative_difference < 0.12,
         "ARIC mean relative difference {}",
@@ -179,8 +182,9 @@ fn thin_shelf_does_not_leak_light() {
         under.mean_relative_difference,
         under.mean_ratio
     );
-    // Measured: 264 records, 0.115 overall (ratio 0.988); under the shelf (103 px) 0.40 per
-    // pixel with ratio 0.895: darker, not leaking (the reference is noisy there too).
+    // Measured: 298 records, 0.100 overall (ratio 1.011); under the shelf (103 px) 0.17 per
+    // pixel with ratio 1.05 (0.40 and 0.895 before the shadow fixes): not leaking (the
+    // reference is noisy there too).
     assert!(under.pixels > 10);
     assert!(m.mean_relative_difference < 0.2);
     assert!(

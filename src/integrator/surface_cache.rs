@@ -41,7 +41,7 @@ use crate::cache::surface_record::{ShapeParams, SurfaceCache, SurfaceRecord, Sur
 use crate::cache::surface_zone::{SECTORS, sector};
 use crate::cache::{CacheSettings, SurfaceMethod};
 use crate::sampling::{Rng, basis, cosine_hemisphere};
-use crate::scene::Scene;
+use crate::scene::{Light, LightSample, Scene};
 use crate::surface::{Hit, luminance};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -57,7 +57,7 @@ pub struct SurfaceStats {
 }
 
 /// Shading frame of a hit seen along `d`: position, geometric and shading normals facing
-/// the ray, and the offset origin for rays leaving the surface.
+/// the ray, and the offset origin for rays leaving the surface, [`leave_origin`].
 pub fn frame(h: &Hit, d: Vec3) -> (Vec3, Vec3, Vec3, Vec3) {
     let flip = if h.geometric_normal.dot(d) > 0.0 {
         -1.0
@@ -70,12 +70,26 @@ pub fn frame(h: &Hit, d: Vec3) -> (Vec3, Vec3, Vec3, Vec3) {
         ns = ng;
     }
     let x = h.position;
-    (x, ng, ns, x + ng * surface_epsilon(x))
+    (x, ng, ns, leave_origin(x, ng, d))
+}
+
+/// The origin of rays leaving x (geometric normal `ng`, reached along `d`):
+/// `x + ε n_g − ε d`, ε = [`surface_epsilon`]. The step back along `d` keeps the origin on
+/// the side the point was seen from: a hit on the edge of a concave corner (the floor
+/// against a wall: the hit lies on the wall's plane) otherwise starts its rays on the
+/// wall's plane, and they leave through the wall (a record there saw the sun behind the
+/// wall and spread it along the corner, +200 % in the Cornell box's corner pixels).
+pub fn leave_origin(x: Vec3, ng: Vec3, d: Vec3) -> Vec3 {
+    let eps = surface_epsilon(x);
+    x + ng * eps - d * eps
 }
 
 /// One light sample's irradiance contribution at x.
 struct DirectSample {
+    /// `L T cos/(p_sel p)`, the contribution without the surface visibility V.
     e: Vec3,
+    /// V: no surface between x and the sampled point.
+    visible: bool,
     wi: Vec3,
     dist: f32,
     cos: f32,
@@ -127,7 +141,13 @@ impl<'a> SurfaceTracer<'a> {
         Some(t)
     }
 
-    /// One light sample (light chosen uniformly) of the irradiance at x.
+    /// One light sample (light chosen by the scene's light selection) of the irradiance at
+    /// x; `None` when the sample cannot contribute whatever the occluders (behind the
+    /// surface, zero pdf). An occluded sample is returned with `visible = false` and its
+    /// unoccluded contribution: ARIC keeps it as an equivalent source with V = 0 at the
+    /// record, so that the shortening test sees the light reaching the record's lit
+    /// neighbours (a record in a shadow with only its visible samples as sources would
+    /// predict the shadow's level across the shadow edge).
     fn direct_sample(
         &self,
         x: Vec3,
@@ -140,6 +160,21 @@ impl<'a> SurfaceTracer<'a> {
         let (index, light) = lights.pick(rng)?;
         let sel = lights.select_pdf(index);
         let s = light.sample(x, &self.scene.surfaces, rng)?;
+        self.weigh_light_sample(x, origin, ns, ng, &s, sel, rng)
+    }
+
+    /// The contribution `L T cos/(sel · pdf)` of light sample `s` at x, with its visibility.
+    #[allow(clippy::too_many_arguments)]
+    fn weigh_light_sample(
+        &self,
+        x: Vec3,
+        origin: Vec3,
+        ns: Vec3,
+        ng: Vec3,
+        s: &LightSample,
+        sel: f32,
+        rng: &mut Rng,
+    ) -> Option<DirectSample> {
         let c = ns.dot(s.wi);
         if c <= 0.0 || ng.dot(s.wi) <= 0.0 || s.pdf <= 0.0 || !s.pdf.is_finite() {
             return None;
@@ -149,13 +184,12 @@ impl<'a> SurfaceTracer<'a> {
         } else {
             f32::INFINITY
         };
-        if self.scene.surfaces.occluded(origin, s.wi, 0.0, t_max) {
-            return None;
-        }
+        let visible = !self.scene.surfaces.occluded(origin, s.wi, 0.0, t_max);
         let tr = self.path.transmittance(origin, s.wi, t_max, rng);
         let e = s.li * tr * (c / (sel * s.pdf));
         (e.is_finite() && e != Vec3::ZERO).then_some(DirectSample {
             e,
+            visible,
             wi: s.wi,
             dist: s.dist,
             cos: c,
@@ -163,12 +197,93 @@ impl<'a> SurfaceTracer<'a> {
         })
     }
 
-    /// Computes one record at x (normals facing the viewer, albedo for the threshold).
+    /// An ARIC record's light samples with their weights: every light sampled on its own
+    /// (no selection noise: with a sun in the scene, selection by power gave the ceiling
+    /// light of the Cornell box 14 % of the samples and the records ±15 % noise). A
+    /// deterministic light (delta sun, point or spot of radius 0) takes one sample of
+    /// weight 1; the `m` samples are shared among the other lights in proportion to their
+    /// selection probabilities (at least 8 each), `m_l` samples of weight `1/m_l`; the
+    /// emissive surfaces' uniforms are stratified (jittered ⌈√m_l⌉² grid on the triangle
+    /// coordinates, the emitter choice stratified in 1D and shuffled):
+    /// `E_d = Σ_l (1/m_l) Σ_j L cos/pdf`.
+    fn record_light_samples(
+        &self,
+        x: Vec3,
+        origin: Vec3,
+        ns: Vec3,
+        ng: Vec3,
+        m: usize,
+        rng: &mut Rng,
+    ) -> Vec<(DirectSample, f32)> {
+        let mut out = Vec::new();
+        if m == 0 {
+            return out;
+        }
+        let surfaces = &self.scene.surfaces;
+        let lights = &self.scene.lights;
+        let deterministic = |light: &Light| match *light {
+            Light::Sun { cos_half, .. } => cos_half >= 1.0,
+            Light::Point { radius, .. } | Light::Spot { radius, .. } => radius <= 0.0,
+            _ => false,
+        };
+        let p_rest: f32 = (0..lights.lights.len())
+            .filter(|&i| !deterministic(&lights.lights[i]))
+            .map(|i| lights.select_pdf(i))
+            .sum();
+        for (index, light) in lights.lights.iter().enumerate() {
+            if deterministic(light) {
+                if let Some(s) = light.sample(x, surfaces, rng)
+                    && let Some(ds) = self.weigh_light_sample(x, origin, ns, ng, &s, 1.0, rng)
+                {
+                    out.push((ds, 1.0));
+                }
+                continue;
+            }
+            let share = lights.select_pdf(index) / p_rest.max(1e-12);
+            let m = ((m as f32 * share).round() as usize).max(8);
+            let w = 1.0 / m as f32;
+            if matches!(light, Light::EmissiveSurfaces) {
+                let side = (m as f32).sqrt().ceil() as usize;
+                let mut order: Vec<usize> = (0..m).collect();
+                for i in (1..m).rev() {
+                    let j = (rng.next_u32() as usize) % (i + 1);
+                    order.swap(i, j);
+                }
+                for (k, &o) in order.iter().enumerate() {
+                    let cell = k % (side * side);
+                    let u = [
+                        (o as f32 + rng.uniform()) / m as f32,
+                        ((cell % side) as f32 + rng.uniform()) / side as f32,
+                        ((cell / side) as f32 + rng.uniform()) / side as f32,
+                    ];
+                    if let Some(s) = Light::sample_emitters(x, surfaces, u)
+                        && let Some(ds) = self.weigh_light_sample(x, origin, ns, ng, &s, 1.0, rng)
+                    {
+                        out.push((ds, w));
+                    }
+                }
+            } else {
+                for _ in 0..m {
+                    if let Some(s) = light.sample(x, surfaces, rng)
+                        && let Some(ds) = self.weigh_light_sample(x, origin, ns, ng, &s, 1.0, rng)
+                    {
+                        out.push((ds, w));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Computes one record at x seen along `view` (normals facing the viewer, albedo for
+    /// the threshold); its rays leave from [`leave_origin`].
+    #[allow(clippy::too_many_arguments)]
     pub fn create_record(
         &self,
         x: Vec3,
         ng: Vec3,
         ns: Vec3,
+        view: Vec3,
         albedo: Vec3,
         seed: u64,
         index: u64,
@@ -176,7 +291,7 @@ impl<'a> SurfaceTracer<'a> {
         let s = &self.settings;
         let surfaces = &self.scene.surfaces;
         let mut rng = Rng::for_sample(seed ^ 0x5EF_ACE5, u64::MAX - 11, index);
-        let origin = x + ng * surface_epsilon(x);
+        let origin = leave_origin(x, ng, view);
         let side = (s.surface_directions as f32).sqrt().ceil().max(1.0) as usize;
         let n = side * side;
         let (t, b) = basis(ns);
@@ -264,19 +379,25 @@ impl<'a> SurfaceTracer<'a> {
         // ARIC: direct part from the lights.
         let m = s.surface_light_samples;
         let mut direct: Vec<SurfaceSource> = Vec::with_capacity(m);
-        for _ in 0..m {
-            let Some(ds) = self.direct_sample(x, origin, ns, ng, &mut rng) else {
-                continue;
-            };
-            let ej = ds.e / m as f32;
-            e += ej;
+        for (ds, weight) in self.record_light_samples(x, origin, ns, ng, m, &mut rng) {
+            let ej = ds.e * weight;
+            if ds.visible {
+                e += ej;
+            }
             direct.push(if ds.dist.is_finite() {
                 let p = x + ds.wi * ds.dist;
+                // The emitter's normal (for its cos α' profile): the hit at the sampled
+                // point, found from the point's side when an occluder hides it.
                 let normal = if ds.delta {
                     None
                 } else {
+                    let t0 = if ds.visible {
+                        0.0
+                    } else {
+                        ds.dist * 0.999 - 1e-4
+                    };
                     surfaces
-                        .closest_hit(origin, ds.wi, 0.0, ds.dist * 1.001 + 1e-4)
+                        .closest_hit(origin, ds.wi, t0.max(0.0), ds.dist * 1.001 + 1e-4)
                         .map(|h| h.geometric_normal)
                 };
                 SurfaceSource::new(x, ns, p, normal, ej, self.min_r)
@@ -298,11 +419,14 @@ impl<'a> SurfaceTracer<'a> {
             alpha_max: s.surface_alpha_max.to_radians(),
             rotation: true,
         };
-        // Light sources are re-estimated with a shadow ray (V tested: sharp shadows of
-        // small lights are where direct light varies fastest); path sources without.
+        // Light sources (visible from the record or not) are re-estimated with a shadow
+        // ray (V tested: sharp shadows are where direct light varies fastest); path
+        // sources without.
         let e_at = |p: Vec3, nn: Vec3| {
             let mut sum = crate::cache::surface_record::irradiance(&srcs, p, nn);
-            let o = p + nn * surface_epsilon(p);
+            // Shadow rays leave p a step toward the record (inside, as seen from x): an
+            // axis end on a perpendicular wall's plane would otherwise see through it.
+            let o = leave_origin(p, nn, (p - x).normalize_or_zero());
             for src in &direct {
                 let visible = match *src {
                     SurfaceSource::Near { position, .. } => {
@@ -336,6 +460,7 @@ impl<'a> SurfaceTracer<'a> {
         let mut e = self.cache.interpolate(x, ns)?;
         if self.method != SurfaceMethod::Aric
             && let Some(ds) = self.direct_sample(x, origin, ns, ng, rng)
+            && ds.visible
         {
             e += ds.e;
         }
@@ -372,8 +497,8 @@ impl<'a> SurfaceTracer<'a> {
     fn fill_chunk(&mut self, chunk: &[(u32, u32)], seed: u64) {
         let cam = &self.scene.camera;
         let surfaces = &self.scene.surfaces;
-        // (pixel, x, ng, ns, albedo) of diffuse first hits.
-        type Cand = ((u32, u32), Vec3, Vec3, Vec3, Vec3);
+        // (pixel, x, ng, ns, view direction, albedo) of diffuse first hits.
+        type Cand = ((u32, u32), Vec3, Vec3, Vec3, Vec3, Vec3);
         let cands: Vec<Cand> = chunk
             .par_iter()
             .filter_map(|&(i, j)| {
@@ -384,7 +509,7 @@ impl<'a> SurfaceTracer<'a> {
                     return None;
                 }
                 let (x, ng, ns, _) = frame(&h, d);
-                Some(((i, j), x, ng, ns, albedo))
+                Some(((i, j), x, ng, ns, d, albedo))
             })
             .collect();
         const GAP: u32 = 3;
@@ -409,7 +534,7 @@ impl<'a> SurfaceTracer<'a> {
             let new: Vec<SurfaceRecord> = chosen
                 .par_iter()
                 .enumerate()
-                .map(|(k, c)| self.create_record(c.1, c.2, c.3, c.4, seed, base + k as u64))
+                .map(|(k, c)| self.create_record(c.1, c.2, c.3, c.4, c.5, seed, base + k as u64))
                 .collect();
             self.cache.extend(new);
         }

@@ -150,33 +150,37 @@ impl Light {
                 delta: false,
             }),
             Light::EmissiveSurfaces => {
-                let s = surfaces
-                    .emitters()
-                    .sample(rng.uniform(), rng.uniform(), rng.uniform())?;
-                let d = s.position - x;
-                let dist2 = d.length_squared();
-                if dist2 <= 0.0 {
-                    return None;
-                }
-                let dist = dist2.sqrt();
-                let wi = d / dist;
-                let cos_l = s.normal.dot(-wi).abs();
-                if cos_l <= 1e-8 {
-                    return None;
-                }
-                let li = s.radiance_toward(-wi);
-                if li == Vec3::ZERO {
-                    return None;
-                }
-                Some(LightSample {
-                    wi,
-                    dist,
-                    li,
-                    pdf: s.pdf_area * dist2 / cos_l,
-                    delta: false,
-                })
+                Self::sample_emitters(x, surfaces, [rng.uniform(), rng.uniform(), rng.uniform()])
             }
         }
+    }
+
+    /// The emissive surfaces' sample of [`Light::sample`] from given uniforms `u` (emitter
+    /// choice, then the triangle's two coordinates), for callers that stratify them.
+    pub fn sample_emitters(x: Vec3, surfaces: &Surfaces, u: [f32; 3]) -> Option<LightSample> {
+        let s = surfaces.emitters().sample(u[0], u[1], u[2])?;
+        let d = s.position - x;
+        let dist2 = d.length_squared();
+        if dist2 <= 0.0 {
+            return None;
+        }
+        let dist = dist2.sqrt();
+        let wi = d / dist;
+        let cos_l = s.normal.dot(-wi).abs();
+        if cos_l <= 1e-8 {
+            return None;
+        }
+        let li = s.radiance_toward(-wi);
+        if li == Vec3::ZERO {
+            return None;
+        }
+        Some(LightSample {
+            wi,
+            dist,
+            li,
+            pdf: s.pdf_area * dist2 / cos_l,
+            delta: false,
+        })
     }
 
     /// A point light of intensity `i`, or a disc of radius `r` facing `x` with radiance `I/(πr²)`.
