@@ -113,3 +113,42 @@ fn record_in_a_concave_corner_does_not_see_through_the_wall() {
     // Only the wall's unlit face and the unlit floor around: E = 0 up to round-off.
     assert!(e < 1e-3 * leaking, "corner record E {e}");
 }
+
+/// A floor under a roof (z = 2) with an emissive quad at z = 0.95, and the
+/// default lights (a 3 W/m² sun and a dim sky, both hidden by the roof from the floor's
+/// centre). With one light chosen per sample by power, the sun took 77 % of a record's
+/// 256 light samples, the ceiling light ≈ 36 ± 5.5 of them: ±15 % noise per record (the
+/// Cornell box's blotches). Sampling each light on its own (the sun once, stratified
+/// emitter samples) leaves the hemisphere paths' noise: below 4 % here (measured 0.95 %;
+/// 12.6 % with one light chosen per sample by power).
+#[test]
+fn record_light_samples_are_not_starved_by_an_occluded_sun() {
+    let text = "[camera]\nposition = [0.0, 0.0, 0.5]\nlook_at = [0.0, 0.0, 0.0]\nup = [0, 1, 0]\nfov = 20\nresolution = [1, 1]\n\
+         [render]\nmethod = \"cached\"\nspp = 1\n[cache]\nsurfaces = \"aric\"\n\
+         [[quad]]\ncorner = [-1, -1, 0]\nedge_u = [2, 0, 0]\nedge_v = [0, 2, 0]\nalbedo = 0.5\n\
+         [[quad]]\ncorner = [-3, -3, 2]\nedge_u = [6, 0, 0]\nedge_v = [0, 6, 0]\nalbedo = 0.5\n\
+         [[quad]]\ncorner = [-0.15, -0.15, 0.95]\nedge_u = [0.3, 0, 0]\nedge_v = [0, 0.3, 0]\nalbedo = 0\nemission = 12\n";
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Scene::load(&write_scene(dir.path(), text)).unwrap();
+    assert!(
+        scene.lights.lights.len() == 3,
+        "sun, sky and the emissive quad"
+    );
+    let t = SurfaceTracer::fill(&scene, false).unwrap();
+    let (z, albedo) = (Vec3::Z, Vec3::splat(0.5));
+    let x = Vec3::new(0.0, 0.0, 0.0);
+    let e: Vec<f32> = (0..8)
+        .map(|seed| {
+            luminance(
+                t.create_record(x, z, z, -z, albedo, 100 + seed, 0)
+                    .irradiance,
+            )
+        })
+        .collect();
+    let mean = e.iter().sum::<f32>() / e.len() as f32;
+    let sd = (e.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / (e.len() - 1) as f32).sqrt();
+    println!("record E over 8 seeds: {e:?}, relative sd {:.4}", sd / mean);
+    // E ≈ L A cos²/h² = 12 · 0.09 / 0.95² = 1.2 W/m² of direct light: the test means something.
+    assert!(mean > 1.0, "mean E {mean}");
+    assert!(sd < 0.04 * mean, "relative sd {}", sd / mean);
+}
