@@ -5,6 +5,7 @@ mod common;
 
 use common::{render, write_scene};
 use fumee::film::compare;
+use glam::Vec3;
 use std::time::Instant;
 
 /// A unit room (z up) open toward the camera: white floor, ceiling and back wall, red
@@ -192,4 +193,104 @@ fn thin_shelf_does_not_leak_light() {
         "under the shelf {}",
         under.mean_ratio
     );
+}
+
+/// HMDIC's neighbour clamping: after the fill every pair of records obeys
+/// `R_i ≤ R_j + |x_i − x_j|` (up to float round-off), and clamping only shrinks radii.
+/// Without clamping the Cornell box has pairs violating it (a record near a corner with a
+/// small harmonic-mean distance beside one with a large radius): checked too, so the
+/// property is not vacuous on this scene.
+#[test]
+fn hmdic_radii_obey_neighbour_clamping() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = cornell(
+        &(cache_section("hmdic") + "surface_directions = 64\n"),
+        0.3,
+        12.0,
+    );
+    let scene = fumee::scene::Scene::load(&write_scene(dir.path(), &text)).unwrap();
+    let t = fumee::integrator::surface_cache::SurfaceTracer::fill(&scene, false).unwrap();
+    let recs = &t.cache.records;
+    let worst = |radius: &dyn Fn(usize) -> f32| {
+        let mut worst = f32::NEG_INFINITY;
+        for i in 0..recs.len() {
+            for j in 0..recs.len() {
+                let d = (recs[i].position - recs[j].position).length();
+                worst = worst.max(radius(i) - radius(j) - d);
+            }
+        }
+        worst
+    };
+    let clamped = worst(&|i| recs[i].lengths[0]);
+    // Unclamped radii: the same records' harmonic mean distances re-estimated.
+    let raw: Vec<f32> = recs
+        .iter()
+        .map(|r| {
+            let cam = scene.camera.position;
+            let view = (r.position - cam).normalize();
+            t.create_record(
+                r.position,
+                r.normal,
+                r.normal,
+                view,
+                Vec3::splat(0.73),
+                1,
+                0,
+            )
+            .lengths[0]
+        })
+        .collect();
+    let unclamped = worst(&|i| raw[i]);
+    println!(
+        "hmdic: {} records; worst R_i − R_j − d: clamped {clamped:.2e}, unclamped {unclamped:.3}",
+        recs.len()
+    );
+    assert!(
+        clamped <= 1e-5,
+        "clamped radii violate the bound by {clamped}"
+    );
+    assert!(
+        unclamped > 0.01,
+        "no violation without clamping: {unclamped}"
+    );
+    for (r, &u) in recs.iter().zip(&raw) {
+        // Clamping only shrinks (the re-estimate has its own noise: 64 directions).
+        assert!(r.lengths[0] <= u * 1.5 + 1e-6, "{} vs {u}", r.lengths[0]);
+        assert!((r.max_length - 0.4 * r.lengths[0]).abs() < 1e-6);
+    }
+}
+
+/// `record_image = true` with a surface cache writes `*_surface_records.png`: the render
+/// in grey with one white pixel per surface record (records sit on distinct pixel
+/// centres, and the grey image is at most 127, so the white pixels count the records).
+#[test]
+fn surface_record_image_marks_every_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = cornell(
+        &(cache_section("aric")
+            + "record_image = true\nsurface_directions = 64\nsurface_light_samples = 16\n"),
+        0.3,
+        12.0,
+    );
+    let scene_path = write_scene(dir.path(), &text);
+    let out = dir.path().join("box.exr");
+    let o = common::fumee(&[
+        "render",
+        scene_path.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let json: serde_json::Value = serde_json::from_str(&common::stdout(&o)).unwrap();
+    let records = json["cache"]["surface"]["records"].as_u64().unwrap() as usize;
+    let img = fumee::film::read_png(dir.path().join("box_surface_records.png")).unwrap();
+    let white = img
+        .pixels
+        .iter()
+        .filter(|p| p.iter().all(|&v| v >= 0.999))
+        .count();
+    println!("{records} records, {white} white pixels");
+    assert!(records > 10);
+    assert_eq!(white, records);
 }

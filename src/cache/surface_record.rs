@@ -245,6 +245,12 @@ impl SurfaceRecord {
         }
     }
 
+    /// Sets a circular record's radius R (`lengths`, `max_length = a·R`).
+    fn set_radius(&mut self, radius: f32, a: f32) {
+        self.lengths = [radius; SECTORS];
+        self.max_length = a * radius;
+    }
+
     /// `Some((w, E))` when `(p, n)` is inside the zone.
     #[inline]
     pub fn lookup(&self, p: Vec3, n: Vec3) -> Option<(f32, Vec3)> {
@@ -299,6 +305,39 @@ impl SurfaceRecord {
     }
 }
 
+/// HMDIC's neighbour clamping (Křivánek et al. 2006): the radii of circular records obey
+/// the triangle inequality `R_i ≤ R_j + |x_i − x_j|` for every pair, so that the radius
+/// (the distance to geometry it stands for) varies by at most 1 per unit length. Records
+/// `new_start..` are clamped in order against every earlier one, and each clamps the
+/// earlier ones back: `R_i ← min(R_i, min_j R_j + d_ij)`, then `R_j ← min(R_j, R_i + d_ij)`
+/// (`lengths` and `max_length = a·R` updated; adaptive records are left alone). A record
+/// pair can only clamp when `d_ij < max(R_i, R_j)`, so a small radius near a corner now
+/// shrinks its neighbours' discs too, which then cannot carry a corner-free irradiance
+/// over it. The caller rebuilds the tree.
+pub fn clamp_neighbours(records: &mut [SurfaceRecord], new_start: usize) {
+    for i in new_start..records.len() {
+        let SurfaceShape::Circular { a } = records[i].shape else {
+            continue;
+        };
+        let xi = records[i].position;
+        let mut ri = records[i].lengths[0];
+        for r in &records[..i] {
+            if matches!(r.shape, SurfaceShape::Circular { .. }) {
+                ri = ri.min(r.lengths[0] + (r.position - xi).length());
+            }
+        }
+        records[i].set_radius(ri, a);
+        for r in &mut records[..i] {
+            if let SurfaceShape::Circular { a: aj } = r.shape {
+                let bound = ri + (r.position - xi).length();
+                if r.lengths[0] > bound {
+                    r.set_radius(bound, aj);
+                }
+            }
+        }
+    }
+}
+
 /// Surface records and their tree.
 #[derive(Clone, Debug, Default)]
 pub struct SurfaceCache {
@@ -309,7 +348,16 @@ pub struct SurfaceCache {
 impl SurfaceCache {
     /// Adds records and rebuilds the tree.
     pub fn extend(&mut self, new: impl IntoIterator<Item = SurfaceRecord>) {
+        self.extend_clamped(new, false);
+    }
+
+    /// Adds records, with HMDIC's [`clamp_neighbours`] when `clamp`, and rebuilds the tree.
+    pub fn extend_clamped(&mut self, new: impl IntoIterator<Item = SurfaceRecord>, clamp: bool) {
+        let start = self.records.len();
         self.records.extend(new);
+        if clamp {
+            clamp_neighbours(&mut self.records, start);
+        }
         let c: Vec<Vec3> = self.records.iter().map(|r| r.position).collect();
         let r: Vec<f32> = self.records.iter().map(|r| r.max_length).collect();
         self.tree = SphereTree::build(&c, &r);

@@ -61,6 +61,9 @@ pub struct RenderStats {
     /// Record positions of the cached method (for the record image).
     #[serde(skip)]
     pub record_positions: Vec<Vec3>,
+    /// Surface record positions of the cached method's surface cache (`*_surface_records.png`).
+    #[serde(skip)]
+    pub surface_record_positions: Vec<Vec3>,
 }
 
 impl RenderStats {
@@ -229,6 +232,11 @@ fn render_in_pool(
             .as_ref()
             .map(|c| c.cache.records.iter().map(|r| r.position).collect())
             .unwrap_or_default(),
+        surface_record_positions: cache
+            .as_ref()
+            .and_then(|c| c.surface.as_ref())
+            .map(|s| s.cache.records.iter().map(|r| r.position).collect())
+            .unwrap_or_default(),
     };
     (
         image,
@@ -312,6 +320,14 @@ pub fn write_outputs(
         let p = out.exr.with_file_name(format!("{stem}_records.png"));
         crate::film::write_png8(&p, &record_image(scene, image, &stats.record_positions))?;
         written.push(p);
+        if scene.settings.cache.surfaces != crate::cache::SurfaceMethod::Path {
+            let p = out
+                .exr
+                .with_file_name(format!("{stem}_surface_records.png"));
+            let img = record_image(scene, image, &stats.surface_record_positions);
+            crate::film::write_png8(&p, &img)?;
+            written.push(p);
+        }
     }
     if out.false_colour {
         let stem = out

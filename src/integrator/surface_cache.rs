@@ -16,8 +16,10 @@
 //! automatic threshold `ρ = ρ_min (1 + 2 L₀/(L + L₀))`, L the record's outgoing luminance
 //! `luminance(albedo E/π)`, L₀ = 0.05 (a monotone simplification of Adrian's law: dark
 //! records tolerate up to 3 ρ_min, bright ones ρ_min). MDIC's radius is the minimum hit
-//! distance (a = 1), HMDIC's the harmonic mean (a = 0.4); both store indirect light only
-//! and the render adds one light sample of direct light per pixel sample.
+//! distance (a = 1), HMDIC's the harmonic mean (a = 0.4) with neighbour clamping
+//! (`R_i ≤ R_j + |x_i − x_j|`, [`crate::cache::surface_record::clamp_neighbours`]); both
+//! store indirect light only and the render adds one light sample of direct light per
+//! pixel sample.
 //!
 //! **Fill pass** (deterministic in parallel, like the volume cache's): pixel-centre camera
 //! rays in coarse-to-fine order (every 16th pixel, then 8th, 4th, 2nd, all) in chunks of
@@ -32,9 +34,9 @@
 //! ray whose first hit is a diffuse surface already covered by records takes
 //! `albedo/π · E` there instead of continuing the path (records of the same round do not
 //! see each other, so the fill stays deterministic).
-//! Not implemented: reuse with smoke, HMDIC's neighbour clamping,
-//! glossy materials (the renderer has Lambert surfaces only), visibility retests in the
-//! equivalent-source model.
+//! Not implemented: reuse with smoke, Křivánek's adaptive caching for HMDIC,
+//! glossy materials (the renderer has Lambert surfaces only), visibility retests of the
+//! path (indirect) sources in the equivalent-source model (light sources are retested).
 
 use super::path::{PathTracer, Prior, surface_epsilon};
 use crate::cache::surface_record::{ShapeParams, SurfaceCache, SurfaceRecord, SurfaceSource};
@@ -536,7 +538,8 @@ impl<'a> SurfaceTracer<'a> {
                 .enumerate()
                 .map(|(k, c)| self.create_record(c.1, c.2, c.3, c.4, c.5, seed, base + k as u64))
                 .collect();
-            self.cache.extend(new);
+            self.cache
+                .extend_clamped(new, self.method == SurfaceMethod::Hmdic);
         }
     }
 }
