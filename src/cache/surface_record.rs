@@ -153,6 +153,7 @@ impl SurfaceRecord {
     /// times) while the second-order fit from d/2 and d misses the equivalent-source value
     /// at d/4 or 3d/4 by more than `threshold` (relative, luminance); after the last
     /// halving the axis holds E constant. Rotation fits from tilts α_max/2 and α_max.
+    /// `e_at(p, n)` is called once per distinct point of each axis.
     pub fn shape(
         position: Vec3,
         normal: Vec3,
@@ -173,7 +174,17 @@ impl SurfaceRecord {
         let mut r2 = [Vec3::ZERO; SECTORS];
         for k in 0..SECTORS {
             let a = dir(k);
-            let at = |d: f32| e_at(position + a * d, normal);
+            // Values along the axis, memoised: a halving reuses E(d/2) and E(d/4) as the
+            // new E(d') and E(d'/2) (power-of-two scalings are exact in floating point).
+            let memo = std::cell::RefCell::new(Vec::<(f32, Vec3)>::new());
+            let at = |d: f32| {
+                if let Some(&(_, v)) = memo.borrow().iter().find(|(t, _)| *t == d) {
+                    return v;
+                }
+                let v = e_at(position + a * d, normal);
+                memo.borrow_mut().push((d, v));
+                v
+            };
             let mut d = lengths[k];
             for h in 0..=p.max_halvings {
                 let (ea, eb) = (at(0.5 * d), at(d));

@@ -381,11 +381,13 @@ impl<'a> SurfaceTracer<'a> {
         // ARIC: direct part from the lights.
         let m = s.surface_light_samples;
         let mut direct: Vec<SurfaceSource> = Vec::with_capacity(m);
+        let mut visible_at_x: Vec<bool> = Vec::with_capacity(m);
         for (ds, weight) in self.record_light_samples(x, origin, ns, ng, m, &mut rng) {
             let ej = ds.e * weight;
             if ds.visible {
                 e += ej;
             }
+            visible_at_x.push(ds.visible);
             direct.push(if ds.dist.is_finite() {
                 let p = x + ds.wi * ds.dist;
                 // The emitter's normal (for its cos α' profile): the hit at the sampled
@@ -429,17 +431,24 @@ impl<'a> SurfaceTracer<'a> {
             // Shadow rays leave p a step toward the record (inside, as seen from x): an
             // axis end on a perpendicular wall's plane would otherwise see through it.
             let o = leave_origin(p, nn, (p - x).normalize_or_zero());
-            for src in &direct {
-                let visible = match *src {
-                    SurfaceSource::Near { position, .. } => {
-                        let v = position - o;
-                        let dist = v.length();
-                        !surfaces.occluded(o, v / dist.max(1e-12), 0.0, dist * (1.0 - 1e-3))
+            // At the record itself (the rotation fits tilt only the normal) V is the
+            // record's own: no new shadow rays.
+            let at_record = p == x;
+            for (src, &seen) in direct.iter().zip(&visible_at_x) {
+                let visible = if at_record {
+                    seen
+                } else {
+                    match *src {
+                        SurfaceSource::Near { position, .. } => {
+                            let v = position - o;
+                            let dist = v.length();
+                            !surfaces.occluded(o, v / dist.max(1e-12), 0.0, dist * (1.0 - 1e-3))
+                        }
+                        SurfaceSource::Distant { direction, .. } => {
+                            !surfaces.occluded(o, direction, 0.0, f32::INFINITY)
+                        }
+                        SurfaceSource::Constant { .. } => true,
                     }
-                    SurfaceSource::Distant { direction, .. } => {
-                        !surfaces.occluded(o, direction, 0.0, f32::INFINITY)
-                    }
-                    SurfaceSource::Constant { .. } => true,
                 };
                 if visible {
                     sum += src.irradiance(p, nn);
