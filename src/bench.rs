@@ -7,6 +7,11 @@
 //!   high-spp reference rendered in the same run (with a 1/√spp fit); the
 //!   single-scattering preview against OpenVDB's `vdb_render` on the same grid,
 //!   view and step.
+//! - [`surface`]: the surface cache (ARIC, MDIC, HMDIC) against the path tracer at equal
+//!   error, the thesis' table 2.1 (`bench/surface.rs`).
+
+mod surface;
+pub use surface::{SurfaceBench, surface};
 
 use crate::film::{Image, compare};
 use crate::scene::{Camera, Light, Method, Scene};

@@ -267,6 +267,24 @@ enum BenchCommand {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Surface cache (ARIC, MDIC, HMDIC) vs path tracer at equal error: the thesis' table 2.1.
+    Surface {
+        /// Scenes, comma-separated: cornell, corridor (the Mantaflow frame in a glTF room).
+        #[arg(long, value_delimiter = ',', default_value = "cornell,corridor")]
+        scenes: Vec<String>,
+        /// Image size WxH (default: 64x64 cornell, 64x48 corridor).
+        #[arg(long)]
+        resolution: Option<String>,
+        /// Samples per pixel of the path-traced reference (two halves).
+        #[arg(long, default_value_t = 2048)]
+        reference_spp: u32,
+        /// Mean relative differences at which the methods are compared, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "0.05,0.02,0.01")]
+        targets: Vec<f64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Temporal reuse of the cached method: a Mantaflow sequence with a moving camera,
     /// independent frames vs reuse (time, records rebuilt, flicker).
     Temporal {
@@ -495,6 +513,38 @@ fn bench(which: BenchCommand) -> ExitCode {
                 width,
                 height,
                 reference_spp,
+                threads,
+            })
+        }
+        BenchCommand::Surface {
+            scenes,
+            resolution,
+            reference_spp,
+            targets,
+            threads,
+        } => {
+            let resolution = match resolution.as_deref().map(parse_resolution) {
+                None => None,
+                Some(Some(r)) => Some(r),
+                Some(None) => {
+                    eprintln!("error: --resolution must look like 64x64");
+                    return ExitCode::from(EXIT_BAD_INPUT);
+                }
+            };
+            if threads == Some(0)
+                || reference_spp < 64
+                || targets.iter().any(|t| !(t.is_finite() && *t > 0.0))
+            {
+                eprintln!(
+                    "error: --threads must be at least 1, --reference-spp at least 64, --targets positive"
+                );
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
+            fumee::bench::surface(&fumee::bench::SurfaceBench {
+                scenes,
+                resolution,
+                reference_spp,
+                targets,
                 threads,
             })
         }

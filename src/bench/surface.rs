@@ -1,0 +1,519 @@
+//! `fumee bench surface`: the thesis' table 2.1 for the surface cache (ARIC, MDIC, HMDIC)
+//! against the path tracer, at equal error, on two generated scenes:
+//!
+//! - **cornell**: a Cornell-like box written as glTF (white floor, ceiling and back wall,
+//!   red and green side walls, a white box, a one-sided emissive ceiling panel, open
+//!   front, no other light);
+//! - **corridor**: the bundled Mantaflow frame (`volumes/fluid_data_0040.vdb`) inside a
+//!   simple glTF room (floor, ceiling, three walls, a one-sided ceiling panel), rendered
+//!   with `method = "cached"` (volume cache for the smoke, surface cache for the walls);
+//!   the error is taken over the pixels whose reference transmittance is ≥ 0.9 (surfaces
+//!   seen past little smoke, lit through it).
+//!
+//! **Error**: mean relative luminance difference `(1/|P|) Σ |L − L_ref|/L_ref`
+//! ([`crate::film::Metrics`]) against a path-traced reference rendered as two independent
+//! halves. The reference's own error is estimated as half the halves' difference (the
+//! mean of two halves has 1/2 the noise of their difference) and removed in quadrature,
+//! `e_net = sqrt(max(0, e² − e_ref²))` (an approximation for an L1 metric, stated).
+//!
+//! **Equal error**: the path tracer's net error follows `c/√spp` (c fitted on its ladder
+//! 4, 16, 64 spp), so its time to reach e is `(c/e)² · seconds per spp`. Each cache method
+//! runs a ladder of settings (more record paths and light samples; for MDIC/HMDIC also
+//! more pixel samples, which carry their per-pixel direct light); its time and records at
+//! an error e are interpolated log-log between the rungs that bracket e, "not reached"
+//! when no rung gets below e. Times are wall-clock seconds of the whole render in this
+//! process (fill included), so ratios between methods are what to read on a shared
+//! machine.
+
+use super::BenchError;
+use crate::film::{Image, compare};
+use crate::scene::{Method, Scene};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Options of `fumee bench surface`.
+#[derive(Clone, Debug)]
+pub struct SurfaceBench {
+    /// "cornell", "corridor" or both.
+    pub scenes: Vec<String>,
+    /// Image size override (default: 64×64 cornell, 64×48 corridor).
+    pub resolution: Option<(u32, u32)>,
+    /// Samples per pixel of the reference (two halves of half as many).
+    pub reference_spp: u32,
+    /// Errors at which the methods are compared (besides ARIC's best).
+    pub targets: Vec<f64>,
+    pub threads: Option<usize>,
+}
+
+impl Default for SurfaceBench {
+    fn default() -> Self {
+        Self {
+            scenes: vec!["cornell".into(), "corridor".into()],
+            resolution: None,
+            reference_spp: 2048,
+            targets: vec![0.05, 0.02, 0.01],
+            threads: None,
+        }
+    }
+}
+
+/// One quad of a generated room: corner, edges (world, z up) and material index; its
+/// front face is `edge_u × edge_v`.
+type Quad = ([f32; 3], [f32; 3], [f32; 3], usize);
+
+/// A glTF material of a generated room.
+struct Mat {
+    name: &'static str,
+    albedo: [f32; 3],
+    /// Emitted radiance W/(m²·sr) from the front face.
+    emission: f32,
+}
+
+/// Writes `dir/name.gltf` (+ `name.bin`) with one mesh per material holding `quads`
+/// (world z up mapped to glTF's y up: glTF = (x, z, −y), a rotation, so the windings and
+/// front faces are kept). Emissive materials are one-sided.
+fn write_gltf(dir: &Path, name: &str, quads: &[Quad], mats: &[Mat]) -> Result<PathBuf, BenchError> {
+    let io = |e: std::io::Error| BenchError::Input(format!("{}: {e}", dir.display()));
+    let mut bin: Vec<u8> = Vec::new();
+    let (mut views, mut accessors, mut prims) = (Vec::new(), Vec::new(), Vec::new());
+    for (m, _) in mats.iter().enumerate() {
+        let mut pos: Vec<[f32; 3]> = Vec::new();
+        let mut idx: Vec<u32> = Vec::new();
+        for &(c, u, v, mi) in quads.iter().filter(|q| q.3 == m) {
+            let _ = mi;
+            let base = pos.len() as u32;
+            for (s, t) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
+                let w: [f32; 3] = std::array::from_fn(|k| c[k] + s * u[k] + t * v[k]);
+                pos.push([w[0], w[2], -w[1]]);
+            }
+            idx.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+        }
+        if pos.is_empty() {
+            continue;
+        }
+        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        for p in &pos {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let off = bin.len();
+        for p in &pos {
+            for k in p {
+                bin.extend_from_slice(&k.to_le_bytes());
+            }
+        }
+        views.push(format!(
+            r#"{{"buffer":0,"byteOffset":{off},"byteLength":{}}}"#,
+            pos.len() * 12
+        ));
+        accessors.push(format!(
+            r#"{{"bufferView":{},"componentType":5126,"count":{},"type":"VEC3","min":{lo:?},"max":{hi:?}}}"#,
+            views.len() - 1,
+            pos.len()
+        ));
+        let off = bin.len();
+        for i in &idx {
+            bin.extend_from_slice(&i.to_le_bytes());
+        }
+        views.push(format!(
+            r#"{{"buffer":0,"byteOffset":{off},"byteLength":{}}}"#,
+            idx.len() * 4
+        ));
+        accessors.push(format!(
+            r#"{{"bufferView":{},"componentType":5125,"count":{},"type":"SCALAR"}}"#,
+            views.len() - 1,
+            idx.len()
+        ));
+        prims.push(format!(
+            r#"{{"attributes":{{"POSITION":{}}},"indices":{},"material":{m}}}"#,
+            accessors.len() - 2,
+            accessors.len() - 1
+        ));
+    }
+    let materials: Vec<String> = mats
+        .iter()
+        .map(|m| {
+            let a = m.albedo;
+            let mut s = format!(
+                r#"{{"name":"{}","pbrMetallicRoughness":{{"baseColorFactor":[{},{},{},1.0],"metallicFactor":0.0,"roughnessFactor":1.0}}"#,
+                m.name, a[0], a[1], a[2]
+            );
+            if m.emission > 0.0 {
+                let _ = write!(
+                    s,
+                    r#","emissiveFactor":[1.0,1.0,1.0],"extensions":{{"KHR_materials_emissive_strength":{{"emissiveStrength":{}}}}}"#,
+                    m.emission
+                );
+            }
+            s + "}"
+        })
+        .collect();
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"extensionsUsed":["KHR_materials_emissive_strength"],"buffers":[{{"byteLength":{},"uri":"{name}.bin"}}],"bufferViews":[{}],"accessors":[{}],"materials":[{}],"meshes":[{{"name":"{name}","primitives":[{}]}}],"nodes":[{{"mesh":0}}],"scenes":[{{"nodes":[0]}}],"scene":0}}"#,
+        bin.len(),
+        views.join(","),
+        accessors.join(","),
+        materials.join(","),
+        prims.join(",")
+    );
+    std::fs::write(dir.join(format!("{name}.bin")), &bin).map_err(io)?;
+    let path = dir.join(format!("{name}.gltf"));
+    std::fs::write(&path, json).map_err(io)?;
+    Ok(path)
+}
+
+/// An axis-aligned room `[x0, x1] × [y0, y1] × [0, h]` open toward −y (floor, ceiling,
+/// back, left and right walls, faces toward the inside) with a one-sided ceiling panel
+/// of side `panel` centred at (cx, cy), facing down, 1 mm below the ceiling.
+fn room(x: (f32, f32), y: (f32, f32), h: f32, panel: (f32, f32, f32)) -> Vec<Quad> {
+    let (x0, x1, y0, y1) = (x.0, x.1, y.0, y.1);
+    let (w, d) = (x1 - x0, y1 - y0);
+    let (cx, cy, s) = panel;
+    vec![
+        ([x0, y0, 0.0], [w, 0.0, 0.0], [0.0, d, 0.0], 0),
+        ([x0, y0, h], [0.0, d, 0.0], [w, 0.0, 0.0], 0),
+        ([x0, y1, 0.0], [w, 0.0, 0.0], [0.0, 0.0, h], 0),
+        ([x0, y0, 0.0], [0.0, 0.0, h], [0.0, d, 0.0], 1),
+        ([x1, y0, 0.0], [0.0, d, 0.0], [0.0, 0.0, h], 2),
+        (
+            [cx - 0.5 * s, cy - 0.5 * s, h - 1e-3],
+            [0.0, s, 0.0],
+            [s, 0.0, 0.0],
+            3,
+        ),
+    ]
+}
+
+/// The box `[x0, x1] × [y0, y1] × [0, h]` (5 faces, outward), material 0.
+fn short_box(x: (f32, f32), y: (f32, f32), h: f32) -> Vec<Quad> {
+    let (x0, x1, y0, y1) = (x.0, x.1, y.0, y.1);
+    let (w, d) = (x1 - x0, y1 - y0);
+    vec![
+        ([x0, y0, h], [w, 0.0, 0.0], [0.0, d, 0.0], 0),
+        ([x0, y0, 0.0], [w, 0.0, 0.0], [0.0, 0.0, h], 0),
+        ([x0, y1, 0.0], [0.0, 0.0, h], [w, 0.0, 0.0], 0),
+        ([x0, y0, 0.0], [0.0, 0.0, h], [0.0, d, 0.0], 0),
+        ([x1, y0, 0.0], [0.0, d, 0.0], [0.0, 0.0, h], 0),
+    ]
+}
+
+fn materials(panel_radiance: f32) -> [Mat; 4] {
+    [
+        Mat {
+            name: "White",
+            albedo: [0.73, 0.73, 0.73],
+            emission: 0.0,
+        },
+        Mat {
+            name: "Red",
+            albedo: [0.63, 0.065, 0.05],
+            emission: 0.0,
+        },
+        Mat {
+            name: "Green",
+            albedo: [0.14, 0.45, 0.09],
+            emission: 0.0,
+        },
+        Mat {
+            name: "Panel",
+            albedo: [0.0, 0.0, 0.0],
+            emission: panel_radiance,
+        },
+    ]
+}
+
+/// Writes the scene `which` into `dir`; returns the scene file and whether to mask by
+/// transmittance.
+fn write_scene(dir: &Path, which: &str, res: (u32, u32)) -> Result<(PathBuf, bool), BenchError> {
+    let (w, h) = res;
+    let (text, masked) = match which {
+        "cornell" => {
+            let mut quads = room((0.0, 1.0), (0.0, 1.0), 1.0, (0.5, 0.5, 0.3));
+            quads.extend(short_box((0.2, 0.5), (0.45, 0.75), 0.45));
+            let g = write_gltf(dir, "cornell", &quads, &materials(12.0))?;
+            (
+                format!(
+                    "light = []\n[camera]\nposition = [0.5, -1.3, 0.5]\nlook_at = [0.5, 0.5, 0.5]\nfov = 40\nresolution = [{w}, {h}]\n\
+                     [[surface]]\nfile = {:?}\n",
+                    g.to_string_lossy()
+                ),
+                false,
+            )
+        }
+        "corridor" => {
+            let quads = room((-0.5, 2.5), (0.0, 3.5), 3.2, (1.0, 1.5, 1.0));
+            let g = write_gltf(dir, "corridor_room", &quads, &materials(8.0))?;
+            let vdb = super::locate("volumes/fluid_data_0040.vdb");
+            if !vdb.is_file() {
+                return Err(BenchError::Input(format!(
+                    "{}: no such file (the corridor scene needs it)",
+                    vdb.display()
+                )));
+            }
+            (
+                format!(
+                    "light = []\n[camera]\nposition = [1.0, -2.6, 1.6]\nlook_at = [1.0, 1.5, 1.3]\nfov = 60\nresolution = [{w}, {h}]\n\
+                     [[surface]]\nfile = {:?}\n[[volume]]\nfile = {:?}\n",
+                    g.to_string_lossy(),
+                    vdb.to_string_lossy()
+                ),
+                true,
+            )
+        }
+        other => {
+            return Err(BenchError::Input(format!(
+                "unknown scene '{other}' (cornell, corridor)"
+            )));
+        }
+    };
+    let p = dir.join(format!("{which}.toml"));
+    std::fs::write(&p, text).map_err(|e| BenchError::Input(format!("{}: {e}", p.display())))?;
+    Ok((p, masked))
+}
+
+/// One measured render.
+#[derive(Clone, Debug)]
+struct Rung {
+    setting: String,
+    records: usize,
+    seconds: f64,
+    /// Net mean relative difference.
+    error: f64,
+}
+
+/// Seconds and records to reach `target`, log-log interpolated between the rungs that
+/// bracket it (rungs in increasing cost); `None` when no rung reaches it.
+fn at_error(rungs: &[Rung], target: f64) -> Option<(f64, f64)> {
+    let first = rungs.iter().position(|r| r.error <= target)?;
+    if first == 0 {
+        let r = &rungs[0];
+        return Some((r.seconds, r.records as f64));
+    }
+    let (a, b) = (&rungs[first - 1], &rungs[first]);
+    let (la, lb) = (a.error.max(1e-9).ln(), b.error.max(1e-9).ln());
+    let f = if (la - lb).abs() < 1e-12 {
+        1.0
+    } else {
+        ((la - target.ln()) / (la - lb)).clamp(0.0, 1.0)
+    };
+    let lerp = |x: f64, y: f64| (x.max(1e-9).ln() * (1.0 - f) + y.max(1e-9).ln() * f).exp();
+    Some((
+        lerp(a.seconds, b.seconds),
+        lerp(a.records as f64, b.records as f64),
+    ))
+}
+
+fn average(a: &Image, b: &Image) -> Image {
+    let mut out = a.clone();
+    for (p, q) in out.pixels.iter_mut().zip(&b.pixels) {
+        for k in 0..3 {
+            p[k] = 0.5 * (p[k] + q[k]);
+        }
+    }
+    out
+}
+
+/// The ladder of one cache method: (label, surface_directions, surface_light_samples,
+/// surface_threshold, spp).
+fn ladder(method: &str) -> Vec<(String, usize, usize, f32, u32)> {
+    let rungs: &[(usize, usize, f32, u32)] = match method {
+        "aric" => &[
+            (128, 64, 0.1, 4),
+            (256, 128, 0.05, 8),
+            (512, 256, 0.05, 8),
+            (1024, 512, 0.03, 16),
+        ],
+        _ => &[
+            (128, 0, 0.05, 8),
+            (256, 0, 0.05, 16),
+            (512, 0, 0.05, 32),
+            (1024, 0, 0.05, 64),
+        ],
+    };
+    rungs
+        .iter()
+        .map(|&(d, l, t, spp)| {
+            let label = if method == "aric" {
+                format!("{d} paths + {l} light, ρ {t}, {spp} spp")
+            } else {
+                format!("{d} paths, {spp} spp")
+            };
+            (label, d, l, t, spp)
+        })
+        .collect()
+}
+
+fn fmt_opt(v: Option<(f64, f64)>) -> (String, String) {
+    match v {
+        Some((s, r)) => (format!("{s:.2} s"), format!("{r:.0}")),
+        None => ("not reached".into(), "–".into()),
+    }
+}
+
+/// Runs the benchmark on one scene and prints its table.
+fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), BenchError> {
+    let res = opts.resolution.unwrap_or(match which {
+        "corridor" => (64, 48),
+        _ => (64, 64),
+    });
+    let (path, masked) = write_scene(dir, which, res)?;
+    let mut scene = Scene::load(&path)?;
+    scene.settings.threads = opts.threads;
+    println!("scene {which}: {}x{} ({})", res.0, res.1, path.display());
+    let half = (opts.reference_spp / 2).max(1);
+    let run = |scene: &mut Scene, method: Method, spp: u32, seed: u64| {
+        scene.settings.method = method;
+        scene.settings.spp = spp;
+        scene.settings.seed = seed;
+        let t0 = Instant::now();
+        let (img, stats) = crate::integrator::render(scene, false);
+        (img, stats, t0.elapsed().as_secs_f64())
+    };
+    let (h1, _, t1) = run(&mut scene, Method::Path, half, 1);
+    let (h2, _, t2) = run(&mut scene, Method::Path, half, 2);
+    let reference = average(&h1, &h2);
+    let mask: Option<Vec<bool>> = masked.then(|| {
+        h1.aov("transmittance")
+            .map(|a| a.data.iter().map(|&t| t >= 0.9).collect())
+            .unwrap_or_else(|| vec![true; h1.pixels.len()])
+    });
+    let mrd = |a: &Image, b: &Image| {
+        compare(a, b, mask.as_deref())
+            .map(|m| m.mean_relative_difference)
+            .unwrap_or(f64::NAN)
+    };
+    let e_ref = 0.5 * mrd(&h1, &h2);
+    let pixels = mask
+        .as_ref()
+        .map_or(reference.pixels.len(), |m| m.iter().filter(|&&v| v).count());
+    println!(
+        "  reference: path tracer 2 × {half} spp in {:.1} s; its own mean relative difference ≈ {:.2} % (removed in quadrature); {pixels} pixels compared{}",
+        t1 + t2,
+        100.0 * e_ref,
+        if masked {
+            " (transmittance ≥ 0.9)"
+        } else {
+            ""
+        }
+    );
+    let net = |e: f64| (e * e - e_ref * e_ref).max(0.0).sqrt();
+    // Path tracer ladder and fit.
+    let mut fit = Vec::new();
+    let mut per_spp = Vec::new();
+    let mut path_rungs = Vec::new();
+    for spp in [4u32, 16, 64] {
+        let (img, _, t) = run(&mut scene, Method::Path, spp, 10 + spp as u64);
+        let e = net(mrd(&img, &reference));
+        fit.push(e * (spp as f64).sqrt());
+        per_spp.push(t / spp as f64);
+        path_rungs.push(Rung {
+            setting: format!("{spp} spp"),
+            records: 0,
+            seconds: t,
+            error: e,
+        });
+    }
+    let c = fit.iter().sum::<f64>() / fit.len() as f64;
+    let sec_per_spp = per_spp[1..].iter().sum::<f64>() / (per_spp.len() - 1) as f64;
+    let path_time = |e: f64| (c / e).powi(2) * sec_per_spp;
+    println!(
+        "  path tracer: net error ≈ {c:.3}/√spp, {:.3} s per spp",
+        sec_per_spp
+    );
+    println!(
+        "  {:<7} {:<36} {:>8} {:>9} {:>10}",
+        "method", "setting", "records", "seconds", "error"
+    );
+    for r in &path_rungs {
+        println!(
+            "  {:<7} {:<36} {:>8} {:>9.2} {:>9.2} %",
+            "path",
+            r.setting,
+            "–",
+            r.seconds,
+            100.0 * r.error
+        );
+    }
+    let mut all: Vec<(&str, Vec<Rung>)> = Vec::new();
+    for method in ["aric", "mdic", "hmdic"] {
+        let mut rungs = Vec::new();
+        for (label, dirs, lights, thr, spp) in ladder(method) {
+            let c = &mut scene.settings.cache;
+            c.surfaces = match method {
+                "aric" => crate::cache::SurfaceMethod::Aric,
+                "mdic" => crate::cache::SurfaceMethod::Mdic,
+                _ => crate::cache::SurfaceMethod::Hmdic,
+            };
+            c.surface_directions = dirs;
+            c.surface_light_samples = lights.max(1);
+            c.surface_threshold = thr;
+            let (img, stats, t) = run(&mut scene, Method::Cached, spp, 3);
+            let records = stats
+                .cache
+                .as_ref()
+                .and_then(|c| c.surface.as_ref())
+                .map_or(0, |s| s.records);
+            let e = net(mrd(&img, &reference));
+            println!(
+                "  {method:<7} {label:<36} {records:>8} {t:>9.2} {:>9.2} %",
+                100.0 * e
+            );
+            rungs.push(Rung {
+                setting: label,
+                records,
+                seconds: t,
+                error: e,
+            });
+        }
+        all.push((method, rungs));
+    }
+    // Equal-error table: at each target and at ARIC's best error.
+    let aric_best = all[0]
+        .1
+        .iter()
+        .map(|r| r.error)
+        .fold(f64::INFINITY, f64::min);
+    let mut targets = opts.targets.clone();
+    targets.push(aric_best);
+    println!("  at equal error (table 2.1 style; path time from its fit, others interpolated):");
+    println!(
+        "  {:>9}  {:>12}  {:>22}  {:>22}  {:>22}  {:>12}",
+        "error", "path", "ARIC (records)", "MDIC (records)", "HMDIC (records)", "path / ARIC"
+    );
+    for e in targets {
+        let cells: Vec<(String, String)> =
+            all.iter().map(|(_, r)| fmt_opt(at_error(r, e))).collect();
+        let aric = at_error(&all[0].1, e);
+        let speed = aric.map_or("–".into(), |(s, _)| format!("{:.2}x", path_time(e) / s));
+        let label = if e == aric_best {
+            format!("{:.2} %*", 100.0 * e)
+        } else {
+            format!("{:.2} %", 100.0 * e)
+        };
+        println!(
+            "  {label:>9}  {:>10.2} s  {:>22}  {:>22}  {:>22}  {speed:>12}",
+            path_time(e),
+            format!("{} ({})", cells[0].0, cells[0].1),
+            format!("{} ({})", cells[1].0, cells[1].1),
+            format!("{} ({})", cells[2].0, cells[2].1),
+        );
+    }
+    println!("  (* ARIC's lowest error on its ladder)");
+    Ok(())
+}
+
+/// `fumee bench surface`: see the module documentation.
+pub fn surface(opts: &SurfaceBench) -> Result<(), BenchError> {
+    let dir = std::env::temp_dir().join(format!("fumee-bench-surface-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| BenchError::Input(format!("{}: {e}", dir.display())))?;
+    let result = opts
+        .scenes
+        .iter()
+        .try_for_each(|s| bench_scene(s, &dir, opts));
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
