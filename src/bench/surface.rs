@@ -21,7 +21,8 @@
 //! runs a ladder of settings (more record paths and light samples; for MDIC/HMDIC also
 //! more pixel samples, which carry their per-pixel direct light); its time and records at
 //! an error e are interpolated log-log between the rungs that bracket e, "not reached"
-//! when no rung gets below e. Times are wall-clock seconds of the whole render in this
+//! when no rung gets below e. "aric-pd" is ARIC with `surface_pixel_direct = true`
+//! (indirect-only records, direct light per pixel sample). Times are wall-clock seconds of the whole render in this
 //! process (fill included), so ratios between methods are what to read on a shared
 //! machine.
 
@@ -326,6 +327,12 @@ fn ladder(method: &str) -> Vec<(String, usize, usize, f32, u32)> {
             (512, 256, 0.05, 8),
             (1024, 512, 0.03, 16),
         ],
+        "aric-pd" => &[
+            (128, 0, 0.1, 8),
+            (256, 0, 0.05, 16),
+            (512, 0, 0.05, 32),
+            (1024, 0, 0.03, 64),
+        ],
         _ => &[
             (128, 0, 0.05, 8),
             (256, 0, 0.05, 16),
@@ -338,6 +345,8 @@ fn ladder(method: &str) -> Vec<(String, usize, usize, f32, u32)> {
         .map(|&(d, l, t, spp)| {
             let label = if method == "aric" {
                 format!("{d} paths + {l} light, ρ {t}, {spp} spp")
+            } else if method == "aric-pd" {
+                format!("{d} paths, ρ {t}, {spp} spp")
             } else {
                 format!("{d} paths, {spp} spp")
             };
@@ -438,12 +447,13 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         );
     }
     let mut all: Vec<(&str, Vec<Rung>)> = Vec::new();
-    for method in ["aric", "mdic", "hmdic"] {
+    for method in ["aric", "mdic", "hmdic", "aric-pd"] {
         let mut rungs = Vec::new();
         for (label, dirs, lights, thr, spp) in ladder(method) {
             let c = &mut scene.settings.cache;
+            c.surface_pixel_direct = method == "aric-pd";
             c.surfaces = match method {
-                "aric" => crate::cache::SurfaceMethod::Aric,
+                "aric" | "aric-pd" => crate::cache::SurfaceMethod::Aric,
                 "mdic" => crate::cache::SurfaceMethod::Mdic,
                 _ => crate::cache::SurfaceMethod::Hmdic,
             };
@@ -480,25 +490,35 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
     targets.push(aric_best);
     println!("  at equal error (table 2.1 style; path time from its fit, others interpolated):");
     println!(
-        "  {:>9}  {:>12}  {:>22}  {:>22}  {:>22}  {:>12}",
-        "error", "path", "ARIC (records)", "MDIC (records)", "HMDIC (records)", "path / ARIC"
+        "  {:>9}  {:>12}  {:>22}  {:>22}  {:>22}  {:>22}  {:>12}  {:>16}",
+        "error",
+        "path",
+        "ARIC (records)",
+        "MDIC (records)",
+        "HMDIC (records)",
+        "ARIC-pd (records)",
+        "path / ARIC",
+        "path / ARIC-pd"
     );
     for e in targets {
         let cells: Vec<(String, String)> =
             all.iter().map(|(_, r)| fmt_opt(at_error(r, e))).collect();
         let aric = at_error(&all[0].1, e);
         let speed = aric.map_or("–".into(), |(s, _)| format!("{:.2}x", path_time(e) / s));
+        let speed_pd = at_error(&all[3].1, e)
+            .map_or("–".into(), |(s, _)| format!("{:.2}x", path_time(e) / s));
         let label = if e == aric_best {
             format!("{:.2} %*", 100.0 * e)
         } else {
             format!("{:.2} %", 100.0 * e)
         };
         println!(
-            "  {label:>9}  {:>10.2} s  {:>22}  {:>22}  {:>22}  {speed:>12}",
+            "  {label:>9}  {:>10.2} s  {:>22}  {:>22}  {:>22}  {:>22}  {speed:>12}  {speed_pd:>16}",
             path_time(e),
             format!("{} ({})", cells[0].0, cells[0].1),
             format!("{} ({})", cells[1].0, cells[1].1),
             format!("{} ({})", cells[2].0, cells[2].1),
+            format!("{} ({})", cells[3].0, cells[3].1),
         );
     }
     println!("  (* ARIC's lowest error on its ladder)");

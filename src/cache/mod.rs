@@ -178,6 +178,9 @@ pub struct CacheSettings {
     pub surface_max_radius: f32,
     /// ARIC: record paths stop at surfaces already covered by records (smoke-free scenes).
     pub surface_reuse: bool,
+    /// ARIC with indirect light only in the records and the direct light sampled per pixel
+    /// sample (as MDIC/HMDIC do); default false (the thesis' ARIC stores both).
+    pub surface_pixel_direct: bool,
 }
 
 impl Default for CacheSettings {
@@ -206,6 +209,7 @@ impl Default for CacheSettings {
             surface_min_radius: 0.005,
             surface_max_radius: 0.1,
             surface_reuse: false,
+            surface_pixel_direct: false,
         }
     }
 }

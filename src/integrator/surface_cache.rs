@@ -15,7 +15,9 @@
 //! surface_max_radius]` × the surfaces' diagonal, and are halved by the fit test with the
 //! automatic threshold `ρ = ρ_min (1 + 2 L₀/(L + L₀))`, L the record's outgoing luminance
 //! `luminance(albedo E/π)`, L₀ = 0.05 (a monotone simplification of Adrian's law: dark
-//! records tolerate up to 3 ρ_min, bright ones ρ_min). MDIC's radius is the minimum hit
+//! records tolerate up to 3 ρ_min, bright ones ρ_min); `surface_pixel_direct = true` keeps
+//! ARIC's zones but stores indirect light only and samples the direct light per pixel
+//! sample like the baselines. MDIC's radius is the minimum hit
 //! distance (a = 1), HMDIC's the harmonic mean (a = 0.4) with neighbour clamping
 //! (`R_i ≤ R_j + |x_i − x_j|`, [`crate::cache::surface_record::clamp_neighbours`]); both
 //! store indirect light only and the render adds one light sample of direct light per
@@ -378,8 +380,12 @@ impl<'a> SurfaceTracer<'a> {
             }
             _ => {}
         }
-        // ARIC: direct part from the lights.
-        let m = s.surface_light_samples;
+        // ARIC: direct part from the lights (none with `surface_pixel_direct`).
+        let m = if s.surface_pixel_direct {
+            0
+        } else {
+            s.surface_light_samples
+        };
         let mut direct: Vec<SurfaceSource> = Vec::with_capacity(m);
         let mut visible_at_x: Vec<bool> = Vec::with_capacity(m);
         for (ds, weight) in self.record_light_samples(x, origin, ns, ng, m, &mut rng) {
@@ -469,7 +475,7 @@ impl<'a> SurfaceTracer<'a> {
         }
         let (x, ng, ns, origin) = frame(h, d);
         let mut e = self.cache.interpolate(x, ns)?;
-        if self.method != SurfaceMethod::Aric
+        if (self.method != SurfaceMethod::Aric || self.settings.surface_pixel_direct)
             && let Some(ds) = self.direct_sample(x, origin, ns, ng, rng)
             && ds.visible
         {

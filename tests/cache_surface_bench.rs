@@ -1,0 +1,78 @@
+//! `fumee bench surface` end to end on a tiny image: the table is printed with every
+//! method, the errors are finite, and bad options are refused with exit code 2.
+
+mod common;
+
+use common::{fumee, stderr, stdout};
+
+#[test]
+fn bench_surface_prints_the_equal_error_table() {
+    let o = fumee(&[
+        "bench",
+        "surface",
+        "--scenes",
+        "cornell",
+        "--resolution",
+        "16x16",
+        "--reference-spp",
+        "64",
+        "--threads",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    println!("{out}");
+    assert!(out.contains("at equal error"), "{out}");
+    // Every ladder rung of every method is a row: path 3, caches 4 each.
+    for (method, rows) in [
+        ("path", 3),
+        ("aric", 4),
+        ("mdic", 4),
+        ("hmdic", 4),
+        ("aric-pd", 4),
+    ] {
+        let lines: Vec<&str> = out
+            .lines()
+            .filter(|l| l.trim_start().starts_with(&format!("{method} ")))
+            .collect();
+        assert_eq!(lines.len(), rows, "{method}: {lines:?}");
+        for l in lines {
+            // The last column is a finite error in %, at most a few hundred.
+            let e: f64 = l
+                .split_whitespace()
+                .rev()
+                .nth(1)
+                .and_then(|v| v.parse().ok())
+                .unwrap_or_else(|| panic!("no error in {l}"));
+            assert!(e.is_finite() && (0.0..500.0).contains(&e), "{l}");
+        }
+    }
+    // The glTF box's one-sided ceiling panel lights the room: ARIC creates records.
+    let aric_records: Vec<usize> = out
+        .lines()
+        .filter(|l| l.trim_start().starts_with("aric "))
+        .filter_map(|l| l.split_whitespace().rev().nth(3)?.parse().ok())
+        .collect();
+    assert!(aric_records.iter().all(|&n| n > 5), "{aric_records:?}");
+}
+
+#[test]
+fn bench_surface_refuses_bad_options() {
+    for args in [
+        &[
+            "bench",
+            "surface",
+            "--scenes",
+            "nowhere",
+            "--resolution",
+            "8x8",
+            "--reference-spp",
+            "64",
+        ][..],
+        &["bench", "surface", "--resolution", "big"][..],
+        &["bench", "surface", "--reference-spp", "8"][..],
+    ] {
+        let o = fumee(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    }
+}
