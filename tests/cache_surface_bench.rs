@@ -33,7 +33,7 @@ fn bench_surface_prints_the_equal_error_table() {
     ] {
         let lines: Vec<&str> = out
             .lines()
-            .filter(|l| l.trim_start().starts_with(&format!("{method} ")))
+            .filter(|l| l.trim_start().starts_with(&format!("{method} ")) && l.ends_with(" %"))
             .collect();
         assert_eq!(lines.len(), rows, "{method}: {lines:?}");
         for l in lines {
