@@ -153,6 +153,7 @@ impl SurfaceRecord {
     /// times) while the second-order fit from d/2 and d misses the equivalent-source value
     /// at d/4 or 3d/4 by more than `threshold` (relative, luminance); after the last
     /// halving the axis holds E constant. Rotation fits from tilts α_max/2 and α_max.
+    /// `e_at(p, n)` is called once per distinct point of each axis.
     pub fn shape(
         position: Vec3,
         normal: Vec3,
@@ -173,7 +174,17 @@ impl SurfaceRecord {
         let mut r2 = [Vec3::ZERO; SECTORS];
         for k in 0..SECTORS {
             let a = dir(k);
-            let at = |d: f32| e_at(position + a * d, normal);
+            // Values along the axis, memoised: a halving reuses E(d/2) and E(d/4) as the
+            // new E(d') and E(d'/2) (power-of-two scalings are exact in floating point).
+            let memo = std::cell::RefCell::new(Vec::<(f32, Vec3)>::new());
+            let at = |d: f32| {
+                if let Some(&(_, v)) = memo.borrow().iter().find(|(t, _)| *t == d) {
+                    return v;
+                }
+                let v = e_at(position + a * d, normal);
+                memo.borrow_mut().push((d, v));
+                v
+            };
             let mut d = lengths[k];
             for h in 0..=p.max_halvings {
                 let (ea, eb) = (at(0.5 * d), at(d));
@@ -245,6 +256,12 @@ impl SurfaceRecord {
         }
     }
 
+    /// Sets a circular record's radius R (`lengths`, `max_length = a·R`).
+    fn set_radius(&mut self, radius: f32, a: f32) {
+        self.lengths = [radius; SECTORS];
+        self.max_length = a * radius;
+    }
+
     /// `Some((w, E))` when `(p, n)` is inside the zone.
     #[inline]
     pub fn lookup(&self, p: Vec3, n: Vec3) -> Option<(f32, Vec3)> {
@@ -299,6 +316,39 @@ impl SurfaceRecord {
     }
 }
 
+/// HMDIC's neighbour clamping (Křivánek et al. 2006): the radii of circular records obey
+/// the triangle inequality `R_i ≤ R_j + |x_i − x_j|` for every pair, so that the radius
+/// (the distance to geometry it stands for) varies by at most 1 per unit length. Records
+/// `new_start..` are clamped in order against every earlier one, and each clamps the
+/// earlier ones back: `R_i ← min(R_i, min_j R_j + d_ij)`, then `R_j ← min(R_j, R_i + d_ij)`
+/// (`lengths` and `max_length = a·R` updated; adaptive records are left alone). A record
+/// pair can only clamp when `d_ij < max(R_i, R_j)`, so a small radius near a corner now
+/// shrinks its neighbours' discs too, which then cannot carry a corner-free irradiance
+/// over it. The caller rebuilds the tree.
+pub fn clamp_neighbours(records: &mut [SurfaceRecord], new_start: usize) {
+    for i in new_start..records.len() {
+        let SurfaceShape::Circular { a } = records[i].shape else {
+            continue;
+        };
+        let xi = records[i].position;
+        let mut ri = records[i].lengths[0];
+        for r in &records[..i] {
+            if matches!(r.shape, SurfaceShape::Circular { .. }) {
+                ri = ri.min(r.lengths[0] + (r.position - xi).length());
+            }
+        }
+        records[i].set_radius(ri, a);
+        for r in &mut records[..i] {
+            if let SurfaceShape::Circular { a: aj } = r.shape {
+                let bound = ri + (r.position - xi).length();
+                if r.lengths[0] > bound {
+                    r.set_radius(bound, aj);
+                }
+            }
+        }
+    }
+}
+
 /// Surface records and their tree.
 #[derive(Clone, Debug, Default)]
 pub struct SurfaceCache {
@@ -309,7 +359,16 @@ pub struct SurfaceCache {
 impl SurfaceCache {
     /// Adds records and rebuilds the tree.
     pub fn extend(&mut self, new: impl IntoIterator<Item = SurfaceRecord>) {
+        self.extend_clamped(new, false);
+    }
+
+    /// Adds records, with HMDIC's [`clamp_neighbours`] when `clamp`, and rebuilds the tree.
+    pub fn extend_clamped(&mut self, new: impl IntoIterator<Item = SurfaceRecord>, clamp: bool) {
+        let start = self.records.len();
         self.records.extend(new);
+        if clamp {
+            clamp_neighbours(&mut self.records, start);
+        }
         let c: Vec<Vec3> = self.records.iter().map(|r| r.position).collect();
         let r: Vec<f32> = self.records.iter().map(|r| r.max_length).collect();
         self.tree = SphereTree::build(&c, &r);
