@@ -236,7 +236,7 @@ fn stressed_scenes_stay_finite_and_bounded() {
     fumee::vdb::write_float_grids(d.join("empty.vdb"), &[empty]).unwrap();
     let cases = [
         // (name, volume table, lights, bound on |mean ratio − 1|)
-        // Bounds on |mean ratio − 1| from the measured values (3 %, 2 %, 2.5 %, 8 %, exact)
+        // Bounds on |mean ratio − 1| from the measured values (3 %, 2 %, 2.5 %, 8–10 %, exact)
         // with room for the 512-spp reference's noise, which is large near point lights.
         (
             "tiny bright light",
@@ -386,6 +386,10 @@ fn the_lattice_agrees_with_per_sample_lookups() {
         cb.lookups,
         ca.lookups
     );
-    assert!((m.mean_ratio - 1.0).abs() < 0.01, "mean ratio {}", m.mean_ratio);
+    assert!(
+        (m.mean_ratio - 1.0).abs() < 0.01,
+        "mean ratio {}",
+        m.mean_ratio
+    );
     assert!(m.relative_rmse < 0.04, "relative RMSE {}", m.relative_rmse);
 }

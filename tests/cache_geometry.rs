@@ -255,6 +255,7 @@ fn second_order_fit_is_exact_for_quadratics() {
         Vec3::ZERO,
         field(Vec3::ZERO),
         field,
+        None,
         [1.0; AXES],
         0.01,
         4,
@@ -276,6 +277,7 @@ fn second_order_fit_is_exact_for_quadratics() {
         Vec3::ZERO,
         step(Vec3::ZERO),
         step,
+        None,
         [1.0; AXES],
         0.05,
         4,
@@ -287,6 +289,7 @@ fn second_order_fit_is_exact_for_quadratics() {
         Vec3::ZERO,
         step(Vec3::ZERO),
         step,
+        None,
         [1.0; AXES],
         0.05,
         4,
@@ -307,4 +310,72 @@ fn the_fill_order_visits_every_pixel_once_coarse_first() {
     assert_eq!(seen.len(), 37 * 21);
     assert!(levels[0].iter().all(|(i, j)| i % 16 == 0 && j % 16 == 0));
     assert_eq!(levels[0].len(), 3 * 2);
+}
+
+/// The analytic gradient of the equivalent sources at a record centre equals the
+/// central finite difference of their summed irradiance (near, distant and constant
+/// sources), and a record shaped with it on a linear field keeps its axes and
+/// reproduces the field.
+#[test]
+fn analytic_source_gradients_match_finite_differences() {
+    use fumee::cache::sources::{Source, gradient_along, irradiance};
+    let mut rng = Rng::new(9);
+    let r = Vec3::new(0.3, -0.2, 1.1);
+    let mut srcs = Vec::new();
+    for _ in 0..40 {
+        let dir = Vec3::new(
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+        )
+        .normalize();
+        let e = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform());
+        srcs.push(Source::near(
+            r,
+            r + dir * (0.5 + rng.uniform()),
+            e,
+            2.0 * rng.uniform(),
+        ));
+        srcs.push(Source::Distant {
+            direction: dir,
+            irradiance: e,
+            kappa: 3.0 * rng.uniform(),
+        });
+    }
+    srcs.push(Source::Constant {
+        irradiance: Vec3::ONE,
+    });
+    // f32 sums of ~80 sources of E ≈ 40 round to ~4e-6 each; over 2h = 8e-3 that is a
+    // ~1e-3 absolute error of the difference quotient, and h² truncation is smaller.
+    let h = 4e-3;
+    for a in AXIS_DIRECTIONS {
+        let g = gradient_along(&srcs, r, a);
+        let fd = (irradiance(&srcs, r, r + a * h) - irradiance(&srcs, r, r - a * h)) / (2.0 * h);
+        assert!(
+            (g - fd).abs().max_element() < 5e-3 * fd.abs().max_element().max(1.0),
+            "axis {a}: analytic {g} vs finite difference {fd}"
+        );
+    }
+    let field = |p: Vec3| Vec3::splat(3.0 + 0.4 * p.x - 0.2 * p.y + 0.3 * p.z);
+    let grad = |k: usize| Vec3::splat(Vec3::new(0.4, -0.2, 0.3).dot(AXIS_DIRECTIONS[k]));
+    let rec = VolumeRecord::shape(
+        Vec3::ZERO,
+        field(Vec3::ZERO),
+        field,
+        Some(&grad),
+        [1.0; AXES],
+        0.01,
+        4,
+        ZoneShape::Adaptive,
+    );
+    assert!(rec.lengths.iter().all(|&l| l == 1.0));
+    for a in AXIS_DIRECTIONS {
+        let p = a * 0.7;
+        let (_, e) = rec.lookup(p).unwrap();
+        assert!(
+            (e - field(p)).abs().max_element() < 1e-4,
+            "{e} vs {}",
+            field(p)
+        );
+    }
 }

@@ -91,6 +91,20 @@ impl VolumeCache {
     }
 }
 
+/// How a volume record's E_4π varies inside its zone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Gradients {
+    /// First order, `E_R + G1·Δ`, with `G1` the analytic derivative of the equivalent
+    /// sources at the record centre (`sources::gradient_along`). Default: on heterogeneous
+    /// smoke the second-order fit through d/2 and d carries the sources' convexity
+    /// (1/d² and exponentials extrapolated away from the centre) and biased E up.
+    #[default]
+    Analytic,
+    /// The thesis' second-order fit per axis from the sources' E at d/2 and d.
+    Fit,
+}
+
 /// How the cached method integrates along camera rays.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -164,6 +178,8 @@ pub struct CacheSettings {
     /// Stop creating records beyond this count.
     pub max_records: usize,
     pub zone: ZoneShape,
+    /// How a record's E varies along its axes: `analytic` (default) or `fit`.
+    pub gradients: Gradients,
     pub integration: Integration,
     pub direct: DirectLight,
     /// Render pass: evaluate E once per corner of a voxel lattice and blend trilinearly
@@ -207,6 +223,7 @@ impl Default for CacheSettings {
             max_optical_radius: 1.0,
             max_records: 50_000,
             zone: ZoneShape::Adaptive,
+            gradients: Gradients::Analytic,
             integration: Integration::Voxel,
             direct: DirectLight::Exact,
             lattice: true,

@@ -44,10 +44,18 @@ impl VolumeRecord {
     /// until every axis passes.
     /// `e_at(p)` re-estimates E at p (equivalent sources, and exact transmittance for
     /// delta lights).
+    ///
+    /// With `gradient = Some(g)` (`[cache] gradients = "analytic"`), the lengths are chosen
+    /// by the same test (where the sources' model stops being quadratic), but the values
+    /// inside follow the first-order `E_R + g(k) Δ` with the sources' analytic gradient at
+    /// the centre (`sources::gradient_along`) instead of the second-order fit: the fit
+    /// through d/2 and d carries the model's convexity away from the centre.
+    #[allow(clippy::too_many_arguments)]
     pub fn shape(
         position: Vec3,
         irradiance: Vec3,
         e_at: impl Fn(Vec3) -> Vec3,
+        gradient: Option<&dyn Fn(usize) -> Vec3>,
         initial: [f32; AXES],
         threshold: f32,
         max_halvings: u32,
@@ -61,7 +69,10 @@ impl VolumeRecord {
                 let truth = e_at(k, f * d);
                 rel_err(sources::eval_fit(irradiance, g1, g2, f * d), truth) <= threshold
             });
-            (ok, g1, g2)
+            match gradient {
+                Some(g) => (ok, g(k), Vec3::ZERO),
+                None => (ok, g1, g2),
+            }
         };
         let mut lengths = initial;
         let mut g1 = [Vec3::ZERO; AXES];

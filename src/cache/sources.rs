@@ -71,6 +71,42 @@ impl Source {
     }
 }
 
+impl Source {
+    /// `∇E_i` at the record centre `r` as `(E_i(r), v)` with `∇E_i = E_i(r) ⊗ v`:
+    /// a near source at unit direction u, distance d: `v = (κ + 2/d) u`
+    /// (from `E_i(p) = I e^{−κ|x_i p|}/|x_i p|²`); a distant one in direction ω: `v = κ ω`;
+    /// a constant one: `v = 0`.
+    pub fn gradient_at_centre(&self, r: Vec3) -> (Vec3, Vec3) {
+        match *self {
+            Source::Constant { irradiance } => (irradiance, Vec3::ZERO),
+            Source::Near {
+                position, kappa, ..
+            } => {
+                let e = self.irradiance(r, r);
+                let to = position - r;
+                let d = to.length().max(1e-6);
+                (e, to / d * (kappa + 2.0 / d))
+            }
+            Source::Distant {
+                direction,
+                irradiance,
+                kappa,
+            } => (irradiance, direction * kappa),
+        }
+    }
+}
+
+/// `G1` along unit axis `a`: `Σ_i E_i(r) (v_i · a)` ([`Source::gradient_at_centre`]).
+pub fn gradient_along(sources: &[Source], r: Vec3, a: Vec3) -> Vec3 {
+    sources
+        .iter()
+        .map(|s| {
+            let (e, v) = s.gradient_at_centre(r);
+            e * v.dot(a)
+        })
+        .sum()
+}
+
 /// Re-estimated irradiance at `p` from all sources of the record at `r`.
 pub fn irradiance(sources: &[Source], r: Vec3, p: Vec3) -> Vec3 {
     sources.iter().map(|s| s.irradiance(r, p)).sum()

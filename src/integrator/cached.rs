@@ -50,9 +50,9 @@
 
 use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
 use crate::cache::{
-    CacheSettings, DirectLight, Integration, VolumeCache, VolumeRecord, coverage,
+    CacheSettings, DirectLight, Gradients, Integration, VolumeCache, VolumeRecord, coverage,
     lattice::{CornerValue, Lattice},
-    sources::Source,
+    sources::{self, Source},
     zone,
 };
 use crate::sampling::{Rng, uniform_sphere};
@@ -606,7 +606,27 @@ impl<'a> CachedTracer<'a> {
             let mut r = Rng::new(index);
             direct(p, &mut r) + crate::cache::sources::irradiance(&srcs, x, p)
         };
-        VolumeRecord::shape(x, e, e_at, initial, s.threshold, s.max_halvings, s.zone)
+        let analytic = |k: usize| sources::gradient_along(&srcs, x, zone::AXIS_DIRECTIONS[k]);
+        // Near a point or spot light E really curves (1/d² of the light's first
+        // scatterings): there the second-order fit is kept (tests: light inside the smoke).
+        let near_light = scene.lights.lights.iter().any(|l| {
+            matches!(l, Light::Point { position, .. } | Light::Spot { position, .. }
+                if (*position - x).length() < 2.0 * s.max_radius_voxels * self.step)
+        });
+        let gradient: Option<&dyn Fn(usize) -> Vec3> = match s.gradients {
+            Gradients::Analytic if !near_light => Some(&analytic),
+            _ => None,
+        };
+        VolumeRecord::shape(
+            x,
+            e,
+            e_at,
+            gradient,
+            initial,
+            s.threshold,
+            s.max_halvings,
+            s.zone,
+        )
     }
 
     /// Distance along `x + t d`, at most `cap`, at which the optical depth (luminance,
