@@ -9,12 +9,15 @@
 //!   view and step.
 
 use crate::film::{Image, compare};
-use crate::scene::{Camera, Light, Method, Scene};
+use crate::scene::{Light, Method, Scene};
 use crate::vdb::VdbFile;
 use crate::volume::{self, NonFinitePolicy, VoxelCentre};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
+
+mod temporal;
+pub use temporal::{TemporalBench, temporal};
 
 /// Why a benchmark cannot run (bad input: exit code 2).
 #[derive(Debug, thiserror::Error)]
@@ -784,152 +787,5 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
             );
         }
     }
-    Ok(())
-}
-
-/// Options of `fumee bench temporal`.
-#[derive(Clone, Debug)]
-pub struct TemporalBench {
-    /// Folder of `fluid_data_####.vdb` steps (default ../shared/data/mantaflow_corridor).
-    pub dir: Option<PathBuf>,
-    /// Frames from the first step of the folder.
-    pub frames: usize,
-    pub width: u32,
-    pub height: u32,
-    pub spp: u32,
-    /// Camera orbit per frame, degrees (about the vertical through the first frame's target).
-    pub orbit_degrees: f32,
-    /// `[cache] temporal_tolerance` of the reuse run.
-    pub tolerance: f32,
-    pub threads: Option<usize>,
-}
-
-/// `fumee bench temporal`: a short Mantaflow sequence with a moving camera rendered by
-/// the cached method twice, independent frames and with temporal reuse: total time,
-/// records rebuilt per frame, flicker (`fumee flicker`'s metric over the whole image)
-/// and each reused frame's relative RMSE against the independent one.
-pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
-    let dir = opts
-        .dir
-        .clone()
-        .unwrap_or_else(|| locate("../shared/data/mantaflow_corridor"));
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .map_err(|e| BenchError::Input(format!("{}: {e}", dir.display())))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "vdb"))
-        .collect();
-    files.sort();
-    files.truncate(opts.frames);
-    if files.len() < 2 {
-        return Err(BenchError::Input(format!(
-            "{}: needs at least 2 .vdb steps",
-            dir.display()
-        )));
-    }
-    let first = Scene::load(&files[0])?;
-    let c0 = first.camera.clone();
-    let lights = first.lights.clone();
-    let scenes: Vec<Scene> = files
-        .iter()
-        .enumerate()
-        .map(|(k, f)| -> Result<Scene, BenchError> {
-            let mut s = Scene::load(f)?;
-            let a = (opts.orbit_degrees * k as f32).to_radians();
-            let v = c0.position - c0.look_at;
-            let v = glam::Vec3::new(
-                v.x * a.cos() - v.y * a.sin(),
-                v.x * a.sin() + v.y * a.cos(),
-                v.z,
-            );
-            s.camera = Camera::new(
-                c0.look_at + v,
-                c0.look_at,
-                c0.up,
-                c0.fov.to_degrees(),
-                opts.width,
-                opts.height,
-                c0.filter,
-            )
-            .map_err(|e| BenchError::Input(e.to_string()))?;
-            s.lights = lights.clone();
-            s.settings.method = Method::Cached;
-            s.settings.spp = opts.spp;
-            s.settings.seed = 1;
-            s.settings.threads = opts.threads;
-            s.settings.cache.temporal_tolerance = opts.tolerance;
-            Ok(s)
-        })
-        .collect::<Result<_, _>>()?;
-    crate::integrator::cached::CachedTracer::check(&scenes[0]).map_err(BenchError::Input)?;
-    println!(
-        "bench temporal: {} steps of {} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
-        scenes.len(),
-        dir.display(),
-        opts.width,
-        opts.height,
-        opts.spp,
-        opts.orbit_degrees,
-        opts.tolerance
-    );
-    println!(
-        "  frame  indep.s  records | reuse.s  kept  dropped(smoke/view/scene)  new  records  rel.RMSE vs indep."
-    );
-    let (mut t_ind, mut t_reu) = (0.0, 0.0);
-    let (mut f_ind, mut f_reu) = (0.0, 0.0);
-    let (mut new_sum, mut rec_ind_sum) = (0usize, 0usize);
-    let (mut ind_frames, mut reu_frames) = (Vec::new(), Vec::new());
-    let mut carry = None;
-    for (k, s) in scenes.iter().enumerate() {
-        let (a, sa, _) = crate::integrator::render_with_cache(s, false, None);
-        let (b, sb, next) = crate::integrator::render_with_cache(s, false, carry.take());
-        carry = next;
-        let (ca, cb) = (sa.cache.unwrap_or_default(), sb.cache.unwrap_or_default());
-        t_ind += sa.seconds;
-        t_reu += sb.seconds;
-        f_ind += ca.fill_seconds;
-        f_reu += cb.fill_seconds;
-        rec_ind_sum += ca.records;
-        new_sum += cb.new_records;
-        let e = compare(&b, &a, None).map_or(f64::NAN, |m| m.relative_rmse);
-        println!(
-            "  {:>5} {:>8.2} {:>8} | {:>7.2} {:>5} {:>8}/{}/{} {:>20} {:>8} {:>8.2} %",
-            k + 1,
-            sa.seconds,
-            ca.records,
-            sb.seconds,
-            cb.kept,
-            cb.dropped_smoke,
-            cb.dropped_view,
-            cb.dropped_scene,
-            cb.new_records,
-            cb.records,
-            100.0 * e
-        );
-        ind_frames.push(a);
-        reu_frames.push(b);
-    }
-    let mask = vec![true; ind_frames[0].pixels.len()];
-    let fi = crate::sequence::flicker::flicker(&ind_frames, &mask, "whole image")
-        .map_err(BenchError::Input)?;
-    let fr = crate::sequence::flicker::flicker(&reu_frames, &mask, "whole image")
-        .map_err(BenchError::Input)?;
-    println!(
-        "  total: independent {t_ind:.2} s, reuse {t_reu:.2} s: reuse costs {:.1} % of independent",
-        100.0 * t_reu / t_ind.max(1e-9)
-    );
-    println!(
-        "  of which fill pass: independent {f_ind:.2} s ({:.0} % of its total), reuse {f_reu:.2} s ({:.1} % of the independent fill)",
-        100.0 * f_ind / t_ind.max(1e-9),
-        100.0 * f_reu / f_ind.max(1e-9)
-    );
-    println!(
-        "  records built: independent {rec_ind_sum}, reuse {new_sum} ({:.1} %)",
-        100.0 * new_sum as f64 / rec_ind_sum.max(1) as f64
-    );
-    println!(
-        "  flicker (whole image): independent {:.2} %, reuse {:.2} %",
-        100.0 * fi.mean,
-        100.0 * fr.mean
-    );
     Ok(())
 }

@@ -273,9 +273,18 @@ enum BenchCommand {
         /// Folder of .vdb steps (default: ../shared/data/mantaflow_corridor).
         #[arg(long)]
         dir: Option<PathBuf>,
-        /// Number of frames (the first steps of the folder).
+        /// Number of frames.
         #[arg(long, default_value_t = 10)]
         frames: usize,
+        /// First step (1 = the folder's first .vdb in sorted order).
+        #[arg(long, default_value_t = 1)]
+        first: usize,
+        /// Render the first step in every frame (static smoke; the camera still moves).
+        #[arg(long)]
+        static_smoke: bool,
+        /// Also time independent frames that each build their own irradiance lattice.
+        #[arg(long)]
+        lattice_baseline: bool,
         /// Image size WxH.
         #[arg(long, default_value = "96x72")]
         resolution: String,
@@ -501,6 +510,9 @@ fn bench(which: BenchCommand) -> ExitCode {
         BenchCommand::Temporal {
             dir,
             frames,
+            first,
+            static_smoke,
+            lattice_baseline,
             resolution,
             spp,
             orbit,
@@ -526,6 +538,9 @@ fn bench(which: BenchCommand) -> ExitCode {
             fumee::bench::temporal(&fumee::bench::TemporalBench {
                 dir,
                 frames,
+                first,
+                static_smoke,
+                lattice_baseline,
                 width,
                 height,
                 spp,

@@ -66,8 +66,9 @@ fn identical_frames_keep_the_records_and_the_image() {
         "kept {} of {n}",
         st2.kept
     );
-    // Measured 34 new of 578 (5.9 %): rays whose fill stopped by convergence with parts
-    // uncovered get one more fill iteration.
+    // Measured 2 new of 592 (0.3 %): a seeded ray whose uncovered parts hold at most
+    // `variability` (5 %) of its ∫ T σ_s is converged; before that test rays whose fill
+    // had stopped by convergence got one more iteration (34 new of 578, 5.9 %).
     assert!(st2.new_records as f64 <= 0.10 * n as f64, "{st2:?}");
     assert!(m.relative_rmse < 0.02, "{m:?}");
 }
@@ -101,9 +102,9 @@ fn changed_smoke_drops_records_and_agrees_with_a_fresh_render() {
         "changed: fresh seed 6 vs 5: rel RMSE {:.4}",
         seeds.relative_rmse
     );
-    // Measured at 48x36, 2 spp: reused vs fresh 5.2 % (same render seed: cache
-    // differences only, 88 % of the records rebuilt), fresh seed 6 vs 5 18.6 % (cache and
-    // pixel noise). The reused render must be no further from the fresh one than another
+    // Measured at 48x36, 2 spp: reused vs fresh 3.6 % (same render seed: cache
+    // differences only, 545 of 608 records dropped, 520 rebuilt, and the lattice),
+    // fresh seed 6 vs 5 19.1 % (cache and pixel noise). The reused render must be no further from the fresh one than another
     // fresh render is, and within 8 %.
     assert!(m.relative_rmse < 0.08, "{m:?}");
     assert!(m.relative_rmse < seeds.relative_rmse, "{m:?} {seeds:?}");
@@ -141,4 +142,149 @@ fn a_reused_frame_does_not_depend_on_the_thread_count() {
         images.push((img.pixels, st.kept, st.records));
     }
     assert_eq!(images[0], images[1]);
+}
+
+/// `n³` records on a grid of spacing `h` from `lo`, each shaped from the linear field
+/// `field` with all 18 axes starting at `len`.
+fn grid_records(
+    lo: glam::Vec3,
+    h: f32,
+    n: usize,
+    len: f32,
+    field: impl Fn(glam::Vec3) -> glam::Vec3 + Copy,
+) -> Vec<fumee::cache::VolumeRecord> {
+    let mut v = Vec::new();
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let x = lo + h * glam::Vec3::new(i as f32, j as f32, k as f32);
+                v.push(fumee::cache::VolumeRecord::shape(
+                    x,
+                    field(x),
+                    field,
+                    [len; 18],
+                    0.05,
+                    4,
+                    fumee::cache::ZoneShape::Adaptive,
+                ));
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn the_lattice_reproduces_a_linear_field_and_carries_exactly_the_unchanged_values() {
+    use fumee::cache::{VolumeCache, lattice::Lattice};
+    use glam::Vec3;
+    let s = Scene::load(&volume("fluid_data_0040.vdb")).unwrap();
+    let density = &s.media[0].density;
+    // A linear irradiance field: every record's second-order fit reproduces it exactly
+    // (G2 = 0, no axis is shortened), the zones' weighted blend of equal values is the
+    // field, and trilinear interpolation of a linear field is exact, so the lattice
+    // must agree with the records to float rounding wherever its corners are covered.
+    let field = |p: Vec3| Vec3::new(1.0, 0.8, 0.6) + 0.4 * (p - Vec3::splat(1.0));
+    // Records 0.15 m apart with 0.3 m axes: every point of the grid's hull lies within
+    // 0.13 m (half a cell diagonal) of a record, inside its zone.
+    let lo = Vec3::new(0.6, 0.9, 0.5);
+    let mut cache = VolumeCache::default();
+    cache.extend(grid_records(lo, 0.15, 8, 0.3, field));
+    let mut rng = fumee::sampling::Rng::new(3);
+    let points: Vec<Vec3> = (0..2000)
+        .map(|_| {
+            lo + Vec3::splat(0.1) + 0.85 * Vec3::new(rng.uniform(), rng.uniform(), rng.uniform())
+        })
+        .collect();
+    let first = Lattice::new(density).expect("a lattice over the Mantaflow grid");
+    let mut checked = 0;
+    for &p in &points {
+        let Ok(Some(e)) = first.interpolate(p, &cache) else {
+            continue;
+        };
+        let exact = cache.interpolate(p).unwrap();
+        assert!(
+            (e - exact).abs().max_element() <= 1e-4 * exact.max_element(),
+            "{p}: lattice {e} records {exact}"
+        );
+        checked += 1;
+    }
+    assert!(checked > 1000, "only {checked} points in the lattice");
+    // Next frame: the records of one corner of the grid are replaced by records of
+    // another field (as if the smoke there changed). Carrying the first lattice, with
+    // the dropped and new records' bounding spheres invalidated, must give the same
+    // values as a lattice computed afresh from the new records.
+    let other = |p: Vec3| 2.0 * field(p);
+    let corner = |r: &fumee::cache::VolumeRecord| (r.position - lo).max_element() < 0.4;
+    let dropped: Vec<(Vec3, f32)> = cache
+        .records
+        .iter()
+        .filter(|r| corner(r))
+        .map(|r| (r.position, r.max_length))
+        .collect();
+    let mut next = VolumeCache::default();
+    next.extend(cache.records.iter().filter(|r| !corner(r)).cloned());
+    let added = grid_records(lo, 0.15, 3, 0.3, other);
+    let mut changed = dropped.clone();
+    changed.extend(added.iter().map(|r| (r.position, r.max_length)));
+    next.extend(added);
+    let mut carried = Lattice::new(density).unwrap();
+    let n = carried.carry(first.clone(), &changed);
+    let fresh = Lattice::new(density).unwrap();
+    let mut stale = Lattice::new(density).unwrap();
+    stale.carry(first.clone(), &[]);
+    eprintln!(
+        "lattice: {} values computed, {n} carried, {} dropped spheres",
+        first.computed(),
+        dropped.len()
+    );
+    assert!(
+        n > 0 && n < first.computed(),
+        "carried {n} of {}",
+        first.computed()
+    );
+    let mut stale_differs = false;
+    for &p in &points {
+        let (Ok(a), Ok(b)) = (carried.interpolate(p, &next), fresh.interpolate(p, &next)) else {
+            continue;
+        };
+        let (a, b) = (a.unwrap_or(Vec3::ZERO), b.unwrap_or(Vec3::ZERO));
+        assert!(
+            (a - b).abs().max_element() <= 1e-5 * b.max_element().max(1e-6),
+            "{p}: carried {a} fresh {b}"
+        );
+        if let Ok(c) = stale.interpolate(p, &next) {
+            stale_differs |= (c.unwrap_or(Vec3::ZERO) - b).abs().max_element() > 0.1;
+        }
+    }
+    // Control: carrying without invalidation keeps wrong values (the test can fail).
+    assert!(stale_differs);
+}
+
+#[test]
+fn the_lattice_changes_a_frame_far_less_than_the_cache_noise() {
+    let s = scene("fluid_data_0040.vdb");
+    // Same seed, same records: the sequence-start frame differs from the plain render
+    // only by reading the records through the lattice.
+    let (plain, _, _) = run(&s, None);
+    let (lat, st, _) = run(&s, Some(FrameCache::start()));
+    assert!(st.lattice_computed > 0, "{st:?}");
+    let m = compare(&lat, &plain, Some(&smoke(&plain))).unwrap();
+    let mut s6 = scene("fluid_data_0040.vdb");
+    s6.settings.seed = 6;
+    let (other, _, _) = run(&s6, None);
+    let seeds = compare(&other, &plain, Some(&smoke(&plain))).unwrap();
+    eprintln!(
+        "lattice vs records: rel RMSE {:.4} mean ratio {:.4}; seed 6 vs 5: {:.4}",
+        m.relative_rmse, m.mean_ratio, seeds.relative_rmse
+    );
+    // Trilinear interpolation between voxel centres is exact for a linear irradiance and
+    // errs by ~h²/8·|E''| otherwise; the renormalised blend of covered corners extends
+    // the coverage by under a voxel. Both are far below the cache's seed-to-seed
+    // variation: measured (48x36, 2 spp) 0.91 % (mean ratio 0.9994),
+    // seed to seed 19.1 %.
+    assert!(
+        m.relative_rmse < 0.25 * seeds.relative_rmse,
+        "{m:?} {seeds:?}"
+    );
+    assert!((m.mean_ratio - 1.0).abs() < 0.01, "{m:?}");
 }

@@ -5,6 +5,7 @@
 //! The fill and render passes that use it live in `integrator::cached`.
 
 pub mod coverage;
+pub mod lattice;
 pub mod record;
 pub mod sources;
 pub mod surface_record;
@@ -152,6 +153,9 @@ pub struct CacheSettings {
     pub temporal: bool,
     /// Largest relative change of a record zone's optical depth for it to be kept.
     pub temporal_tolerance: f32,
+    /// Temporal reuse: sequence frames read the records' irradiance from a lattice at the
+    /// voxel centres, carried from frame to frame where no record changed (`lattice`).
+    pub temporal_lattice: bool,
     /// Halvings of an axis, at most.
     pub max_halvings: u32,
     /// Longest axis before shortening, in voxels of the density grid.
@@ -191,6 +195,7 @@ impl Default for CacheSettings {
             threshold: 0.05,
             temporal: true,
             temporal_tolerance: 0.05,
+            temporal_lattice: true,
             max_halvings: 4,
             max_radius_voxels: 6.0,
             max_records: 50_000,

@@ -50,8 +50,8 @@
 
 use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
 use crate::cache::{
-    CacheSettings, DirectLight, Integration, VolumeCache, VolumeRecord, coverage, sources::Source,
-    zone,
+    CacheSettings, DirectLight, Integration, VolumeCache, VolumeRecord, coverage, lattice::Lattice,
+    sources::Source, zone,
 };
 use crate::sampling::{Rng, uniform_sphere};
 use crate::scene::{Light, Scene};
@@ -108,6 +108,11 @@ pub struct CacheStats {
     pub dropped_scene: usize,
     /// Records created in this frame's fill.
     pub new_records: usize,
+    /// Temporal reuse: irradiance-lattice values carried from the previous frame.
+    pub lattice_carried: usize,
+    /// Temporal reuse: irradiance-lattice values computed in this frame (and still valid
+    /// at its end).
+    pub lattice_computed: usize,
 }
 
 /// Optical depth per axis below which a zone counts as clear air (temporal reuse).
@@ -123,9 +128,17 @@ pub struct FrameCache {
     signature: u64,
     /// First record stream index free for the next frame.
     next_index: u64,
+    /// The memoised irradiance of the records (`cache::lattice`).
+    lattice: Option<Lattice>,
 }
 
 impl FrameCache {
+    /// The cache that starts a sequence: no records, but the frame it seeds builds the
+    /// irradiance lattice (`[cache] temporal_lattice`) that the next frame carries.
+    pub fn start() -> FrameCache {
+        FrameCache::default()
+    }
+
     pub fn len(&self) -> usize {
         self.cache.records.len()
     }
@@ -189,6 +202,11 @@ pub struct CachedTracer<'a> {
     index_base: u64,
     /// Temporal reuse: creation-frame axis depths of the kept records (a prefix of `cache`).
     kept_depths: Vec<[f32; zone::AXES]>,
+    /// Temporal reuse: the records' irradiance memoised at voxel centres, used by the
+    /// render pass of a sequence frame (`cache::lattice`).
+    lattice: Option<Lattice>,
+    /// Temporal reuse: bounding spheres of the previous frame's dropped records.
+    dropped_spheres: Vec<(Vec3, f32)>,
 }
 
 impl<'a> CachedTracer<'a> {
@@ -239,11 +257,19 @@ impl<'a> CachedTracer<'a> {
             surface: None,
             index_base: 0,
             kept_depths: Vec::new(),
+            lattice: None,
+            dropped_spheres: Vec::new(),
         };
-        if let Some(prev) = previous
+        let mut prev_lattice = None;
+        let sequence = previous.is_some() && t.settings.temporal;
+        if let Some(mut prev) = previous
             && t.settings.temporal
         {
+            prev_lattice = prev.lattice.take();
             t.reuse(prev);
+        }
+        if sequence && t.settings.temporal_lattice {
+            t.build_lattice(prev_lattice);
         }
         if bounds.is_some() {
             t.run_fill(progress);
@@ -328,10 +354,17 @@ impl<'a> CachedTracer<'a> {
         (pts, tr)
     }
 
-    /// Interpolated E_4π at x, counting lookups.
+    /// Interpolated E_4π at x, counting lookups (from the irradiance lattice in a
+    /// sequence frame, `cache::lattice`).
     fn irradiance_at(&self, x: Vec3) -> Vec3 {
         self.lookups.fetch_add(1, Ordering::Relaxed);
-        match self.cache.interpolate(x) {
+        let e = match &self.lattice {
+            Some(l) => l
+                .interpolate(x, &self.cache)
+                .unwrap_or_else(|()| self.cache.interpolate(x)),
+            None => self.cache.interpolate(x),
+        };
+        match e {
             Some(e) => e,
             None => {
                 self.uncovered.fetch_add(1, Ordering::Relaxed);
@@ -340,12 +373,19 @@ impl<'a> CachedTracer<'a> {
         }
     }
 
-    /// `∫ T σ_s E/(4π)` over a profile with the current records (0 where uncovered).
+    /// `∫ T σ_s E/(4π)` over a profile with the current records (0 where uncovered),
+    /// read through the irradiance lattice in a sequence frame.
     fn estimate(&self, pts: &[ProfilePoint]) -> Vec3 {
         pts.iter()
             .filter(|p| p.sigma_s != Vec3::ZERO)
             .map(|p| {
-                let e = self.cache.interpolate(p.x).unwrap_or(Vec3::ZERO);
+                let e = match &self.lattice {
+                    Some(l) => l
+                        .interpolate(p.x, &self.cache)
+                        .unwrap_or_else(|()| self.cache.interpolate(p.x)),
+                    None => self.cache.interpolate(p.x),
+                }
+                .unwrap_or(Vec3::ZERO);
                 p.tr * p.sigma_s * e / (4.0 * PI)
             })
             .sum()
@@ -414,8 +454,11 @@ impl<'a> CachedTracer<'a> {
                     })
             })
             .collect();
+        // Temporal reuse: a ray of a seeded frame whose uncovered parts hold at most
+        // `variability` of its `∫ T σ_s` is taken as converged (see the module doc).
+        let seeded = self.stats.kept > 0;
         for it in 0..s.max_iterations {
-            let proposals: Vec<(usize, Vec<Vec3>)> = rays
+            let proposals: Vec<(usize, Vec<Vec3>, f32)> = rays
                 .par_iter()
                 .enumerate()
                 .filter(|(_, r)| r.active)
@@ -427,16 +470,11 @@ impl<'a> CachedTracer<'a> {
                     let covered = self.cache.covered(r.o, r.d, te, ts, s.bisections);
                     let uncovered = coverage::complement(&covered, te, ts);
                     if uncovered.is_empty() {
-                        return (k, Vec::new());
+                        return (k, Vec::new(), 0.0);
                     }
-                    let est = luminance(self.estimate(&r.pts));
-                    let converged = r
-                        .prev
-                        .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
-                    if uncovered.is_empty() || converged {
-                        return (k, Vec::new());
-                    }
-                    // Importance: T σ_s over profile points in uncovered parts.
+                    // Importance: T σ_s over profile points in uncovered parts. Computed
+                    // before the estimate: a ray with no scattering left uncovered is done
+                    // whatever the estimate says, and needs no interpolation.
                     let in_unc = |t: f32| uncovered.iter().any(|&(a, b)| t >= a && t <= b);
                     let weights: Vec<f32> = r
                         .pts
@@ -451,7 +489,20 @@ impl<'a> CachedTracer<'a> {
                         .collect();
                     let total: f32 = weights.iter().sum();
                     if total <= 0.0 {
-                        return (k, Vec::new());
+                        return (k, Vec::new(), 0.0);
+                    }
+                    if seeded && r.prev.is_none() {
+                        let all: f32 = r.pts.iter().map(|p| luminance(p.tr * p.sigma_s)).sum();
+                        if total <= s.variability * all {
+                            return (k, Vec::new(), 0.0);
+                        }
+                    }
+                    let est = luminance(self.estimate(&r.pts));
+                    let converged = r
+                        .prev
+                        .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
+                    if converged {
+                        return (k, Vec::new(), est);
                     }
                     let mut rng = Rng::for_sample(seed ^ 0x000F_111C_AC4E, r.pixel, it as u64);
                     let mut out = Vec::with_capacity(s.records_per_step);
@@ -469,15 +520,17 @@ impl<'a> CachedTracer<'a> {
                         let t = p.t + (rng.uniform() - 0.5) * p.dt;
                         out.push(r.o + r.d * t);
                     }
-                    (k, out)
+                    (k, out, est)
                 })
                 .collect();
             let mut positions = Vec::new();
-            for (k, props) in &proposals {
+            for (k, props, est) in &proposals {
                 if props.is_empty() {
                     rays[*k].active = false;
                 } else {
-                    rays[*k].prev = Some(luminance(self.estimate(&rays[*k].pts)));
+                    // The estimate with the records before this iteration's (the
+                    // cache has not changed since the proposals were made).
+                    rays[*k].prev = Some(*est);
                     positions.extend_from_slice(props);
                 }
             }
@@ -495,6 +548,11 @@ impl<'a> CachedTracer<'a> {
                 .enumerate()
                 .map(|(n, &x)| self.create_record(x, seed, base + n as u64))
                 .collect();
+            if let Some(l) = &mut self.lattice {
+                let spheres: Vec<(Vec3, f32)> =
+                    new.iter().map(|r| (r.position, r.max_length)).collect();
+                l.invalidate(&spheres);
+            }
             self.cache.extend(new);
             if self.cache.records.len() >= s.max_records {
                 break;
@@ -774,17 +832,47 @@ impl<'a> CachedTracer<'a> {
                     kept.push(r);
                     self.kept_depths.push(d);
                 }
-                1 => self.stats.dropped_smoke += 1,
-                _ => self.stats.dropped_view += 1,
+                1 => {
+                    self.stats.dropped_smoke += 1;
+                    self.dropped_spheres.push((r.position, r.max_length));
+                }
+                _ => {
+                    self.stats.dropped_view += 1;
+                    self.dropped_spheres.push((r.position, r.max_length));
+                }
             }
         }
         self.stats.kept = kept.len();
         self.cache.extend(kept);
     }
 
+    /// Temporal reuse, before the fill: the irradiance lattice over the first medium's
+    /// voxel centres, seeded with `previous`'s values except within the bounding spheres
+    /// of the records dropped by the validation pass (the only points whose interpolated
+    /// irradiance can differ; every previous value is dropped when the scene signature
+    /// changed, since then no record was kept). The fill invalidates the spheres of the
+    /// records it adds, chunk by chunk, so the lattice always matches the records.
+    fn build_lattice(&mut self, previous: Option<Lattice>) {
+        let Some(mut lattice) = self
+            .scene
+            .media
+            .first()
+            .and_then(|m| Lattice::new(&m.density))
+        else {
+            return;
+        };
+        if let Some(prev) = previous
+            && self.stats.dropped_scene == 0
+        {
+            let changed = std::mem::take(&mut self.dropped_spheres);
+            self.stats.lattice_carried = lattice.carry(prev, &changed);
+        }
+        self.lattice = Some(lattice);
+    }
+
     /// The records for the next frame: the kept ones with their creation-frame depths,
     /// the new ones with this frame's.
-    pub fn into_frame_cache(self) -> FrameCache {
+    pub fn into_frame_cache(mut self) -> FrameCache {
         let mut depths = self.kept_depths.clone();
         let fresh: Vec<[f32; zone::AXES]> = self.cache.records[depths.len()..]
             .par_iter()
@@ -795,6 +883,7 @@ impl<'a> CachedTracer<'a> {
             next_index: self.index_base + self.cache.records.len() as u64,
             signature: scene_signature(self.scene),
             depths,
+            lattice: self.lattice.take(),
             cache: self.cache,
         }
     }
@@ -804,6 +893,9 @@ impl<'a> CachedTracer<'a> {
         let mut s = self.stats.clone();
         s.lookups = self.lookups.load(Ordering::Relaxed);
         s.uncovered_lookups = self.uncovered.load(Ordering::Relaxed);
+        if let Some(l) = &self.lattice {
+            s.lattice_computed = l.computed() - s.lattice_carried;
+        }
         s
     }
 }

@@ -1,0 +1,271 @@
+//! `fumee bench temporal`: the cached method's temporal reuse on a Mantaflow sequence
+//! with a moving camera (issue 7's benchmark).
+
+use super::{BenchError, locate};
+use crate::film::{Image, compare};
+use crate::integrator::cached::{CacheStats, FrameCache};
+use crate::integrator::render_with_cache;
+use crate::scene::{Camera, Method, Scene};
+use std::path::PathBuf;
+
+/// Options of `fumee bench temporal`.
+#[derive(Clone, Debug)]
+pub struct TemporalBench {
+    /// Folder of `fluid_data_####.vdb` steps (default ../shared/data/mantaflow_corridor).
+    pub dir: Option<PathBuf>,
+    /// Frames, from step `first` of the folder (in sorted order, 1 = the first file).
+    pub frames: usize,
+    pub first: usize,
+    /// Render step `first` for every frame (static smoke, the camera still moves).
+    pub static_smoke: bool,
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    /// Camera orbit per frame, degrees (about the vertical through the first frame's target).
+    pub orbit_degrees: f32,
+    /// `[cache] temporal_tolerance` of the reuse run.
+    pub tolerance: f32,
+    /// Also run independent frames that each build their own irradiance lattice
+    /// (`FrameCache::start()`), to separate the lattice's own speed-up from reuse.
+    pub lattice_baseline: bool,
+    pub threads: Option<usize>,
+}
+
+/// One way of rendering the sequence: per-frame images and figures.
+#[derive(Default)]
+struct Run {
+    frames: Vec<Image>,
+    stats: Vec<CacheStats>,
+    seconds: Vec<f64>,
+}
+
+impl Run {
+    fn total(&self) -> f64 {
+        self.seconds.iter().sum()
+    }
+    fn fill(&self) -> f64 {
+        self.stats.iter().map(|s| s.fill_seconds).sum()
+    }
+    fn render(&self) -> f64 {
+        self.total() - self.fill()
+    }
+    fn built(&self) -> usize {
+        self.stats.iter().map(|s| s.new_records).sum()
+    }
+}
+
+/// The sequence's scenes: Mantaflow steps with the first step's lights and the camera
+/// orbiting the first step's target.
+fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
+    let dir = opts
+        .dir
+        .clone()
+        .unwrap_or_else(|| locate("../shared/data/mantaflow_corridor"));
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .map_err(|e| BenchError::Input(format!("{}: {e}", dir.display())))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "vdb"))
+        .collect();
+    files.sort();
+    let skip = opts.first.max(1) - 1;
+    let files: Vec<PathBuf> = if opts.static_smoke {
+        files
+            .get(skip)
+            .map(|f| vec![f.clone(); opts.frames])
+            .unwrap_or_default()
+    } else {
+        files.into_iter().skip(skip).take(opts.frames).collect()
+    };
+    if files.len() < 2 {
+        return Err(BenchError::Input(format!(
+            "{}: needs at least 2 .vdb steps from step {}",
+            dir.display(),
+            opts.first
+        )));
+    }
+    let first = Scene::load(&files[0])?;
+    let c0 = first.camera.clone();
+    let lights = first.lights.clone();
+    let scenes = files
+        .iter()
+        .enumerate()
+        .map(|(k, f)| -> Result<Scene, BenchError> {
+            let mut s = Scene::load(f)?;
+            let a = (opts.orbit_degrees * k as f32).to_radians();
+            let v = c0.position - c0.look_at;
+            let v = glam::Vec3::new(
+                v.x * a.cos() - v.y * a.sin(),
+                v.x * a.sin() + v.y * a.cos(),
+                v.z,
+            );
+            s.camera = Camera::new(
+                c0.look_at + v,
+                c0.look_at,
+                c0.up,
+                c0.fov.to_degrees(),
+                opts.width,
+                opts.height,
+                c0.filter,
+            )
+            .map_err(|e| BenchError::Input(e.to_string()))?;
+            s.lights = lights.clone();
+            s.settings.method = Method::Cached;
+            s.settings.spp = opts.spp;
+            s.settings.seed = 1;
+            s.settings.threads = opts.threads;
+            s.settings.cache.temporal_tolerance = opts.tolerance;
+            Ok(s)
+        })
+        .collect::<Result<_, _>>()?;
+    Ok((scenes, dir))
+}
+
+/// Renders one frame into `run`, returning the records for the next frame.
+fn frame(run: &mut Run, s: &Scene, previous: Option<FrameCache>) -> Option<FrameCache> {
+    let (img, stats, next) = render_with_cache(s, false, previous);
+    run.seconds.push(stats.seconds);
+    run.stats.push(stats.cache.unwrap_or_default());
+    run.frames.push(img);
+    next
+}
+
+/// `fumee bench temporal`: renders the sequence as independent cached frames and with
+/// temporal reuse (records and irradiance lattice carried from frame to frame), frame
+/// after frame in the same process (so both see the same machine load), and prints per
+/// frame the records kept, dropped and rebuilt, the lattice values carried and computed,
+/// the reused frame's difference from the independent one; then the total, fill-pass
+/// and render-pass time ratios (reuse / independent), the records built, and the
+/// flicker (`fumee flicker`'s metric) of both runs over the whole image and over the
+/// pixels that show smoke (transmittance < 0.9) in every independent frame.
+pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
+    let (scenes, dir) = scenes(opts)?;
+    crate::integrator::cached::CachedTracer::check(&scenes[0]).map_err(BenchError::Input)?;
+    println!(
+        "bench temporal: {} frames of {} from step {}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
+        scenes.len(),
+        dir.display(),
+        opts.first,
+        if opts.static_smoke {
+            " (static smoke)"
+        } else {
+            ""
+        },
+        opts.width,
+        opts.height,
+        opts.spp,
+        opts.orbit_degrees,
+        opts.tolerance
+    );
+    println!(
+        "  frame  indep.s (fill) records | reuse.s (fill)  kept  dropped s/v/sc   new  records  lattice carried/computed  uncov.%  rel.RMSE  mean ratio"
+    );
+    let (mut ind, mut reu, mut lat) = (Run::default(), Run::default(), Run::default());
+    let mut carry = Some(FrameCache::start());
+    let (mut ratio_sum, mut ratio_n) = (0.0, 0);
+    for (k, s) in scenes.iter().enumerate() {
+        frame(&mut ind, s, None);
+        carry = frame(&mut reu, s, carry.take());
+        if opts.lattice_baseline {
+            frame(&mut lat, s, Some(FrameCache::start()));
+        }
+        let (a, b) = (&ind.frames[k], &reu.frames[k]);
+        let (ca, cb) = (&ind.stats[k], &reu.stats[k]);
+        let m = compare(b, a, None).ok();
+        if let Some(m) = &m {
+            ratio_sum += m.mean_ratio;
+            ratio_n += 1;
+        }
+        println!(
+            "  {:>5} {:>7.2} ({:.2}) {:>7} | {:>7.2} ({:.2}) {:>5} {:>6}/{}/{} {:>5} {:>8} {:>13}/{:<10} {:>7.2} {:>8.2} % {:>10.4}",
+            k + 1,
+            ind.seconds[k],
+            ca.fill_seconds,
+            ca.records,
+            reu.seconds[k],
+            cb.fill_seconds,
+            cb.kept,
+            cb.dropped_smoke,
+            cb.dropped_view,
+            cb.dropped_scene,
+            cb.new_records,
+            cb.records,
+            cb.lattice_carried,
+            cb.lattice_computed,
+            100.0 * cb.uncovered_lookups as f64 / cb.lookups.max(1) as f64,
+            100.0 * m.as_ref().map_or(f64::NAN, |m| m.relative_rmse),
+            m.as_ref().map_or(f64::NAN, |m| m.mean_ratio),
+        );
+    }
+    let pct = |a: f64, b: f64| 100.0 * a / b.max(1e-9);
+    println!(
+        "  total: independent {:.2} s, reuse {:.2} s: reuse costs {:.1} % of independent",
+        ind.total(),
+        reu.total(),
+        pct(reu.total(), ind.total())
+    );
+    println!(
+        "  fill pass: independent {:.2} s ({:.0} % of its total), reuse {:.2} s: {:.1} % of the independent fill",
+        ind.fill(),
+        pct(ind.fill(), ind.total()),
+        reu.fill(),
+        pct(reu.fill(), ind.fill())
+    );
+    println!(
+        "  render pass: independent {:.2} s, reuse {:.2} s: {:.1} % of the independent render",
+        ind.render(),
+        reu.render(),
+        pct(reu.render(), ind.render())
+    );
+    if opts.lattice_baseline {
+        println!(
+            "  independent frames with their own lattice: {:.2} s ({:.1} % of independent; fill {:.2} s, render {:.2} s); reuse costs {:.1} % of them",
+            lat.total(),
+            pct(lat.total(), ind.total()),
+            lat.fill(),
+            lat.render(),
+            pct(reu.total(), lat.total())
+        );
+    }
+    println!(
+        "  records built: independent {}, reuse {} ({:.1} %); mean image ratio reuse/independent {:.4}",
+        ind.built(),
+        reu.built(),
+        pct(reu.built() as f64, ind.built() as f64),
+        ratio_sum / ratio_n.max(1) as f64
+    );
+    let whole = vec![true; ind.frames[0].pixels.len()];
+    let smoke: Vec<bool> = (0..whole.len())
+        .map(|p| {
+            ind.frames.iter().all(|f| {
+                f.aov("transmittance")
+                    .is_some_and(|t| t.data.get(p).is_some_and(|&v| v < 0.9))
+            })
+        })
+        .collect();
+    let n_smoke = smoke.iter().filter(|&&b| b).count();
+    let fl = |run: &Run, mask: &[bool]| {
+        crate::sequence::flicker::flicker(&run.frames, mask, "")
+            .map_or(f64::NAN, |f| 100.0 * f.mean)
+    };
+    print!(
+        "  flicker, whole image: independent {:.3} %, reuse {:.3} %",
+        fl(&ind, &whole),
+        fl(&reu, &whole)
+    );
+    if opts.lattice_baseline {
+        print!(", independent with lattice {:.3} %", fl(&lat, &whole));
+    }
+    println!();
+    if n_smoke > 0 {
+        print!(
+            "  flicker, {n_smoke} smoke pixels (transmittance < 0.9 in every frame): independent {:.3} %, reuse {:.3} %",
+            fl(&ind, &smoke),
+            fl(&reu, &smoke)
+        );
+        if opts.lattice_baseline {
+            print!(", independent with lattice {:.3} %", fl(&lat, &smoke));
+        }
+        println!();
+    }
+    Ok(())
+}
