@@ -268,11 +268,11 @@ impl<'a> CachedTracer<'a> {
             prev_lattice = prev.lattice.take();
             t.reuse(prev);
         }
-        if sequence && t.settings.temporal_lattice {
-            t.build_lattice(prev_lattice);
-        }
         if bounds.is_some() {
             t.run_fill(progress);
+        }
+        if sequence && t.settings.temporal_lattice {
+            t.build_lattice(prev_lattice);
         }
         t.surface = super::surface_cache::SurfaceTracer::fill(scene, progress);
         t.stats.surface = t.surface.as_ref().map(|s| s.stats.clone());
@@ -373,19 +373,12 @@ impl<'a> CachedTracer<'a> {
         }
     }
 
-    /// `∫ T σ_s E/(4π)` over a profile with the current records (0 where uncovered),
-    /// read through the irradiance lattice in a sequence frame.
+    /// `∫ T σ_s E/(4π)` over a profile with the current records (0 where uncovered).
     fn estimate(&self, pts: &[ProfilePoint]) -> Vec3 {
         pts.iter()
             .filter(|p| p.sigma_s != Vec3::ZERO)
             .map(|p| {
-                let e = match &self.lattice {
-                    Some(l) => l
-                        .interpolate(p.x, &self.cache)
-                        .unwrap_or_else(|()| self.cache.interpolate(p.x)),
-                    None => self.cache.interpolate(p.x),
-                }
-                .unwrap_or(Vec3::ZERO);
+                let e = self.cache.interpolate(p.x).unwrap_or(Vec3::ZERO);
                 p.tr * p.sigma_s * e / (4.0 * PI)
             })
             .sum()
@@ -548,11 +541,6 @@ impl<'a> CachedTracer<'a> {
                 .enumerate()
                 .map(|(n, &x)| self.create_record(x, seed, base + n as u64))
                 .collect();
-            if let Some(l) = &mut self.lattice {
-                let spheres: Vec<(Vec3, f32)> =
-                    new.iter().map(|r| (r.position, r.max_length)).collect();
-                l.invalidate(&spheres);
-            }
             self.cache.extend(new);
             if self.cache.records.len() >= s.max_records {
                 break;
@@ -846,12 +834,11 @@ impl<'a> CachedTracer<'a> {
         self.cache.extend(kept);
     }
 
-    /// Temporal reuse, before the fill: the irradiance lattice over the first medium's
+    /// Temporal reuse, after the fill: the irradiance lattice over the first medium's
     /// voxel centres, seeded with `previous`'s values except within the bounding spheres
-    /// of the records dropped by the validation pass (the only points whose interpolated
-    /// irradiance can differ; every previous value is dropped when the scene signature
-    /// changed, since then no record was kept). The fill invalidates the spheres of the
-    /// records it adds, chunk by chunk, so the lattice always matches the records.
+    /// of the records dropped by the validation pass and of those the fill created (the
+    /// only points whose interpolated irradiance can differ; every previous value is
+    /// dropped when the scene signature changed, since then no record was kept).
     fn build_lattice(&mut self, previous: Option<Lattice>) {
         let Some(mut lattice) = self
             .scene
@@ -864,7 +851,12 @@ impl<'a> CachedTracer<'a> {
         if let Some(prev) = previous
             && self.stats.dropped_scene == 0
         {
-            let changed = std::mem::take(&mut self.dropped_spheres);
+            let mut changed = std::mem::take(&mut self.dropped_spheres);
+            changed.extend(
+                self.cache.records[self.stats.kept..]
+                    .iter()
+                    .map(|r| (r.position, r.max_length)),
+            );
             self.stats.lattice_carried = lattice.carry(prev, &changed);
         }
         self.lattice = Some(lattice);
