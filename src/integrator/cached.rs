@@ -41,9 +41,33 @@
 //! (d) its zone is still in view (the centre or an axis end projects into the image).
 //! The normal fill then runs over the kept records: rays already covered create
 //! nothing, uncovered parts get new records (with record streams numbered after every
-//! earlier frame's, so no random stream is reused). The image therefore depends on the
-//! previous frames by design, within the cache's tolerance, but not on the thread
-//! count (validation is a per-record pure function, kept in record order).
+//! earlier frame's, so no random stream is reused). In a seeded frame (some record
+//! kept) a ray whose uncovered parts hold at most `variability` of its `∫ T σ_s` is
+//! converged at once: the records missing there could change its estimate by about that
+//! fraction, the fill's own stopping test. Without this, every ray touching a hole left
+//! by a dropped record proposed records on its first iteration (the convergence test
+//! needs two estimates), so holes were refilled by many full-size zones overlapping the
+//! kept ones and the cache grew to twice the independent record count.
+//!
+//! **Irradiance lattice** (`[cache] temporal_lattice`, on by default; `cache::lattice`):
+//! in a sequence frame the render pass reads E from the records' interpolation memoised
+//! at the voxel centres of the first medium's density grid (trilinear blend of the
+//! covered corners, each corner computed once on first use), instead of querying the
+//! record tree and testing every overlapping zone at each of its points. The lattice is
+//! carried to the next frame, and a value is kept unless a record dropped by the
+//! validation pass or created by the fill has a bounding sphere containing it (a lattice
+//! value depends only on the records whose zones contain it, so the kept values are
+//! those a fresh lattice would compute, up to float summation order). It changes a
+//! frame by trilinear interpolation between voxel centres (exact for a linear E): 0.9 %
+//! relative RMSE on the bundled frame at 48x36, where the cache's seed-to-seed
+//! variation is 19 %. A sequence is started with [`FrameCache::start`] (no records, but
+//! the lattice is built); a plain render (`integrator::render`) never uses it.
+//! Tried and dropped: reading the fill's estimates through the lattice too (invalidated
+//! chunk by chunk as records are added) saved nothing at 256x256.
+//!
+//! The image therefore depends on the previous frames by design, within the cache's
+//! tolerance, but not on the thread count (validation is a per-record pure function,
+//! kept in record order; a lattice value is a pure function of the records).
 //!
 //! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
 //! is refused with a message (use `method = "path"`).

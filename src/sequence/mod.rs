@@ -696,14 +696,16 @@ pub fn run(args: &SequenceArgs) -> u8 {
     signal::install();
     let start = Instant::now();
     let mut sum = Summary::default();
-    // Temporal reuse (method = "cached"): the previous frame's records, if it was rendered
-    // in this run; a skipped or failed frame starts the next one with a fresh cache.
-    let mut carry: Option<crate::integrator::cached::FrameCache> = None;
+    // Temporal reuse (method = "cached"): the previous frame's records and irradiance
+    // lattice, if it was rendered in this run; the first frame, and the one after a
+    // skipped or failed frame, start a fresh cache (`FrameCache::start`).
+    use crate::integrator::cached::FrameCache;
+    let mut carry: Option<FrameCache> = Some(FrameCache::start());
     for (k, (fs, outs)) in plan.frames.iter().zip(&outputs).enumerate() {
         let tag = format!("frame {}/{total} (#{})", k + 1, fs.frame);
         if !args.force && frame_done(outs) {
             sum.skipped += 1;
-            carry = None;
+            carry = Some(FrameCache::start());
             eprintln!("{tag}: skipped, already done ({})", outs[0].display());
             continue;
         }
@@ -712,7 +714,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
             Ok(s) => s,
             Err(e) => {
                 sum.failed += 1;
-                carry = None;
+                carry = Some(FrameCache::start());
                 eprintln!("{tag}: FAILED: {e}");
                 continue;
             }
