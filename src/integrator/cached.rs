@@ -41,9 +41,33 @@
 //! (d) its zone is still in view (the centre or an axis end projects into the image).
 //! The normal fill then runs over the kept records: rays already covered create
 //! nothing, uncovered parts get new records (with record streams numbered after every
-//! earlier frame's, so no random stream is reused). The image therefore depends on the
-//! previous frames by design, within the cache's tolerance, but not on the thread
-//! count (validation is a per-record pure function, kept in record order).
+//! earlier frame's, so no random stream is reused). In a seeded frame (some record
+//! kept) a ray whose uncovered parts hold at most `variability` of its `∫ T σ_s` is
+//! converged at once: the records missing there could change its estimate by about that
+//! fraction, the fill's own stopping test. Without this, every ray touching a hole left
+//! by a dropped record proposed records on its first iteration (the convergence test
+//! needs two estimates), so holes were refilled by many full-size zones overlapping the
+//! kept ones and the cache grew to twice the independent record count.
+//!
+//! **Records' memo** (`[cache] temporal_lattice`, on by default; `cache::memo`): in a
+//! sequence frame the records' interpolated E is memoised at the voxel centres of the
+//! first medium's density grid (trilinear blend of the covered corners, each computed
+//! once on first use); the render pass's lattice corners (`cache::lattice`) read the
+//! records through it. The memo is carried to the next frame, and a value is kept
+//! unless a record dropped by the validation pass or created by the fill has a bounding
+//! sphere containing it (a memo value depends only on the records whose zones contain
+//! it, so the kept values are those a fresh memo would compute, up to float summation
+//! order). It changes a frame by trilinear interpolation between voxel centres (exact
+//! for a linear E): 0.9 % relative RMSE on the bundled frame at 48x36, where the
+//! cache's seed-to-seed variation is 19 %. A sequence is started with
+//! [`FrameCache::start`] (no records, but the memo is built); a plain render
+//! (`integrator::render`) never uses it.
+//! Tried and dropped: reading the fill's estimates through the memo too (invalidated
+//! chunk by chunk as records are added) saved nothing at 256x256.
+//!
+//! The image therefore depends on the previous frames by design, within the cache's
+//! tolerance, but not on the thread count (validation is a per-record pure function,
+//! kept in record order; memo and lattice values are pure functions of the records).
 //!
 //! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
 //! is refused with a message (use `method = "path"`).
@@ -52,6 +76,7 @@ use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
 use crate::cache::{
     CacheSettings, DirectLight, Gradients, Integration, VolumeCache, VolumeRecord, coverage,
     lattice::{CornerValue, Lattice},
+    memo::RecordMemo,
     sources::{self, Source},
     zone,
 };
@@ -110,6 +135,11 @@ pub struct CacheStats {
     pub dropped_scene: usize,
     /// Records created in this frame's fill.
     pub new_records: usize,
+    /// Temporal reuse: irradiance-lattice values carried from the previous frame.
+    pub lattice_carried: usize,
+    /// Temporal reuse: irradiance-lattice values computed in this frame (and still valid
+    /// at its end).
+    pub lattice_computed: usize,
 }
 
 /// Optical depth per axis below which a zone counts as clear air (temporal reuse).
@@ -125,9 +155,17 @@ pub struct FrameCache {
     signature: u64,
     /// First record stream index free for the next frame.
     next_index: u64,
+    /// The memoised irradiance of the records (`cache::memo`).
+    memo: Option<RecordMemo>,
 }
 
 impl FrameCache {
+    /// The cache that starts a sequence: no records, but the frame it seeds builds the
+    /// irradiance lattice (`[cache] temporal_lattice`) that the next frame carries.
+    pub fn start() -> FrameCache {
+        FrameCache::default()
+    }
+
     pub fn len(&self) -> usize {
         self.cache.records.len()
     }
@@ -193,6 +231,11 @@ pub struct CachedTracer<'a> {
     kept_depths: Vec<[f32; zone::AXES]>,
     /// The render pass's lattice of E values (`[cache] lattice`), built after the fill.
     lattice: Option<Lattice>,
+    /// Temporal reuse: the records' irradiance memoised at voxel centres and carried
+    /// from frame to frame (`cache::memo`, `[cache] temporal_lattice`).
+    memo: Option<RecordMemo>,
+    /// Temporal reuse: bounding spheres of the previous frame's dropped records.
+    dropped_spheres: Vec<(Vec3, f32)>,
 }
 
 impl<'a> CachedTracer<'a> {
@@ -244,14 +287,22 @@ impl<'a> CachedTracer<'a> {
             index_base: 0,
             kept_depths: Vec::new(),
             lattice: None,
+            memo: None,
+            dropped_spheres: Vec::new(),
         };
-        if let Some(prev) = previous
+        let mut prev_memo = None;
+        let sequence = previous.is_some() && t.settings.temporal;
+        if let Some(mut prev) = previous
             && t.settings.temporal
         {
+            prev_memo = prev.memo.take();
             t.reuse(prev);
         }
         if bounds.is_some() {
             t.run_fill(progress);
+        }
+        if sequence && t.settings.temporal_lattice {
+            t.build_memo(prev_memo);
         }
         if t.settings.lattice
             && let Some((lo, hi)) = bounds
@@ -338,10 +389,21 @@ impl<'a> CachedTracer<'a> {
         (pts, tr)
     }
 
-    /// Interpolated E_4π at x, counting lookups.
+    /// The records' interpolated E_4π at x (through the memo of a sequence frame,
+    /// `cache::memo`); `None` where no zone covers x.
+    fn records_at(&self, x: Vec3) -> Option<Vec3> {
+        match &self.memo {
+            Some(m) => m
+                .interpolate(x, &self.cache)
+                .unwrap_or_else(|()| self.cache.interpolate(x)),
+            None => self.cache.interpolate(x),
+        }
+    }
+
+    /// Interpolated E_4π at x, counting lookups (0 where uncovered).
     fn irradiance_at(&self, x: Vec3) -> Vec3 {
         self.lookups.fetch_add(1, Ordering::Relaxed);
-        match self.cache.interpolate(x) {
+        match self.records_at(x) {
             Some(e) => e,
             None => {
                 self.uncovered.fetch_add(1, Ordering::Relaxed);
@@ -424,8 +486,11 @@ impl<'a> CachedTracer<'a> {
                     })
             })
             .collect();
+        // Temporal reuse: a ray of a seeded frame whose uncovered parts hold at most
+        // `variability` of its `∫ T σ_s` is taken as converged (see the module doc).
+        let seeded = self.stats.kept > 0;
         for it in 0..s.max_iterations {
-            let proposals: Vec<(usize, Vec<Vec3>)> = rays
+            let proposals: Vec<(usize, Vec<Vec3>, f32)> = rays
                 .par_iter()
                 .enumerate()
                 .filter(|(_, r)| r.active)
@@ -437,16 +502,11 @@ impl<'a> CachedTracer<'a> {
                     let covered = self.cache.covered(r.o, r.d, te, ts, s.bisections);
                     let uncovered = coverage::complement(&covered, te, ts);
                     if uncovered.is_empty() {
-                        return (k, Vec::new());
+                        return (k, Vec::new(), 0.0);
                     }
-                    let est = luminance(self.estimate(&r.pts));
-                    let converged = r
-                        .prev
-                        .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
-                    if uncovered.is_empty() || converged {
-                        return (k, Vec::new());
-                    }
-                    // Importance: T σ_s over profile points in uncovered parts.
+                    // Importance: T σ_s over profile points in uncovered parts. Computed
+                    // before the estimate: a ray with no scattering left uncovered is done
+                    // whatever the estimate says, and needs no interpolation.
                     let in_unc = |t: f32| uncovered.iter().any(|&(a, b)| t >= a && t <= b);
                     let weights: Vec<f32> = r
                         .pts
@@ -461,7 +521,20 @@ impl<'a> CachedTracer<'a> {
                         .collect();
                     let total: f32 = weights.iter().sum();
                     if total <= 0.0 {
-                        return (k, Vec::new());
+                        return (k, Vec::new(), 0.0);
+                    }
+                    if seeded && r.prev.is_none() {
+                        let all: f32 = r.pts.iter().map(|p| luminance(p.tr * p.sigma_s)).sum();
+                        if total <= s.variability * all {
+                            return (k, Vec::new(), 0.0);
+                        }
+                    }
+                    let est = luminance(self.estimate(&r.pts));
+                    let converged = r
+                        .prev
+                        .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
+                    if converged {
+                        return (k, Vec::new(), est);
                     }
                     let mut rng = Rng::for_sample(seed ^ 0x000F_111C_AC4E, r.pixel, it as u64);
                     let mut out = Vec::with_capacity(s.records_per_step);
@@ -479,15 +552,17 @@ impl<'a> CachedTracer<'a> {
                         let t = p.t + (rng.uniform() - 0.5) * p.dt;
                         out.push(r.o + r.d * t);
                     }
-                    (k, out)
+                    (k, out, est)
                 })
                 .collect();
             let mut positions = Vec::new();
-            for (k, props) in &proposals {
+            for (k, props, est) in &proposals {
                 if props.is_empty() {
                     rays[*k].active = false;
                 } else {
-                    rays[*k].prev = Some(luminance(self.estimate(&rays[*k].pts)));
+                    // The estimate with the records before this iteration's (the
+                    // cache has not changed since the proposals were made).
+                    rays[*k].prev = Some(*est);
                     positions.extend_from_slice(props);
                 }
             }
@@ -711,7 +786,7 @@ impl<'a> CachedTracer<'a> {
     /// trilinear.
     fn corner_value(&self, x: Vec3, index: u64) -> CornerValue {
         self.lookups.fetch_add(1, Ordering::Relaxed);
-        let indirect = self.cache.interpolate(x);
+        let indirect = self.records_at(x);
         if indirect.is_none() {
             self.uncovered.fetch_add(1, Ordering::Relaxed);
         }
@@ -871,17 +946,51 @@ impl<'a> CachedTracer<'a> {
                     kept.push(r);
                     self.kept_depths.push(d);
                 }
-                1 => self.stats.dropped_smoke += 1,
-                _ => self.stats.dropped_view += 1,
+                1 => {
+                    self.stats.dropped_smoke += 1;
+                    self.dropped_spheres.push((r.position, r.max_length));
+                }
+                _ => {
+                    self.stats.dropped_view += 1;
+                    self.dropped_spheres.push((r.position, r.max_length));
+                }
             }
         }
         self.stats.kept = kept.len();
         self.cache.extend(kept);
     }
 
+    /// Temporal reuse, after the fill: the records' memo over the first medium's
+    /// voxel centres, seeded with `previous`'s values except within the bounding spheres
+    /// of the records dropped by the validation pass and of those the fill created (the
+    /// only points whose interpolated irradiance can differ; every previous value is
+    /// dropped when the scene signature changed, since then no record was kept).
+    fn build_memo(&mut self, previous: Option<RecordMemo>) {
+        let Some(mut memo) = self
+            .scene
+            .media
+            .first()
+            .and_then(|m| RecordMemo::new(&m.density))
+        else {
+            return;
+        };
+        if let Some(prev) = previous
+            && self.stats.dropped_scene == 0
+        {
+            let mut changed = std::mem::take(&mut self.dropped_spheres);
+            changed.extend(
+                self.cache.records[self.stats.kept..]
+                    .iter()
+                    .map(|r| (r.position, r.max_length)),
+            );
+            self.stats.lattice_carried = memo.carry(prev, &changed);
+        }
+        self.memo = Some(memo);
+    }
+
     /// The records for the next frame: the kept ones with their creation-frame depths,
     /// the new ones with this frame's.
-    pub fn into_frame_cache(self) -> FrameCache {
+    pub fn into_frame_cache(mut self) -> FrameCache {
         let mut depths = self.kept_depths.clone();
         let fresh: Vec<[f32; zone::AXES]> = self.cache.records[depths.len()..]
             .par_iter()
@@ -892,6 +1001,7 @@ impl<'a> CachedTracer<'a> {
             next_index: self.index_base + self.cache.records.len() as u64,
             signature: scene_signature(self.scene),
             depths,
+            memo: self.memo.take(),
             cache: self.cache,
         }
     }
@@ -901,6 +1011,9 @@ impl<'a> CachedTracer<'a> {
         let mut s = self.stats.clone();
         s.lookups = self.lookups.load(Ordering::Relaxed);
         s.uncovered_lookups = self.uncovered.load(Ordering::Relaxed);
+        if let Some(m) = &self.memo {
+            s.lattice_computed = m.computed() - s.lattice_carried;
+        }
         s
     }
 }
