@@ -126,14 +126,23 @@ fn in_cone(v: Vec3, a: Vec3, b: Vec3, c: Vec3) -> bool {
 pub fn border(lengths: &[f32; AXES], v: Vec3) -> BorderHit {
     let sgn = |x: f32| if x >= 0.0 { 1.0 } else { -1.0 };
     let tris = octant_triangles(sgn(v.x), sgn(v.y), sgn(v.z));
-    let mut chosen = tris[3];
-    for t in tris {
-        let [a, b, c] = t.map(|k| AXIS_DIRECTIONS[k]);
-        if in_cone(v, a, b, c) {
-            chosen = t;
-            break;
-        }
-    }
+    // Within an octant, with a = |v|: the cone (X, XY, XZ) is bounded by the plane
+    // through XY and XZ, normal (1, −1, −1), so it holds a_x ≥ a_y + a_z; likewise for
+    // Y and Z; the central triangle (XY, YZ, XZ) holds the rest.
+    let a = v.abs();
+    let chosen = if a.x >= a.y + a.z {
+        tris[0]
+    } else if a.y >= a.x + a.z {
+        tris[1]
+    } else if a.z >= a.x + a.y {
+        tris[2]
+    } else {
+        tris[3]
+    };
+    debug_assert!({
+        let [p, q, r] = chosen.map(|k| AXIS_DIRECTIONS[k]);
+        in_cone(v, p, q, r) || v.length_squared() == 0.0 || !v.is_finite()
+    });
     let p = chosen.map(|k| AXIS_DIRECTIONS[k] * lengths[k]);
     // Ray t·v against the plane of (p0, p1, p2): solve t v = p0 + β(p1 − p0) + γ(p2 − p0).
     let e1 = p[1] - p[0];
