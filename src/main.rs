@@ -284,6 +284,9 @@ enum BenchCommand {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Keep the scenes and write every image (EXR) into this folder.
+        #[arg(long, value_name = "DIR")]
+        keep: Option<PathBuf>,
     },
     /// Temporal reuse of the cached method: a Mantaflow sequence with a moving camera,
     /// independent frames vs reuse (time, records rebuilt, flicker).
@@ -522,6 +525,7 @@ fn bench(which: BenchCommand) -> ExitCode {
             reference_spp,
             targets,
             threads,
+            keep,
         } => {
             let resolution = match resolution.as_deref().map(parse_resolution) {
                 None => None,
@@ -546,6 +550,7 @@ fn bench(which: BenchCommand) -> ExitCode {
                 reference_spp,
                 targets,
                 threads,
+                keep,
             })
         }
         BenchCommand::Temporal {

@@ -386,6 +386,10 @@ fn the_lattice_agrees_with_per_sample_lookups() {
         cb.lookups,
         ca.lookups
     );
-    assert!((m.mean_ratio - 1.0).abs() < 0.01, "mean ratio {}", m.mean_ratio);
+    assert!(
+        (m.mean_ratio - 1.0).abs() < 0.01,
+        "mean ratio {}",
+        m.mean_ratio
+    );
     assert!(m.relative_rmse < 0.04, "relative RMSE {}", m.relative_rmse);
 }

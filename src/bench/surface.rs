@@ -45,6 +45,9 @@ pub struct SurfaceBench {
     /// Errors at which the methods are compared (besides ARIC's best).
     pub targets: Vec<f64>,
     pub threads: Option<usize>,
+    /// Keep the generated scenes and write every image (`reference.exr`,
+    /// `{method}_{rung}.exr`, per scene) into this folder instead of a temporary one.
+    pub keep: Option<PathBuf>,
 }
 
 impl Default for SurfaceBench {
@@ -55,6 +58,7 @@ impl Default for SurfaceBench {
             reference_spp: 2048,
             targets: vec![0.05, 0.02, 0.01],
             threads: None,
+            keep: None,
         }
     }
 }
@@ -318,39 +322,43 @@ fn average(a: &Image, b: &Image) -> Image {
 }
 
 /// The ladder of one cache method: (label, surface_directions, surface_light_samples,
-/// surface_threshold, spp).
-fn ladder(method: &str) -> Vec<(String, usize, usize, f32, u32)> {
-    let rungs: &[(usize, usize, f32, u32)] = match method {
+/// surface_threshold, surface_max_radius, spp). The finer rungs shorten the longest axis
+/// (0.1 → 0.03 of the diagonal: measured on the 128×128 box, the indirect part's
+/// equivalent sources, V = 1, drift by ~10 % over 0.1 m near the walls, which the
+/// shortening test cannot see) and render more pixel samples (edge anti-aliasing: the
+/// render pass of ARIC costs one camera ray and one interpolation per sample).
+fn ladder(method: &str) -> Vec<(String, usize, usize, f32, f32, u32)> {
+    let rungs: &[(usize, usize, f32, f32, u32)] = match method {
         "aric" => &[
-            (128, 64, 0.1, 4),
-            (256, 128, 0.05, 8),
-            (512, 256, 0.05, 8),
-            (1024, 512, 0.03, 16),
+            (256, 128, 0.05, 0.1, 16),
+            (1024, 256, 0.03, 0.05, 16),
+            (2048, 512, 0.02, 0.03, 64),
+            (4096, 1024, 0.02, 0.03, 64),
         ],
         "aric-pd" => &[
-            (128, 0, 0.1, 8),
-            (256, 0, 0.05, 16),
-            (512, 0, 0.05, 32),
-            (1024, 0, 0.03, 64),
+            (256, 0, 0.05, 0.1, 16),
+            (1024, 0, 0.03, 0.05, 64),
+            (2048, 0, 0.02, 0.03, 128),
+            (4096, 0, 0.02, 0.03, 256),
         ],
         _ => &[
-            (128, 0, 0.05, 8),
-            (256, 0, 0.05, 16),
-            (512, 0, 0.05, 32),
-            (1024, 0, 0.05, 64),
+            (256, 0, 0.05, 0.1, 16),
+            (1024, 0, 0.05, 0.1, 64),
+            (2048, 0, 0.05, 0.1, 128),
+            (4096, 0, 0.05, 0.1, 256),
         ],
     };
     rungs
         .iter()
-        .map(|&(d, l, t, spp)| {
+        .map(|&(d, l, t, r, spp)| {
             let label = if method == "aric" {
-                format!("{d} paths + {l} light, ρ {t}, {spp} spp")
+                format!("{d}+{l} light, ρ {t}, R {r}, {spp} spp")
             } else if method == "aric-pd" {
-                format!("{d} paths, ρ {t}, {spp} spp")
+                format!("{d} paths, ρ {t}, R {r}, {spp} spp")
             } else {
                 format!("{d} paths, {spp} spp")
             };
-            (label, d, l, t, spp)
+            (label, d, l, t, r, spp)
         })
         .collect()
 }
@@ -381,9 +389,41 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         let (img, stats) = crate::integrator::render(scene, false);
         (img, stats, t0.elapsed().as_secs_f64())
     };
-    let (h1, _, t1) = run(&mut scene, Method::Path, half, 1);
-    let (h2, _, t2) = run(&mut scene, Method::Path, half, 2);
+    // With `keep`, the reference halves are written as `{which}_{w}x{h}_half{1,2}_{spp}.exr`
+    // and read back by a later run with the same size and spp (a converged reference at
+    // 1 % takes minutes).
+    let half_image = |scene: &mut Scene, k: u64| {
+        let file = opts
+            .keep
+            .as_ref()
+            .map(|_| dir.join(format!("{which}_{}x{}_half{k}_{half}.exr", res.0, res.1)));
+        if let Some(img) = file
+            .as_ref()
+            .and_then(|f| crate::film::read_exr(f).ok())
+            .filter(|img| img.size() == (res.0 as usize, res.1 as usize))
+        {
+            return (img, 0.0);
+        }
+        let (img, _, t) = run(scene, Method::Path, half, k);
+        if let Some(f) = &file
+            && let Err(e) = crate::film::write_exr(f, &img, &[])
+        {
+            eprintln!("warning: {}: {e}", f.display());
+        }
+        (img, t)
+    };
+    let (h1, t1) = half_image(&mut scene, 1);
+    let (h2, t2) = half_image(&mut scene, 2);
     let reference = average(&h1, &h2);
+    let save = |img: &Image, name: &str| {
+        if opts.keep.is_some() {
+            let p = dir.join(format!("{which}_{name}.exr"));
+            if let Err(e) = crate::film::write_exr(&p, img, &[]) {
+                eprintln!("warning: {}: {e}", p.display());
+            }
+        }
+    };
+    save(&reference, "reference");
     let mask: Option<Vec<bool>> = masked.then(|| {
         h1.aov("transmittance")
             .map(|a| a.data.iter().map(|&t| t >= 0.9).collect())
@@ -399,8 +439,12 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         .as_ref()
         .map_or(reference.pixels.len(), |m| m.iter().filter(|&&v| v).count());
     println!(
-        "  reference: path tracer 2 × {half} spp in {:.1} s; its own mean relative difference ≈ {:.2} % (removed in quadrature); {pixels} pixels compared{}",
-        t1 + t2,
+        "  reference: path tracer 2 × {half} spp {}; its own mean relative difference ≈ {:.2} % (removed in quadrature); {pixels} pixels compared{}",
+        if t1 + t2 > 0.0 {
+            format!("in {:.1} s", t1 + t2)
+        } else {
+            "read from the --keep folder".into()
+        },
         100.0 * e_ref,
         if masked {
             " (transmittance ≥ 0.9)"
@@ -415,6 +459,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
     let mut path_rungs = Vec::new();
     for spp in [4u32, 16, 64] {
         let (img, _, t) = run(&mut scene, Method::Path, spp, 10 + spp as u64);
+        save(&img, &format!("path_{spp}"));
         let e = net(mrd(&img, &reference));
         fit.push(e * (spp as f64).sqrt());
         per_spp.push(t / spp as f64);
@@ -449,7 +494,9 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
     let mut all: Vec<(&str, Vec<Rung>)> = Vec::new();
     for method in ["aric", "mdic", "hmdic", "aric-pd"] {
         let mut rungs = Vec::new();
-        for (label, dirs, lights, thr, spp) in ladder(method) {
+        for (rung, (label, dirs, lights, thr, radius, spp)) in
+            ladder(method).into_iter().enumerate()
+        {
             let c = &mut scene.settings.cache;
             c.surface_pixel_direct = method == "aric-pd";
             c.surfaces = match method {
@@ -460,12 +507,14 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             c.surface_directions = dirs;
             c.surface_light_samples = lights.max(1);
             c.surface_threshold = thr;
+            c.surface_max_radius = radius;
             let (img, stats, t) = run(&mut scene, Method::Cached, spp, 3);
             let records = stats
                 .cache
                 .as_ref()
                 .and_then(|c| c.surface.as_ref())
                 .map_or(0, |s| s.records);
+            save(&img, &format!("{method}_{rung}"));
             let e = net(mrd(&img, &reference));
             println!(
                 "  {method:<7} {label:<36} {records:>8} {t:>9.2} {:>9.2} %",
@@ -527,13 +576,17 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
 
 /// `fumee bench surface`: see the module documentation.
 pub fn surface(opts: &SurfaceBench) -> Result<(), BenchError> {
-    let dir = std::env::temp_dir().join(format!("fumee-bench-surface-{}", std::process::id()));
+    let dir = opts.keep.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("fumee-bench-surface-{}", std::process::id()))
+    });
     std::fs::create_dir_all(&dir)
         .map_err(|e| BenchError::Input(format!("{}: {e}", dir.display())))?;
     let result = opts
         .scenes
         .iter()
         .try_for_each(|s| bench_scene(s, &dir, opts));
-    let _ = std::fs::remove_dir_all(&dir);
+    if opts.keep.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
     result
 }

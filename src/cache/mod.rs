@@ -189,6 +189,11 @@ pub struct CacheSettings {
     /// ARIC with indirect light only in the records and the direct light sampled per pixel
     /// sample (as MDIC/HMDIC do); default false (the thesis' ARIC stores both).
     pub surface_pixel_direct: bool,
+    /// ARIC: shadow rays per light (a stratified subset of the record's light samples)
+    /// when the shortening and rotation tests re-estimate E away from the record: the
+    /// subset's visible fraction scales the light's unoccluded irradiance (ratio
+    /// estimator). 0 = a shadow ray to every light sample.
+    pub surface_shape_shadow_rays: usize,
 }
 
 impl Default for CacheSettings {
@@ -220,6 +225,7 @@ impl Default for CacheSettings {
             surface_max_radius: 0.1,
             surface_reuse: false,
             surface_pixel_direct: false,
+            surface_shape_shadow_rays: 32,
         }
     }
 }

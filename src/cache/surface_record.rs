@@ -32,8 +32,12 @@ pub enum SurfaceSource {
     Near {
         position: Vec3,
         intensity: Vec3,
-        /// The source's surface normal (sign irrelevant) and `|cos α|` toward the record.
+        /// The source's surface normal, oriented toward the record, and `cos α` toward it.
         normal: Option<(Vec3, f32)>,
+        /// Largest `ρ = cos α'/cos α`: 4 for a diffuse reflector (its radiance toward p is
+        /// only assumed equal to the radiance toward the record), unbounded for a point
+        /// sampled on a Lambertian emitter ([`SurfaceSource::emitter`]: exact).
+        rho_max: f32,
     },
     Distant {
         direction: Vec3,
@@ -61,10 +65,48 @@ impl SurfaceSource {
         if d < near || c <= 1e-3 {
             return SurfaceSource::Constant { irradiance: e };
         }
+        // The normal is oriented along ω (record → source): m'·ω = |cos α| > 0, and a
+        // point p sees the side the record saw iff m'·(p → source) > 0.
         SurfaceSource::Near {
             position,
             intensity: e * (d * d / c),
-            normal: normal.map(|m| (m, m.dot(w).abs().max(1e-3))),
+            normal: normal.map(|m| {
+                let m = if m.dot(w) < 0.0 { -m } else { m };
+                (m, m.dot(w).max(1e-3))
+            }),
+            rho_max: 4.0,
+        }
+    }
+
+    /// A source for a point sampled on a Lambertian emitter (normal `normal`) seen from
+    /// the record: as [`SurfaceSource::new`], with the cosine profile exact, `ρ =
+    /// cos α'/cos α` unbounded, and 0 on the side the emitter does not face as seen
+    /// from the record (one-sided emitters: the record saw its emitting side). The
+    /// clamp at 4 of reflector sources capped the rise of the light on a wall below a
+    /// ceiling panel (cos α' grows from ≈ 0 at the ceiling): the records at the top of
+    /// the Cornell box's walls predicted 0.4 where the truth is 1.1, and the shortening
+    /// test, comparing against the same capped sources, did not see it.
+    pub fn emitter(
+        r: Vec3,
+        n_r: Vec3,
+        position: Vec3,
+        normal: Option<Vec3>,
+        e: Vec3,
+        near: f32,
+    ) -> Self {
+        match Self::new(r, n_r, position, normal, e, near) {
+            SurfaceSource::Near {
+                position,
+                intensity,
+                normal,
+                ..
+            } => SurfaceSource::Near {
+                position,
+                intensity,
+                normal,
+                rho_max: f32::INFINITY,
+            },
+            other => other,
         }
     }
 
@@ -77,6 +119,7 @@ impl SurfaceSource {
                 position,
                 intensity,
                 normal,
+                rho_max,
             } => {
                 let v = position - p;
                 let d2 = v.length_squared().max(1e-12);
@@ -85,7 +128,12 @@ impl SurfaceSource {
                 if c <= 0.0 {
                     return Vec3::ZERO;
                 }
-                let rho = normal.map_or(1.0, |(m, c0)| (m.dot(w).abs() / c0).min(4.0));
+                let rho = match normal {
+                    None => 1.0,
+                    // An emitter point: its back side (as seen from the record) is dark.
+                    Some((m, c0)) if rho_max.is_infinite() => m.dot(w).max(0.0) / c0,
+                    Some((m, c0)) => (m.dot(w).abs() / c0).min(rho_max),
+                };
                 intensity * (rho * c / d2)
             }
             SurfaceSource::Distant {

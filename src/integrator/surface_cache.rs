@@ -218,7 +218,7 @@ impl<'a> SurfaceTracer<'a> {
         ng: Vec3,
         m: usize,
         rng: &mut Rng,
-    ) -> Vec<(DirectSample, f32)> {
+    ) -> Vec<(DirectSample, f32, usize)> {
         let mut out = Vec::new();
         if m == 0 {
             return out;
@@ -239,7 +239,7 @@ impl<'a> SurfaceTracer<'a> {
                 if let Some(s) = light.sample(x, surfaces, rng)
                     && let Some(ds) = self.weigh_light_sample(x, origin, ns, ng, &s, 1.0, rng)
                 {
-                    out.push((ds, 1.0));
+                    out.push((ds, 1.0, index));
                 }
                 continue;
             }
@@ -263,7 +263,7 @@ impl<'a> SurfaceTracer<'a> {
                     if let Some(s) = Light::sample_emitters(x, surfaces, u)
                         && let Some(ds) = self.weigh_light_sample(x, origin, ns, ng, &s, 1.0, rng)
                     {
-                        out.push((ds, w));
+                        out.push((ds, w, index));
                     }
                 }
             } else {
@@ -271,7 +271,7 @@ impl<'a> SurfaceTracer<'a> {
                     if let Some(s) = light.sample(x, surfaces, rng)
                         && let Some(ds) = self.weigh_light_sample(x, origin, ns, ng, &s, 1.0, rng)
                     {
-                        out.push((ds, w));
+                        out.push((ds, w, index));
                     }
                 }
             }
@@ -388,7 +388,9 @@ impl<'a> SurfaceTracer<'a> {
         };
         let mut direct: Vec<SurfaceSource> = Vec::with_capacity(m);
         let mut visible_at_x: Vec<bool> = Vec::with_capacity(m);
-        for (ds, weight) in self.record_light_samples(x, origin, ns, ng, m, &mut rng) {
+        let mut light_of: Vec<usize> = Vec::with_capacity(m);
+        for (ds, weight, light) in self.record_light_samples(x, origin, ns, ng, m, &mut rng) {
+            light_of.push(light);
             let ej = ds.e * weight;
             if ds.visible {
                 e += ej;
@@ -397,20 +399,20 @@ impl<'a> SurfaceTracer<'a> {
             direct.push(if ds.dist.is_finite() {
                 let p = x + ds.wi * ds.dist;
                 // The emitter's normal (for its cos α' profile): the hit at the sampled
-                // point, found from the point's side when an occluder hides it.
+                // point, by a short ray along ω_i through it. (A ray from the record's
+                // offset origin missed it at grazing angles: the origin's ε offset moves
+                // the crossing of the emitter's plane by ε/cos α, 7 mm at the Cornell
+                // box's wall tops, past the search window; without the normal ρ = 1 and
+                // the records saw no rise of the light below the ceiling panel.)
                 let normal = if ds.delta {
                     None
                 } else {
-                    let t0 = if ds.visible {
-                        0.0
-                    } else {
-                        ds.dist * 0.999 - 1e-4
-                    };
+                    let delta = 1e-3 * ds.dist + 1e-5;
                     surfaces
-                        .closest_hit(origin, ds.wi, t0.max(0.0), ds.dist * 1.001 + 1e-4)
+                        .closest_hit(p - ds.wi * delta, ds.wi, 0.0, 2.0 * delta)
                         .map(|h| h.geometric_normal)
                 };
-                SurfaceSource::new(x, ns, p, normal, ej, self.min_r)
+                SurfaceSource::emitter(x, ns, p, normal, ej, self.min_r)
             } else {
                 SurfaceSource::Distant {
                     direction: ds.wi,
@@ -429,35 +431,67 @@ impl<'a> SurfaceTracer<'a> {
             alpha_max: s.surface_alpha_max.to_radians(),
             rotation: true,
         };
-        // Light sources (visible from the record or not) are re-estimated with a shadow
-        // ray (V tested: sharp shadows are where direct light varies fastest); path
-        // sources without.
+        // Light sources (visible from the record or not) are re-estimated with shadow rays
+        // (V tested: sharp shadows are where direct light varies fastest); path sources
+        // without. Per light, a subset of `surface_shape_shadow_rays` of its samples
+        // (spread over its stratified order: stride coprime with the count) is tested and
+        // its visible fraction (luminance-weighted) scales the light's unoccluded sum: exact
+        // where the light is wholly visible or hidden, a ratio estimate in penumbrae (which
+        // shorten the axes anyway); a shadow ray per sample cost 8–16× more than the record's
+        // paths.
+        let groups = shadow_subsets(&light_of, s.surface_shape_shadow_rays);
+        let visible_from = |o: Vec3, src: &SurfaceSource| match *src {
+            SurfaceSource::Near { position, .. } => {
+                let v = position - o;
+                let dist = v.length();
+                !surfaces.occluded(o, v / dist.max(1e-12), 0.0, dist * (1.0 - 1e-3))
+            }
+            SurfaceSource::Distant { direction, .. } => {
+                !surfaces.occluded(o, direction, 0.0, f32::INFINITY)
+            }
+            SurfaceSource::Constant { .. } => true,
+        };
         let e_at = |p: Vec3, nn: Vec3| {
             let mut sum = crate::cache::surface_record::irradiance(&srcs, p, nn);
+            // At the record itself (the rotation fits tilt only the normal) V is the
+            // record's own: no new shadow rays.
+            if p == x {
+                for (src, &seen) in direct.iter().zip(&visible_at_x) {
+                    if seen {
+                        sum += src.irradiance(p, nn);
+                    }
+                }
+                return sum;
+            }
             // Shadow rays leave p a step toward the record (inside, as seen from x): an
             // axis end on a perpendicular wall's plane would otherwise see through it.
             let o = leave_origin(p, nn, (p - x).normalize_or_zero());
-            // At the record itself (the rotation fits tilt only the normal) V is the
-            // record's own: no new shadow rays.
-            let at_record = p == x;
-            for (src, &seen) in direct.iter().zip(&visible_at_x) {
-                let visible = if at_record {
-                    seen
-                } else {
-                    match *src {
-                        SurfaceSource::Near { position, .. } => {
-                            let v = position - o;
-                            let dist = v.length();
-                            !surfaces.occluded(o, v / dist.max(1e-12), 0.0, dist * (1.0 - 1e-3))
+            for (members, subset) in &groups {
+                let irr: Vec<Vec3> = members
+                    .iter()
+                    .map(|&j| direct[j].irradiance(p, nn))
+                    .collect();
+                let all_tested = subset.len() == members.len();
+                let (mut num, mut den) = (0.0f32, 0.0f32);
+                if !all_tested {
+                    for &i in subset {
+                        let l = luminance(irr[i]);
+                        if l > 0.0 {
+                            den += l;
+                            if visible_from(o, &direct[members[i]]) {
+                                num += l;
+                            }
                         }
-                        SurfaceSource::Distant { direction, .. } => {
-                            !surfaces.occluded(o, direction, 0.0, f32::INFINITY)
-                        }
-                        SurfaceSource::Constant { .. } => true,
                     }
-                };
-                if visible {
-                    sum += src.irradiance(p, nn);
+                }
+                if all_tested || den <= 0.0 {
+                    for (i, &j) in members.iter().enumerate() {
+                        if irr[i] != Vec3::ZERO && visible_from(o, &direct[j]) {
+                            sum += irr[i];
+                        }
+                    }
+                } else {
+                    sum += irr.iter().copied().sum::<Vec3>() * (num / den);
                 }
             }
             sum
@@ -557,4 +591,40 @@ impl<'a> SurfaceTracer<'a> {
                 .extend_clamped(new, self.method == SurfaceMethod::Hmdic);
         }
     }
+}
+
+/// Groups the light samples by light (`light_of[j]` = light of sample j): per light, its
+/// sample indices and a subset of at most `k` positions in that list (`k = 0`: all),
+/// `{(i·step) mod n : i < k}` with `step ≥ n/k` coprime with n, so that the subset spans
+/// the light's stratified sample order instead of its first strata.
+pub fn shadow_subsets(light_of: &[usize], k: usize) -> Vec<(Vec<usize>, Vec<usize>)> {
+    let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
+    for (j, &l) in light_of.iter().enumerate() {
+        match groups.iter_mut().find(|g| g.0 == l) {
+            Some(g) => g.1.push(j),
+            None => groups.push((l, vec![j])),
+        }
+    }
+    let gcd = |mut a: usize, mut b: usize| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    groups
+        .into_iter()
+        .map(|(_, members)| {
+            let n = members.len();
+            let subset: Vec<usize> = if k == 0 || n <= k {
+                (0..n).collect()
+            } else {
+                let mut step = n.div_ceil(k);
+                while gcd(step, n) != 1 {
+                    step += 1;
+                }
+                (0..k).map(|i| (i * step) % n).collect()
+            };
+            (members, subset)
+        })
+        .collect()
 }
