@@ -393,3 +393,37 @@ fn the_lattice_agrees_with_per_sample_lookups() {
     );
     assert!(m.relative_rmse < 0.04, "relative RMSE {}", m.relative_rmse);
 }
+
+/// The fill skips finest-level rays whose filled neighbours all ended fully covered;
+/// the image stays within the cache's own noise of the full fill (measured at 256×192,
+/// 4 spp: 0.47 % RMSE apart, mean ratio 1.0003, fill 24 % shorter; the seed-to-seed
+/// spread of the cache is several %).
+#[test]
+fn skipping_covered_fill_rays_keeps_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("fluid_data_0040.vdb"),
+        dir.path().join("smoke.vdb"),
+    )
+    .unwrap();
+    let (full, s_full) = render(&mantaflow_scene(
+        dir.path(),
+        "cached",
+        8,
+        "[cache]\nfill_skip_covered = false",
+    ));
+    let (skip, s_skip) = render(&mantaflow_scene(dir.path(), "cached", 8, ""));
+    let (a, b) = (s_full.cache.unwrap(), s_skip.cache.unwrap());
+    eprintln!("full: {a:?}\nskip: {b:?}");
+    assert_eq!(a.fill_rays_skipped, 0);
+    assert!(b.fill_rays_skipped > 0, "no ray skipped");
+    let mask = smoke_mask(&full, 0.95);
+    let m = compare(&skip, &full, Some(&mask)).unwrap();
+    eprintln!("skip vs full fill: {m:?}");
+    assert!(
+        (m.mean_ratio - 1.0).abs() < 0.01,
+        "mean ratio {}",
+        m.mean_ratio
+    );
+    assert!(m.relative_rmse < 0.05, "relative RMSE {}", m.relative_rmse);
+}

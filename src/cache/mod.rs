@@ -186,6 +186,9 @@ pub struct CacheSettings {
     pub gradients: Gradients,
     pub integration: Integration,
     pub direct: DirectLight,
+    /// Fill pass: skip a finest-level pixel's ray when the already-filled rays around it
+    /// all ended fully covered (`integrator::cached::CachedTracer::neighbours_complete`).
+    pub fill_skip_covered: bool,
     /// Render pass: evaluate E once per corner of a voxel lattice and blend trilinearly
     /// (`cache::lattice`) instead of at every sample's every step.
     pub lattice: bool,
@@ -237,6 +240,7 @@ impl Default for CacheSettings {
             integration: Integration::Voxel,
             direct: DirectLight::Exact,
             lattice: true,
+            fill_skip_covered: true,
             record_image: false,
             surfaces: SurfaceMethod::Path,
             surface_directions: 512,

@@ -135,6 +135,8 @@ pub struct CacheStats {
     pub dropped_scene: usize,
     /// Records created in this frame's fill.
     pub new_records: usize,
+    /// Finest-level fill rays skipped because their neighbours ended fully covered.
+    pub fill_rays_skipped: usize,
     /// Temporal reuse: irradiance-lattice values carried from the previous frame.
     pub lattice_carried: usize,
     /// Temporal reuse: irradiance-lattice values computed in this frame (and still valid
@@ -236,6 +238,8 @@ pub struct CachedTracer<'a> {
     memo: Option<RecordMemo>,
     /// Temporal reuse: bounding spheres of the previous frame's dropped records.
     dropped_spheres: Vec<(Vec3, f32)>,
+    /// Fill pass: per pixel, whether its ray ended fully covered (or crossed no smoke).
+    complete: Vec<bool>,
 }
 
 impl<'a> CachedTracer<'a> {
@@ -289,6 +293,7 @@ impl<'a> CachedTracer<'a> {
             lattice: None,
             memo: None,
             dropped_spheres: Vec::new(),
+            complete: Vec::new(),
         };
         let mut prev_memo = None;
         let sequence = previous.is_some() && t.settings.temporal;
@@ -440,7 +445,21 @@ impl<'a> CachedTracer<'a> {
             indicatif::ProgressBar::hidden()
         };
         let seed = self.scene.settings.seed;
-        for level in levels {
+        self.complete = vec![false; w as usize * h as usize];
+        let last = levels.len() - 1;
+        for (n, level) in levels.into_iter().enumerate() {
+            let level = if n == last && self.settings.fill_skip_covered {
+                let before = level.len();
+                let kept: Vec<(u32, u32)> = level
+                    .into_iter()
+                    .filter(|&(i, j)| !self.neighbours_complete(i, j))
+                    .collect();
+                self.stats.fill_rays_skipped += before - kept.len();
+                bar.inc((before - kept.len()) as u64);
+                kept
+            } else {
+                level
+            };
             for chunk in level.chunks(512) {
                 self.fill_chunk(chunk, seed);
                 bar.inc(chunk.len() as u64);
@@ -449,6 +468,35 @@ impl<'a> CachedTracer<'a> {
             }
         }
         bar.finish_and_clear();
+    }
+
+    /// Whether the already-filled neighbours of a finest-level pixel `(i, j)` (the
+    /// pixels of the spacing-2 level next to it: left/right, above/below, or the four
+    /// diagonals) all ended fully covered: then its own ray, between theirs, is taken as
+    /// covered and the fill skips it (`[cache] fill_skip_covered`).
+    fn neighbours_complete(&self, i: u32, j: u32) -> bool {
+        let (w, h) = (
+            self.scene.camera.width as i64,
+            self.scene.camera.height as i64,
+        );
+        let (i, j) = (i as i64, j as i64);
+        let offsets: &[(i64, i64)] = match (i % 2, j % 2) {
+            (1, 0) => &[(-1, 0), (1, 0)],
+            (0, 1) => &[(0, -1), (0, 1)],
+            _ => &[(-1, -1), (1, -1), (-1, 1), (1, 1)],
+        };
+        let mut seen = 0;
+        for &(di, dj) in offsets {
+            let (x, y) = (i + di, j + dj);
+            if x < 0 || y < 0 || x >= w || y >= h {
+                continue;
+            }
+            if !self.complete[(y * w + x) as usize] {
+                return false;
+            }
+            seen += 1;
+        }
+        seen >= 2
     }
 
     fn fill_chunk(&mut self, chunk: &[(u32, u32)], seed: u64) {
@@ -486,11 +534,17 @@ impl<'a> CachedTracer<'a> {
                     })
             })
             .collect();
+        for &(i, j) in chunk {
+            self.complete[j as usize * cam.width as usize + i as usize] = true;
+        }
+        for r in &rays {
+            self.complete[r.pixel as usize] = false;
+        }
         // Temporal reuse: a ray of a seeded frame whose uncovered parts hold at most
         // `variability` of its `∫ T σ_s` is taken as converged (see the module doc).
         let seeded = self.stats.kept > 0;
         for it in 0..s.max_iterations {
-            let proposals: Vec<(usize, Vec<Vec3>, f32)> = rays
+            let proposals: Vec<(usize, Vec<Vec3>, f32, bool)> = rays
                 .par_iter()
                 .enumerate()
                 .filter(|(_, r)| r.active)
@@ -502,7 +556,7 @@ impl<'a> CachedTracer<'a> {
                     let covered = self.cache.covered(r.o, r.d, te, ts, s.bisections);
                     let uncovered = coverage::complement(&covered, te, ts);
                     if uncovered.is_empty() {
-                        return (k, Vec::new(), 0.0);
+                        return (k, Vec::new(), 0.0, true);
                     }
                     // Importance: T σ_s over profile points in uncovered parts. Computed
                     // before the estimate: a ray with no scattering left uncovered is done
@@ -521,12 +575,12 @@ impl<'a> CachedTracer<'a> {
                         .collect();
                     let total: f32 = weights.iter().sum();
                     if total <= 0.0 {
-                        return (k, Vec::new(), 0.0);
+                        return (k, Vec::new(), 0.0, true);
                     }
                     if seeded && r.prev.is_none() {
                         let all: f32 = r.pts.iter().map(|p| luminance(p.tr * p.sigma_s)).sum();
                         if total <= s.variability * all {
-                            return (k, Vec::new(), 0.0);
+                            return (k, Vec::new(), 0.0, false);
                         }
                     }
                     let est = luminance(self.estimate(&r.pts));
@@ -534,7 +588,7 @@ impl<'a> CachedTracer<'a> {
                         .prev
                         .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
                     if converged {
-                        return (k, Vec::new(), est);
+                        return (k, Vec::new(), est, false);
                     }
                     let mut rng = Rng::for_sample(seed ^ 0x000F_111C_AC4E, r.pixel, it as u64);
                     let mut out = Vec::with_capacity(s.records_per_step);
@@ -552,13 +606,16 @@ impl<'a> CachedTracer<'a> {
                         let t = p.t + (rng.uniform() - 0.5) * p.dt;
                         out.push(r.o + r.d * t);
                     }
-                    (k, out, est)
+                    (k, out, est, false)
                 })
                 .collect();
             let mut positions = Vec::new();
-            for (k, props, est) in &proposals {
+            for (k, props, est, full) in &proposals {
                 if props.is_empty() {
                     rays[*k].active = false;
+                    if *full {
+                        self.complete[rays[*k].pixel as usize] = true;
+                    }
                 } else {
                     // The estimate with the records before this iteration's (the
                     // cache has not changed since the proposals were made).
