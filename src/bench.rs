@@ -443,11 +443,11 @@ impl Default for RenderBench {
     }
 }
 
-/// `fumee bench render`: see the module documentation.
-pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
-    let path = opts
-        .scene
-        .clone()
+/// The benchmark's scene: `scene` if given, else the bundled Mantaflow frame; an error
+/// when the file is missing.
+fn scene_or_bundled_frame(scene: Option<&Path>) -> Result<PathBuf, BenchError> {
+    let path = scene
+        .map(Path::to_path_buf)
         .unwrap_or_else(|| locate("volumes/fluid_data_0040.vdb"));
     if !path.is_file() {
         return Err(BenchError::Input(format!(
@@ -455,6 +455,12 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
             path.display()
         )));
     }
+    Ok(path)
+}
+
+/// `fumee bench render`: see the module documentation.
+pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
+    let path = scene_or_bundled_frame(opts.scene.as_deref())?;
     if opts.reference_spp < 4 * opts.max_spp {
         return Err(BenchError::Input(format!(
             "--reference-spp ({}) must be at least 4 × --max-spp ({})",
@@ -709,16 +715,7 @@ pub struct CacheBench {
 /// `c/√spp` (fitted on 4, 16, 64 spp), so its time to reach an error e is
 /// `(c/e)² · seconds per spp`; the speed-up is that time over the cached render's.
 pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
-    let path = opts
-        .scene
-        .clone()
-        .unwrap_or_else(|| locate("volumes/fluid_data_0040.vdb"));
-    if !path.is_file() {
-        return Err(BenchError::Input(format!(
-            "{}: no such file",
-            path.display()
-        )));
-    }
+    let path = scene_or_bundled_frame(opts.scene.as_deref())?;
     let mut scene = Scene::load(&path)?;
     scene.camera = scene
         .camera

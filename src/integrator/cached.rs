@@ -720,6 +720,8 @@ impl<'a> CachedTracer<'a> {
                 cap = cap.min(0.5 * (*position - x).length());
             }
         }
+        // A light within two maximal radii is what shortened the cap.
+        let near_light = cap < s.max_radius_voxels * self.step;
         let mut initial = [cap; zone::AXES];
         for (k, len) in initial.iter_mut().enumerate() {
             if let Some(h) = scene
@@ -736,15 +738,11 @@ impl<'a> CachedTracer<'a> {
         }
         let e_at = |p: Vec3| {
             let mut r = Rng::new(index);
-            direct(p, &mut r) + crate::cache::sources::irradiance(&srcs, x, p)
+            direct(p, &mut r) + sources::irradiance(&srcs, x, p)
         };
         let analytic = |k: usize| sources::gradient_along(&srcs, x, zone::AXIS_DIRECTIONS[k]);
         // Near a point or spot light E really curves (1/d² of the light's first
         // scatterings): there the second-order fit is kept (tests: light inside the smoke).
-        let near_light = scene.lights.lights.iter().any(|l| {
-            matches!(l, Light::Point { position, .. } | Light::Spot { position, .. }
-                if (*position - x).length() < 2.0 * s.max_radius_voxels * self.step)
-        });
         let gradient: Option<&dyn Fn(usize) -> Vec3> = match s.gradients {
             Gradients::Analytic if !near_light => Some(&analytic),
             _ => None,

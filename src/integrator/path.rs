@@ -385,16 +385,7 @@ impl<'a> PathTracer<'a> {
                     if albedo == Vec3::ZERO || (n_here == 0 && !prior_continues) {
                         break;
                     }
-                    let flip = if h.geometric_normal.dot(d) > 0.0 {
-                        -1.0
-                    } else {
-                        1.0
-                    };
-                    let ng = h.geometric_normal * flip;
-                    let mut ns = h.shading_normal * flip;
-                    if ns.dot(ng) <= 0.0 {
-                        ns = ng;
-                    }
+                    let (ng, ns) = h.facing_normals(d);
                     let x = h.position;
                     if n_here == 0 {
                         first.vertex = Some(x);

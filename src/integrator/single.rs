@@ -305,16 +305,7 @@ impl<'a> SingleTracer<'a> {
         }
         let albedo = scene.surfaces.albedo_at(&hit);
         if albedo != Vec3::ZERO {
-            let flip = if hit.geometric_normal.dot(d) > 0.0 {
-                -1.0
-            } else {
-                1.0
-            };
-            let ng = hit.geometric_normal * flip;
-            let mut ns = hit.shading_normal * flip;
-            if ns.dot(ng) <= 0.0 {
-                ns = ng;
-            }
+            let (ng, ns) = hit.facing_normals(d);
             let x = hit.position;
             let origin = x + ng * surface_epsilon(x);
             let f = albedo / PI;

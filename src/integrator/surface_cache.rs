@@ -63,16 +63,7 @@ pub struct SurfaceStats {
 /// Shading frame of a hit seen along `d`: position, geometric and shading normals facing
 /// the ray, and the offset origin for rays leaving the surface, [`leave_origin`].
 pub fn frame(h: &Hit, d: Vec3) -> (Vec3, Vec3, Vec3, Vec3) {
-    let flip = if h.geometric_normal.dot(d) > 0.0 {
-        -1.0
-    } else {
-        1.0
-    };
-    let ng = h.geometric_normal * flip;
-    let mut ns = h.shading_normal * flip;
-    if ns.dot(ng) <= 0.0 {
-        ns = ng;
-    }
+    let (ng, ns) = h.facing_normals(d);
     let x = h.position;
     (x, ng, ns, leave_origin(x, ng, d))
 }

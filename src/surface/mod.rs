@@ -255,6 +255,22 @@ pub struct Hit {
     pub front_face: bool,
 }
 
+impl Hit {
+    /// `(n_g, n_s)`: the geometric and shading normals turned to the side the ray along
+    /// `d` arrived from; a shading normal on the other side of the surface is replaced
+    /// by the geometric one.
+    pub fn facing_normals(&self, d: Vec3) -> (Vec3, Vec3) {
+        let flip = if self.geometric_normal.dot(d) > 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
+        let ng = self.geometric_normal * flip;
+        let ns = self.shading_normal * flip;
+        (ng, if ns.dot(ng) <= 0.0 { ng } else { ns })
+    }
+}
+
 /// Triangles, materials, textures, a BVH and the emitter table.
 pub struct Surfaces {
     triangles: Vec<Triangle>,
