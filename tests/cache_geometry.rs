@@ -1,9 +1,11 @@
 //! The volume cache's geometry, each against brute force.
 
-use fumee::cache::coverage::{complement, dichotomic_interval, sphere_span, trapezoid, union};
+use fumee::cache::coverage::{
+    complement, contains, dichotomic_interval, insert, sphere_span, trapezoid, union,
+};
 use fumee::cache::sources::{eval_fit, fit};
 use fumee::cache::tree::SphereTree;
-use fumee::cache::zone::{AXES, AXIS_DIRECTIONS, all_triangles, weight};
+use fumee::cache::zone::{AXES, AXIS_DIRECTIONS, BorderPlanes, all_triangles, border, weight};
 use fumee::cache::{VolumeCache, VolumeRecord, ZoneShape};
 use fumee::sampling::{Rng, uniform_sphere};
 use glam::Vec3;
@@ -195,15 +197,12 @@ fn tree_queries_find_exactly_what_a_linear_scan_finds() {
         let d = uniform_sphere(rng.uniform(), rng.uniform());
         let brute: Vec<u32> = (0..recs.len() as u32)
             .filter(|&i| {
-                sphere_span(
-                    o,
-                    d,
-                    recs[i as usize].position,
-                    recs[i as usize].max_length,
-                    0.0,
-                    5.0,
-                )
-                .is_some()
+                let r = &recs[i as usize];
+                let (lo, hi) = r.bounding_box();
+                let (p, q) = ((lo - o) / d, (hi - o) / d);
+                let (a, b) = (p.min(q).max_element(), p.max(q).min_element());
+                sphere_span(o, d, r.position, r.max_length, 0.0, 5.0)
+                    .is_some_and(|(s0, s1)| a.max(s0) < b.min(s1))
             })
             .collect();
         assert_eq!(cache.crossing(o, d, 0.0, 5.0), brute);
@@ -378,4 +377,179 @@ fn analytic_source_gradients_match_finite_differences() {
             field(p)
         );
     }
+}
+
+fn random_record(rng: &mut Rng, scale: f32) -> VolumeRecord {
+    let mut l = random_lengths(rng);
+    // Some zones with one long axis, as records next to empty space get.
+    if rng.uniform() < 0.5 {
+        l[(rng.uniform() * AXES as f32) as usize % AXES] *= 4.0;
+    }
+    for v in l.iter_mut() {
+        *v *= scale;
+    }
+    VolumeRecord {
+        position: Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 10.0,
+        irradiance: Vec3::ONE,
+        lengths: l,
+        max_length: l.iter().copied().fold(0.0, f32::max),
+        g1: [Vec3::ZERO; AXES],
+        g2: [Vec3::ZERO; AXES],
+    }
+}
+
+#[test]
+fn the_zone_box_holds_the_zone_and_touches_its_axis_ends() {
+    let mut rng = Rng::new(11);
+    for _ in 0..200 {
+        let r = random_record(&mut rng, 1.0);
+        let (lo, hi) = r.bounding_box();
+        // Every inside point (rejection sampling in the longest axis' ball) is in the box.
+        let mut inside = 0;
+        for _ in 0..2000 {
+            let p = r.position
+                + uniform_sphere(rng.uniform(), rng.uniform()) * r.max_length * rng.uniform();
+            if r.contains(p) {
+                inside += 1;
+                assert!(
+                    p.cmpge(lo).all() && p.cmple(hi).all(),
+                    "{p} outside {lo}..{hi}"
+                );
+            }
+        }
+        assert!(inside > 0);
+        // Tight: each face of the box is reached by an axis end (or the centre), and
+        // points just inside the axis ends are inside the zone.
+        let ends: Vec<Vec3> = (0..AXES)
+            .map(|k| r.position + AXIS_DIRECTIONS[k] * r.lengths[k])
+            .chain(std::iter::once(r.position))
+            .collect();
+        for c in 0..3 {
+            let max = ends.iter().map(|e| e[c]).fold(f32::MIN, f32::max);
+            let min = ends.iter().map(|e| e[c]).fold(f32::MAX, f32::min);
+            assert!((max - hi[c]).abs() < 1e-5 && (min - lo[c]).abs() < 1e-5);
+        }
+        for (k, (dir, l)) in AXIS_DIRECTIONS.iter().zip(&r.lengths).enumerate() {
+            let p = r.position + *dir * (0.999 * l);
+            assert!(r.contains(p), "axis {k} end inside");
+        }
+    }
+}
+
+#[test]
+fn chords_hold_every_inside_point_of_the_ray() {
+    let mut rng = Rng::new(12);
+    let recs: Vec<VolumeRecord> = (0..300).map(|_| random_record(&mut rng, 0.5)).collect();
+    let mut cache = VolumeCache::default();
+    cache.extend(recs.clone());
+    let mut tested = 0;
+    for _ in 0..300 {
+        let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
+        let d = uniform_sphere(rng.uniform(), rng.uniform());
+        for (i, r) in recs.iter().enumerate() {
+            let chord = cache.chord(i, o, d, 0.0, 12.0);
+            for n in 0..400 {
+                let t = 12.0 * (n as f32 + 0.5) / 400.0;
+                if r.contains(o + d * t) {
+                    let (a, b) = chord.expect("a ray through the zone has a chord");
+                    assert!(t >= a - 1e-4 && t <= b + 1e-4, "{t} outside chord {a}..{b}");
+                    tested += 1;
+                }
+            }
+        }
+    }
+    assert!(tested > 1000, "{tested}");
+}
+
+#[test]
+fn incremental_coverage_is_the_union_of_every_records_interval() {
+    let mut rng = Rng::new(13);
+    let recs: Vec<VolumeRecord> = (0..600).map(|_| random_record(&mut rng, 0.6)).collect();
+    let mut all = VolumeCache::default();
+    all.extend(recs.clone());
+    let mut first = VolumeCache::default();
+    first.extend(recs[..250].iter().cloned());
+    let mut nonempty = 0;
+    for _ in 0..400 {
+        let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
+        let d = uniform_sphere(rng.uniform(), rng.uniform());
+        let (t0, t1) = (0.0, 8.0);
+        // Brute force: the dichotomic interval on every record's chord, joined.
+        let brute = union(
+            (0..recs.len())
+                .filter_map(|i| {
+                    let (a, b) = all.chord(i, o, d, t0, t1)?;
+                    dichotomic_interval(a, b, 5, |t| all.zone_contains(i, o + d * t))
+                })
+                .collect(),
+        );
+        assert_eq!(all.covered(o, d, t0, t1, 5), brute, "all at once");
+        // The first 250 records, then the rest added on top of their coverage.
+        let known = first.covered(o, d, t0, t1, 5);
+        assert_eq!(
+            all.covered_from(o, d, t0, t1, 5, 250, known),
+            brute,
+            "incremental"
+        );
+        nonempty += usize::from(!brute.is_empty());
+    }
+    assert!(nonempty > 100, "{nonempty}");
+}
+
+#[test]
+fn inserting_intervals_one_by_one_gives_their_union() {
+    let mut rng = Rng::new(14);
+    for _ in 0..500 {
+        let n = 1 + (rng.uniform() * 12.0) as usize;
+        let v: Vec<(f32, f32)> = (0..n)
+            .map(|_| {
+                let a = (rng.uniform() * 20.0).floor() * 0.5;
+                (a, a + (rng.uniform() * 6.0).floor() * 0.5)
+            })
+            .collect();
+        let mut u = Vec::new();
+        for &iv in &v {
+            insert(&mut u, iv);
+        }
+        let expect = union(v.clone());
+        assert_eq!(u, expect);
+        for _ in 0..20 {
+            let a = rng.uniform() * 12.0;
+            let b = a + rng.uniform() * 3.0;
+            let brute = expect.iter().any(|&(x, y)| x <= a && b <= y);
+            assert_eq!(contains(&u, a, b), brute, "[{a}, {b}] in {u:?}");
+        }
+    }
+}
+
+#[test]
+fn the_border_plane_test_agrees_with_the_border_distance() {
+    let mut rng = Rng::new(15);
+    let (mut inside, mut tested) = (0, 0);
+    for _ in 0..300 {
+        let r = random_record(&mut rng, 1.0);
+        let planes = BorderPlanes::new(&r.lengths);
+        for _ in 0..1000 {
+            let rp =
+                uniform_sphere(rng.uniform(), rng.uniform()) * r.max_length * 1.1 * rng.uniform();
+            // Points within 1e-4 of the border may go either way by rounding.
+            let b = border(&r.lengths, rp.normalize());
+            if (rp.length() - b.distance).abs() < 1e-4 * b.distance {
+                continue;
+            }
+            let slow = weight(&r.lengths, r.max_length, rp).is_some();
+            assert_eq!(
+                planes.contains(r.max_length, rp),
+                slow,
+                "{rp} (border {})",
+                b.distance
+            );
+            inside += usize::from(slow);
+            tested += 1;
+        }
+    }
+    assert!(
+        inside > tested / 10 && inside < tested * 9 / 10,
+        "{inside} of {tested}"
+    );
 }

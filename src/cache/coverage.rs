@@ -76,6 +76,30 @@ pub fn union(mut v: Vec<(f32, f32)>) -> Vec<(f32, f32)> {
     out
 }
 
+/// Adds `iv` to the sorted disjoint union `u`, merging the intervals it overlaps or
+/// touches (the same union [`union`] returns for all intervals at once).
+pub fn insert(u: &mut Vec<(f32, f32)>, iv: (f32, f32)) {
+    let (mut a, mut b) = iv;
+    if b <= a {
+        return;
+    }
+    // First interval that ends at or after a: everything before stays.
+    let start = u.partition_point(|&(_, e)| e < a);
+    let mut end = start;
+    while end < u.len() && u[end].0 <= b {
+        a = a.min(u[end].0);
+        b = b.max(u[end].1);
+        end += 1;
+    }
+    u.splice(start..end, std::iter::once((a, b)));
+}
+
+/// Whether `[a, b]` lies inside one interval of the sorted disjoint union `u`.
+pub fn contains(u: &[(f32, f32)], a: f32, b: f32) -> bool {
+    let k = u.partition_point(|&(_, e)| e < b);
+    k < u.len() && u[k].0 <= a && b <= u[k].1
+}
+
 /// The parts of [t0, t1] not covered by the sorted disjoint `covered`.
 pub fn complement(covered: &[(f32, f32)], t0: f32, t1: f32) -> Vec<(f32, f32)> {
     let mut out = Vec::new();

@@ -23,16 +23,51 @@ use tree::SphereTree;
 #[derive(Clone, Debug, Default)]
 pub struct VolumeCache {
     pub records: Vec<VolumeRecord>,
+    /// Each record's zone bounding box ([`VolumeRecord::bounding_box`]).
+    boxes: Vec<(Vec3, Vec3)>,
+    /// Each record's border planes (the fast inside test of the coverage search).
+    planes: Vec<zone::BorderPlanes>,
     tree: SphereTree,
 }
 
 impl VolumeCache {
-    /// Adds records and rebuilds the tree.
+    /// Adds records and rebuilds the tree (over the zones' bounding boxes).
     pub fn extend(&mut self, new: impl IntoIterator<Item = VolumeRecord>) {
+        // Per-record bounds of the records already there are kept (records are only
+        // appended); recomputed whole if `records` was changed directly.
+        if self.boxes.len() != self.records.len() || self.planes.len() != self.records.len() {
+            self.boxes.clear();
+            self.planes.clear();
+        }
         self.records.extend(new);
+        let known = self.boxes.len();
+        for r in &self.records[known..] {
+            self.boxes.push(r.bounding_box());
+            self.planes.push(zone::BorderPlanes::new(&r.lengths));
+        }
         let c: Vec<Vec3> = self.records.iter().map(|r| r.position).collect();
-        let r: Vec<f32> = self.records.iter().map(|r| r.max_length).collect();
-        self.tree = SphereTree::build(&c, &r);
+        self.tree = SphereTree::build_boxes(&c, &self.boxes);
+    }
+
+    /// Whether `p` is inside record `i`'s zone (the border-plane test, same verdict as
+    /// [`VolumeRecord::contains`] up to rounding at the border).
+    #[inline]
+    pub fn zone_contains(&self, i: usize, p: Vec3) -> bool {
+        let r = &self.records[i];
+        self.planes[i].contains(r.max_length, p - r.position)
+    }
+
+    /// The part of `[t0, t1]` of the ray `o + t d` inside record `i`'s bounding sphere
+    /// and zone bounding box: the chord the dichotomic search bisects.
+    pub fn chord(&self, i: usize, o: Vec3, d: Vec3, t0: f32, t1: f32) -> Option<(f32, f32)> {
+        let r = &self.records[i];
+        let (a, b) = coverage::sphere_span(o, d, r.position, r.max_length, t0, t1)?;
+        let (lo, hi) = self.boxes[i];
+        let inv = Vec3::ONE / d;
+        let (p, q) = ((lo - o) * inv, (hi - o) * inv);
+        let a = p.min(q).max_element().max(a);
+        let b = p.max(q).min_element().min(b);
+        (a < b).then_some((a, b))
     }
 
     /// Interpolated E_4π at `p`: `Σ w_R E_R(p) / Σ w_R` over records whose zone
@@ -41,6 +76,9 @@ impl VolumeCache {
         let mut sw = 0.0f32;
         let mut se = Vec3::ZERO;
         self.tree.point(p, |i| {
+            if !self.zone_contains(i as usize, p) {
+                return;
+            }
             if let Some((w, e)) = self.records[i as usize].lookup(p) {
                 let w = w.min(1e6);
                 sw += w;
@@ -54,7 +92,7 @@ impl VolumeCache {
     pub fn covering(&self, p: Vec3) -> Vec<u32> {
         let mut v = Vec::new();
         self.tree.point(p, |i| {
-            if self.records[i as usize].contains(p) {
+            if self.zone_contains(i as usize, p) {
                 v.push(i)
             }
         });
@@ -63,27 +101,60 @@ impl VolumeCache {
     }
 
     /// Sorted disjoint intervals of `[t0, t1]` (ray `o + t d`, unit d) covered by zones:
-    /// for each record whose bounding sphere the ray crosses, the dichotomic zone interval.
+    /// for each record whose bounds the ray crosses, the dichotomic zone interval on the
+    /// chord through its bounding sphere and box.
     pub fn covered(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, bisections: u32) -> Vec<(f32, f32)> {
-        let mut spans = Vec::new();
-        self.tree.segment(o, d, t0, t1, |i| {
-            let r = &self.records[i as usize];
-            if let Some((a, b)) = coverage::sphere_span(o, d, r.position, r.max_length, t0, t1)
-                && let Some(iv) =
-                    coverage::dichotomic_interval(a, b, bisections, |t| r.contains(o + d * t))
-            {
-                spans.push(iv);
-            }
-        });
-        coverage::union(spans)
+        self.covered_from(o, d, t0, t1, bisections, 0, Vec::new())
     }
 
-    /// Records whose bounding sphere the segment crosses (via the tree), sorted.
+    /// [`covered`](Self::covered) by the records from index `first` on, joined to
+    /// `known` (the coverage by the earlier records): the fill adds records between
+    /// its iterations and only tests the new ones. A record whose sphere chord already
+    /// lies inside the union is skipped without its dichotomic search: its zone
+    /// interval is part of the chord, so it cannot change the union (the result is
+    /// the same union, cheaper where zones overlap). Candidates are searched longest
+    /// chord first, which lets the most later ones be skipped.
+    #[allow(clippy::too_many_arguments)]
+    pub fn covered_from(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t0: f32,
+        t1: f32,
+        bisections: u32,
+        first: usize,
+        known: Vec<(f32, f32)>,
+    ) -> Vec<(f32, f32)> {
+        let mut chords: Vec<(u32, f32, f32)> = Vec::new();
+        self.tree.segment(o, d, t0, t1, |i| {
+            if (i as usize) < first {
+                return;
+            }
+            if let Some((a, b)) = self.chord(i as usize, o, d, t0, t1) {
+                chords.push((i, a, b));
+            }
+        });
+        chords.sort_unstable_by(|x, y| (y.2 - y.1).total_cmp(&(x.2 - x.1)).then(x.0.cmp(&y.0)));
+        let mut u = known;
+        for (i, a, b) in chords {
+            if coverage::contains(&u, a, b) {
+                continue;
+            }
+            let i = i as usize;
+            if let Some(iv) = coverage::dichotomic_interval(a, b, bisections, |t| {
+                self.zone_contains(i, o + d * t)
+            }) {
+                coverage::insert(&mut u, iv);
+            }
+        }
+        u
+    }
+
+    /// Records whose bounding sphere and zone box the segment crosses (via the tree), sorted.
     pub fn crossing(&self, o: Vec3, d: Vec3, t0: f32, t1: f32) -> Vec<u32> {
         let mut v = Vec::new();
         self.tree.segment(o, d, t0, t1, |i| {
-            let r = &self.records[i as usize];
-            if coverage::sphere_span(o, d, r.position, r.max_length, t0, t1).is_some() {
+            if self.chord(i as usize, o, d, t0, t1).is_some() {
                 v.push(i)
             }
         });

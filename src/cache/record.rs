@@ -150,6 +150,20 @@ impl VolumeRecord {
         Some((w, e))
     }
 
+    /// The zone's axis-aligned bounding box. Inside each sub-triangle's cone the border
+    /// is the flat triangle through three axis ends `S_k = R + a_k d_k`, so the zone is
+    /// the union of the tetrahedra (R, S_i, S_j, S_k) and lies in the box of R and the
+    /// 18 ends: `[R + min(0, min_k a_k d_k), R + max(0, max_k a_k d_k)]` per coordinate
+    /// (much tighter than the sphere of the longest axis when one axis is long).
+    pub fn bounding_box(&self) -> (Vec3, Vec3) {
+        let (mut lo, mut hi) = (Vec3::ZERO, Vec3::ZERO);
+        for (dir, &l) in zone::AXIS_DIRECTIONS.iter().zip(&self.lengths) {
+            lo = lo.min(*dir * l);
+            hi = hi.max(*dir * l);
+        }
+        (self.position + lo, self.position + hi)
+    }
+
     /// Whether `p` is inside the zone.
     #[inline]
     pub fn contains(&self, p: Vec3) -> bool {

@@ -1,4 +1,5 @@
-//! A binary tree over records' bounding spheres (centre, radius = longest axis).
+//! A binary tree over records' bounding boxes: a sphere's box (centre ± radius =
+//! longest axis) or a tighter box of the zone itself ([`SphereTree::build_boxes`]).
 //!
 //! Nodes split, once over capacity, on the x, y or z coordinate (at the node box's
 //! centre) that gives the most balanced halves, as the thesis describes; a split that
@@ -28,18 +29,18 @@ pub struct SphereTree {
     root: Option<Node>,
 }
 
-fn bounds(items: &[u32], c: &[Vec3], r: &[f32]) -> (Vec3, Vec3) {
+fn bounds(items: &[u32], boxes: &[(Vec3, Vec3)]) -> (Vec3, Vec3) {
     let mut lo = Vec3::splat(f32::INFINITY);
     let mut hi = Vec3::splat(f32::NEG_INFINITY);
     for &i in items {
-        lo = lo.min(c[i as usize] - Vec3::splat(r[i as usize]));
-        hi = hi.max(c[i as usize] + Vec3::splat(r[i as usize]));
+        lo = lo.min(boxes[i as usize].0);
+        hi = hi.max(boxes[i as usize].1);
     }
     (lo, hi)
 }
 
-fn build(mut items: Vec<u32>, c: &[Vec3], r: &[f32]) -> Node {
-    let (lo, hi) = bounds(&items, c, r);
+fn build(mut items: Vec<u32>, c: &[Vec3], boxes: &[(Vec3, Vec3)]) -> Node {
+    let (lo, hi) = bounds(&items, boxes);
     if items.len() <= LEAF {
         return Node::Leaf { lo, hi, items };
     }
@@ -75,7 +76,10 @@ fn build(mut items: Vec<u32>, c: &[Vec3], r: &[f32]) -> Node {
     Node::Inner {
         lo,
         hi,
-        children: [Box::new(build(left, c, r)), Box::new(build(right, c, r))],
+        children: [
+            Box::new(build(left, c, boxes)),
+            Box::new(build(right, c, boxes)),
+        ],
     }
 }
 
@@ -92,16 +96,28 @@ fn segment_hits_box(o: Vec3, inv_d: Vec3, t0: f32, t1: f32, lo: Vec3, hi: Vec3) 
 impl SphereTree {
     /// Builds the tree over spheres (centres `c`, radii `r`).
     pub fn build(c: &[Vec3], r: &[f32]) -> Self {
+        let boxes: Vec<(Vec3, Vec3)> = c
+            .iter()
+            .zip(r)
+            .map(|(&c, &r)| (c - Vec3::splat(r), c + Vec3::splat(r)))
+            .collect();
+        Self::build_boxes(c, &boxes)
+    }
+
+    /// Builds the tree over items with centres `c` (which the splits sort) and
+    /// bounding boxes `boxes` (which the queries test).
+    pub fn build_boxes(c: &[Vec3], boxes: &[(Vec3, Vec3)]) -> Self {
+        debug_assert_eq!(c.len(), boxes.len());
         if c.is_empty() {
             return Self { root: None };
         }
         Self {
-            root: Some(build((0..c.len() as u32).collect(), c, r)),
+            root: Some(build((0..c.len() as u32).collect(), c, boxes)),
         }
     }
 
-    /// Calls `f(i)` for every sphere whose box the segment crosses (candidates; the
-    /// caller tests the sphere itself).
+    /// Calls `f(i)` for every item whose box the segment crosses (candidates; the
+    /// caller tests the item itself).
     pub fn segment(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, mut f: impl FnMut(u32)) {
         let Some(root) = &self.root else { return };
         let inv = Vec3::new(1.0 / d.x, 1.0 / d.y, 1.0 / d.z);
@@ -123,7 +139,7 @@ impl SphereTree {
         }
     }
 
-    /// Calls `f(i)` for every sphere whose box contains `p` (candidates).
+    /// Calls `f(i)` for every item whose box contains `p` (candidates).
     pub fn point(&self, p: Vec3, mut f: impl FnMut(u32)) {
         let Some(root) = &self.root else { return };
         let mut stack = vec![root];

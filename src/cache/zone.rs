@@ -11,7 +11,7 @@
 //! and the border distance |RP'|. P is inside iff |RP| < |RP'|; the weight is
 //! `w = |RP'|/|RP| − 1`.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// Number of axes of a volume record's zone.
 pub const AXES: usize = 18;
@@ -193,4 +193,61 @@ pub fn weight(lengths: &[f32; AXES], max_length: f32, rp: Vec3) -> Option<(f32, 
         return None;
     }
     Some((b.distance / r - 1.0, b))
+}
+
+/// Index (0..32) of the sub-triangle whose cone holds the direction of `v` (need not be
+/// unit): octant bits (x < 0, y < 0, z < 0) times 4, plus the sub-triangle of
+/// [`octant_triangles`] chosen by the same comparisons as [`border`].
+#[inline]
+fn cone_index(v: Vec3) -> usize {
+    let octant = usize::from(v.x < 0.0) | usize::from(v.y < 0.0) << 1 | usize::from(v.z < 0.0) << 2;
+    let a = v.abs();
+    let sub = if a.x >= a.y + a.z {
+        0
+    } else if a.y >= a.x + a.z {
+        1
+    } else if a.z >= a.x + a.y {
+        2
+    } else {
+        3
+    };
+    octant * 4 + sub
+}
+
+/// A zone's 32 border planes, for a fast inside test: in the cone of sub-triangle
+/// (S_1, S_2, S_3) the border is the plane `n·x = c` through the three axis ends
+/// (relative to R, oriented so that c > 0), and the ray R→P crosses it at
+/// `|RP'| = |RP| c/(n·RP)`. So P is inside iff `n·RP < c` (and `|RP|` is below the
+/// longest axis, the quick reject): one dot product, no square root — the same
+/// verdict as [`weight`] up to rounding at the border.
+#[derive(Clone, Debug)]
+pub struct BorderPlanes([Vec4; 32]);
+
+impl BorderPlanes {
+    pub fn new(lengths: &[f32; AXES]) -> Self {
+        let mut planes = [Vec4::ZERO; 32];
+        for (octant, chunk) in planes.chunks_exact_mut(4).enumerate() {
+            let s = |b: usize| if octant >> b & 1 == 0 { 1.0 } else { -1.0 };
+            for (plane, tri) in chunk.iter_mut().zip(octant_triangles(s(0), s(1), s(2))) {
+                let p = tri.map(|k| AXIS_DIRECTIONS[k] * lengths[k]);
+                let mut n = (p[1] - p[0]).cross(p[2] - p[0]);
+                let mut c = n.dot(p[0]);
+                if c < 0.0 {
+                    (n, c) = (-n, -c);
+                }
+                *plane = n.extend(c);
+            }
+        }
+        Self(planes)
+    }
+
+    /// Whether the offset `rp = P − R` is inside the zone (`max_length`: longest axis).
+    #[inline]
+    pub fn contains(&self, max_length: f32, rp: Vec3) -> bool {
+        if rp.length_squared() >= max_length * max_length {
+            return false;
+        }
+        let p = self.0[cone_index(rp)];
+        p.truncate().dot(rp) < p.w
+    }
 }

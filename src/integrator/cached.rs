@@ -509,6 +509,9 @@ impl<'a> CachedTracer<'a> {
             pts: Vec<ProfilePoint>,
             prev: Option<f32>,
             active: bool,
+            /// Coverage by the first `seen` records (records are only added).
+            covered: Vec<(f32, f32)>,
+            seen: usize,
         }
         let mut rays: Vec<RayState> = chunk
             .par_iter()
@@ -531,6 +534,8 @@ impl<'a> CachedTracer<'a> {
                         pts,
                         prev: None,
                         active: true,
+                        covered: Vec::new(),
+                        seen: 0,
                     })
             })
             .collect();
@@ -544,7 +549,9 @@ impl<'a> CachedTracer<'a> {
         // `variability` of its `∫ T σ_s` is taken as converged (see the module doc).
         let seeded = self.stats.kept > 0;
         for it in 0..s.max_iterations {
-            let proposals: Vec<(usize, Vec<Vec3>, f32, bool)> = rays
+            let n_records = self.cache.records.len();
+            type Proposal = (usize, Vec<Vec3>, f32, bool, Vec<(f32, f32)>);
+            let proposals: Vec<Proposal> = rays
                 .par_iter()
                 .enumerate()
                 .filter(|(_, r)| r.active)
@@ -553,10 +560,18 @@ impl<'a> CachedTracer<'a> {
                         r.pts[0].t - 0.5 * r.pts[0].dt,
                         r.pts.last().map_or(0.0, |p| p.t + 0.5 * p.dt),
                     );
-                    let covered = self.cache.covered(r.o, r.d, te, ts, s.bisections);
+                    let covered = self.cache.covered_from(
+                        r.o,
+                        r.d,
+                        te,
+                        ts,
+                        s.bisections,
+                        r.seen,
+                        r.covered.clone(),
+                    );
                     let uncovered = coverage::complement(&covered, te, ts);
                     if uncovered.is_empty() {
-                        return (k, Vec::new(), 0.0, true);
+                        return (k, Vec::new(), 0.0, true, covered);
                     }
                     // Importance: T σ_s over profile points in uncovered parts. Computed
                     // before the estimate: a ray with no scattering left uncovered is done
@@ -575,12 +590,12 @@ impl<'a> CachedTracer<'a> {
                         .collect();
                     let total: f32 = weights.iter().sum();
                     if total <= 0.0 {
-                        return (k, Vec::new(), 0.0, true);
+                        return (k, Vec::new(), 0.0, true, covered);
                     }
                     if seeded && r.prev.is_none() {
                         let all: f32 = r.pts.iter().map(|p| luminance(p.tr * p.sigma_s)).sum();
                         if total <= s.variability * all {
-                            return (k, Vec::new(), 0.0, false);
+                            return (k, Vec::new(), 0.0, false, covered);
                         }
                     }
                     let est = luminance(self.estimate(&r.pts));
@@ -588,7 +603,7 @@ impl<'a> CachedTracer<'a> {
                         .prev
                         .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
                     if converged {
-                        return (k, Vec::new(), est, false);
+                        return (k, Vec::new(), est, false, covered);
                     }
                     let mut rng = Rng::for_sample(seed ^ 0x000F_111C_AC4E, r.pixel, it as u64);
                     let mut out = Vec::with_capacity(s.records_per_step);
@@ -606,21 +621,23 @@ impl<'a> CachedTracer<'a> {
                         let t = p.t + (rng.uniform() - 0.5) * p.dt;
                         out.push(r.o + r.d * t);
                     }
-                    (k, out, est, false)
+                    (k, out, est, false, covered)
                 })
                 .collect();
             let mut positions = Vec::new();
-            for (k, props, est, full) in &proposals {
+            for (k, props, est, full, covered) in proposals {
+                rays[k].covered = covered;
+                rays[k].seen = n_records;
                 if props.is_empty() {
-                    rays[*k].active = false;
-                    if *full {
-                        self.complete[rays[*k].pixel as usize] = true;
+                    rays[k].active = false;
+                    if full {
+                        self.complete[rays[k].pixel as usize] = true;
                     }
                 } else {
                     // The estimate with the records before this iteration's (the
                     // cache has not changed since the proposals were made).
-                    rays[*k].prev = Some(*est);
-                    positions.extend_from_slice(props);
+                    rays[k].prev = Some(est);
+                    positions.extend_from_slice(&props);
                 }
             }
             if positions.is_empty() {
