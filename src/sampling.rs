@@ -59,6 +59,82 @@ impl Rng {
     }
 }
 
+/// Kensler's hashed permutation of `0..l` (Correlated Multi-Jittered Sampling, 2013):
+/// `i ↦ π_p(i)`, a different permutation for each pattern `p`, by cycle-walking a
+/// reversible hash over the next power of two.
+fn permute(mut i: u32, l: u32, p: u32) -> u32 {
+    let mut w = l - 1;
+    w |= w >> 1;
+    w |= w >> 2;
+    w |= w >> 4;
+    w |= w >> 8;
+    w |= w >> 16;
+    loop {
+        i ^= p;
+        i = i.wrapping_mul(0xe170_893d);
+        i ^= p >> 16;
+        i ^= (i & w) >> 4;
+        i ^= p >> 8;
+        i = i.wrapping_mul(0x0929_eb3f);
+        i ^= p >> 23;
+        i ^= (i & w) >> 1;
+        i = i.wrapping_mul(1 | p >> 27);
+        i = i.wrapping_mul(0x6935_fa69);
+        i ^= (i & w) >> 11;
+        i = i.wrapping_mul(0x74dc_b303);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0x9e50_1cc3);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0xc860_a3df);
+        i &= w;
+        i ^= i >> 5;
+        if i < l {
+            break;
+        }
+    }
+    (i.wrapping_add(p)) % l
+}
+
+/// Kensler's hashed uniform in [0, 1) of `(i, p)`.
+fn hashed_uniform(mut i: u32, p: u32) -> f32 {
+    i ^= p;
+    i ^= i >> 17;
+    i ^= i >> 10;
+    i = i.wrapping_mul(0xb365_34e5);
+    i ^= i >> 12;
+    i ^= i >> 21;
+    i = i.wrapping_mul(0x93fc_4795);
+    i ^= 0xdf6e_307f;
+    i ^= i >> 17;
+    i = i.wrapping_mul(1 | p >> 18);
+    (i >> 8) as f32 * (1.0 / 16_777_216.0)
+}
+
+/// Sample `s` of `n` of a correlated multi-jittered pattern in [0, 1)² (Kensler 2013),
+/// the pattern chosen by `pattern`. With `m = ⌊√n⌋` columns and `⌈n/m⌉` rows, the `n`
+/// points fall one per cell of the m × (n/m) grid (when m divides n) and one per
+/// 1/n-wide column and row of each axis (n-rooks): a pixel's samples cover its area
+/// evenly, so a smooth image converges faster than with independent jitter, while each
+/// point is still uniform over the pixel (no bias).
+pub fn multi_jittered(s: u32, n: u32, pattern: u32) -> (f32, f32) {
+    let n = n.max(1);
+    let m = ((n as f32).sqrt() as u32).max(1);
+    let rows = n.div_ceil(m);
+    let s = permute(s % n, n, pattern.wrapping_mul(0x5163_3e2d));
+    let sx = permute(s % m, m, pattern.wrapping_mul(0x68bc_21eb));
+    let sy = permute(s / m, rows, pattern.wrapping_mul(0x02e5_be93));
+    let jx = hashed_uniform(s, pattern.wrapping_mul(0x967a_889b));
+    let jy = hashed_uniform(s, pattern.wrapping_mul(0x368c_c8b7));
+    let x = ((s % m) as f32 + (sy as f32 + jx) / rows as f32) / m as f32;
+    let y = ((s / m) as f32 + (sx as f32 + jy) / m as f32) / rows as f32;
+    (x.min(1.0 - f32::EPSILON), y.min(1.0 - f32::EPSILON))
+}
+
+/// The multi-jittered pattern of pixel `pixel` under `seed`.
+pub fn pixel_pattern(seed: u64, pixel: u64) -> u32 {
+    (splitmix64(seed ^ splitmix64(pixel ^ 0x00A1_1A5E_D5A3_F1E5)) >> 32) as u32
+}
+
 /// An orthonormal basis (t, b, n) around unit `n` (Duff et al. 2017).
 #[inline]
 pub fn basis(n: Vec3) -> (Vec3, Vec3) {

@@ -166,9 +166,12 @@ fn render_in_pool(
                     let k = (j * tw + i) as usize;
                     let mut sum = Vec3::ZERO;
                     let mut tr_sum = 0.0;
+                    let pattern = crate::sampling::pixel_pattern(seed, pixel);
                     for s in 0..spp {
                         let mut rng = Rng::for_sample(seed, pixel, s as u64);
-                        let (o, d) = cam.ray(px, py, rng.uniform(), rng.uniform());
+                        // Pixel positions stratified over the pixel (multi-jittered).
+                        let (u1, u2) = crate::sampling::multi_jittered(s, spp, pattern);
+                        let (o, d) = cam.ray(px, py, u1, u2);
                         let (l, first, tr) = tracer.radiance(o, d, &mut rng, want_tr);
                         if l.is_finite() {
                             sum += l;
