@@ -15,6 +15,7 @@ pub use surface::{SurfaceBench, surface};
 
 use crate::film::{Image, compare};
 use crate::scene::{Light, Method, Scene};
+use crate::sweep::methods::CACHED_SPP;
 use crate::vdb::VdbFile;
 use crate::volume::{self, NonFinitePolicy, VoxelCentre};
 use std::path::{Path, PathBuf};
@@ -690,11 +691,6 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
     Ok(())
 }
 
-/// Samples per pixel of the cached renders in `fumee bench cache`: with the render
-/// pass's lattice a sample costs little, and 16 samples bring the pixel-footprint
-/// noise (about 8.6 %/√spp on the Mantaflow frame at 128×96) below the records' error.
-const CACHED_SPP: u32 = 16;
-
 /// Options of `fumee bench cache`.
 #[derive(Clone, Debug)]
 pub struct CacheBench {
@@ -707,12 +703,15 @@ pub struct CacheBench {
     pub threads: Option<usize>,
 }
 
+/// Seeds of each cached rung in `fumee bench cache`.
+const CACHE_SEEDS: [u64; 3] = [3, 4, 5];
+
 /// `fumee bench cache`: the volume cache against the path tracer at equal error, and
 /// adaptive against spherical zones at equal settings.
 ///
 /// Errors are relative RMSE over smoke pixels (reference transmittance < 0.95), with the
 /// reference's own noise removed in quadrature. The path tracer's error follows
-/// `c/√spp` (fitted on 4, 16, 64 spp), so its time to reach an error e is
+/// `c/√spp` (fitted on 4, 16, 64, 256 spp; time per spp from 64 and 256), so its time to reach an error e is
 /// `(c/e)² · seconds per spp`; the speed-up is that time over the cached render's.
 pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
     let path = scene_or_bundled_frame(opts.scene.as_deref())?;
@@ -746,7 +745,7 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
     };
     let mut fit = Vec::new();
     let mut sec_per_spp = Vec::new();
-    for spp in [4u32, 16, 64] {
+    for spp in [4u32, 16, 64, 256] {
         let (img, t) = render_image(&mut scene, Method::Path, spp, 2);
         let e = err(&img);
         fit.push(e * (spp as f64).sqrt());
@@ -757,7 +756,8 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         );
     }
     let c = fit.iter().sum::<f64>() / fit.len() as f64;
-    let per_spp = sec_per_spp[1..].iter().sum::<f64>() / (sec_per_spp.len() - 1) as f64;
+    // Seconds per sample from the two longest runs (the short ones are mostly start-up).
+    let per_spp = sec_per_spp[2..].iter().sum::<f64>() / (sec_per_spp.len() - 2) as f64;
     let ref_noise = c / (opts.reference_spp as f64).sqrt();
     println!(
         "  path error ≈ {:.3}/√spp; the reference's own noise ≈ {:.2} %",
@@ -765,33 +765,43 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         100.0 * ref_noise
     );
     println!(
-        "  zone       threshold  radius  records  seconds (fill)  rel.RMSE  (−ref noise)  path time to it  speed-up"
+        "  zone       threshold  radius  opt.radius  records  seconds (fill)  rel.RMSE  (−ref noise)  path time to it  speed-up"
     );
     for zone in [
         crate::cache::ZoneShape::Adaptive,
         crate::cache::ZoneShape::Spherical,
     ] {
-        for &(threshold, radius) in &crate::sweep::methods::CACHED_RUNGS {
+        for &(threshold, radius, optical) in &crate::sweep::methods::CACHED_RUNGS {
             scene.settings.cache.zone = zone;
             scene.settings.cache.threshold = threshold as f32;
             scene.settings.cache.max_radius_voxels = radius as f32;
+            scene.settings.cache.max_optical_radius = optical as f32;
             scene.settings.method = Method::Cached;
             scene.settings.spp = CACHED_SPP;
-            scene.settings.seed = 3;
-            let (img, stats) = crate::integrator::render(&scene, false);
-            let e = err(&img);
+            // The cache's error varies from seed to seed by a few tenths of a point (its
+            // records are Monte Carlo estimates): RMS error and mean time over seeds.
+            let (mut e2, mut seconds, mut fill, mut records) = (0.0, 0.0, 0.0, 0usize);
+            for &seed in &CACHE_SEEDS {
+                scene.settings.seed = seed;
+                let (img, stats) = crate::integrator::render(&scene, false);
+                e2 += err(&img).powi(2);
+                seconds += stats.seconds;
+                fill += stats.cache.as_ref().map_or(0.0, |s| s.fill_seconds);
+                records += stats.cache.as_ref().map_or(0, |s| s.records);
+            }
+            let n = CACHE_SEEDS.len() as f64;
+            let e = (e2 / n).sqrt();
+            let (seconds, fill, records) = (seconds / n, fill / n, records / CACHE_SEEDS.len());
             let e_net = (e * e - ref_noise * ref_noise).max(0.0).sqrt();
             let t_path = (c / e_net.max(1e-6)).powi(2) * per_spp;
-            let records = stats.cache.as_ref().map_or(0, |s| s.records);
-            let fill = stats.cache.as_ref().map_or(0.0, |s| s.fill_seconds);
             println!(
-                "  {:<10} {threshold:>9} {radius:>7} {records:>8} {:>8.2} ({fill:>4.2}) {:>8.2} % {:>10.2} % {:>14.1} s {:>8.1}x",
+                "  {:<10} {threshold:>9} {radius:>7} {optical:>11} {records:>8} {:>8.2} ({fill:>4.2}) {:>8.2} % {:>10.2} % {:>14.1} s {:>8.1}x",
                 format!("{zone:?}").to_lowercase(),
-                stats.seconds,
+                seconds,
                 100.0 * e,
                 100.0 * e_net,
                 t_path,
-                t_path / stats.seconds
+                t_path / seconds
             );
         }
     }

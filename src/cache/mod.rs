@@ -163,6 +163,22 @@ impl VolumeCache {
     }
 }
 
+/// The extinction κ of a record's equivalent sources, in `E_i(p) ∝ e^{−κ·Δs}` where Δs
+/// is how much farther p is from the source than the record centre.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SourceExtinction {
+    /// Mean σ_t over one voxel centred on the record along the source's direction: the
+    /// derivative of the source's transmittance as the lookup point moves toward or away
+    /// from it (default; four σ_t lookups per source).
+    #[default]
+    Local,
+    /// The thesis' average extinction, τ/d over the whole path to the source (to the
+    /// smoke's exit for distant sources): one march per source, and a slope that belongs
+    /// to the far smoke rather than the zone's.
+    Path,
+}
+
 /// How a volume record's E_4π varies inside its zone.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -246,15 +262,19 @@ pub struct CacheSettings {
     pub max_halvings: u32,
     /// Longest axis before shortening, in voxels of the density grid.
     pub max_radius_voxels: f32,
-    /// Longest axis in optical depth (σ_t along the axis, luminance): in dense smoke,
-    /// self-shadowing makes E vary at the scale of one mean free path, which the
-    /// equivalent sources' average extinction does not see. `inf` turns it off.
+    /// Longest axis in optical depth (σ_t along the axis, luminance; default 1 mean
+    /// free path): in dense smoke, self-shadowing makes E vary at the scale of one mean
+    /// free path, which the equivalent sources do not see. It sets the error floor on
+    /// heterogeneous smoke (Mantaflow frame, 16 spp: 1 → 3.05 %, 0.5 → 2.45 %,
+    /// 0.25 → 1.84 % with 4.5× the records). `inf` turns it off.
     pub max_optical_radius: f32,
     /// Stop creating records beyond this count.
     pub max_records: usize,
     pub zone: ZoneShape,
     /// How a record's E varies along its axes: `analytic` (default) or `fit`.
     pub gradients: Gradients,
+    /// The equivalent sources' extinction: `local` (default) or `path`.
+    pub source_extinction: SourceExtinction,
     pub integration: Integration,
     pub direct: DirectLight,
     /// Fill pass: skip a finest-level pixel's ray when the already-filled rays around it
@@ -308,6 +328,7 @@ impl Default for CacheSettings {
             max_records: 50_000,
             zone: ZoneShape::Adaptive,
             gradients: Gradients::Analytic,
+            source_extinction: SourceExtinction::Local,
             integration: Integration::Voxel,
             direct: DirectLight::Exact,
             lattice: true,

@@ -74,7 +74,8 @@
 
 use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
 use crate::cache::{
-    CacheSettings, DirectLight, Gradients, Integration, VolumeCache, VolumeRecord, coverage,
+    CacheSettings, DirectLight, Gradients, Integration, SourceExtinction, VolumeCache,
+    VolumeRecord, coverage,
     lattice::{CornerValue, Lattice},
     memo::RecordMemo,
     sources::{self, Source},
@@ -686,6 +687,7 @@ impl<'a> CachedTracer<'a> {
         };
         e += direct(x, &mut rng);
         let near_limit = NEAR_SOURCE_VOXELS * self.step;
+        let local = s.source_extinction == SourceExtinction::Local;
         // (b) Stratified directions, one reference path each.
         // Stratified: `rows` bands of u2, each cut into its own number of cells of u1 (the
         // last band may hold fewer); each sample weighs 4π/(rows·cells in its band), so
@@ -714,16 +716,26 @@ impl<'a> CachedTracer<'a> {
                 }
                 Some(v) => {
                     let dist = (v - x).length();
-                    let (tau, _) = self.tau(x, w, dist);
-                    srcs.push(Source::near(x, v, ek, tau / dist.max(1e-6)));
+                    let kappa = if local {
+                        self.local_kappa(x, w)
+                    } else {
+                        let (tau, _) = self.tau(x, w, dist);
+                        tau / dist.max(1e-6)
+                    };
+                    srcs.push(Source::near(x, v, ek, kappa));
                 }
                 None => {
-                    let len = self.exit_distance(x, w);
-                    let (tau, _) = self.tau(x, w, len);
+                    let kappa = if local {
+                        self.local_kappa(x, w)
+                    } else {
+                        let len = self.exit_distance(x, w);
+                        let (tau, _) = self.tau(x, w, len);
+                        tau / len.max(1e-6)
+                    };
                     srcs.push(Source::Distant {
                         direction: w,
                         irradiance: ek,
-                        kappa: tau / len.max(1e-6),
+                        kappa,
                     });
                 }
             }
@@ -774,6 +786,16 @@ impl<'a> CachedTracer<'a> {
             s.max_halvings,
             s.zone,
         )
+    }
+
+    /// `[cache] source_extinction = "local"`: mean σ_t over `x + t d`, t within half a
+    /// voxel of the record (midpoint rule, 4 points).
+    fn local_kappa(&self, x: Vec3, d: Vec3) -> f32 {
+        let h = 0.5 * self.step;
+        (0..4)
+            .map(|i| self.sigma_t(x + d * (h * ((i as f32 + 0.5) / 2.0 - 1.0))))
+            .sum::<f32>()
+            / 4.0
     }
 
     /// Distance along `x + t d`, at most `cap`, at which the optical depth (luminance,

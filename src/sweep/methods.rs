@@ -204,12 +204,27 @@ impl SweepMethod for SingleMethod {
     }
 }
 
-/// The volume irradiance cache: interpolation-error threshold 0.2, 0.1, 0.05, 0.03 with
-/// zones of 12, 8, 6, 4 voxels at most, 4 spp (the surfaces behind, if any, are path traced).
+/// The volume irradiance cache at 16 spp over [`CACHED_RUNGS`] (the surfaces behind, if
+/// any, are path traced).
 pub struct CachedMethod;
 
-/// (threshold, max_radius_voxels) rungs of the cached ladder.
-pub const CACHED_RUNGS: [(f64, f64); 4] = [(0.2, 12.0), (0.1, 8.0), (0.05, 6.0), (0.03, 4.0)];
+/// Samples per pixel of the cached rungs: with the render pass's lattice a sample costs
+/// little, and with multi-jittered pixel positions 16 samples bring the pixel-footprint
+/// noise below the records' error.
+pub const CACHED_SPP: u32 = 16;
+
+/// (threshold, max_radius_voxels, max_optical_radius) rungs of the cached ladder:
+/// looser to tighter interpolation-error thresholds, then zones capped to shorter
+/// optical depths (in heterogeneous smoke the error floor is set by how much smoke a
+/// zone spans, `[cache] max_optical_radius`).
+pub const CACHED_RUNGS: [(f64, f64, f64); 6] = [
+    (0.2, 12.0, 1.0),
+    (0.1, 8.0, 1.0),
+    (0.05, 6.0, 1.0),
+    (0.05, 6.0, 0.5),
+    (0.05, 6.0, 0.35),
+    (0.05, 6.0, 0.25),
+];
 
 impl SweepMethod for CachedMethod {
     fn name(&self) -> &'static str {
@@ -221,10 +236,11 @@ impl SweepMethod for CachedMethod {
     fn ladder(&self, _o: &LadderOptions) -> Vec<Setting> {
         CACHED_RUNGS
             .iter()
-            .map(|&(t, r)| {
-                Setting::new(4)
+            .map(|&(t, r, o)| {
+                Setting::new(CACHED_SPP)
                     .with("threshold", t)
                     .with("max_radius_voxels", r)
+                    .with("max_optical_radius", o)
             })
             .collect()
     }
@@ -236,9 +252,11 @@ impl SweepMethod for CachedMethod {
     ) -> Result<Rendered, SweepError> {
         let t = s.param("threshold").unwrap_or(0.05) as f32;
         let r = s.param("max_radius_voxels").unwrap_or(6.0) as f32;
+        let o = s.param("max_optical_radius").unwrap_or(1.0) as f32;
         ctx.render_fumee(Method::Cached, s.spp, seed, |rs| {
             rs.cache.threshold = t;
             rs.cache.max_radius_voxels = r;
+            rs.cache.max_optical_radius = o;
         })
     }
 }
