@@ -673,7 +673,6 @@ impl<'a> CachedTracer<'a> {
         let scene = self.scene;
         let s = &self.settings;
         let mut rng = Rng::for_sample(seed ^ 0x05EC_04D5, u64::MAX - 7, index);
-        let mut srcs: Vec<Source> = Vec::new();
         let mut e = Vec3::ZERO;
         // (a) Delta lights, with their exact transmittance (also when shaping the zone:
         // self-shadowing of smoke varies at voxel scale, which average extinction misses).
@@ -686,60 +685,8 @@ impl<'a> CachedTracer<'a> {
             }
         };
         e += direct(x, &mut rng);
-        let near_limit = NEAR_SOURCE_VOXELS * self.step;
-        let local = s.source_extinction == SourceExtinction::Local;
-        // (b) Stratified directions, one reference path each.
-        // Stratified: `rows` bands of u2, each cut into its own number of cells of u1 (the
-        // last band may hold fewer); each sample weighs 4π/(rows·cells in its band), so
-        // the weights sum to 4π and the estimate stays unbiased for any N.
-        let n = s.directions.max(1);
-        let side = (n as f32).sqrt().ceil() as usize;
-        let rows = n.div_ceil(side);
-        for k in 0..n {
-            let (a, b) = (k % side, k / side);
-            let cells = side.min(n - b * side);
-            let weight = 4.0 * PI / (rows * cells) as f32;
-            let u1 = ((a as f32) + rng.uniform()) / cells as f32;
-            let u2 = ((b as f32 + rng.uniform()) / rows as f32).min(0.999_999);
-            let w = uniform_sphere(u1, u2);
-            let (l, first, _) =
-                self.path
-                    .radiance_ex(x, w, &mut rng, false, true, Prior::VOLUME_VERTEX);
-            if !l.is_finite() || l == Vec3::ZERO {
-                continue;
-            }
-            let ek = l * weight;
-            e += ek;
-            match first.vertex {
-                Some(v) if (v - x).length() < near_limit => {
-                    srcs.push(Source::Constant { irradiance: ek })
-                }
-                Some(v) => {
-                    let dist = (v - x).length();
-                    let kappa = if local {
-                        self.local_kappa(x, w)
-                    } else {
-                        let (tau, _) = self.tau(x, w, dist);
-                        tau / dist.max(1e-6)
-                    };
-                    srcs.push(Source::near(x, v, ek, kappa));
-                }
-                None => {
-                    let kappa = if local {
-                        self.local_kappa(x, w)
-                    } else {
-                        let len = self.exit_distance(x, w);
-                        let (tau, _) = self.tau(x, w, len);
-                        tau / len.max(1e-6)
-                    };
-                    srcs.push(Source::Distant {
-                        direction: w,
-                        irradiance: ek,
-                        kappa,
-                    });
-                }
-            }
-        }
+        let (scattered, srcs) = self.incident(x, &mut rng, true);
+        e += scattered;
         // Initial axes: distance to surfaces along each axis, capped by max_radius and by
         // half the distance to every point or spot light (a zone never reaches a light,
         // so 1/d² varies by at most 4× across it).
@@ -796,6 +743,73 @@ impl<'a> CachedTracer<'a> {
             .map(|i| self.sigma_t(x + d * (h * ((i as f32 + 0.5) / 2.0 - 1.0))))
             .sum::<f32>()
             / 4.0
+    }
+
+    /// The Monte Carlo estimate of E_4π at `x` from `directions` stratified reference
+    /// paths (all light but the delta lights' direct part when `direct = "exact"`), and,
+    /// with `sources`, each path's equivalent point source (METHOD.md §3).
+    fn incident(&self, x: Vec3, rng: &mut Rng, sources: bool) -> (Vec3, Vec<Source>) {
+        let s = &self.settings;
+        let mut e = Vec3::ZERO;
+        let mut srcs: Vec<Source> = Vec::new();
+        let near_limit = NEAR_SOURCE_VOXELS * self.step;
+        let local = s.source_extinction == SourceExtinction::Local;
+        // Stratified directions, one reference path each.
+        // Stratified: `rows` bands of u2, each cut into its own number of cells of u1 (the
+        // last band may hold fewer); each sample weighs 4π/(rows·cells in its band), so
+        // the weights sum to 4π and the estimate stays unbiased for any N.
+        let n = s.directions.max(1);
+        let side = (n as f32).sqrt().ceil() as usize;
+        let rows = n.div_ceil(side);
+        for k in 0..n {
+            let (a, b) = (k % side, k / side);
+            let cells = side.min(n - b * side);
+            let weight = 4.0 * PI / (rows * cells) as f32;
+            let u1 = ((a as f32) + rng.uniform()) / cells as f32;
+            let u2 = ((b as f32 + rng.uniform()) / rows as f32).min(0.999_999);
+            let w = uniform_sphere(u1, u2);
+            let (l, first, _) = self
+                .path
+                .radiance_ex(x, w, rng, false, true, Prior::VOLUME_VERTEX);
+            if !l.is_finite() || l == Vec3::ZERO {
+                continue;
+            }
+            let ek = l * weight;
+            e += ek;
+            if !sources {
+                continue;
+            }
+            match first.vertex {
+                Some(v) if (v - x).length() < near_limit => {
+                    srcs.push(Source::Constant { irradiance: ek })
+                }
+                Some(v) => {
+                    let dist = (v - x).length();
+                    let kappa = if local {
+                        self.local_kappa(x, w)
+                    } else {
+                        let (tau, _) = self.tau(x, w, dist);
+                        tau / dist.max(1e-6)
+                    };
+                    srcs.push(Source::near(x, v, ek, kappa));
+                }
+                None => {
+                    let kappa = if local {
+                        self.local_kappa(x, w)
+                    } else {
+                        let len = self.exit_distance(x, w);
+                        let (tau, _) = self.tau(x, w, len);
+                        tau / len.max(1e-6)
+                    };
+                    srcs.push(Source::Distant {
+                        direction: w,
+                        irradiance: ek,
+                        kappa,
+                    });
+                }
+            }
+        }
+        (e, srcs)
     }
 
     /// Distance along `x + t d`, at most `cap`, at which the optical depth (luminance,
