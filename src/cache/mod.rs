@@ -238,7 +238,10 @@ pub enum SurfaceMethod {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CacheSettings {
-    /// Records created per ray per fill iteration (the thesis' n).
+    /// Records created per ray per fill iteration (the thesis' n; default 1). Measured on
+    /// the Mantaflow frame (128×96, 16 spp, seeds 3–5): 1 and 2 give the same error with
+    /// zones of 1 mean free path (3.14 % with 690 records, 3.11 % with 875), and with
+    /// 0.25 mfp zones n = 1 reaches 2.13 % in 0.54 s where n = 2 needs 0.82 s for 1.99 %.
     pub records_per_step: usize,
     /// Fill iterations per ray (Algorithm 1's loop), at most.
     pub max_iterations: usize,
@@ -313,7 +316,7 @@ pub struct CacheSettings {
 impl Default for CacheSettings {
     fn default() -> Self {
         Self {
-            records_per_step: 2,
+            records_per_step: 1,
             max_iterations: 4,
             variability: 0.05,
             bisections: 5,

@@ -3,11 +3,12 @@
 //! **Fill pass** (Algorithm 1, batch-synchronous so that it is parallel and
 //! deterministic): pixel-centre rays in coarse-to-fine order (every 16th pixel, then
 //! 8th, 4th, 2nd, all), in chunks of 512 rays. For each ray crossing a medium on
-//! [x_e, x_s]: collect the zones it crosses (bounding sphere + dichotomic search);
-//! if parts are uncovered, propose `n` new records there, placed with density ∝
-//! `T(x_e, x) σ_s(x)` over the uncovered parts (METHOD.md's proposed importance: an
-//! interval's expected contribution to the pixel); repeat until the ray's estimate
-//! `∫ T σ_s L_i` changes by at most `variability` (relative) or the ray is covered.
+//! [x_e, x_s]: collect the zones it crosses (bounding sphere and box + dichotomic
+//! search); if parts are uncovered, propose `n` new records there (`records_per_step`),
+//! placed with density ∝ `T(x_e, x) σ_s(x)` over the uncovered parts (METHOD.md's
+//! proposed importance: an interval's expected contribution to the pixel); repeat until
+//! the ray is covered, or its estimate `∫ T σ_s L_i` changes by at most `variability`
+//! (relative) while its uncovered parts hold at most `variability` of its `∫ T σ_s`.
 //! Proposals of a chunk are created in parallel, each record with its own random
 //! stream (seed, record index), appended in ray order, then the tree is rebuilt.
 //!
@@ -593,16 +594,22 @@ impl<'a> CachedTracer<'a> {
                     if total <= 0.0 {
                         return (k, Vec::new(), 0.0, true, covered);
                     }
-                    if seeded && r.prev.is_none() {
-                        let all: f32 = r.pts.iter().map(|p| luminance(p.tr * p.sigma_s)).sum();
-                        if total <= s.variability * all {
-                            return (k, Vec::new(), 0.0, false, covered);
-                        }
+                    // The ray's whole `∫ T σ_s`, and whether its uncovered parts hold at
+                    // most `variability` of it.
+                    let all: f32 = r.pts.iter().map(|p| luminance(p.tr * p.sigma_s)).sum();
+                    let mostly_covered = total <= s.variability * all;
+                    if seeded && r.prev.is_none() && mostly_covered {
+                        return (k, Vec::new(), 0.0, false, covered);
                     }
                     let est = luminance(self.estimate(&r.pts));
-                    let converged = r
-                        .prev
-                        .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
+                    // Converged: a stable estimate, and uncovered parts (counted as 0 in the
+                    // estimate) holding at most `variability` of the ray's scattering. A
+                    // stable estimate alone stopped rays whose uncovered parts one record
+                    // at a time barely moved (light inside the smoke 25 % dark with one
+                    // record per step).
+                    let converged = mostly_covered
+                        && r.prev
+                            .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
                     if converged {
                         return (k, Vec::new(), est, false, covered);
                     }
