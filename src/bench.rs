@@ -703,6 +703,19 @@ pub struct CacheBench {
     pub threads: Option<usize>,
 }
 
+/// The median of `v` (mean of the middle two for an even count).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
 /// Seeds of each cached rung in `fumee bench cache`.
 const CACHE_SEEDS: [u64; 3] = [3, 4, 5];
 
@@ -711,8 +724,10 @@ const CACHE_SEEDS: [u64; 3] = [3, 4, 5];
 ///
 /// Errors are relative RMSE over smoke pixels (reference transmittance < 0.95), with the
 /// reference's own noise removed in quadrature. The path tracer's error follows
-/// `c/√spp` (fitted on 4, 16, 64, 256 spp; time per spp from 64 and 256), so its time to reach an error e is
-/// `(c/e)² · seconds per spp`; the speed-up is that time over the cached render's.
+/// `c/√spp` (fitted on 4, 16, 64, 256 spp), so its time to reach an error e is
+/// `(c/e)² · seconds per spp`, its seconds per spp timed at 64 spp right after each of
+/// the rung's cached renders (same load); the speed-up is that time over the cached
+/// render's (medians over the seeds).
 pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
     let path = scene_or_bundled_frame(opts.scene.as_deref())?;
     let mut scene = Scene::load(&path)?;
@@ -744,20 +759,16 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
             .unwrap_or(f64::NAN)
     };
     let mut fit = Vec::new();
-    let mut sec_per_spp = Vec::new();
     for spp in [4u32, 16, 64, 256] {
         let (img, t) = render_image(&mut scene, Method::Path, spp, 2);
         let e = err(&img);
         fit.push(e * (spp as f64).sqrt());
-        sec_per_spp.push(t / spp as f64);
         println!(
             "  path {spp:>3} spp: relative RMSE {:.2} % in {t:.2} s",
             100.0 * e
         );
     }
     let c = fit.iter().sum::<f64>() / fit.len() as f64;
-    // Seconds per sample from the two longest runs (the short ones are mostly start-up).
-    let per_spp = sec_per_spp[2..].iter().sum::<f64>() / (sec_per_spp.len() - 2) as f64;
     let ref_noise = c / (opts.reference_spp as f64).sqrt();
     println!(
         "  path error ≈ {:.3}/√spp; the reference's own noise ≈ {:.2} %",
@@ -779,19 +790,28 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
             scene.settings.method = Method::Cached;
             scene.settings.spp = CACHED_SPP;
             // The cache's error varies from seed to seed by a few tenths of a point (its
-            // records are Monte Carlo estimates): RMS error and mean time over seeds.
-            let (mut e2, mut seconds, mut fill, mut records) = (0.0, 0.0, 0.0, 0usize);
+            // records are Monte Carlo estimates): RMS error over seeds. Each seed's cached
+            // render is followed by a path-traced 64-spp render, so that both times are
+            // taken under the same machine load; times are the medians of the seeds'.
+            let (mut e2, mut fill, mut records) = (0.0, 0.0, 0usize);
+            let (mut cached_t, mut path_t) = (Vec::new(), Vec::new());
             for &seed in &CACHE_SEEDS {
+                scene.settings.method = Method::Cached;
+                scene.settings.spp = CACHED_SPP;
                 scene.settings.seed = seed;
                 let (img, stats) = crate::integrator::render(&scene, false);
                 e2 += err(&img).powi(2);
-                seconds += stats.seconds;
+                cached_t.push(stats.seconds);
                 fill += stats.cache.as_ref().map_or(0.0, |s| s.fill_seconds);
                 records += stats.cache.as_ref().map_or(0, |s| s.records);
+                let (_, t) = render_image(&mut scene, Method::Path, 64, 100 + seed);
+                path_t.push(t / 64.0);
             }
             let n = CACHE_SEEDS.len() as f64;
             let e = (e2 / n).sqrt();
-            let (seconds, fill, records) = (seconds / n, fill / n, records / CACHE_SEEDS.len());
+            let (fill, records) = (fill / n, records / CACHE_SEEDS.len());
+            let seconds = median(&mut cached_t);
+            let per_spp = median(&mut path_t);
             let e_net = (e * e - ref_noise * ref_noise).max(0.0).sqrt();
             let t_path = (c / e_net.max(1e-6)).powi(2) * per_spp;
             println!(

@@ -83,6 +83,50 @@ fn build(mut items: Vec<u32>, c: &[Vec3], boxes: &[(Vec3, Vec3)]) -> Node {
     }
 }
 
+/// The traversal stack of a query, on the call stack (queries run millions of times
+/// per render: no heap allocation); spills to a `Vec` past 64 pending nodes, which a
+/// tree of 2^32 items split on centres can need only when degenerate.
+struct NodeStack<'a> {
+    fixed: [Option<&'a Node>; 64],
+    len: usize,
+    spill: Vec<&'a Node>,
+}
+
+impl<'a> NodeStack<'a> {
+    #[inline]
+    fn new(root: &'a Node) -> Self {
+        let mut fixed = [None; 64];
+        fixed[0] = Some(root);
+        Self {
+            fixed,
+            len: 1,
+            spill: Vec::new(),
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, n: &'a Node) {
+        if self.len < self.fixed.len() {
+            self.fixed[self.len] = Some(n);
+            self.len += 1;
+        } else {
+            self.spill.push(n);
+        }
+    }
+
+    #[inline]
+    fn pop(&mut self) -> Option<&'a Node> {
+        if let Some(n) = self.spill.pop() {
+            return Some(n);
+        }
+        if self.len == 0 {
+            return None;
+        }
+        self.len -= 1;
+        self.fixed[self.len]
+    }
+}
+
 /// Parametric overlap of the segment `o + t d`, t ∈ [t0, t1], with box [lo, hi].
 #[inline]
 fn segment_hits_box(o: Vec3, inv_d: Vec3, t0: f32, t1: f32, lo: Vec3, hi: Vec3) -> bool {
@@ -121,7 +165,7 @@ impl SphereTree {
     pub fn segment(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, mut f: impl FnMut(u32)) {
         let Some(root) = &self.root else { return };
         let inv = Vec3::new(1.0 / d.x, 1.0 / d.y, 1.0 / d.z);
-        let mut stack = vec![root];
+        let mut stack = NodeStack::new(root);
         while let Some(n) = stack.pop() {
             match n {
                 Node::Leaf { lo, hi, items } => {
@@ -142,7 +186,7 @@ impl SphereTree {
     /// Calls `f(i)` for every item whose box contains `p` (candidates).
     pub fn point(&self, p: Vec3, mut f: impl FnMut(u32)) {
         let Some(root) = &self.root else { return };
-        let mut stack = vec![root];
+        let mut stack = NodeStack::new(root);
         while let Some(n) = stack.pop() {
             let (lo, hi) = match n {
                 Node::Leaf { lo, hi, .. } | Node::Inner { lo, hi, .. } => (*lo, *hi),
@@ -158,5 +202,33 @@ impl SphereTree {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fixed part and the spill behave as one LIFO stack past 64 entries.
+    #[test]
+    fn node_stack_is_last_in_first_out_past_its_fixed_part() {
+        let nodes: Vec<Node> = (0..200)
+            .map(|i| Node::Leaf {
+                lo: Vec3::ZERO,
+                hi: Vec3::ZERO,
+                items: vec![i],
+            })
+            .collect();
+        let mut s = NodeStack::new(&nodes[0]);
+        for n in &nodes[1..] {
+            s.push(n);
+        }
+        for expect in (0..200u32).rev() {
+            match s.pop() {
+                Some(Node::Leaf { items, .. }) => assert_eq!(items[0], expect),
+                _ => panic!("missing {expect}"),
+            }
+        }
+        assert!(s.pop().is_none());
     }
 }
