@@ -13,8 +13,9 @@ use glam::Vec3;
 /// A point sampled on a Lambertian emitter of normal m: its irradiance at (p, n) is
 /// `e · (cos_p'/cos_p)(cos_l'/cos_l)(d²/d'²)` exactly (radiance constant, intensity ∝
 /// cos_l). Checked at grazing emission (cos_l = 0.017 at the record: a wall point 8.5 mm
-/// below a ceiling panel), where the reflector model's clamp ρ ≤ 4 stops the rise, and
-/// on the emitter's dark side (0).
+/// below a ceiling panel), where the rise is 9.3× over 8 cm, and on the emitter's dark
+/// side (0). A diffuse reflector's patch follows the same law (its radiance is the same
+/// in every direction; no clamp on the rise) and is seen from both sides.
 #[test]
 fn emitter_sources_follow_the_cosine_law_at_grazing_angles() {
     let (r, n) = (Vec3::new(0.585, 1.0, 0.9905), Vec3::new(0.0, -1.0, 0.0));
@@ -40,12 +41,25 @@ fn emitter_sources_follow_the_cosine_law_at_grazing_angles() {
             exact(p)
         );
     }
-    // 8 cm below the emitter rises 9.3×; the reflector model stops at 4×.
+    // 8 cm below the emitter rises 9.3×, and so does a reflector's patch.
     let p = Vec3::new(0.585, 1.0, 0.92);
     assert!(exact(p) > 8.0 * e.x, "{}", exact(p));
-    assert!(refl.irradiance(p, n).x < 4.1 * e.x);
-    // Above the emitter's plane its emitting side is not seen.
-    assert_eq!(em.irradiance(Vec3::new(0.585, 1.0, 1.05), n), Vec3::ZERO);
+    let got = refl.irradiance(p, n).x;
+    assert!(
+        (got - exact(p)).abs() <= 1e-4 * exact(p),
+        "reflector {got} vs {}",
+        exact(p)
+    );
+    // Above the panel's plane the emitter's emitting side is not seen; a reflector's
+    // other side is, by the same law.
+    let above = Vec3::new(0.585, 1.0, 1.05);
+    assert_eq!(em.irradiance(above, n), Vec3::ZERO);
+    let got = refl.irradiance(above, n).x;
+    assert!(
+        (got - exact(above)).abs() <= 1e-4 * exact(above),
+        "{got} vs {}",
+        exact(above)
+    );
 }
 
 /// The subsets: distinct positions, at most k per light, every sample when k = 0 or the

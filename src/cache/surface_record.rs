@@ -8,7 +8,8 @@
 //! in direction `ω_i`, becomes a point source `I_i = e_i d_i² / (n_R·ω_i)`. At a point p
 //! with normal n: `E_i(p, n) = I_i ρ_i (n·ω'_i) / d'_i²` (0 if `n·ω'_i ≤ 0`), with
 //! `ρ_i = cos α'/cos α` the change of the cosine at the source's own surface normal
-//! (diffuse reflector or Lambertian emitter; clamped to [0, 4]; 1 for a medium vertex).
+//! (diffuse reflector, seen from either side, or Lambertian emitter, dark behind; 1 for
+//! a medium vertex).
 //! Sources closer than the record's minimum radius are held constant (their 1/d² would
 //! dominate the fits), and distant ones (escaped paths, sun) keep their direction:
 //! `E_i = e_i (n·ω_i)/(n_R·ω_i)`. Visibility between the sources and p is **not**
@@ -34,10 +35,10 @@ pub enum SurfaceSource {
         intensity: Vec3,
         /// The source's surface normal, oriented toward the record, and `cos α` toward it.
         normal: Option<(Vec3, f32)>,
-        /// Largest `ρ = cos α'/cos α`: 4 for a diffuse reflector (its radiance toward p is
-        /// only assumed equal to the radiance toward the record), unbounded for a point
-        /// sampled on a Lambertian emitter ([`SurfaceSource::emitter`]: exact).
-        rho_max: f32,
+        /// A point sampled on a one-sided Lambertian emitter ([`SurfaceSource::emitter`]):
+        /// dark seen from behind. A diffuse reflector's patch has the same radiance in
+        /// every direction and is seen from either side.
+        emitter: bool,
     },
     Distant {
         direction: Vec3,
@@ -74,18 +75,19 @@ impl SurfaceSource {
                 let m = if m.dot(w) < 0.0 { -m } else { m };
                 (m, m.dot(w).max(1e-3))
             }),
-            rho_max: 4.0,
+            emitter: false,
         }
     }
 
     /// A source for a point sampled on a Lambertian emitter (normal `normal`) seen from
-    /// the record: as [`SurfaceSource::new`], with the cosine profile exact, `ρ =
-    /// cos α'/cos α` unbounded, and 0 on the side the emitter does not face as seen
-    /// from the record (one-sided emitters: the record saw its emitting side). The
-    /// clamp at 4 of reflector sources capped the rise of the light on a wall below a
-    /// ceiling panel (cos α' grows from ≈ 0 at the ceiling): the records at the top of
-    /// the Cornell box's walls predicted 0.4 where the truth is 1.1, and the shortening
-    /// test, comparing against the same capped sources, did not see it.
+    /// the record: as [`SurfaceSource::new`], and 0 on the side the emitter does not
+    /// face as seen from the record (one-sided emitters: the record saw its emitting
+    /// side). Neither kind clamps `ρ = cos α'/cos α`: a clamp at 4 capped the rise of the
+    /// light on a wall below a ceiling panel (cos α' grows from ≈ 0 at the ceiling; the
+    /// records at the top of the Cornell box's walls predicted 0.4 where the truth is
+    /// 1.1), and on reflectors it darkened records next to concave edges, where the
+    /// neighbouring wall is seen at grazing angles (128×128 box, ARIC rungs: 4.09 →
+    /// 3.46 %, 2.11 → 1.84 %, 1.45 → 1.29 % mean relative difference unclamped).
     pub fn emitter(
         r: Vec3,
         n_r: Vec3,
@@ -104,7 +106,7 @@ impl SurfaceSource {
                 position,
                 intensity,
                 normal,
-                rho_max: f32::INFINITY,
+                emitter: true,
             },
             other => other,
         }
@@ -119,7 +121,7 @@ impl SurfaceSource {
                 position,
                 intensity,
                 normal,
-                rho_max,
+                emitter,
             } => {
                 let v = position - p;
                 let d2 = v.length_squared().max(1e-12);
@@ -131,8 +133,8 @@ impl SurfaceSource {
                 let rho = match normal {
                     None => 1.0,
                     // An emitter point: its back side (as seen from the record) is dark.
-                    Some((m, c0)) if rho_max.is_infinite() => m.dot(w).max(0.0) / c0,
-                    Some((m, c0)) => (m.dot(w).abs() / c0).min(rho_max),
+                    Some((m, c0)) if emitter => m.dot(w).max(0.0) / c0,
+                    Some((m, c0)) => m.dot(w).abs() / c0,
                 };
                 intensity * (rho * c / d2)
             }
