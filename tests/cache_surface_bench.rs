@@ -76,3 +76,28 @@ fn bench_surface_refuses_bad_options() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
     }
 }
+
+/// The corridor scene (the bundled Mantaflow frame in a glTF room) runs from the
+/// repository root: its scene file, written in a temporary folder, names the VDB by an
+/// absolute path (a relative one resolved against that folder: "no such file").
+#[test]
+fn bench_surface_runs_the_corridor_scene() {
+    let o = fumee(&[
+        "bench",
+        "surface",
+        "--scenes",
+        "corridor",
+        "--resolution",
+        "8x6",
+        "--reference-spp",
+        "64",
+        "--threads",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("scene corridor") && out.contains("at equal error"),
+        "{out}"
+    );
+}

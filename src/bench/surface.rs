@@ -252,12 +252,14 @@ fn write_scene(dir: &Path, which: &str, res: (u32, u32)) -> Result<(PathBuf, boo
             let quads = room((-0.5, 2.5), (0.0, 3.5), 3.2, (1.0, 1.5, 1.0));
             let g = write_gltf(dir, "corridor_room", &quads, &materials(8.0))?;
             let vdb = super::locate("volumes/fluid_data_0040.vdb");
-            if !vdb.is_file() {
-                return Err(BenchError::Input(format!(
-                    "{}: no such file (the corridor scene needs it)",
+            // Absolute: the scene file is written in another folder, against which a
+            // relative path would resolve.
+            let vdb = std::fs::canonicalize(&vdb).map_err(|e| {
+                BenchError::Input(format!(
+                    "{}: {e} (the corridor scene needs it)",
                     vdb.display()
-                )));
-            }
+                ))
+            })?;
             (
                 format!(
                     "light = []\n[camera]\nposition = [1.0, -2.6, 1.6]\nlook_at = [1.0, 1.5, 1.3]\nfov = 60\nresolution = [{w}, {h}]\n\
