@@ -79,24 +79,36 @@ impl VolumeRecord {
         let mut g2 = [Vec3::ZERO; AXES];
         match shape {
             ZoneShape::Adaptive => {
+                // Halving d reuses two of the four values: the new d is the old d/2 and
+                // the new d/2 the old d/4 (the same points, so the same values).
                 for k in 0..AXES {
                     let mut d = lengths[k];
+                    let (mut e_half, mut e_full) = (e_at(k, 0.5 * d), e_at(k, d));
+                    let mut passed = false;
                     for h in 0..=max_halvings {
-                        let (ok, a, b) = axis_ok(k, d);
-                        g1[k] = a;
-                        g2[k] = b;
+                        let (e_q1, e_q3) = (e_at(k, 0.25 * d), e_at(k, 0.75 * d));
+                        let (a, b) = sources::fit(irradiance, e_half, e_full, d);
+                        let ok = [(0.25f32, e_q1), (0.75, e_q3)].iter().all(|&(f, truth)| {
+                            rel_err(sources::eval_fit(irradiance, a, b, f * d), truth) <= threshold
+                        });
                         if ok {
+                            (g1[k], g2[k]) = (a, b);
+                            passed = true;
                             break;
                         }
                         if h == max_halvings {
-                            // The fit is not trusted even at the shortest length: hold E constant.
-                            g1[k] = Vec3::ZERO;
-                            g2[k] = Vec3::ZERO;
                             break;
                         }
                         d *= 0.5;
+                        (e_full, e_half) = (e_half, e_q1);
                     }
                     lengths[k] = d;
+                    if !passed {
+                        // The fit is not trusted even at the shortest length: hold E constant.
+                        (g1[k], g2[k]) = (Vec3::ZERO, Vec3::ZERO);
+                    } else if let Some(g) = gradient {
+                        (g1[k], g2[k]) = (g(k), Vec3::ZERO);
+                    }
                 }
             }
             ZoneShape::Spherical => {
