@@ -172,18 +172,8 @@ fn tree_queries_find_exactly_what_a_linear_scan_finds() {
     let mut cache = VolumeCache::default();
     let recs: Vec<VolumeRecord> = (0..3000)
         .map(|_| {
-            let mut l = random_lengths(&mut rng);
-            for v in l.iter_mut() {
-                *v *= 0.3;
-            }
-            VolumeRecord {
-                position: Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 10.0,
-                irradiance: Vec3::ONE,
-                lengths: l,
-                max_length: l.iter().copied().fold(0.0, f32::max),
-                g1: [Vec3::ZERO; AXES],
-                g2: [Vec3::ZERO; AXES],
-            }
+            let l = random_lengths(&mut rng).map(|v| v * 0.3);
+            record_in_box(&mut rng, l)
         })
         .collect();
     cache.extend(recs.clone());
@@ -385,9 +375,12 @@ fn random_record(rng: &mut Rng, scale: f32) -> VolumeRecord {
     if rng.uniform() < 0.5 {
         l[(rng.uniform() * AXES as f32) as usize % AXES] *= 4.0;
     }
-    for v in l.iter_mut() {
-        *v *= scale;
-    }
+    record_in_box(rng, l.map(|v| v * scale))
+}
+
+/// A record with axis lengths `l` at a random position in the 10 m box (E = 1, no
+/// gradients).
+fn record_in_box(rng: &mut Rng, l: [f32; AXES]) -> VolumeRecord {
     VolumeRecord {
         position: Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 10.0,
         irradiance: Vec3::ONE,
