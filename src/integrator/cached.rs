@@ -371,7 +371,12 @@ impl<'a> CachedTracer<'a> {
                     ss += c.sigma_s;
                     em += c.emission;
                 }
-                let step_tr = (-st * dt).exp();
+                // Grey extinction (smoke usually is): one exponential, not three.
+                let step_tr = if st.x == st.y && st.y == st.z {
+                    Vec3::splat((-st.x * dt).exp())
+                } else {
+                    (-st * dt).exp()
+                };
                 let integral = Vec3::select(
                     st.cmpgt(Vec3::splat(1e-6)),
                     (Vec3::ONE - step_tr) / st,
