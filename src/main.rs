@@ -49,8 +49,8 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
         /// Image size WxH (overrides the scene), e.g. 256x256.
-        #[arg(long)]
-        resolution: Option<String>,
+        #[arg(long, value_parser = resolution_arg)]
+        resolution: Option<(u32, u32)>,
         /// Print the render statistics as JSON.
         #[arg(long)]
         json: bool,
@@ -112,8 +112,8 @@ enum Command {
         #[arg(long)]
         spp: Option<u32>,
         /// Image size WxH (overrides the scene).
-        #[arg(long)]
-        resolution: Option<String>,
+        #[arg(long, value_parser = resolution_arg)]
+        resolution: Option<(u32, u32)>,
         /// Random seed (overrides the scene).
         #[arg(long)]
         seed: Option<u64>,
@@ -193,8 +193,8 @@ struct SweepArgs {
     #[arg(short, long, default_value = "sweep")]
     output: PathBuf,
     /// Image size WxH (overrides the scene; then Cycles is skipped).
-    #[arg(long)]
-    resolution: Option<String>,
+    #[arg(long, value_parser = resolution_arg)]
+    resolution: Option<(u32, u32)>,
     /// Largest spp of the path tracer's ladder 1, 2, 4, ... (and Cycles' 1, 4, 16, ...).
     #[arg(long, default_value_t = 256)]
     max_spp: u32,
@@ -237,8 +237,8 @@ enum BenchCommand {
         #[arg(long)]
         scene: Option<PathBuf>,
         /// Image size WxH.
-        #[arg(long, default_value = "256x256")]
-        resolution: String,
+        #[arg(long, default_value = "256x256", value_parser = resolution_arg)]
+        resolution: (u32, u32),
         /// Samples per pixel of the path-traced reference.
         #[arg(long, default_value_t = 1024)]
         reference_spp: u32,
@@ -258,8 +258,8 @@ enum BenchCommand {
         #[arg(long)]
         scene: Option<PathBuf>,
         /// Image size WxH.
-        #[arg(long, default_value = "128x96")]
-        resolution: String,
+        #[arg(long, default_value = "128x96", value_parser = resolution_arg)]
+        resolution: (u32, u32),
         /// Samples per pixel of the path-traced reference.
         #[arg(long, default_value_t = 2048)]
         reference_spp: u32,
@@ -273,8 +273,8 @@ enum BenchCommand {
         #[arg(long, value_delimiter = ',', default_value = "cornell,corridor")]
         scenes: Vec<String>,
         /// Image size WxH (default: 64x64 cornell, 64x48 corridor).
-        #[arg(long)]
-        resolution: Option<String>,
+        #[arg(long, value_parser = resolution_arg)]
+        resolution: Option<(u32, u32)>,
         /// Samples per pixel of the path-traced reference (two halves).
         #[arg(long, default_value_t = 2048)]
         reference_spp: u32,
@@ -307,8 +307,8 @@ enum BenchCommand {
         #[arg(long)]
         lattice_baseline: bool,
         /// Image size WxH.
-        #[arg(long, default_value = "96x72")]
-        resolution: String,
+        #[arg(long, default_value = "96x72", value_parser = resolution_arg)]
+        resolution: (u32, u32),
         #[arg(long, default_value_t = 2)]
         spp: u32,
         /// Camera orbit per frame, degrees.
@@ -343,15 +343,7 @@ fn main() -> ExitCode {
             output,
             resolution,
             json,
-        } => render(
-            &scene,
-            spp,
-            seed,
-            threads,
-            output,
-            resolution.as_deref(),
-            json,
-        ),
+        } => render(&scene, spp, seed, threads, output, resolution, json),
         Command::Bench { which } => bench(which),
         Command::Sweep(args) => sweep(&args),
         Command::Samples { dir } => match fumee::samples::write_samples(&dir) {
@@ -399,32 +391,19 @@ fn main() -> ExitCode {
             threads,
             video,
             dry_run,
-        } => {
-            let resolution = match resolution.as_deref().map(parse_resolution) {
-                None => None,
-                Some(Some(r)) => Some(r),
-                Some(None) => {
-                    eprintln!(
-                        "error: --resolution must look like 256x256 (got '{}')",
-                        resolution.unwrap_or_default()
-                    );
-                    return ExitCode::from(EXIT_BAD_INPUT);
-                }
-            };
-            ExitCode::from(fumee::sequence::run(&fumee::sequence::SequenceArgs {
-                scene,
-                frames,
-                shard,
-                shard_blocks: shard_mode == "blocks",
-                force,
-                spp,
-                resolution,
-                seed,
-                threads,
-                video,
-                dry_run,
-            }))
-        }
+        } => ExitCode::from(fumee::sequence::run(&fumee::sequence::SequenceArgs {
+            scene,
+            frames,
+            shard,
+            shard_blocks: shard_mode == "blocks",
+            force,
+            spp,
+            resolution,
+            seed,
+            threads,
+            video,
+            dry_run,
+        })),
         Command::Flicker {
             pattern,
             reference,
@@ -482,10 +461,7 @@ fn bench(which: BenchCommand) -> ExitCode {
             step,
             threads,
         } => {
-            let Some((width, height)) = parse_resolution(&resolution) else {
-                eprintln!("error: --resolution must look like 256x256 (got '{resolution}')");
-                return ExitCode::from(EXIT_BAD_INPUT);
-            };
+            let (width, height) = resolution;
             if threads == Some(0)
                 || max_spp == 0
                 || !(step.is_finite() && (0.01..=64.0).contains(&step))
@@ -512,10 +488,7 @@ fn bench(which: BenchCommand) -> ExitCode {
             reference_spp,
             threads,
         } => {
-            let Some((width, height)) = parse_resolution(&resolution) else {
-                eprintln!("error: --resolution must look like 128x96 (got '{resolution}')");
-                return ExitCode::from(EXIT_BAD_INPUT);
-            };
+            let (width, height) = resolution;
             if threads == Some(0) || reference_spp < 64 {
                 eprintln!("error: --threads must be at least 1 and --reference-spp at least 64");
                 return ExitCode::from(EXIT_BAD_INPUT);
@@ -536,14 +509,6 @@ fn bench(which: BenchCommand) -> ExitCode {
             threads,
             keep,
         } => {
-            let resolution = match resolution.as_deref().map(parse_resolution) {
-                None => None,
-                Some(Some(r)) => Some(r),
-                Some(None) => {
-                    eprintln!("error: --resolution must look like 64x64");
-                    return ExitCode::from(EXIT_BAD_INPUT);
-                }
-            };
             if threads == Some(0)
                 || reference_spp < 64
                 || targets.iter().any(|t| !(t.is_finite() && *t > 0.0))
@@ -574,10 +539,7 @@ fn bench(which: BenchCommand) -> ExitCode {
             tolerance,
             threads,
         } => {
-            let Some((width, height)) = parse_resolution(&resolution) else {
-                eprintln!("error: --resolution must look like 96x72 (got '{resolution}')");
-                return ExitCode::from(EXIT_BAD_INPUT);
-            };
+            let (width, height) = resolution;
             if threads == Some(0)
                 || frames < 2
                 || spp == 0
@@ -656,15 +618,7 @@ fn sweep(a: &SweepArgs) -> ExitCode {
             let Some(scene) = a.scene.clone() else {
                 return fail("give a SCENE (.toml or .vdb) or --suite stability".into());
             };
-            let resolution = match a.resolution.as_deref() {
-                None => None,
-                Some(r) => match parse_resolution(r) {
-                    Some(wh) => Some(wh),
-                    None => {
-                        return fail(format!("--resolution must look like 256x256 (got '{r}')"));
-                    }
-                },
-            };
+            let resolution = a.resolution;
             let opts = fumee::sweep::SweepOptions {
                 scene,
                 reference: a.reference.clone(),
@@ -771,9 +725,11 @@ fn flicker(
     }
 }
 
-fn parse_resolution(text: &str) -> Option<(u32, u32)> {
-    let (w, h) = text.split_once(['x', 'X'])?;
-    Some((w.trim().parse().ok()?, h.trim().parse().ok()?))
+/// `--resolution WxH` (clap value parser: a malformed size is refused with exit code 2).
+fn resolution_arg(text: &str) -> Result<(u32, u32), String> {
+    text.split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((w.trim().parse().ok()?, h.trim().parse().ok()?)))
+        .ok_or_else(|| format!("must look like 256x256 (got '{text}')"))
 }
 
 fn render(
@@ -782,7 +738,7 @@ fn render(
     seed: Option<u64>,
     threads: Option<usize>,
     output: Option<PathBuf>,
-    resolution: Option<&str>,
+    resolution: Option<(u32, u32)>,
     json: bool,
 ) -> ExitCode {
     let fail = |msg: String| {
@@ -811,10 +767,7 @@ fn render(
     if let Some(o) = output {
         scene.output.exr = o;
     }
-    if let Some(r) = resolution {
-        let Some((w, h)) = parse_resolution(r) else {
-            return fail(format!("--resolution must look like 256x256 (got '{r}')"));
-        };
+    if let Some((w, h)) = resolution {
         match scene.camera.with_resolution(w, h) {
             Ok(c) => scene.camera = c,
             Err(e) => return fail(e.to_string()),

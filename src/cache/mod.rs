@@ -63,10 +63,7 @@ impl VolumeCache {
         let r = &self.records[i];
         let (a, b) = coverage::sphere_span(o, d, r.position, r.max_length, t0, t1)?;
         let (lo, hi) = self.boxes[i];
-        let inv = Vec3::ONE / d;
-        let (p, q) = ((lo - o) * inv, (hi - o) * inv);
-        let a = p.min(q).max_element().max(a);
-        let b = p.max(q).min_element().min(b);
+        let (a, b) = coverage::box_span(o, Vec3::ONE / d, lo, hi, a, b);
         (a < b).then_some((a, b))
     }
 

@@ -96,20 +96,11 @@ impl SurfaceSource {
         e: Vec3,
         near: f32,
     ) -> Self {
-        match Self::new(r, n_r, position, normal, e, near) {
-            SurfaceSource::Near {
-                position,
-                intensity,
-                normal,
-                ..
-            } => SurfaceSource::Near {
-                position,
-                intensity,
-                normal,
-                emitter: true,
-            },
-            other => other,
+        let mut source = Self::new(r, n_r, position, normal, e, near);
+        if let SurfaceSource::Near { emitter, .. } = &mut source {
+            *emitter = true;
         }
+        source
     }
 
     /// Irradiance at `p` with normal `n`.

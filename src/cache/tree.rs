@@ -127,14 +127,11 @@ impl<'a> NodeStack<'a> {
     }
 }
 
-/// Parametric overlap of the segment `o + t d`, t ∈ [t0, t1], with box [lo, hi].
+/// Whether the segment `o + t d`, t ∈ [t0, t1], meets box [lo, hi] (touching counts).
 #[inline]
 fn segment_hits_box(o: Vec3, inv_d: Vec3, t0: f32, t1: f32, lo: Vec3, hi: Vec3) -> bool {
-    let a = (lo - o) * inv_d;
-    let b = (hi - o) * inv_d;
-    let tmin = a.min(b).max_element().max(t0);
-    let tmax = a.max(b).min_element().min(t1);
-    tmin <= tmax
+    let (a, b) = super::coverage::box_span(o, inv_d, lo, hi, t0, t1);
+    a <= b
 }
 
 impl SphereTree {

@@ -124,21 +124,7 @@ fn in_cone(v: Vec3, a: Vec3, b: Vec3, c: Vec3) -> bool {
 /// the sub-triangle containing `v`, and the intersection of the ray `t·v` with the
 /// plane through `a_i d_i` (i over the triangle's axes).
 pub fn border(lengths: &[f32; AXES], v: Vec3) -> BorderHit {
-    let sgn = |x: f32| if x >= 0.0 { 1.0 } else { -1.0 };
-    let tris = octant_triangles(sgn(v.x), sgn(v.y), sgn(v.z));
-    // Within an octant, with a = |v|: the cone (X, XY, XZ) is bounded by the plane
-    // through XY and XZ, normal (1, −1, −1), so it holds a_x ≥ a_y + a_z; likewise for
-    // Y and Z; the central triangle (XY, YZ, XZ) holds the rest.
-    let a = v.abs();
-    let chosen = if a.x >= a.y + a.z {
-        tris[0]
-    } else if a.y >= a.x + a.z {
-        tris[1]
-    } else if a.z >= a.x + a.y {
-        tris[2]
-    } else {
-        tris[3]
-    };
+    let chosen = cone_triangle(cone_index(v));
     debug_assert!({
         let [p, q, r] = chosen.map(|k| AXIS_DIRECTIONS[k]);
         in_cone(v, p, q, r) || v.length_squared() == 0.0 || !v.is_finite()
@@ -197,7 +183,9 @@ pub fn weight(lengths: &[f32; AXES], max_length: f32, rp: Vec3) -> Option<(f32, 
 
 /// Index (0..32) of the sub-triangle whose cone holds the direction of `v` (need not be
 /// unit): octant bits (x < 0, y < 0, z < 0) times 4, plus the sub-triangle of
-/// [`octant_triangles`] chosen by the same comparisons as [`border`].
+/// [`octant_triangles`]. Within an octant, with a = |v|: the cone (X, XY, XZ) is bounded
+/// by the plane through XY and XZ, normal (1, −1, −1), so it holds a_x ≥ a_y + a_z;
+/// likewise for Y and Z; the central triangle (XY, YZ, XZ) holds the rest.
 #[inline]
 fn cone_index(v: Vec3) -> usize {
     let octant = usize::from(v.x < 0.0) | usize::from(v.y < 0.0) << 1 | usize::from(v.z < 0.0) << 2;
@@ -214,6 +202,13 @@ fn cone_index(v: Vec3) -> usize {
     octant * 4 + sub
 }
 
+/// The axes of sub-triangle `index` of [`cone_index`].
+#[inline]
+fn cone_triangle(index: usize) -> [usize; 3] {
+    let s = |b: usize| if index >> (2 + b) & 1 == 0 { 1.0 } else { -1.0 };
+    octant_triangles(s(0), s(1), s(2))[index & 3]
+}
+
 /// A zone's 32 border planes, for a fast inside test: in the cone of sub-triangle
 /// (S_1, S_2, S_3) the border is the plane `n·x = c` through the three axis ends
 /// (relative to R, oriented so that c > 0), and the ray R→P crosses it at
@@ -225,20 +220,15 @@ pub struct BorderPlanes([Vec4; 32]);
 
 impl BorderPlanes {
     pub fn new(lengths: &[f32; AXES]) -> Self {
-        let mut planes = [Vec4::ZERO; 32];
-        for (octant, chunk) in planes.chunks_exact_mut(4).enumerate() {
-            let s = |b: usize| if octant >> b & 1 == 0 { 1.0 } else { -1.0 };
-            for (plane, tri) in chunk.iter_mut().zip(octant_triangles(s(0), s(1), s(2))) {
-                let p = tri.map(|k| AXIS_DIRECTIONS[k] * lengths[k]);
-                let mut n = (p[1] - p[0]).cross(p[2] - p[0]);
-                let mut c = n.dot(p[0]);
-                if c < 0.0 {
-                    (n, c) = (-n, -c);
-                }
-                *plane = n.extend(c);
+        Self(std::array::from_fn(|i| {
+            let p = cone_triangle(i).map(|k| AXIS_DIRECTIONS[k] * lengths[k]);
+            let mut n = (p[1] - p[0]).cross(p[2] - p[0]);
+            let mut c = n.dot(p[0]);
+            if c < 0.0 {
+                (n, c) = (-n, -c);
             }
-        }
-        Self(planes)
+            n.extend(c)
+        }))
     }
 
     /// Whether the offset `rp = P − R` is inside the zone (`max_length`: longest axis).

@@ -327,11 +327,7 @@ impl<'a> CachedTracer<'a> {
     /// `[t_e, t_s]`: the part of `(0, t_max)` inside the media's bounding box.
     fn medium_span(&self, o: Vec3, d: Vec3, t_max: f32) -> Option<(f32, f32)> {
         let (lo, hi) = self.bounds?;
-        let inv = Vec3::ONE / d;
-        let a = (lo - o) * inv;
-        let b = (hi - o) * inv;
-        let t0 = a.min(b).max_element().max(0.0);
-        let t1 = a.max(b).min_element().min(t_max);
+        let (t0, t1) = coverage::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
         (t0 < t1).then_some((t0, t1))
     }
 
@@ -514,6 +510,8 @@ impl<'a> CachedTracer<'a> {
             d: Vec3,
             pixel: u64,
             pts: Vec<ProfilePoint>,
+            /// The ray's whole `∫ T σ_s` (luminance), the scale of the coverage test.
+            scattering: f32,
             prev: Option<f32>,
             active: bool,
             /// Coverage by the first `seen` records (records are only added).
@@ -532,6 +530,7 @@ impl<'a> CachedTracer<'a> {
                     .map_or(f32::INFINITY, |h| h.t);
                 let (te, ts) = self.medium_span(o, d, t_max)?;
                 let (pts, _) = self.profile(o, d, te, ts, 0.5);
+                let scattering: f32 = pts.iter().map(|p| luminance(p.tr * p.sigma_s)).sum();
                 pts.iter()
                     .any(|p| p.sigma_s != Vec3::ZERO)
                     .then_some(RayState {
@@ -539,6 +538,7 @@ impl<'a> CachedTracer<'a> {
                         d,
                         pixel: j as u64 * cam.width as u64 + i as u64,
                         pts,
+                        scattering,
                         prev: None,
                         active: true,
                         covered: Vec::new(),
@@ -599,10 +599,9 @@ impl<'a> CachedTracer<'a> {
                     if total <= 0.0 {
                         return (k, Vec::new(), 0.0, true, covered);
                     }
-                    // The ray's whole `∫ T σ_s`, and whether its uncovered parts hold at
-                    // most `variability` of it.
-                    let all: f32 = r.pts.iter().map(|p| luminance(p.tr * p.sigma_s)).sum();
-                    let mostly_covered = total <= s.variability * all;
+                    // Whether the uncovered parts hold at most `variability` of the ray's
+                    // whole `∫ T σ_s`.
+                    let mostly_covered = total <= s.variability * r.scattering;
                     if seeded && r.prev.is_none() && mostly_covered {
                         return (k, Vec::new(), 0.0, false, covered);
                     }
