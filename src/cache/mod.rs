@@ -70,19 +70,26 @@ impl VolumeCache {
     /// Interpolated E_4π at `p`: `Σ w_R E_R(p) / Σ w_R` over records whose zone
     /// contains p; `None` when no zone does.
     pub fn interpolate(&self, p: Vec3) -> Option<Vec3> {
-        let mut sw = 0.0f32;
-        let mut se = Vec3::ZERO;
-        self.tree.point(p, |i| {
-            if !self.zone_contains(i as usize, p) {
-                return;
-            }
-            if let Some((w, e)) = self.records[i as usize].lookup(p) {
-                let w = w.min(1e6);
-                sw += w;
-                se += w * e;
-            }
-        });
+        let mut sums = (0.0f32, Vec3::ZERO);
+        self.tree
+            .point(p, |i| self.accumulate(i as usize, p, &mut sums));
+        let (sw, se) = sums;
         (sw > 0.0).then(|| se / sw)
+    }
+
+    /// Adds record `i`'s terms of the interpolation sums `(Σ w_R, Σ w_R E_R(p))` at `p`
+    /// (nothing when its zone does not contain p): the terms [`interpolate`](Self::interpolate)
+    /// adds up, so that sums can be kept and extended as records are created.
+    #[inline]
+    pub fn accumulate(&self, i: usize, p: Vec3, sums: &mut (f32, Vec3)) {
+        if !self.zone_contains(i, p) {
+            return;
+        }
+        if let Some((w, e)) = self.records[i].lookup(p) {
+            let w = w.min(1e6);
+            sums.0 += w;
+            sums.1 += w * e;
+        }
     }
 
     /// Indices of the records whose zone contains `p` (via the tree).
@@ -122,6 +129,20 @@ impl VolumeCache {
         first: usize,
         known: Vec<(f32, f32)>,
     ) -> Vec<(f32, f32)> {
+        let chords = self.chords_from(o, d, t0, t1, first);
+        self.cover_chords(o, d, bisections, &chords, known)
+    }
+
+    /// The chords `(record, a, b)` of `[t0, t1]` through the bounding sphere and box of
+    /// each record from index `first` on (via the tree), longest first (ties by index).
+    pub fn chords_from(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t0: f32,
+        t1: f32,
+        first: usize,
+    ) -> Vec<(u32, f32, f32)> {
         let mut chords: Vec<(u32, f32, f32)> = Vec::new();
         self.tree.segment(o, d, t0, t1, |i| {
             if (i as usize) < first {
@@ -132,8 +153,21 @@ impl VolumeCache {
             }
         });
         chords.sort_unstable_by(|x, y| (y.2 - y.1).total_cmp(&(x.2 - x.1)).then(x.0.cmp(&y.0)));
+        chords
+    }
+
+    /// The union of `known` and the zone intervals of `chords` (longest first, from
+    /// [`chords_from`](Self::chords_from)), skipping chords inside the union so far.
+    pub fn cover_chords(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        bisections: u32,
+        chords: &[(u32, f32, f32)],
+        known: Vec<(f32, f32)>,
+    ) -> Vec<(f32, f32)> {
         let mut u = known;
-        for (i, a, b) in chords {
+        for &(i, a, b) in chords {
             if coverage::contains(&u, a, b) {
                 continue;
             }

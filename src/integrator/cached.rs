@@ -420,15 +420,36 @@ impl<'a> CachedTracer<'a> {
         }
     }
 
-    /// `∫ T σ_s E/(4π)` over a profile with the current records (0 where uncovered).
-    fn estimate(&self, pts: &[ProfilePoint]) -> Vec3 {
+    /// `∫ T σ_s E/(4π)` over a profile, from each point's interpolation sums
+    /// `(Σ w_R, Σ w_R E_R)` (0 where no zone covers the point).
+    fn estimate(pts: &[ProfilePoint], sums: &[(f32, Vec3)]) -> Vec3 {
         pts.iter()
-            .filter(|p| p.sigma_s != Vec3::ZERO)
-            .map(|p| {
-                let e = self.cache.interpolate(p.x).unwrap_or(Vec3::ZERO);
-                p.tr * p.sigma_s * e / (4.0 * PI)
-            })
+            .zip(sums)
+            .filter(|(p, s)| p.sigma_s != Vec3::ZERO && s.0 > 0.0)
+            .map(|(p, s)| p.tr * p.sigma_s * (s.1 / s.0) / (4.0 * PI))
             .sum()
+    }
+
+    /// Extends a profile's interpolation sums with the records of `chords` (records new
+    /// since the sums were last extended): a record adds terms only at the points of its
+    /// chord through its bounding sphere and box, which hold its whole zone on the ray.
+    fn extend_sums(
+        &self,
+        pts: &[ProfilePoint],
+        sums: &mut [(f32, Vec3)],
+        chords: &[(u32, f32, f32)],
+    ) {
+        for &(i, a, b) in chords {
+            let start = pts.partition_point(|p| p.t < a);
+            for (p, s) in pts[start..].iter().zip(&mut sums[start..]) {
+                if p.t > b {
+                    break;
+                }
+                if p.sigma_s != Vec3::ZERO {
+                    self.cache.accumulate(i as usize, p.x, s);
+                }
+            }
+        }
     }
 
     fn run_fill(&mut self, progress: bool) {
@@ -517,6 +538,18 @@ impl<'a> CachedTracer<'a> {
             /// Coverage by the first `seen` records (records are only added).
             covered: Vec<(f32, f32)>,
             seen: usize,
+            /// Interpolation sums `(Σ w, Σ w E)` of the first `seen` records at each
+            /// profile point: the estimate is extended with the new records only.
+            sums: Vec<(f32, Vec3)>,
+        }
+        struct Proposal {
+            ray: usize,
+            positions: Vec<Vec3>,
+            estimate: f32,
+            /// The ray is fully covered.
+            full: bool,
+            covered: Vec<(f32, f32)>,
+            sums: Option<Vec<(f32, Vec3)>>,
         }
         let mut rays: Vec<RayState> = chunk
             .par_iter()
@@ -537,12 +570,13 @@ impl<'a> CachedTracer<'a> {
                         o,
                         d,
                         pixel: j as u64 * cam.width as u64 + i as u64,
-                        pts,
                         scattering,
                         prev: None,
                         active: true,
+                        sums: vec![(0.0, Vec3::ZERO); pts.len()],
                         covered: Vec::new(),
                         seen: 0,
+                        pts,
                     })
             })
             .collect();
@@ -557,7 +591,14 @@ impl<'a> CachedTracer<'a> {
         let seeded = self.stats.kept > 0;
         for it in 0..s.max_iterations {
             let n_records = self.cache.records.len();
-            type Proposal = (usize, Vec<Vec3>, f32, bool, Vec<(f32, f32)>);
+            let done = |ray, full, covered| Proposal {
+                ray,
+                positions: Vec::new(),
+                estimate: 0.0,
+                full,
+                covered,
+                sums: None,
+            };
             let proposals: Vec<Proposal> = rays
                 .par_iter()
                 .enumerate()
@@ -567,18 +608,13 @@ impl<'a> CachedTracer<'a> {
                         r.pts[0].t - 0.5 * r.pts[0].dt,
                         r.pts.last().map_or(0.0, |p| p.t + 0.5 * p.dt),
                     );
-                    let covered = self.cache.covered_from(
-                        r.o,
-                        r.d,
-                        te,
-                        ts,
-                        s.bisections,
-                        r.seen,
-                        r.covered.clone(),
-                    );
+                    let chords = self.cache.chords_from(r.o, r.d, te, ts, r.seen);
+                    let covered =
+                        self.cache
+                            .cover_chords(r.o, r.d, s.bisections, &chords, r.covered.clone());
                     let uncovered = coverage::complement(&covered, te, ts);
                     if uncovered.is_empty() {
-                        return (k, Vec::new(), 0.0, true, covered);
+                        return done(k, true, covered);
                     }
                     // Importance: T σ_s over profile points in uncovered parts. Computed
                     // before the estimate: a ray with no scattering left uncovered is done
@@ -597,15 +633,17 @@ impl<'a> CachedTracer<'a> {
                         .collect();
                     let total: f32 = weights.iter().sum();
                     if total <= 0.0 {
-                        return (k, Vec::new(), 0.0, true, covered);
+                        return done(k, true, covered);
                     }
                     // Whether the uncovered parts hold at most `variability` of the ray's
                     // whole `∫ T σ_s`.
                     let mostly_covered = total <= s.variability * r.scattering;
                     if seeded && r.prev.is_none() && mostly_covered {
-                        return (k, Vec::new(), 0.0, false, covered);
+                        return done(k, false, covered);
                     }
-                    let est = luminance(self.estimate(&r.pts));
+                    let mut sums = r.sums.clone();
+                    self.extend_sums(&r.pts, &mut sums, &chords);
+                    let est = luminance(Self::estimate(&r.pts, &sums));
                     // Converged: a stable estimate, and uncovered parts (counted as 0 in the
                     // estimate) holding at most `variability` of the ray's scattering. A
                     // stable estimate alone stopped rays whose uncovered parts one record
@@ -615,7 +653,7 @@ impl<'a> CachedTracer<'a> {
                         && r.prev
                             .is_some_and(|p| (est - p).abs() <= s.variability * est.abs());
                     if converged {
-                        return (k, Vec::new(), est, false, covered);
+                        return done(k, false, covered);
                     }
                     let mut rng = Rng::for_sample(seed ^ 0x000F_111C_AC4E, r.pixel, it as u64);
                     let mut out = Vec::with_capacity(s.records_per_step);
@@ -633,23 +671,34 @@ impl<'a> CachedTracer<'a> {
                         let t = p.t + (rng.uniform() - 0.5) * p.dt;
                         out.push(r.o + r.d * t);
                     }
-                    (k, out, est, false, covered)
+                    Proposal {
+                        ray: k,
+                        positions: out,
+                        estimate: est,
+                        full: false,
+                        covered,
+                        sums: Some(sums),
+                    }
                 })
                 .collect();
             let mut positions = Vec::new();
-            for (k, props, est, full, covered) in proposals {
-                rays[k].covered = covered;
-                rays[k].seen = n_records;
-                if props.is_empty() {
-                    rays[k].active = false;
-                    if full {
-                        self.complete[rays[k].pixel as usize] = true;
+            for p in proposals {
+                let r = &mut rays[p.ray];
+                r.covered = p.covered;
+                r.seen = n_records;
+                if let Some(sums) = p.sums {
+                    r.sums = sums;
+                }
+                if p.positions.is_empty() {
+                    r.active = false;
+                    if p.full {
+                        self.complete[r.pixel as usize] = true;
                     }
                 } else {
                     // The estimate with the records before this iteration's (the
                     // cache has not changed since the proposals were made).
-                    rays[k].prev = Some(est);
-                    positions.extend_from_slice(&props);
+                    r.prev = Some(p.estimate);
+                    positions.extend_from_slice(&p.positions);
                 }
             }
             if positions.is_empty() {
