@@ -79,7 +79,7 @@ use crate::cache::{
     VolumeRecord, coverage,
     lattice::{CornerValue, Lattice},
     memo::RecordMemo,
-    sources::{self, Source},
+    sources::{Source, SourceSet},
     zone,
 };
 use crate::sampling::{Rng, uniform_sphere};
@@ -772,11 +772,12 @@ impl<'a> CachedTracer<'a> {
                 *len = self.optical_reach(x, zone::AXIS_DIRECTIONS[k], s.max_optical_radius, *len);
             }
         }
+        let set = SourceSet::new(x, &srcs);
         let e_at = |p: Vec3| {
             let mut r = Rng::new(index);
-            direct(p, &mut r) + sources::irradiance(&srcs, x, p)
+            direct(p, &mut r) + set.irradiance(p)
         };
-        let analytic = |k: usize| sources::gradient_along(&srcs, x, zone::AXIS_DIRECTIONS[k]);
+        let analytic = |k: usize| set.gradient_along(zone::AXIS_DIRECTIONS[k]);
         // Near a point or spot light E really curves (1/d² of the light's first
         // scatterings): there the second-order fit is kept (tests: light inside the smoke).
         let gradient: Option<&dyn Fn(usize) -> Vec3> = match s.gradients {
