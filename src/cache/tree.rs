@@ -9,24 +9,27 @@ use glam::Vec3;
 
 const LEAF: usize = 8;
 
-#[derive(Clone, Debug)]
-enum Node {
-    Leaf {
-        lo: Vec3,
-        hi: Vec3,
-        items: Vec<u32>,
-    },
-    Inner {
-        lo: Vec3,
-        hi: Vec3,
-        children: [Box<Node>; 2],
-    },
+/// A node of the flattened tree: its box, and either its two children (`leaf = false`,
+/// indices `a`, `b` into the node array) or its items (`leaf = true`, the range
+/// `a..b` of the item arrays).
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    lo: Vec3,
+    hi: Vec3,
+    leaf: bool,
+    a: u32,
+    b: u32,
 }
 
-/// The tree; it stores indices into the caller's record list.
+/// The tree; it stores indices into the caller's record list. Nodes are one array
+/// (root first) and the leaves' items, with their own boxes, are contiguous, so a query
+/// walks memory in order and rejects an item by its box before the caller's test.
 #[derive(Clone, Debug, Default)]
 pub struct SphereTree {
-    root: Option<Node>,
+    nodes: Vec<Node>,
+    items: Vec<u32>,
+    item_lo: Vec<Vec3>,
+    item_hi: Vec<Vec3>,
 }
 
 fn bounds(items: &[u32], boxes: &[(Vec3, Vec3)]) -> (Vec3, Vec3) {
@@ -39,10 +42,26 @@ fn bounds(items: &[u32], boxes: &[(Vec3, Vec3)]) -> (Vec3, Vec3) {
     (lo, hi)
 }
 
-fn build(mut items: Vec<u32>, c: &[Vec3], boxes: &[(Vec3, Vec3)]) -> Node {
+/// Appends the subtree of `items` to `tree` and returns its node index.
+fn build(tree: &mut SphereTree, mut items: Vec<u32>, c: &[Vec3], boxes: &[(Vec3, Vec3)]) -> u32 {
     let (lo, hi) = bounds(&items, boxes);
+    let index = tree.nodes.len() as u32;
     if items.len() <= LEAF {
-        return Node::Leaf { lo, hi, items };
+        let a = tree.items.len() as u32;
+        for &i in &items {
+            tree.items.push(i);
+            tree.item_lo.push(boxes[i as usize].0);
+            tree.item_hi.push(boxes[i as usize].1);
+        }
+        let b = tree.items.len() as u32;
+        tree.nodes.push(Node {
+            lo,
+            hi,
+            leaf: true,
+            a,
+            b,
+        });
+        return index;
     }
     let mid = (lo + hi) * 0.5;
     let mut best = (usize::MAX, 0usize);
@@ -73,30 +92,35 @@ fn build(mut items: Vec<u32>, c: &[Vec3], boxes: &[(Vec3, Vec3)]) -> Node {
         let right = items.split_off(items.len() / 2);
         (items, right)
     };
-    Node::Inner {
+    tree.nodes.push(Node {
         lo,
         hi,
-        children: [
-            Box::new(build(left, c, boxes)),
-            Box::new(build(right, c, boxes)),
-        ],
-    }
+        leaf: false,
+        a: 0,
+        b: 0,
+    });
+    let a = build(tree, left, c, boxes);
+    let b = build(tree, right, c, boxes);
+    tree.nodes[index as usize].a = a;
+    tree.nodes[index as usize].b = b;
+    index
 }
 
-/// The traversal stack of a query, on the call stack (queries run millions of times
-/// per render: no heap allocation); spills to a `Vec` past 64 pending nodes, which a
-/// tree of 2^32 items split on centres can need only when degenerate.
-struct NodeStack<'a> {
-    fixed: [Option<&'a Node>; 64],
+/// The traversal stack of a query (node indices), on the call stack (queries run
+/// millions of times per render: no heap allocation); spills to a `Vec` past 64
+/// pending nodes, which a tree of 2^32 items split on centres can need only when
+/// degenerate.
+struct NodeStack {
+    fixed: [u32; 64],
     len: usize,
-    spill: Vec<&'a Node>,
+    spill: Vec<u32>,
 }
 
-impl<'a> NodeStack<'a> {
+impl NodeStack {
     #[inline]
-    fn new(root: &'a Node) -> Self {
-        let mut fixed = [None; 64];
-        fixed[0] = Some(root);
+    fn new(root: u32) -> Self {
+        let mut fixed = [0; 64];
+        fixed[0] = root;
         Self {
             fixed,
             len: 1,
@@ -105,9 +129,9 @@ impl<'a> NodeStack<'a> {
     }
 
     #[inline]
-    fn push(&mut self, n: &'a Node) {
+    fn push(&mut self, n: u32) {
         if self.len < self.fixed.len() {
-            self.fixed[self.len] = Some(n);
+            self.fixed[self.len] = n;
             self.len += 1;
         } else {
             self.spill.push(n);
@@ -115,7 +139,7 @@ impl<'a> NodeStack<'a> {
     }
 
     #[inline]
-    fn pop(&mut self) -> Option<&'a Node> {
+    fn pop(&mut self) -> Option<u32> {
         if let Some(n) = self.spill.pop() {
             return Some(n);
         }
@@ -123,7 +147,7 @@ impl<'a> NodeStack<'a> {
             return None;
         }
         self.len -= 1;
-        self.fixed[self.len]
+        Some(self.fixed[self.len])
     }
 }
 
@@ -149,54 +173,62 @@ impl SphereTree {
     /// bounding boxes `boxes` (which the queries test).
     pub fn build_boxes(c: &[Vec3], boxes: &[(Vec3, Vec3)]) -> Self {
         debug_assert_eq!(c.len(), boxes.len());
-        if c.is_empty() {
-            return Self { root: None };
+        let mut tree = Self::default();
+        if !c.is_empty() {
+            build(&mut tree, (0..c.len() as u32).collect(), c, boxes);
         }
-        Self {
-            root: Some(build((0..c.len() as u32).collect(), c, boxes)),
-        }
+        tree
     }
 
-    /// Calls `f(i)` for every item whose box the segment crosses (candidates; the
-    /// caller tests the item itself).
+    /// Calls `f(i)` for every item in a leaf whose box the segment crosses (candidates;
+    /// the caller tests the item itself).
     pub fn segment(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, mut f: impl FnMut(u32)) {
-        let Some(root) = &self.root else { return };
+        if self.nodes.is_empty() {
+            return;
+        }
         let inv = Vec3::new(1.0 / d.x, 1.0 / d.y, 1.0 / d.z);
-        let mut stack = NodeStack::new(root);
+        let mut stack = NodeStack::new(0);
         while let Some(n) = stack.pop() {
-            match n {
-                Node::Leaf { lo, hi, items } => {
-                    if segment_hits_box(o, inv, t0, t1, *lo, *hi) {
-                        items.iter().for_each(|&i| f(i));
-                    }
-                }
-                Node::Inner { lo, hi, children } => {
-                    if segment_hits_box(o, inv, t0, t1, *lo, *hi) {
-                        stack.push(&children[0]);
-                        stack.push(&children[1]);
-                    }
-                }
+            let n = &self.nodes[n as usize];
+            if !segment_hits_box(o, inv, t0, t1, n.lo, n.hi) {
+                continue;
+            }
+            if n.leaf {
+                self.items[n.a as usize..n.b as usize]
+                    .iter()
+                    .for_each(|&i| f(i));
+            } else {
+                stack.push(n.a);
+                stack.push(n.b);
             }
         }
     }
 
     /// Calls `f(i)` for every item whose box contains `p` (candidates).
     pub fn point(&self, p: Vec3, mut f: impl FnMut(u32)) {
-        let Some(root) = &self.root else { return };
-        let mut stack = NodeStack::new(root);
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut stack = NodeStack::new(0);
         while let Some(n) = stack.pop() {
-            let (lo, hi) = match n {
-                Node::Leaf { lo, hi, .. } | Node::Inner { lo, hi, .. } => (*lo, *hi),
-            };
-            if p.cmplt(lo).any() || p.cmpgt(hi).any() {
+            let n = &self.nodes[n as usize];
+            if p.cmplt(n.lo).any() || p.cmpgt(n.hi).any() {
                 continue;
             }
-            match n {
-                Node::Leaf { items, .. } => items.iter().for_each(|&i| f(i)),
-                Node::Inner { children, .. } => {
-                    stack.push(&children[0]);
-                    stack.push(&children[1]);
+            if n.leaf {
+                let r = n.a as usize..n.b as usize;
+                for ((&i, lo), hi) in self.items[r.clone()]
+                    .iter()
+                    .zip(&self.item_lo[r.clone()])
+                    .zip(&self.item_hi[r])
+                {
+                    if p.cmpge(*lo).all() && p.cmple(*hi).all() {
+                        f(i);
+                    }
                 }
+            } else {
+                stack.push(n.a);
+                stack.push(n.b);
             }
         }
     }
@@ -209,22 +241,12 @@ mod tests {
     /// The fixed part and the spill behave as one LIFO stack past 64 entries.
     #[test]
     fn node_stack_is_last_in_first_out_past_its_fixed_part() {
-        let nodes: Vec<Node> = (0..200)
-            .map(|i| Node::Leaf {
-                lo: Vec3::ZERO,
-                hi: Vec3::ZERO,
-                items: vec![i],
-            })
-            .collect();
-        let mut s = NodeStack::new(&nodes[0]);
-        for n in &nodes[1..] {
+        let mut s = NodeStack::new(0);
+        for n in 1..200u32 {
             s.push(n);
         }
         for expect in (0..200u32).rev() {
-            match s.pop() {
-                Some(Node::Leaf { items, .. }) => assert_eq!(items[0], expect),
-                _ => panic!("missing {expect}"),
-            }
+            assert_eq!(s.pop(), Some(expect));
         }
         assert!(s.pop().is_none());
     }
