@@ -489,6 +489,54 @@ fn incremental_coverage_is_the_union_of_every_records_interval() {
     assert!(nonempty > 100, "{nonempty}");
 }
 
+/// The fill's incremental estimates: interpolation sums kept per point along a ray and
+/// extended with the records of each new batch, along their chords only, equal the
+/// interpolation over all records (relative 1e-5: the same terms in another order).
+#[test]
+fn interpolation_sums_extended_along_chords_equal_the_full_interpolation() {
+    let mut rng = Rng::new(15);
+    let recs: Vec<VolumeRecord> = (0..600).map(|_| random_record(&mut rng, 0.6)).collect();
+    let mut cache = VolumeCache::default();
+    let mut covered_points = 0;
+    let rays: Vec<(Vec3, Vec3)> = (0..60)
+        .map(|_| {
+            let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
+            (o, uniform_sphere(rng.uniform(), rng.uniform()))
+        })
+        .collect();
+    let ts: Vec<f32> = (0..200).map(|n| 8.0 * (n as f32 + 0.5) / 200.0).collect();
+    let mut sums = vec![vec![(0.0f32, Vec3::ZERO); ts.len()]; rays.len()];
+    for batch in recs.chunks(150) {
+        let first = cache.records.len();
+        cache.extend(batch.to_vec());
+        for ((o, d), s) in rays.iter().zip(&mut sums) {
+            for (i, a, b) in cache.chords_from(*o, *d, 0.0, 8.0, first) {
+                for (t, acc) in ts.iter().zip(s.iter_mut()) {
+                    if *t >= a && *t <= b {
+                        cache.accumulate(i as usize, *o + *d * *t, acc);
+                    }
+                }
+            }
+            for (t, acc) in ts.iter().zip(s.iter()) {
+                let full = cache.interpolate(*o + *d * *t);
+                let inc = (acc.0 > 0.0).then(|| acc.1 / acc.0);
+                match (full, inc) {
+                    (None, None) => {}
+                    (Some(f), Some(g)) => {
+                        assert!(
+                            (f - g).abs().max_element() <= 1e-5 * f.max_element().max(1e-6),
+                            "{f} vs {g}"
+                        );
+                        covered_points += 1;
+                    }
+                    _ => panic!("coverage differs at t = {t}: {full:?} vs {inc:?}"),
+                }
+            }
+        }
+    }
+    assert!(covered_points > 1000, "{covered_points}");
+}
+
 #[test]
 fn inserting_intervals_one_by_one_gives_their_union() {
     let mut rng = Rng::new(14);
