@@ -20,7 +20,7 @@
 
 use crate::medium::{Medium, Walk, phase};
 use crate::sampling::{Rng, cosine_hemisphere, power_heuristic};
-use crate::scene::Scene;
+use crate::scene::{Light, Scene};
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -93,11 +93,148 @@ pub fn surface_epsilon(p: Vec3) -> f32 {
 /// The path tracer over one scene.
 pub struct PathTracer<'a> {
     pub scene: &'a Scene,
+    /// Point and spot lights (indices into the scene's lights) with their cumulative
+    /// selection probabilities among themselves, for equiangular in-scattering.
+    point_lights: Vec<(usize, f32)>,
+    /// The union of the media's boxes (σ_t = 0 outside), if any medium.
+    media_box: Option<(Vec3, Vec3)>,
+}
+
+/// The position of a point or spot light (the origin for any other light).
+fn light_position(light: &Light) -> Vec3 {
+    match *light {
+        Light::Point { position, .. } | Light::Spot { position, .. } => position,
+        _ => Vec3::ZERO,
+    }
 }
 
 impl<'a> PathTracer<'a> {
     pub fn new(scene: &'a Scene) -> Self {
-        Self { scene }
+        let lights = &scene.lights;
+        let mut point_lights = Vec::new();
+        let mut total = 0.0;
+        for (i, l) in lights.lights.iter().enumerate() {
+            if matches!(l, Light::Point { .. } | Light::Spot { .. }) && lights.select_pdf(i) > 0.0 {
+                total += lights.select_pdf(i);
+                point_lights.push((i, total));
+            }
+        }
+        for p in &mut point_lights {
+            p.1 /= total;
+        }
+        let mut media_box: Option<(Vec3, Vec3)> = None;
+        for m in &scene.media {
+            if let Some((a, b)) = m.world_bounds() {
+                media_box = Some(media_box.map_or((a, b), |(lo, hi)| (lo.min(a), hi.max(b))));
+            }
+        }
+        Self {
+            scene,
+            point_lights,
+            media_box,
+        }
+    }
+
+    /// Light of the point and spot lights scattered once along the segment `o + t d`,
+    /// `t ∈ (0, t_max)`, toward `−d`: `∫ T(o, x) Σ_m σ_s,m p_m(d, ω_l) L_l(x) T(x, l) dt`,
+    /// estimated with one light (picked by power among them) and one **equiangular**
+    /// distance sample (Kulla & Fajardo 2012) over the part of the segment inside the
+    /// media: with `Δ = (c − o)·d` and `h` the light's distance to the ray line,
+    /// `t = Δ + h tan θ`, θ uniform in `[θ_a, θ_b]`, `pdf(t) = h / ((θ_b − θ_a)(h² + (t − Δ)²))`,
+    /// which cancels the 1/r² of the light. Both transmittances are ratio-tracked. This
+    /// replaces the point lights' share of next-event estimation at the delta-tracking
+    /// collisions of the segment (an estimator of the same integral), whose variance
+    /// near a light is unbounded in 3D.
+    fn point_in_scattering(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Vec3 {
+        let Some((lo, hi)) = self.media_box else {
+            return Vec3::ZERO;
+        };
+        let (a, b) = crate::cache::coverage::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
+        if a.is_nan() || a >= b || !b.is_finite() {
+            return Vec3::ZERO;
+        }
+        // One light, picked ∝ its power times the unattenuated integral of 1/r² along
+        // the segment, `∫_a^b dt/(h² + (t − Δ)²) = (θ_b − θ_a)/h` (the lights the
+        // segment passes close to are picked most).
+        let geometry = |c: Vec3| {
+            let delta = (c - o).dot(d);
+            let h = (c - (o + d * delta)).length().max(1e-6);
+            let (th_a, th_b) = (((a - delta) / h).atan(), ((b - delta) / h).atan());
+            (delta, h, th_a, th_b)
+        };
+        let mut weights = [0.0f32; 64];
+        let n = self.point_lights.len();
+        let many = n > weights.len();
+        let mut total = 0.0;
+        if !many {
+            for (k, &(i, _)) in self.point_lights.iter().enumerate() {
+                let (_, h, th_a, th_b) = geometry(light_position(&self.scene.lights.lights[i]));
+                let power = self.scene.lights.select_pdf(i);
+                weights[k] = power * ((th_b - th_a) / h).max(0.0);
+                total += weights[k];
+            }
+        }
+        let u = rng.uniform();
+        let (k, sel) = if many || total <= 0.0 || !total.is_finite() {
+            // Past 64 point lights: by power alone.
+            let k = self
+                .point_lights
+                .iter()
+                .position(|&(_, c)| u < c)
+                .unwrap_or(n - 1);
+            let below = if k > 0 {
+                self.point_lights[k - 1].1
+            } else {
+                0.0
+            };
+            (k, self.point_lights[k].1 - below)
+        } else {
+            let mut acc = 0.0;
+            let mut k = n - 1;
+            for (j, w) in weights[..n].iter().enumerate() {
+                acc += w / total;
+                if u < acc {
+                    k = j;
+                    break;
+                }
+            }
+            (k, weights[k] / total)
+        };
+        if sel <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let light = &self.scene.lights.lights[self.point_lights[k].0];
+        let (delta, h, th_a, th_b) = geometry(light_position(light));
+        if th_a.is_nan() || th_b.is_nan() || th_b <= th_a {
+            return Vec3::ZERO;
+        }
+        let theta = th_a + rng.uniform() * (th_b - th_a);
+        let t = (delta + h * theta.tan()).clamp(a, b);
+        let pdf = h / ((th_b - th_a) * (h * h + (t - delta) * (t - delta)));
+        let x = o + d * t;
+        let mut sigma_p = Vec3::ZERO;
+        let Some(ls) = light.sample(x, &self.scene.surfaces, rng) else {
+            return Vec3::ZERO;
+        };
+        for m in &self.scene.media {
+            let cs = m.coefficients(x).sigma_s;
+            if cs != Vec3::ZERO {
+                sigma_p += cs * phase::hg(d.dot(ls.wi), m.g);
+            }
+        }
+        if sigma_p == Vec3::ZERO || ls.li == Vec3::ZERO || ls.pdf <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let t_occ = ls.dist * (1.0 - 1e-4);
+        if self.scene.surfaces.occluded(x, ls.wi, 0.0, t_occ) {
+            return Vec3::ZERO;
+        }
+        let tr_in = self.transmittance(o, d, t, rng);
+        if tr_in == Vec3::ZERO {
+            return Vec3::ZERO;
+        }
+        let tr_out = self.transmittance(x, ls.wi, t_occ, rng);
+        tr_in * sigma_p * ls.li * tr_out / (pdf * sel * ls.pdf)
     }
 
     /// Processes one tentative collision of medium `m` at `x` with majorant `sigma`:
@@ -202,13 +339,17 @@ impl<'a> PathTracer<'a> {
         tr
     }
 
-    /// Next-event estimation from `x` (ray origin `origin`): one light chosen
-    /// uniformly, `eval(wi) = (f·cos or phase value, scatter pdf)`.
+    /// Next-event estimation from `x` (ray origin `origin`): one light chosen by the
+    /// lights' selection probabilities, `eval(wi) = (f·cos or phase value, scatter pdf)`.
+    /// With `skip_points` a point or spot light picked adds nothing (their light is
+    /// estimated by [`point_in_scattering`](Self::point_in_scattering) instead): the
+    /// estimate is then that of the other lights alone, unbiased.
     fn next_event(
         &self,
         x: Vec3,
         origin: Vec3,
         mis: bool,
+        skip_points: bool,
         rng: &mut Rng,
         eval: impl Fn(Vec3) -> (Vec3, f32),
     ) -> Vec3 {
@@ -216,6 +357,9 @@ impl<'a> PathTracer<'a> {
         let Some((index, light)) = lights.pick(rng) else {
             return Vec3::ZERO;
         };
+        if skip_points && matches!(light, Light::Point { .. } | Light::Spot { .. }) {
+            return Vec3::ZERO;
+        }
         let sel = lights.select_pdf(index);
         let Some(s) = light.sample(x, &self.scene.surfaces, rng) else {
             return Vec3::ZERO;
@@ -303,6 +447,12 @@ impl<'a> PathTracer<'a> {
                     camera_tr = self.transmittance(o, d, t_max, rng).element_sum() / 3.0;
                 }
             }
+            // Point and spot lights scattered once along this segment (equiangular),
+            // where a collision of the segment would take next-event estimation.
+            let equiangular = !self.point_lights.is_empty() && (n_here > 0 || prior_continues);
+            if equiangular {
+                l += beta * self.point_in_scattering(o, d, t_max, rng);
+            }
             match self.track(o, d, t_max, &mut beta, &mut l, rng) {
                 MediumEvent::Absorbed => break,
                 MediumEvent::Scatter { t, medium } => {
@@ -321,7 +471,7 @@ impl<'a> PathTracer<'a> {
                     n_here += 1;
                     let wo = d;
                     l += beta
-                        * self.next_event(x, x, can_continue, rng, |wi| {
+                        * self.next_event(x, x, can_continue, equiangular, rng, |wi| {
                             let p = phase::hg(wo.dot(wi), g);
                             (Vec3::splat(p), p)
                         });
@@ -398,7 +548,7 @@ impl<'a> PathTracer<'a> {
                     n_here += 1;
                     let f = albedo / PI;
                     l += beta
-                        * self.next_event(x, origin, can_continue, rng, |wi| {
+                        * self.next_event(x, origin, can_continue, false, rng, |wi| {
                             let c = ns.dot(wi);
                             if c <= 0.0 || ng.dot(wi) <= 0.0 {
                                 (Vec3::ZERO, 0.0)

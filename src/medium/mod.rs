@@ -60,6 +60,9 @@ struct MajorantGrid {
     cell: i32,
     dims: IVec3,
     values: Vec<f32>,
+    /// Lower bounds of σ_t per cell (min over channels and over the voxels trilinear
+    /// interpolation reads in the cell): the control extinction of residual ratio tracking.
+    minima: Vec<f32>,
 }
 
 /// How a tentative-collision callback wants the walk to go on.
@@ -104,6 +107,7 @@ impl Medium {
                 cell: 1,
                 dims: IVec3::ZERO,
                 values: Vec::new(),
+                minima: Vec::new(),
             }
         } else {
             // The field is non-zero for lookup index u in (lo − 1, hi + 1).
@@ -121,17 +125,22 @@ impl Medium {
             let voxel = density.transform().voxel_size().min_element() as f32;
             let emission_floor = 2.0 / voxel;
             let mut values = vec![0.0f32; (dims.x * dims.y * dims.z) as usize];
+            let mut minima = vec![0.0f32; values.len()];
+            let k_min = sigma_t_scale.min_element().max(0.0);
             for z in 0..dims.z {
                 for y in 0..dims.y {
                     for x in 0..dims.x {
                         let c0 = lo + IVec3::new(x, y, z) * cell;
                         let mut vmax = 0.0f32;
+                        let mut vmin = f32::INFINITY;
                         let mut emissive = false;
                         for k2 in c0.z..=c0.z + cell {
                             for j in c0.y..=c0.y + cell {
                                 for i in c0.x..=c0.x + cell {
                                     let ijk = IVec3::new(i, j, k2);
-                                    vmax = vmax.max(density.value(ijk));
+                                    let v = density.value(ijk);
+                                    vmax = vmax.max(v);
+                                    vmin = vmin.min(v);
                                     if let Some(e) = &emission
                                         && e.grid.value(ijk) > 0.0
                                     {
@@ -148,7 +157,9 @@ impl Medium {
                         {
                             m = m.max(emission_floor);
                         }
-                        values[((z * dims.y + y) * dims.x + x) as usize] = m;
+                        let at = ((z * dims.y + y) * dims.x + x) as usize;
+                        values[at] = m;
+                        minima[at] = (k_min * vmin.max(0.0)).min(m);
                     }
                 }
             }
@@ -157,6 +168,7 @@ impl Medium {
                 cell,
                 dims,
                 values,
+                minima,
             }
         };
         Medium {
@@ -218,6 +230,19 @@ impl Medium {
         t1: f32,
         mut f: impl FnMut(f32, f32, f32) -> Walk,
     ) {
+        self.walk_bounds(o, d, t0, t1, |a, b, sigma, _| f(a, b, sigma));
+    }
+
+    /// [`walk_majorants`](Self::walk_majorants) with each cell's lower bound of σ_t as
+    /// well: `f(t_start, t_end, σ̄, σ_min)`.
+    pub fn walk_bounds(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t0: f32,
+        t1: f32,
+        mut f: impl FnMut(f32, f32, f32, f32) -> Walk,
+    ) {
         let m = &self.majorant;
         if m.values.is_empty() || t1 <= t0 {
             return;
@@ -276,8 +301,8 @@ impl Medium {
                 2
             };
             let t_exit = t_next[axis].min(tb);
-            let sigma = m.values[((c.z * m.dims.y + c.y) * m.dims.x + c.x) as usize];
-            if t_exit > t && f(t, t_exit, sigma) == Walk::Stop {
+            let at = ((c.z * m.dims.y + c.y) * m.dims.x + c.x) as usize;
+            if t_exit > t && f(t, t_exit, m.values[at], m.minima[at]) == Walk::Stop {
                 return;
             }
             if t_exit >= tb {
@@ -328,29 +353,46 @@ impl Medium {
         stopped
     }
 
-    /// Ratio-tracking estimate of the transmittance `T = exp(−∫σ_t)` along
-    /// `[t0, t1]` (Cramer 1978; Novák et al. 2014): `T ≈ Π_i (1 − σ_t(x_i)/σ̄)` over
-    /// tentative collisions, per channel, with unbiased Russian roulette once the
-    /// largest channel drops below 0.1.
+    /// Residual ratio-tracking estimate of the transmittance `T = exp(−∫σ_t)` along
+    /// `[t0, t1]` (Novák, Selle & Jarosz 2014): per majorant cell a control extinction
+    /// σ_c (the cell's lower bound of σ_t) is integrated exactly and only the residual
+    /// is tracked, `T ≈ Π_cells e^{−σ_c Δt} · Π_i (1 − (σ_t(x_i) − σ_c)/(σ̄ − σ_c))` over
+    /// tentative collisions of rate `σ̄ − σ_c`, per channel, with unbiased Russian
+    /// roulette once the largest channel drops below 0.1. Where σ_c = σ̄ (homogeneous
+    /// smoke) the estimate is exact, with no lookup; where σ_c = 0 it is plain ratio
+    /// tracking (Cramer 1978).
     pub fn transmittance(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, rng: &mut Rng) -> Vec3 {
         let mut tr = Vec3::ONE;
-        self.sample_tentative(o, d, t0, t1, rng, |t, sigma, rng| {
-            let c = self.coefficients(o + d * t);
-            let sigma_t = c.sigma_a + c.sigma_s;
-            tr *= (Vec3::splat(1.0) - sigma_t / sigma).max(Vec3::ZERO);
-            let m = tr.max_element();
-            if m <= 0.0 {
-                return Walk::Stop;
+        self.walk_bounds(o, d, t0, t1, |s0, s1, sigma, control| {
+            if control > 0.0 {
+                tr *= (-control * (s1 - s0)).exp();
             }
-            if m < 0.1 {
-                let q = m / 0.1;
-                if rng.uniform() >= q {
-                    tr = Vec3::ZERO;
+            let residual = sigma - control;
+            if residual <= 0.0 {
+                return Walk::Continue;
+            }
+            let mut s = s0;
+            loop {
+                s += -(1.0 - rng.uniform()).ln() / residual;
+                if s >= s1 {
+                    return Walk::Continue;
+                }
+                let c = self.coefficients(o + d * s);
+                let sigma_t = c.sigma_a + c.sigma_s;
+                tr *= (Vec3::ONE - (sigma_t - Vec3::splat(control)) / residual).max(Vec3::ZERO);
+                let m = tr.max_element();
+                if m <= 0.0 {
                     return Walk::Stop;
                 }
-                tr /= q;
+                if m < 0.1 {
+                    let q = m / 0.1;
+                    if rng.uniform() >= q {
+                        tr = Vec3::ZERO;
+                        return Walk::Stop;
+                    }
+                    tr /= q;
+                }
             }
-            Walk::Continue
         });
         tr
     }

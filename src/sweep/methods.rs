@@ -216,14 +216,16 @@ pub const CACHED_SPP: u32 = 16;
 /// (threshold, max_radius_voxels, max_optical_radius) rungs of the cached ladder:
 /// looser to tighter interpolation-error thresholds, then zones capped to shorter
 /// optical depths (in heterogeneous smoke the error floor is set by how much smoke a
-/// zone spans, `[cache] max_optical_radius`).
-pub const CACHED_RUNGS: [(f64, f64, f64); 6] = [
+/// zone spans, `[cache] max_optical_radius`), then to 4 voxels (Mantaflow frame, 16 spp,
+/// seeds 6–9: 0.25 mfp with 6 voxels 2.01 %, with 4 voxels 1.95 % for 7 % more records).
+pub const CACHED_RUNGS: [(f64, f64, f64); 7] = [
     (0.2, 12.0, 1.0),
     (0.1, 8.0, 1.0),
     (0.05, 6.0, 1.0),
     (0.05, 6.0, 0.5),
     (0.05, 6.0, 0.35),
     (0.05, 6.0, 0.25),
+    (0.05, 4.0, 0.25),
 ];
 
 impl SweepMethod for CachedMethod {
