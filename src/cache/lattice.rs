@@ -20,11 +20,30 @@
 use glam::{IVec3, Vec3};
 use std::sync::OnceLock;
 
-/// One corner: direct E_4π, and the records' indirect E_4π when a zone covers it.
+/// Point and spot lights whose transmittance a corner holds (the first ones of a scene;
+/// any further ones are computed per sample by the caller).
+pub const POINT_LIGHTS: usize = 8;
+
+/// One corner: direct E_4π, the records' indirect E_4π when a zone covers it, and the
+/// visibility × transmittance toward each of the first [`POINT_LIGHTS`] point and spot
+/// lights (their 1/r² is not trilinear near a light, their transmittance is smooth:
+/// the caller multiplies the blend by the exact 1/r² at the sample).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CornerValue {
     pub direct: Vec3,
     pub indirect: Option<Vec3>,
+    pub points: [Vec3; POINT_LIGHTS],
+}
+
+/// A lattice sample: the blends of the module doc.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LatticeSample {
+    /// `D(x)`, always defined.
+    pub direct: Vec3,
+    /// `I(x)`, over the covered corners; `None` when none is.
+    pub indirect: Option<Vec3>,
+    /// `Σ_c w_c T_c,l` per point light l.
+    pub points: [Vec3; POINT_LIGHTS],
 }
 
 const BRICK_LOG2: i32 = 3;
@@ -119,7 +138,7 @@ impl Lattice {
         &self,
         x: Vec3,
         eval: &impl Fn(Vec3, u64) -> CornerValue,
-    ) -> Option<(Vec3, Option<Vec3>)> {
+    ) -> Option<LatticeSample> {
         let u = (x - self.origin) / self.spacing;
         let base = u.floor();
         let f = u - base;
@@ -128,6 +147,7 @@ impl Lattice {
             return None;
         }
         let mut direct = Vec3::ZERO;
+        let mut points = [Vec3::ZERO; POINT_LIGHTS];
         let (mut indirect, mut covered_weight) = (Vec3::ZERO, 0.0f32);
         for corner in 0..8 {
             let o = IVec3::new(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
@@ -139,13 +159,20 @@ impl Lattice {
             }
             let v = self.corner(b + o, eval);
             direct += w * v.direct;
+            for (p, t) in points.iter_mut().zip(&v.points) {
+                *p += w * *t;
+            }
             if let Some(i) = v.indirect {
                 indirect += w * i;
                 covered_weight += w;
             }
         }
         let indirect = (covered_weight > 0.0).then(|| indirect / covered_weight);
-        Some((direct, indirect))
+        Some(LatticeSample {
+            direct,
+            indirect,
+            points,
+        })
     }
 }
 
@@ -165,6 +192,7 @@ mod tests {
             CornerValue {
                 direct: f(p),
                 indirect: Some(2.0 * f(p)),
+                points: [f(p); POINT_LIGHTS],
             }
         };
         let mut rng = crate::sampling::Rng::new(5);
@@ -174,9 +202,14 @@ mod tests {
                 0.5 + 3.5 * rng.uniform(),
                 2.0 + 3.0 * rng.uniform(),
             );
-            let (d, i) = lat.sample(p, &eval).unwrap();
+            let LatticeSample {
+                direct: d,
+                indirect: i,
+                points,
+            } = lat.sample(p, &eval).unwrap();
             assert!((d - f(p)).abs().max_element() < 1e-4, "{p} {d} {}", f(p));
             assert!((i.unwrap() - 2.0 * f(p)).abs().max_element() < 2e-4);
+            assert!((points[3] - f(p)).abs().max_element() < 1e-4);
         }
         let n = calls.load(std::sync::atomic::Ordering::Relaxed);
         let corners = 17 * 15 * 13;
@@ -195,15 +228,18 @@ mod tests {
         let eval = |p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ONE,
             indirect: (p.x < 0.5).then_some(Vec3::splat(4.0)),
+            points: [Vec3::ZERO; POINT_LIGHTS],
         };
-        let (d, i) = lat.sample(Vec3::new(0.3, 0.6, 0.2), &eval).unwrap();
+        let s = lat.sample(Vec3::new(0.3, 0.6, 0.2), &eval).unwrap();
+        let (d, i) = (s.direct, s.indirect);
         assert!((d - Vec3::ONE).abs().max_element() < 1e-6);
         assert!((i.unwrap() - Vec3::splat(4.0)).abs().max_element() < 1e-5);
         let none = |_p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ZERO,
             indirect: None,
+            points: [Vec3::ZERO; POINT_LIGHTS],
         };
         let lat2 = Lattice::new(Vec3::ZERO, Vec3::splat(2.0), 1.0).unwrap();
-        assert_eq!(lat2.sample(Vec3::splat(0.5), &none).unwrap().1, None);
+        assert_eq!(lat2.sample(Vec3::splat(0.5), &none).unwrap().indirect, None);
     }
 }

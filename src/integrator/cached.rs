@@ -77,7 +77,7 @@ use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
 use crate::cache::{
     CacheSettings, DirectLight, Gradients, Integration, SourceExtinction, VolumeCache,
     VolumeRecord, coverage,
-    lattice::{CornerValue, Lattice},
+    lattice::{CornerValue, Lattice, POINT_LIGHTS},
     memo::RecordMemo,
     sources::{Source, SourceSet},
     zone,
@@ -927,19 +927,34 @@ impl<'a> CachedTracer<'a> {
     }
 
     /// E_4π at `p`: interpolated from the records, plus the exact direct light when the
-    /// records hold indirect light only.
+    /// records hold indirect light only. Through the lattice, point and spot lights give
+    /// `Σ_l L_l(p)/pdf · T̃_l(p)`: their exact falloff at `p` (`Light::sample`) times the
+    /// trilinear blend of the corners' visibility × transmittance toward them.
     fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
         let exact = self.settings.direct == DirectLight::Exact;
         if let Some(lattice) = &self.lattice
-            && let Some((distant, indirect)) =
-                lattice.sample(p, &|x, index| self.corner_value(x, index))
+            && let Some(s) = lattice.sample(p, &|x, index| self.corner_value(x, index))
         {
-            let near = if exact {
-                self.direct_from(p, rng, |l| !matches!(l, Light::Sun { .. }))
-            } else {
-                Vec3::ZERO
-            };
-            return distant + indirect.unwrap_or(Vec3::ZERO) + near;
+            let mut near = Vec3::ZERO;
+            if exact {
+                let mut k = 0;
+                for light in &self.scene.lights.lights {
+                    if !matches!(light, Light::Point { .. } | Light::Spot { .. }) {
+                        continue;
+                    }
+                    if k < POINT_LIGHTS {
+                        if s.points[k] != Vec3::ZERO
+                            && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
+                        {
+                            near += ls.li * s.points[k] / ls.pdf;
+                        }
+                    } else {
+                        near += self.direct_from(p, rng, |l| std::ptr::eq(l, light));
+                    }
+                    k += 1;
+                }
+            }
+            return s.direct + s.indirect.unwrap_or(Vec3::ZERO) + near;
         }
         let e = self.irradiance_at(p);
         if self.settings.direct == DirectLight::Exact {
@@ -950,22 +965,51 @@ impl<'a> CachedTracer<'a> {
     }
 
     /// A lattice corner's value (`cache::lattice`): the records' indirect E_4π (counted as
-    /// a lookup) and, with `direct = "exact"`, the exact direct light of the delta suns.
-    /// Point and spot lights stay exact per sample: their 1/d² near the light is not
-    /// trilinear.
+    /// a lookup) and, with `direct = "exact"`, the exact direct light of the delta suns
+    /// and the visibility × transmittance toward the first point and spot lights (their
+    /// 1/r² is applied per sample, exactly).
     fn corner_value(&self, x: Vec3, index: u64) -> CornerValue {
         self.lookups.fetch_add(1, Ordering::Relaxed);
         let indirect = self.records_at(x);
         if indirect.is_none() {
             self.uncovered.fetch_add(1, Ordering::Relaxed);
         }
+        let mut points = [Vec3::ZERO; POINT_LIGHTS];
         let direct = if self.settings.direct == DirectLight::Exact {
+            let scene = self.scene;
+            let point_lights = scene
+                .lights
+                .lights
+                .iter()
+                .filter_map(|l| match *l {
+                    Light::Point { position, .. } | Light::Spot { position, .. } => Some(position),
+                    _ => None,
+                })
+                .take(POINT_LIGHTS);
+            for (slot, c) in points.iter_mut().zip(point_lights) {
+                let v = c - x;
+                let dist = v.length();
+                if dist <= 0.0 {
+                    *slot = Vec3::ONE;
+                    continue;
+                }
+                let wi = v / dist;
+                if scene.surfaces.occluded(x, wi, 0.0, dist * (1.0 - 1e-4)) {
+                    continue;
+                }
+                let (tau, _) = self.tau(x, wi, dist);
+                *slot = Vec3::splat((-tau).exp());
+            }
             let mut rng = Rng::for_sample(self.scene.settings.seed ^ 0x1A77_1CE5, index, 0);
             self.direct_from(x, &mut rng, |l| matches!(l, Light::Sun { .. }))
         } else {
             Vec3::ZERO
         };
-        CornerValue { direct, indirect }
+        CornerValue {
+            direct,
+            indirect,
+            points,
+        }
     }
 
     /// Radiance along a camera ray.
