@@ -226,6 +226,16 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
             pct(reu.total(), lat.total())
         );
     }
+    let rays = |run: &Run| {
+        (
+            run.stats.iter().map(|s| s.fill_rays).sum::<usize>(),
+            run.stats.iter().map(|s| s.fill_rays_skipped).sum::<usize>(),
+        )
+    };
+    let ((ri, si), (rr, sr)) = (rays(&ind), rays(&reu));
+    println!(
+        "  fill rays traced: independent {ri} ({si} skipped as covered), reuse {rr} ({sr} skipped)"
+    );
     println!(
         "  records built: independent {}, reuse {} ({:.1} %); mean image ratio reuse/independent {:.4}",
         ind.built(),
