@@ -639,7 +639,9 @@ impl<'a> CachedTracer<'a> {
                     // whole `∫ T σ_s`.
                     let mostly_covered = total <= s.variability * r.scattering;
                     if seeded && r.prev.is_none() && mostly_covered {
-                        return done(k, false, covered);
+                        // Complete for the finest level's skip too: a ray between two
+                        // such rays would be taken as converged at once as well.
+                        return done(k, true, covered);
                     }
                     let mut sums = r.sums.clone();
                     self.extend_sums(&r.pts, &mut sums, &chords);
