@@ -153,8 +153,11 @@ enum Command {
         /// Reference image.
         b: PathBuf,
         /// Only the smoke pixels: transmittance AOV (of B, else A) below T.
-        #[arg(long, value_name = "T", conflicts_with = "roi")]
+        #[arg(long, value_name = "T", conflicts_with_all = ["roi", "mask_transmittance_above"])]
         mask_transmittance_below: Option<f32>,
+        /// Only the pixels seen past little smoke: transmittance AOV (of B, else A) at least T.
+        #[arg(long, value_name = "T", conflicts_with = "roi")]
+        mask_transmittance_above: Option<f32>,
         /// Only the region x,y,w,h (row 0 at the top).
         #[arg(long, value_name = "X,Y,W,H")]
         roi: Option<String>,
@@ -421,6 +424,7 @@ fn main() -> ExitCode {
             a,
             b,
             mask_transmittance_below,
+            mask_transmittance_above,
             roi,
             json,
             diff,
@@ -432,6 +436,7 @@ fn main() -> ExitCode {
                 a,
                 b,
                 mask_transmittance_below,
+                mask_transmittance_above,
                 roi,
                 json,
                 diff,

@@ -134,6 +134,26 @@ fn transmittance_mask_selects_the_smoke_pixels() {
         0.05,
         1e-5
     ));
+    // The complement: the 24 clear pixels, identical.
+    let c = json(&["compare", s(&a), s(&b), "--mask-transmittance-above", "0.5"]);
+    assert_eq!(
+        c["metrics"]["pixels"].as_u64().unwrap(),
+        (w * (h - 1)) as u64
+    );
+    assert_eq!(c["metrics"]["rmse"].as_f64().unwrap(), 0.0, "{c}");
+    let o = fumee(&[
+        "compare",
+        s(&a),
+        s(&b),
+        "--mask-transmittance-above",
+        "0.5",
+        "--mask-transmittance-below",
+        "0.5",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = fumee(&["compare", s(&a), s(&b), "--mask-transmittance-above", "1.5"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no pixel"), "{}", stderr(&o));
     // No transmittance layer anywhere: a clear error, exit 2.
     let o = fumee(&["compare", s(&a), s(&a), "--mask-transmittance-below", "0.5"]);
     assert_eq!(o.status.code(), Some(2));

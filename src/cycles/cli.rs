@@ -132,6 +132,7 @@ pub struct CompareArgs {
     pub a: PathBuf,
     pub b: PathBuf,
     pub mask_transmittance_below: Option<f32>,
+    pub mask_transmittance_above: Option<f32>,
     pub roi: Option<String>,
     pub json: bool,
     pub diff: Option<PathBuf>,
@@ -146,16 +147,23 @@ pub fn compare_command(a: &CompareArgs) -> u8 {
         eprintln!("error: {e}");
         EXIT_BAD_INPUT
     };
-    let selection = match (a.mask_transmittance_below, &a.roi) {
-        (Some(_), Some(_)) => {
-            return fail(&"give --mask-transmittance-below or --roi, not both");
+    let selection = match (
+        a.mask_transmittance_below,
+        a.mask_transmittance_above,
+        &a.roi,
+    ) {
+        (Some(_), Some(_), _) | (Some(_), _, Some(_)) | (_, Some(_), Some(_)) => {
+            return fail(
+                &"give one of --mask-transmittance-below, --mask-transmittance-above and --roi",
+            );
         }
-        (Some(t), None) => Selection::TransmittanceBelow(t),
-        (None, Some(r)) => match parse_roi(r) {
+        (Some(t), None, None) => Selection::TransmittanceBelow(t),
+        (None, Some(t), None) => Selection::TransmittanceAtLeast(t),
+        (None, None, Some(r)) => match parse_roi(r) {
             Some(s) => s,
             None => return fail(&format!("--roi must be x,y,w,h with w, h > 0 (got '{r}')")),
         },
-        (None, None) => Selection::All,
+        (None, None, None) => Selection::All,
     };
     let opts = CompareOptions {
         selection,

@@ -17,6 +17,8 @@ pub enum Selection {
     All,
     /// Pixels whose transmittance (from the `transmittance` AOV of B, or else of A) is below T.
     TransmittanceBelow(f32),
+    /// Pixels whose transmittance is at least T (surfaces and sky seen past little smoke).
+    TransmittanceAtLeast(f32),
     /// The rectangle x, y, w, h (row 0 at the top).
     Roi(usize, usize, usize, usize),
 }
@@ -145,10 +147,16 @@ pub fn compare_files(
                     .collect(),
             )
         }
-        Selection::TransmittanceBelow(t) => {
+        Selection::TransmittanceBelow(t) | Selection::TransmittanceAtLeast(t) => {
+            let below = matches!(opts.selection, Selection::TransmittanceBelow(_));
+            let flag = if below {
+                "--mask-transmittance-below"
+            } else {
+                "--mask-transmittance-above"
+            };
             if !t.is_finite() {
                 return Err(CompareError::Invalid(format!(
-                    "--mask-transmittance-below must be finite (got {t})"
+                    "{flag} must be finite (got {t})"
                 )));
             }
             let (tr, src) = match (transmittance(&b), transmittance(&a)) {
@@ -156,17 +164,18 @@ pub fn compare_files(
                 (None, Some(tr)) => (tr, a_path),
                 (None, None) => {
                     return Err(CompareError::Invalid(format!(
-                        "--mask-transmittance-below: neither {} nor {} has a 'transmittance' layer (fumee writes 'transmittance.T' when render.aovs includes \"transmittance\", the default)",
+                        "{flag}: neither {} nor {} has a 'transmittance' layer (fumee writes 'transmittance.T' when render.aovs includes \"transmittance\", the default)",
                         a_path.display(),
                         b_path.display()
                     )));
                 }
             };
             mask_source = Some(src.display().to_string());
-            let m: Vec<bool> = tr.iter().map(|&v| v < t).collect();
+            let m: Vec<bool> = tr.iter().map(|&v| (v < t) == below).collect();
             if !m.iter().any(|&x| x) {
+                let what = if below { "below" } else { "of at least" };
                 return Err(CompareError::Invalid(format!(
-                    "--mask-transmittance-below {t}: no pixel of {} has a transmittance below {t} (no smoke in view?)",
+                    "{flag} {t}: no pixel of {} has a transmittance {what} {t}",
                     src.display()
                 )));
             }
@@ -226,6 +235,10 @@ pub fn format_report(r: &CompareReport) -> String {
         Selection::Roi(x, y, w, h) => format!("region x={x} y={y} {w}x{h}"),
         Selection::TransmittanceBelow(t) => format!(
             "smoke pixels: transmittance < {t} in {}",
+            r.mask_source.as_deref().unwrap_or("?")
+        ),
+        Selection::TransmittanceAtLeast(t) => format!(
+            "pixels past little smoke: transmittance ≥ {t} in {}",
             r.mask_source.as_deref().unwrap_or("?")
         ),
     };
