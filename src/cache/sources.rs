@@ -158,6 +158,23 @@ pub fn fast_exp(x: f32) -> f32 {
 /// Lanes of [`SourceSet`]'s arrays (padded with sources of zero irradiance).
 const LANES: usize = 8;
 
+/// Block `k` of a padded array.
+#[inline(always)]
+fn lanes(v: &[f32], k: usize) -> [f32; LANES] {
+    v[k * LANES..(k + 1) * LANES].try_into().expect("padded")
+}
+
+/// `acc_c += rgb_c[block k] · f` per channel c and lane.
+#[inline(always)]
+fn add_weighted(acc: &mut [[f32; LANES]; 3], rgb: &[Vec<f32>; 3], k: usize, f: &[f32; LANES]) {
+    for (a, v) in acc.iter_mut().zip(rgb) {
+        let w = lanes(v, k);
+        for l in 0..LANES {
+            a[l] += w[l] * f[l];
+        }
+    }
+}
+
 /// A record's equivalent sources laid out for evaluation (structure of arrays, padded
 /// to [`LANES`]): the constant sources summed, the near and distant ones as separate
 /// arrays, and the gradient at the centre as one matrix per channel.
@@ -232,50 +249,26 @@ impl SourceSet {
     pub fn irradiance(&self, p: Vec3) -> Vec3 {
         let mut acc = [[0.0f32; LANES]; 3];
         for k in 0..self.near_kappa.len() / LANES {
-            let lanes = |v: &[f32]| -> [f32; LANES] {
-                v[k * LANES..(k + 1) * LANES].try_into().expect("padded")
-            };
-            let (px, py, pz) = (
-                lanes(&self.near_pos[0]),
-                lanes(&self.near_pos[1]),
-                lanes(&self.near_pos[2]),
-            );
-            let kappa = lanes(&self.near_kappa);
+            let [px, py, pz] = self.near_pos.each_ref().map(|v| lanes(v, k));
+            let kappa = lanes(&self.near_kappa, k);
             let mut f = [0.0f32; LANES];
             for l in 0..LANES {
                 let (dx, dy, dz) = (px[l] - p.x, py[l] - p.y, pz[l] - p.z);
                 let d2 = (dx * dx + dy * dy + dz * dz).max(1e-12);
                 f[l] = fast_exp(-kappa[l] * d2.sqrt()) / d2;
             }
-            for (c, a) in acc.iter_mut().enumerate() {
-                let int = lanes(&self.near_int[c]);
-                for l in 0..LANES {
-                    a[l] += int[l] * f[l];
-                }
-            }
+            add_weighted(&mut acc, &self.near_int, k, &f);
         }
         let q = p - self.centre;
         for k in 0..self.far_kappa.len() / LANES {
-            let lanes = |v: &[f32]| -> [f32; LANES] {
-                v[k * LANES..(k + 1) * LANES].try_into().expect("padded")
-            };
-            let (wx, wy, wz) = (
-                lanes(&self.far_dir[0]),
-                lanes(&self.far_dir[1]),
-                lanes(&self.far_dir[2]),
-            );
-            let kappa = lanes(&self.far_kappa);
+            let [wx, wy, wz] = self.far_dir.each_ref().map(|v| lanes(v, k));
+            let kappa = lanes(&self.far_kappa, k);
             let mut f = [0.0f32; LANES];
             for l in 0..LANES {
                 let s = q.x * wx[l] + q.y * wy[l] + q.z * wz[l];
                 f[l] = fast_exp((kappa[l] * s).min(80.0));
             }
-            for (c, a) in acc.iter_mut().enumerate() {
-                let irr = lanes(&self.far_irr[c]);
-                for l in 0..LANES {
-                    a[l] += irr[l] * f[l];
-                }
-            }
+            add_weighted(&mut acc, &self.far_irr, k, &f);
         }
         self.constant
             + Vec3::new(
