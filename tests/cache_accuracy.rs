@@ -427,3 +427,73 @@ fn skipping_covered_fill_rays_keeps_the_image() {
     );
     assert!(m.relative_rmse < 0.05, "relative RMSE {}", m.relative_rmse);
 }
+
+/// Point lights through the render-pass lattice: the corners' visibility and mean
+/// extinction toward the first 8 point lights with each sample's exact r, and the
+/// lights past the 8th computed per sample, agree with per-sample shadow marches for
+/// every light (ten lights inside a smoke corridor, seen directly; same fill, so the
+/// same records; the bounds of the Mantaflow lattice test). Blending the transmittance
+/// itself failed here (5.9 % relative RMSE: its kink at each light, where 1/r² puts the
+/// brightest pixels); now 2.8 %, the indirect lattice's own difference.
+#[test]
+fn the_lattice_agrees_with_per_sample_point_lights() {
+    let dir = tempfile::tempdir().unwrap();
+    write_box(
+        dir.path(),
+        "corridor.vdb",
+        0.1,
+        [0.05, -0.45, 0.05],
+        [0, 0, 0],
+        [59, 9, 9],
+        1.0,
+    );
+    let lights: String = (0..10)
+        .map(|i| {
+            format!(
+                "[[light]]\ntype = \"point\"\nposition = [{}, {}, 0.8]\npower = 10\n",
+                0.3 + 0.6 * i as f64,
+                if i % 2 == 0 { -0.2 } else { 0.2 }
+            )
+        })
+        .collect();
+    let make = |lattice: bool| {
+        write_scene(
+            dir.path(),
+            &format!(
+                r#"
+[camera]
+position = [-0.5, 0, 0.4]
+look_at = [6, 0, 0.4]
+fov = 50
+resolution = [48, 24]
+[render]
+method = "cached"
+spp = 8
+[[volume]]
+file = "corridor.vdb"
+density_scale = 0.8
+albedo = 0.7
+{lights}
+[cache]
+lattice = {lattice}
+"#
+            ),
+        )
+    };
+    let (exact, s_exact) = render(&make(false));
+    let (lattice, s_lat) = render(&make(true));
+    let mask = smoke_mask(&exact, 0.999);
+    let m = compare(&lattice, &exact, Some(&mask)).unwrap();
+    eprintln!("point-light lattice vs per-sample: {m:?}");
+    assert_eq!(
+        s_exact.cache.unwrap().records,
+        s_lat.cache.unwrap().records,
+        "same fill, same records"
+    );
+    assert!(
+        (m.mean_ratio - 1.0).abs() < 0.01,
+        "mean ratio {}",
+        m.mean_ratio
+    );
+    assert!(m.relative_rmse < 0.04, "relative RMSE {}", m.relative_rmse);
+}

@@ -183,8 +183,7 @@ fn tree_queries_find_exactly_what_a_linear_scan_finds() {
             .filter(|&i| recs[i as usize].contains(p))
             .collect();
         assert_eq!(cache.covering(p), brute);
-        let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
-        let d = uniform_sphere(rng.uniform(), rng.uniform());
+        let (o, d) = random_ray(&mut rng);
         let brute: Vec<u32> = (0..recs.len() as u32)
             .filter(|&i| {
                 let r = &recs[i as usize];
@@ -369,6 +368,12 @@ fn analytic_source_gradients_match_finite_differences() {
     }
 }
 
+/// A ray from a uniform point of [−1, 11]³ in a uniform direction.
+fn random_ray(rng: &mut Rng) -> (Vec3, Vec3) {
+    let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
+    (o, uniform_sphere(rng.uniform(), rng.uniform()))
+}
+
 fn random_record(rng: &mut Rng, scale: f32) -> VolumeRecord {
     let mut l = random_lengths(rng);
     // Some zones with one long axis, as records next to empty space get.
@@ -437,8 +442,7 @@ fn chords_hold_every_inside_point_of_the_ray() {
     cache.extend(recs.clone());
     let mut tested = 0;
     for _ in 0..300 {
-        let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
-        let d = uniform_sphere(rng.uniform(), rng.uniform());
+        let (o, d) = random_ray(&mut rng);
         for (i, r) in recs.iter().enumerate() {
             let chord = cache.chord(i, o, d, 0.0, 12.0);
             for n in 0..400 {
@@ -464,8 +468,7 @@ fn incremental_coverage_is_the_union_of_every_records_interval() {
     first.extend(recs[..250].iter().cloned());
     let mut nonempty = 0;
     for _ in 0..400 {
-        let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
-        let d = uniform_sphere(rng.uniform(), rng.uniform());
+        let (o, d) = random_ray(&mut rng);
         let (t0, t1) = (0.0, 8.0);
         // Brute force: the dichotomic interval on every record's chord, joined.
         let brute = union(
@@ -498,12 +501,7 @@ fn interpolation_sums_extended_along_chords_equal_the_full_interpolation() {
     let recs: Vec<VolumeRecord> = (0..600).map(|_| random_record(&mut rng, 0.6)).collect();
     let mut cache = VolumeCache::default();
     let mut covered_points = 0;
-    let rays: Vec<(Vec3, Vec3)> = (0..60)
-        .map(|_| {
-            let o = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 12.0 - Vec3::ONE;
-            (o, uniform_sphere(rng.uniform(), rng.uniform()))
-        })
-        .collect();
+    let rays: Vec<(Vec3, Vec3)> = (0..60).map(|_| random_ray(&mut rng)).collect();
     let ts: Vec<f32> = (0..200).map(|n| 8.0 * (n as f32 + 0.5) / 200.0).collect();
     let mut sums = vec![vec![(0.0f32, Vec3::ZERO); ts.len()]; rays.len()];
     for batch in recs.chunks(150) {

@@ -5,20 +5,25 @@ mod common;
 
 use common::{fumee, stderr, stdout};
 
-#[test]
-fn bench_surface_prints_the_equal_error_table() {
-    let o = fumee(&[
+/// `fumee bench surface` on one scene at a tiny size (64-spp reference, 2 threads).
+fn bench_surface(scene: &str, resolution: &str) -> std::process::Output {
+    fumee(&[
         "bench",
         "surface",
         "--scenes",
-        "cornell",
+        scene,
         "--resolution",
-        "16x16",
+        resolution,
         "--reference-spp",
         "64",
         "--threads",
         "2",
-    ]);
+    ])
+}
+
+#[test]
+fn bench_surface_prints_the_equal_error_table() {
+    let o = bench_surface("cornell", "16x16");
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     println!("{out}");
@@ -82,18 +87,7 @@ fn bench_surface_refuses_bad_options() {
 /// absolute path (a relative one resolved against that folder: "no such file").
 #[test]
 fn bench_surface_runs_the_corridor_scene() {
-    let o = fumee(&[
-        "bench",
-        "surface",
-        "--scenes",
-        "corridor",
-        "--resolution",
-        "8x6",
-        "--reference-spp",
-        "64",
-        "--threads",
-        "2",
-    ]);
+    let o = bench_surface("corridor", "8x6");
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(

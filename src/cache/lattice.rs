@@ -17,22 +17,24 @@
 //! thread evaluated a corner first. Storage is allocated per 8³ brick on first use, so
 //! memory follows the part of the volume the camera sees.
 
-use glam::{IVec3, Vec3};
+use glam::{IVec3, Vec2, Vec3};
 use std::sync::OnceLock;
 
 /// Point and spot lights whose transmittance a corner holds (the first ones of a scene;
 /// any further ones are computed per sample by the caller).
 pub const POINT_LIGHTS: usize = 8;
 
-/// One corner: direct E_4π, the records' indirect E_4π when a zone covers it, and the
-/// visibility × transmittance toward each of the first [`POINT_LIGHTS`] point and spot
-/// lights (their 1/r² is not trilinear near a light, their transmittance is smooth:
-/// the caller multiplies the blend by the exact 1/r² at the sample).
+/// One corner: direct E_4π, the records' indirect E_4π when a zone covers it, and
+/// toward each of the first [`POINT_LIGHTS`] point and spot lights `(V, κ)`: the
+/// visibility and the mean extinction `κ = τ/r` of the path to the light. Neither 1/r²
+/// nor `T = e^{−κ r}` is trilinear near a light (T has a cone-shaped kink at it, ~σh/2
+/// within the voxel around it, where 1/r² puts most of the light); κ and V are smooth,
+/// so the caller blends them and applies `V e^{−κ r}/r²` with the exact r of the sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CornerValue {
     pub direct: Vec3,
     pub indirect: Option<Vec3>,
-    pub points: [Vec3; POINT_LIGHTS],
+    pub points: [Vec2; POINT_LIGHTS],
 }
 
 /// A lattice sample: the blends of the module doc.
@@ -42,8 +44,8 @@ pub struct LatticeSample {
     pub direct: Vec3,
     /// `I(x)`, over the covered corners; `None` when none is.
     pub indirect: Option<Vec3>,
-    /// `Σ_c w_c T_c,l` per point light l.
-    pub points: [Vec3; POINT_LIGHTS],
+    /// `Σ_c w_c (V, κ)_c,l` per point light l.
+    pub points: [Vec2; POINT_LIGHTS],
 }
 
 const BRICK_LOG2: i32 = 3;
@@ -147,7 +149,7 @@ impl Lattice {
             return None;
         }
         let mut direct = Vec3::ZERO;
-        let mut points = [Vec3::ZERO; POINT_LIGHTS];
+        let mut points = [Vec2::ZERO; POINT_LIGHTS];
         let (mut indirect, mut covered_weight) = (Vec3::ZERO, 0.0f32);
         for corner in 0..8 {
             let o = IVec3::new(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
@@ -192,7 +194,7 @@ mod tests {
             CornerValue {
                 direct: f(p),
                 indirect: Some(2.0 * f(p)),
-                points: [f(p); POINT_LIGHTS],
+                points: [f(p).truncate(); POINT_LIGHTS],
             }
         };
         let mut rng = crate::sampling::Rng::new(5);
@@ -209,7 +211,7 @@ mod tests {
             } = lat.sample(p, &eval).unwrap();
             assert!((d - f(p)).abs().max_element() < 1e-4, "{p} {d} {}", f(p));
             assert!((i.unwrap() - 2.0 * f(p)).abs().max_element() < 2e-4);
-            assert!((points[3] - f(p)).abs().max_element() < 1e-4);
+            assert!((points[3] - f(p).truncate()).abs().max_element() < 1e-4);
         }
         let n = calls.load(std::sync::atomic::Ordering::Relaxed);
         let corners = 17 * 15 * 13;
@@ -228,7 +230,7 @@ mod tests {
         let eval = |p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ONE,
             indirect: (p.x < 0.5).then_some(Vec3::splat(4.0)),
-            points: [Vec3::ZERO; POINT_LIGHTS],
+            points: [Vec2::ZERO; POINT_LIGHTS],
         };
         let s = lat.sample(Vec3::new(0.3, 0.6, 0.2), &eval).unwrap();
         let (d, i) = (s.direct, s.indirect);
@@ -237,7 +239,7 @@ mod tests {
         let none = |_p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ZERO,
             indirect: None,
-            points: [Vec3::ZERO; POINT_LIGHTS],
+            points: [Vec2::ZERO; POINT_LIGHTS],
         };
         let lat2 = Lattice::new(Vec3::ZERO, Vec3::splat(2.0), 1.0).unwrap();
         assert_eq!(lat2.sample(Vec3::splat(0.5), &none).unwrap().indirect, None);

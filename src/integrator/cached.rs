@@ -85,7 +85,7 @@ use crate::cache::{
 use crate::sampling::{Rng, uniform_sphere};
 use crate::scene::{Light, Scene};
 use crate::surface::luminance;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::f32::consts::PI;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -265,15 +265,8 @@ impl<'a> CachedTracer<'a> {
     /// when `[cache] temporal`), then runs the fill pass over them.
     pub fn fill_from(scene: &'a Scene, progress: bool, previous: Option<FrameCache>) -> Self {
         let start = Instant::now();
-        let mut bounds: Option<(Vec3, Vec3)> = None;
-        for m in &scene.media {
-            if let Some((a, b)) = m.world_bounds() {
-                bounds = Some(match bounds {
-                    None => (a, b),
-                    Some((lo, hi)) => (lo.min(a), hi.max(b)),
-                });
-            }
-        }
+        let path = PathTracer::new(scene);
+        let bounds = path.media_box();
         let step = scene
             .media
             .iter()
@@ -281,7 +274,7 @@ impl<'a> CachedTracer<'a> {
             .fold(f32::INFINITY, f32::min);
         let mut t = CachedTracer {
             scene,
-            path: PathTracer::new(scene),
+            path,
             cache: VolumeCache::default(),
             settings: scene.settings.cache.clone(),
             bounds,
@@ -546,7 +539,8 @@ impl<'a> CachedTracer<'a> {
             ray: usize,
             positions: Vec<Vec3>,
             estimate: f32,
-            /// The ray is fully covered.
+            /// The ray counts as complete for the finest level's skip: fully covered,
+            /// or converged at once in a seeded frame.
             full: bool,
             covered: Vec<(f32, f32)>,
             sums: Option<Vec<(f32, Vec3)>>,
@@ -754,8 +748,8 @@ impl<'a> CachedTracer<'a> {
         // so 1/d² varies by at most 4× across it).
         let mut cap = s.max_radius_voxels * self.step;
         for light in &scene.lights.lights {
-            if let Light::Point { position, .. } | Light::Spot { position, .. } = light {
-                cap = cap.min(0.5 * (*position - x).length());
+            if let Some(position) = light.position() {
+                cap = cap.min(0.5 * (position - x).length());
             }
         }
         // A light within two maximal radii is what shortened the cap.
@@ -903,35 +897,35 @@ impl<'a> CachedTracer<'a> {
 
     /// [`direct`](Self::direct) from the delta lights `which` accepts.
     fn direct_from(&self, p: Vec3, rng: &mut Rng, which: impl Fn(&Light) -> bool) -> Vec3 {
-        let scene = self.scene;
-        let mut sum = Vec3::ZERO;
-        for light in scene
-            .lights
-            .lights
-            .iter()
+        (self.scene.lights.lights.iter())
             .filter(|l| l.is_delta() && which(l))
-        {
-            let Some(ls) = light.sample(p, &scene.surfaces, rng) else {
-                continue;
-            };
-            let t_occ = if ls.dist.is_finite() {
-                ls.dist * (1.0 - 1e-4)
-            } else {
-                f32::INFINITY
-            };
-            if scene.surfaces.occluded(p, ls.wi, 0.0, t_occ) {
-                continue;
-            }
-            let (tau, _) = self.tau(p, ls.wi, ls.dist);
-            sum += ls.li * ((-tau).exp() / ls.pdf);
+            .map(|l| self.direct_of(l, p, rng))
+            .sum()
+    }
+
+    /// One delta light's direct E at `p`: `L/pdf · e^{−τ}` (0 when a surface occludes it).
+    fn direct_of(&self, light: &Light, p: Vec3, rng: &mut Rng) -> Vec3 {
+        let scene = self.scene;
+        let Some(ls) = light.sample(p, &scene.surfaces, rng) else {
+            return Vec3::ZERO;
+        };
+        let t_occ = if ls.dist.is_finite() {
+            ls.dist * (1.0 - 1e-4)
+        } else {
+            f32::INFINITY
+        };
+        if scene.surfaces.occluded(p, ls.wi, 0.0, t_occ) {
+            return Vec3::ZERO;
         }
-        sum
+        let (tau, _) = self.tau(p, ls.wi, ls.dist);
+        ls.li * ((-tau).exp() / ls.pdf)
     }
 
     /// E_4π at `p`: interpolated from the records, plus the exact direct light when the
     /// records hold indirect light only. Through the lattice, point and spot lights give
-    /// `Σ_l L_l(p)/pdf · T̃_l(p)`: their exact falloff at `p` (`Light::sample`) times the
-    /// trilinear blend of the corners' visibility × transmittance toward them.
+    /// `Σ_l L_l(p)/pdf · V̄_l e^{−κ̄_l r}`: their exact falloff and distance r at `p`
+    /// (`Light::sample`) with the trilinear blends of the corners' visibility V and mean
+    /// extinction κ toward them.
     fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
         let exact = self.settings.direct == DirectLight::Exact;
         if let Some(lattice) = &self.lattice
@@ -939,21 +933,21 @@ impl<'a> CachedTracer<'a> {
         {
             let mut near = Vec3::ZERO;
             if exact {
-                let mut k = 0;
-                for light in &self.scene.lights.lights {
-                    if !matches!(light, Light::Point { .. } | Light::Spot { .. }) {
-                        continue;
+                let points = self
+                    .scene
+                    .lights
+                    .lights
+                    .iter()
+                    .filter(|l| l.position().is_some());
+                for (k, light) in points.enumerate() {
+                    if k >= POINT_LIGHTS {
+                        near += self.direct_of(light, p, rng);
+                    } else if s.points[k].x > 0.0
+                        && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
+                    {
+                        let [visibility, kappa] = s.points[k].to_array();
+                        near += ls.li * (visibility * (-kappa * ls.dist).exp() / ls.pdf);
                     }
-                    if k < POINT_LIGHTS {
-                        if s.points[k] != Vec3::ZERO
-                            && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
-                        {
-                            near += ls.li * s.points[k] / ls.pdf;
-                        }
-                    } else {
-                        near += self.direct_from(p, rng, |l| std::ptr::eq(l, light));
-                    }
-                    k += 1;
                 }
             }
             return s.direct + s.indirect.unwrap_or(Vec3::ZERO) + near;
@@ -968,39 +962,33 @@ impl<'a> CachedTracer<'a> {
 
     /// A lattice corner's value (`cache::lattice`): the records' indirect E_4π (counted as
     /// a lookup) and, with `direct = "exact"`, the exact direct light of the delta suns
-    /// and the visibility × transmittance toward the first point and spot lights (their
-    /// 1/r² is applied per sample, exactly).
+    /// and, toward the first point and spot lights, the visibility and the mean
+    /// extinction `κ = τ/r` (σ_t at the light itself); r and 1/r² are applied per sample.
     fn corner_value(&self, x: Vec3, index: u64) -> CornerValue {
         self.lookups.fetch_add(1, Ordering::Relaxed);
         let indirect = self.records_at(x);
         if indirect.is_none() {
             self.uncovered.fetch_add(1, Ordering::Relaxed);
         }
-        let mut points = [Vec3::ZERO; POINT_LIGHTS];
+        let mut points = [Vec2::ZERO; POINT_LIGHTS];
         let direct = if self.settings.direct == DirectLight::Exact {
             let scene = self.scene;
-            let point_lights = scene
-                .lights
-                .lights
-                .iter()
-                .filter_map(|l| match *l {
-                    Light::Point { position, .. } | Light::Spot { position, .. } => Some(position),
-                    _ => None,
-                })
+            let point_lights = (scene.lights.lights.iter())
+                .filter_map(Light::position)
                 .take(POINT_LIGHTS);
             for (slot, c) in points.iter_mut().zip(point_lights) {
                 let v = c - x;
                 let dist = v.length();
-                if dist <= 0.0 {
-                    *slot = Vec3::ONE;
-                    continue;
-                }
-                let wi = v / dist;
-                if scene.surfaces.occluded(x, wi, 0.0, dist * (1.0 - 1e-4)) {
-                    continue;
-                }
-                let (tau, _) = self.tau(x, wi, dist);
-                *slot = Vec3::splat((-tau).exp());
+                let kappa = if dist > 1e-6 * self.step {
+                    let wi = v / dist;
+                    if scene.surfaces.occluded(x, wi, 0.0, dist * (1.0 - 1e-4)) {
+                        continue;
+                    }
+                    self.tau(x, wi, dist).0 / dist
+                } else {
+                    self.sigma_t(x)
+                };
+                *slot = Vec2::new(1.0, kappa);
             }
             let mut rng = Rng::for_sample(self.scene.settings.seed ^ 0x1A77_1CE5, index, 0);
             self.direct_from(x, &mut rng, |l| matches!(l, Light::Sun { .. }))

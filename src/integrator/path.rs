@@ -20,7 +20,7 @@
 
 use crate::medium::{Medium, Walk, phase};
 use crate::sampling::{Rng, cosine_hemisphere, power_heuristic};
-use crate::scene::{Light, Scene};
+use crate::scene::Scene;
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -93,35 +93,20 @@ pub fn surface_epsilon(p: Vec3) -> f32 {
 /// The path tracer over one scene.
 pub struct PathTracer<'a> {
     pub scene: &'a Scene,
-    /// Point and spot lights (indices into the scene's lights) with their cumulative
-    /// selection probabilities among themselves, for equiangular in-scattering.
-    point_lights: Vec<(usize, f32)>,
+    /// Point and spot lights: (index into the scene's lights, position, selection
+    /// probability), for equiangular in-scattering.
+    point_lights: Vec<(usize, Vec3, f32)>,
     /// The union of the media's boxes (σ_t = 0 outside), if any medium.
     media_box: Option<(Vec3, Vec3)>,
-}
-
-/// The position of a point or spot light (the origin for any other light).
-fn light_position(light: &Light) -> Vec3 {
-    match *light {
-        Light::Point { position, .. } | Light::Spot { position, .. } => position,
-        _ => Vec3::ZERO,
-    }
 }
 
 impl<'a> PathTracer<'a> {
     pub fn new(scene: &'a Scene) -> Self {
         let lights = &scene.lights;
-        let mut point_lights = Vec::new();
-        let mut total = 0.0;
-        for (i, l) in lights.lights.iter().enumerate() {
-            if matches!(l, Light::Point { .. } | Light::Spot { .. }) && lights.select_pdf(i) > 0.0 {
-                total += lights.select_pdf(i);
-                point_lights.push((i, total));
-            }
-        }
-        for p in &mut point_lights {
-            p.1 /= total;
-        }
+        let point_lights = (lights.lights.iter().enumerate())
+            .filter_map(|(i, l)| Some((i, l.position()?, lights.select_pdf(i))))
+            .filter(|&(_, _, power)| power > 0.0)
+            .collect();
         let mut media_box: Option<(Vec3, Vec3)> = None;
         for m in &scene.media {
             if let Some((a, b)) = m.world_bounds() {
@@ -135,9 +120,14 @@ impl<'a> PathTracer<'a> {
         }
     }
 
+    /// The union of the media's world boxes (σ_t = 0 outside), if any medium.
+    pub fn media_box(&self) -> Option<(Vec3, Vec3)> {
+        self.media_box
+    }
+
     /// Light of the point and spot lights scattered once along the segment `o + t d`,
     /// `t ∈ (0, t_max)`, toward `−d`: `∫ T(o, x) Σ_m σ_s,m p_m(d, ω_l) L_l(x) T(x, l) dt`,
-    /// estimated with one light (picked by power among them) and one **equiangular**
+    /// estimated with one light (picked ∝ power × ∫dt/r² along the segment) and one **equiangular**
     /// distance sample (Kulla & Fajardo 2012) over the part of the segment inside the
     /// media: with `Δ = (c − o)·d` and `h` the light's distance to the ray line,
     /// `t = Δ + h tan θ`, θ uniform in `[θ_a, θ_b]`, `pdf(t) = h / ((θ_b − θ_a)(h² + (t − Δ)²))`,
@@ -162,49 +152,32 @@ impl<'a> PathTracer<'a> {
             let (th_a, th_b) = (((a - delta) / h).atan(), ((b - delta) / h).atan());
             (delta, h, th_a, th_b)
         };
-        let mut weights = [0.0f32; 64];
-        let n = self.point_lights.len();
-        let many = n > weights.len();
-        let mut total = 0.0;
-        if !many {
-            for (k, &(i, _)) in self.point_lights.iter().enumerate() {
-                let (_, h, th_a, th_b) = geometry(light_position(&self.scene.lights.lights[i]));
-                let power = self.scene.lights.select_pdf(i);
-                weights[k] = power * ((th_b - th_a) / h).max(0.0);
-                total += weights[k];
-            }
-        }
-        let u = rng.uniform();
-        let (k, sel) = if many || total <= 0.0 || !total.is_finite() {
-            // Past 64 point lights: by power alone.
-            let k = self
-                .point_lights
-                .iter()
-                .position(|&(_, c)| u < c)
-                .unwrap_or(n - 1);
-            let below = if k > 0 {
-                self.point_lights[k - 1].1
-            } else {
-                0.0
-            };
-            (k, self.point_lights[k].1 - below)
-        } else {
-            let mut acc = 0.0;
-            let mut k = n - 1;
-            for (j, w) in weights[..n].iter().enumerate() {
-                acc += w / total;
-                if u < acc {
-                    k = j;
-                    break;
-                }
-            }
-            (k, weights[k] / total)
+        let weight = |&(_, c, power): &(usize, Vec3, f32)| {
+            let (_, h, th_a, th_b) = geometry(c);
+            power * ((th_b - th_a) / h).max(0.0)
         };
+        let total: f32 = self.point_lights.iter().map(weight).sum();
+        if !(total > 0.0 && total.is_finite()) {
+            // Every light's ∫dt/r² underflowed: nothing reaches this segment.
+            return Vec3::ZERO;
+        }
+        let mut u = rng.uniform() * total;
+        let mut pick = self.point_lights.len() - 1;
+        for (k, l) in self.point_lights.iter().enumerate() {
+            let w = weight(l);
+            if u < w {
+                pick = k;
+                break;
+            }
+            u -= w;
+        }
+        let (index, c, _) = self.point_lights[pick];
+        let sel = weight(&self.point_lights[pick]) / total;
         if sel <= 0.0 {
             return Vec3::ZERO;
         }
-        let light = &self.scene.lights.lights[self.point_lights[k].0];
-        let (delta, h, th_a, th_b) = geometry(light_position(light));
+        let light = &self.scene.lights.lights[index];
+        let (delta, h, th_a, th_b) = geometry(c);
         if th_a.is_nan() || th_b.is_nan() || th_b <= th_a {
             return Vec3::ZERO;
         }
@@ -357,7 +330,7 @@ impl<'a> PathTracer<'a> {
         let Some((index, light)) = lights.pick(rng) else {
             return Vec3::ZERO;
         };
-        if skip_points && matches!(light, Light::Point { .. } | Light::Spot { .. }) {
+        if skip_points && light.position().is_some() {
             return Vec3::ZERO;
         }
         let sel = lights.select_pdf(index);

@@ -69,6 +69,14 @@ fn smoothstep(t: f32) -> f32 {
 }
 
 impl Light {
+    /// The position of a point or spot light; `None` for the distant and area lights.
+    pub fn position(&self) -> Option<Vec3> {
+        match *self {
+            Light::Point { position, .. } | Light::Spot { position, .. } => Some(position),
+            _ => None,
+        }
+    }
+
     /// Whether the light can be hit by a ray (and so needs MIS).
     pub fn is_delta(&self) -> bool {
         match self {
