@@ -6,6 +6,7 @@ mod common;
 
 use common::{render, write_box, write_scene};
 use fumee::film::{Image, compare};
+use std::path::{Path, PathBuf};
 
 fn smoke_mask(reference: &Image, below: f32) -> Vec<bool> {
     let t = reference.aov("transmittance").expect("transmittance AOV");
@@ -142,15 +143,12 @@ fn mantaflow_frame_agrees_with_the_path_tracer() {
     );
 }
 
-#[test]
-fn homogeneous_corridor_with_five_lights() {
-    // The thesis' corridor (§3.2) scaled to 6 m: a 6 × 1 × 1 m box of smoke (σ_t = 0.8/m,
-    // albedo 0.7) with 5 point lights along it, 15 cm above the smoke (inside it the
-    // path-traced reference has infinite variance: 1/r² at nearby scattering points); the
-    // camera at one end looks down the corridor.
-    let dir = tempfile::tempdir().unwrap();
+/// The 6 × 1 × 1 m smoke corridor of 0.1 m voxels (σ_t = 0.8/m, albedo 0.7) seen from
+/// one end, with `lights` (TOML `[[light]]` tables) and `extra` TOML appended: writes
+/// the box and the scene into `dir`, returns the scene path.
+fn corridor_scene(dir: &Path, method: &str, spp: u32, lights: &str, extra: &str) -> PathBuf {
     write_box(
-        dir.path(),
+        dir,
         "corridor.vdb",
         0.1,
         [0.05, -0.45, 0.05],
@@ -158,19 +156,10 @@ fn homogeneous_corridor_with_five_lights() {
         [59, 9, 9],
         1.0,
     );
-    let lights: String = (0..5)
-        .map(|i| {
-            format!(
-                "[[light]]\ntype = \"point\"\nposition = [{}, 0, 1.15]\npower = 20\n",
-                0.6 + 1.2 * i as f64
-            )
-        })
-        .collect();
-    let make = |method: &str, spp: u32| {
-        write_scene(
-            dir.path(),
-            &format!(
-                r#"
+    write_scene(
+        dir,
+        &format!(
+            r#"
 [camera]
 position = [-0.5, 0, 0.4]
 look_at = [6, 0, 0.4]
@@ -183,10 +172,28 @@ spp = {spp}
 file = "corridor.vdb"
 density_scale = 0.8
 albedo = 0.7
-{lights}"#
-            ),
-        )
-    };
+{lights}
+{extra}"#
+        ),
+    )
+}
+
+#[test]
+fn homogeneous_corridor_with_five_lights() {
+    // The thesis' corridor (§3.2) scaled to 6 m: a 6 × 1 × 1 m box of smoke (σ_t = 0.8/m,
+    // albedo 0.7) with 5 point lights along it, 15 cm above the smoke (inside it the
+    // path-traced reference has infinite variance: 1/r² at nearby scattering points); the
+    // camera at one end looks down the corridor.
+    let dir = tempfile::tempdir().unwrap();
+    let lights: String = (0..5)
+        .map(|i| {
+            format!(
+                "[[light]]\ntype = \"point\"\nposition = [{}, 0, 1.15]\npower = 20\n",
+                0.6 + 1.2 * i as f64
+            )
+        })
+        .collect();
+    let make = |method: &str, spp: u32| corridor_scene(dir.path(), method, spp, &lights, "");
     let (reference, _) = render(&make("path", 1024));
     let (cached, stats) = render(&make("cached", 4));
     let mask = smoke_mask(&reference, 0.999);
@@ -438,15 +445,6 @@ fn skipping_covered_fill_rays_keeps_the_image() {
 #[test]
 fn the_lattice_agrees_with_per_sample_point_lights() {
     let dir = tempfile::tempdir().unwrap();
-    write_box(
-        dir.path(),
-        "corridor.vdb",
-        0.1,
-        [0.05, -0.45, 0.05],
-        [0, 0, 0],
-        [59, 9, 9],
-        1.0,
-    );
     let lights: String = (0..10)
         .map(|i| {
             format!(
@@ -457,27 +455,12 @@ fn the_lattice_agrees_with_per_sample_point_lights() {
         })
         .collect();
     let make = |lattice: bool| {
-        write_scene(
+        corridor_scene(
             dir.path(),
-            &format!(
-                r#"
-[camera]
-position = [-0.5, 0, 0.4]
-look_at = [6, 0, 0.4]
-fov = 50
-resolution = [48, 24]
-[render]
-method = "cached"
-spp = 8
-[[volume]]
-file = "corridor.vdb"
-density_scale = 0.8
-albedo = 0.7
-{lights}
-[cache]
-lattice = {lattice}
-"#
-            ),
+            "cached",
+            8,
+            &lights,
+            &format!("[cache]\nlattice = {lattice}"),
         )
     };
     let (exact, s_exact) = render(&make(false));
