@@ -237,6 +237,81 @@ radiance = 0.7
     }
 }
 
+/// The furnace with the light coming from emissive walls instead of an environment: a
+/// closed 6 m box of emitters (albedo 0) around an albedo-1 anisotropic blob.
+/// Every ray must read the walls' radiance, which checks the emitters' in-scattering
+/// estimated along segments against the phase-sampled rays that hit the walls (their
+/// MIS weights must sum to one at every vertex) and the skipped next-event estimate at
+/// collisions.
+#[test]
+fn white_furnace_inside_emissive_walls_medium_is_invisible() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("blob.vdb"),
+        dir.path().join("blob.vdb"),
+    )
+    .unwrap();
+    let mut text = String::from(
+        r#"
+[camera]
+position = [0, -2.5, 0.3]
+look_at = [0, 0, 0]
+fov = 30
+resolution = [16, 16]
+[render]
+spp = 64
+[[volume]]
+file = "blob.vdb"
+density_scale = 12
+albedo = 1
+anisotropy = 0.3
+# Outside the closed box: its next-event samples are all blocked, but it takes half of
+# the light selection, so the emitters' selection probability (which the MIS weights
+# at surface vertices use and those at medium vertices must not) is not 1.
+[[light]]
+type = "environment"
+radiance = 0.7
+"#,
+    );
+    let walls = [
+        ([-3, -3, -3], [6, 0, 0], [0, 6, 0]),
+        ([-3, -3, 3], [6, 0, 0], [0, 6, 0]),
+        ([-3, -3, -3], [6, 0, 0], [0, 0, 6]),
+        ([-3, 3, -3], [6, 0, 0], [0, 0, 6]),
+        ([-3, -3, -3], [0, 6, 0], [0, 0, 6]),
+        ([3, -3, -3], [0, 6, 0], [0, 0, 6]),
+    ];
+    for (c, u, v) in walls {
+        text += &format!(
+            "[[quad]]\ncorner = {c:?}\nedge_u = {u:?}\nedge_v = {v:?}\nalbedo = 0\nemission = 0.7\n"
+        );
+    }
+    let scene = write_scene(dir.path(), &text);
+    let (img, stats) = render(&scene);
+    assert_eq!(stats.invalid_samples, 0);
+    let v: Vec<f64> = img.pixels.iter().map(|p| lum(*p)).collect();
+    {
+        let (m, e) = mean_and_se(&v);
+        let mut w = v.clone();
+        w.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        eprintln!(
+            "DBG mean {m} se {e} min {} p10 {} p90 {} max {}",
+            w[0], w[25], w[230], w[255]
+        );
+    }
+    let (mean, se) = mean_and_se(&v);
+    assert!(
+        (mean - 0.7).abs() < 4.5 * se + 1e-4,
+        "furnace mean {mean} ± {se}"
+    );
+    for p in &v {
+        assert!(
+            (p - 0.7).abs() < 0.7 * 0.25,
+            "pixel {p} far from 0.7 (64 spp)"
+        );
+    }
+}
+
 /// Independent analog Monte Carlo for a homogeneous cube [−h, h]³ of extinction σ and
 /// albedo a, isotropic, in a uniform environment L: radiance along one ray.
 fn analog_cube(
@@ -676,4 +751,126 @@ power = {power}
     // at distance-sampled collisions gave 0.026 with residual ratio tracking, 0.040 with
     // plain ratio tracking, i.e. 22–50× the variance).
     assert!(se < 0.01, "standard error {se}");
+}
+
+/// Single scattering of a small emissive quad (8 × 8 cm, 4 cm above the camera rays)
+/// inside a cube of homogeneous smoke: the emitters' light reaches the camera rays only
+/// through next-event estimation at distance-sampled collisions (MIS with the phase
+/// function does not apply: no bounce follows). Each pixel against
+/// `L = ∫ σ_s T_cam(t) ∫_quad (1/4π) L_e |cos θ_y|/r² T(x, y) dA dt`, computed here on
+/// 1000 θ steps of `t = Δ + h tan θ` (toward the quad's centre) × 16 × 16 midpoints of
+/// the quad, midpoint optical depths (independent of fumee; 48 × 48 midpoints change
+/// it by 0.04 %).
+#[test]
+fn emissive_quad_in_smoke_single_scattering_matches_quadrature() {
+    let dir = tempfile::tempdir().unwrap();
+    let h = 1.0 / 32.0;
+    let off = -0.5 + 1.0 / 64.0;
+    write_box(
+        dir.path(),
+        "cube.vdb",
+        h,
+        [off; 3],
+        [0, 0, 0],
+        [31, 31, 31],
+        1.0,
+    );
+    let (k, albedo, emission) = (3.0f64, 0.9f64, 5.0f64);
+    let (corner, side) = ([-0.04, 0.06, 0.04], 0.08);
+    let (w, hh) = (4u32, 4u32);
+    let cam = [0.0, -3.0, 0.0];
+    let scene = write_scene(
+        dir.path(),
+        &format!(
+            r#"
+light = []
+[camera]
+position = {cam:?}
+look_at = [0, 0, 0]
+up = [0, 0, 1]
+fov = 0.6
+resolution = [{w}, {hh}]
+pixel_filter = "point"
+[render]
+spp = 16384
+volume_bounces = 0
+[[volume]]
+file = "cube.vdb"
+density_scale = {k}
+albedo = {albedo}
+[[quad]]
+corner = {corner:?}
+edge_u = [{side}, 0, 0]
+edge_v = [0, {side}, 0]
+albedo = 0
+emission = {emission}
+"#
+        ),
+    );
+    let (img, _) = render(&scene);
+    let f = |s: f64| ((0.5 + h / 2.0 - s.abs()) / h).clamp(0.0, 1.0);
+    let rho = |p: [f64; 3]| f(p[0]) * f(p[1]) * f(p[2]);
+    let at = |o: [f64; 3], d: [f64; 3], t: f64| [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
+    let depth = |a: [f64; 3], b: [f64; 3], n: usize| {
+        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        (0..n)
+            .map(|i| rho(at(a, d, (i as f64 + 0.5) / n as f64)))
+            .sum::<f64>()
+            * k
+            / n as f64
+            * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+    };
+    let centre = [corner[0] + side / 2.0, corner[1] + side / 2.0, corner[2]];
+    let cells = 16;
+    let da = (side / cells as f64).powi(2);
+    let mut ratios = Vec::new();
+    for j in 0..hh {
+        for i in 0..w {
+            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, w, hh, i, j);
+            let lc = [centre[0] - cam[0], centre[1] - cam[1], centre[2] - cam[2]];
+            let delta = lc[0] * d[0] + lc[1] * d[1] + lc[2] * d[2];
+            let foot = at(cam, d, delta);
+            let hd = ((centre[0] - foot[0]).powi(2)
+                + (centre[1] - foot[1]).powi(2)
+                + (centre[2] - foot[2]).powi(2))
+            .sqrt();
+            let (ta, tb) = (2.45, 3.55);
+            let (qa, qb) = (((ta - delta) / hd).atan(), ((tb - delta) / hd).atan());
+            let n = 1000;
+            let mut l = 0.0;
+            for s in 0..n {
+                let th = qa + (qb - qa) * (s as f64 + 0.5) / n as f64;
+                let t = delta + hd * th.tan();
+                let dt = hd / th.cos().powi(2) * (qb - qa) / n as f64;
+                let x = at(cam, d, t);
+                let t_cam = (-depth(at(cam, d, ta), x, 200)).exp();
+                let mut e = 0.0;
+                for a in 0..cells {
+                    for b in 0..cells {
+                        let y = [
+                            corner[0] + side * (a as f64 + 0.5) / cells as f64,
+                            corner[1] + side * (b as f64 + 0.5) / cells as f64,
+                            corner[2],
+                        ];
+                        let r2 =
+                            (y[0] - x[0]).powi(2) + (y[1] - x[1]).powi(2) + (y[2] - x[2]).powi(2);
+                        let cos_y = (y[2] - x[2]).abs() / r2.sqrt();
+                        e += emission * cos_y / r2 * (-depth(x, y, 8)).exp() * da;
+                    }
+                }
+                l += k * albedo * rho(x) * t_cam * e / (4.0 * PI) * dt;
+            }
+            ratios.push(lum(img.get(i as usize, j as usize)) / l);
+        }
+    }
+    let (mean, se) = mean_and_se(&ratios);
+    assert!(
+        (mean - 1.0).abs() < 4.5 * se + 3e-3,
+        "mean ratio to quadrature {mean} ± {se}"
+    );
+    // Measured: SE 0.0096 at 16384 spp (mean 1.012). (An equiangular estimate toward a sampled quad
+    // point along every segment, tried, gave SE 0.012 at 256 spp and a mean ratio of
+    // 0.9987 ± 0.0005 at 131072 spp, but no gain on the corridor room at 1.8× the
+    // time: not kept.)
+    assert!(se < 0.02, "standard error {se}");
 }
