@@ -263,6 +263,7 @@ fn write_scene(dir: &Path, which: &str, res: (u32, u32)) -> Result<(PathBuf, boo
             (
                 format!(
                     "light = []\n[camera]\nposition = [1.0, -2.6, 1.6]\nlook_at = [1.0, 1.5, 1.3]\nfov = 60\nresolution = [{w}, {h}]\n\
+                     [cache]\nmax_optical_radius = 0.25\nmax_radius_voxels = 4\nsurface_smoke = true\n\
                      [[surface]]\nfile = {:?}\n[[volume]]\nfile = {:?}\n",
                     g.to_string_lossy(),
                     vdb.to_string_lossy()
@@ -502,6 +503,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         {
             let c = &mut scene.settings.cache;
             c.surface_pixel_direct = method == "aric-pd";
+            c.surface_reuse = method.starts_with("aric");
             c.surfaces = match method {
                 "aric" | "aric-pd" => crate::cache::SurfaceMethod::Aric,
                 "mdic" => crate::cache::SurfaceMethod::Mdic,

@@ -332,8 +332,13 @@ pub struct CacheSettings {
     /// Axis length bounds of surface records, as fractions of the surfaces' bounding diagonal.
     pub surface_min_radius: f32,
     pub surface_max_radius: f32,
-    /// ARIC: record paths stop at surfaces already covered by records (smoke-free scenes).
+    /// ARIC: record paths stop at surfaces already covered by records (in smoke only with
+    /// `surface_smoke`).
     pub surface_reuse: bool,
+    /// Surface records' hemisphere rays take their first segment's smoke from the volume
+    /// cache (in-scattered light integrated along it, transmittance as a weight) where the
+    /// volume records cover it, instead of delta tracking it.
+    pub surface_smoke: bool,
     /// ARIC with indirect light only in the records and the direct light sampled per pixel
     /// sample (as MDIC/HMDIC do); default false (the thesis' ARIC stores both).
     pub surface_pixel_direct: bool,
@@ -376,6 +381,7 @@ impl Default for CacheSettings {
             surface_min_radius: 0.005,
             surface_max_radius: 0.1,
             surface_reuse: false,
+            surface_smoke: false,
             surface_pixel_direct: false,
             surface_shape_shadow_rays: 32,
         }

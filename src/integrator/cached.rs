@@ -74,6 +74,7 @@
 //! is refused with a message (use `method = "path"`).
 
 use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
+use super::surface_cache::SmokeSegments;
 use crate::cache::{
     CacheSettings, DirectLight, Gradients, Integration, SourceExtinction, VolumeCache,
     VolumeRecord, coverage,
@@ -309,7 +310,12 @@ impl<'a> CachedTracer<'a> {
         {
             t.lattice = Lattice::new(lo, hi, t.step);
         }
-        t.surface = super::surface_cache::SurfaceTracer::fill(scene, progress);
+        let surface = super::surface_cache::SurfaceTracer::fill_with(
+            scene,
+            progress,
+            (t.settings.surface_smoke && bounds.is_some()).then_some(&t as &dyn SmokeSegments),
+        );
+        t.surface = surface;
         t.stats.surface = t.surface.as_ref().map(|s| s.stats.clone());
         t.stats.records = t.cache.records.len();
         t.stats.new_records = t.stats.records - t.stats.kept;
@@ -960,6 +966,18 @@ impl<'a> CachedTracer<'a> {
         }
     }
 
+    /// [`lookup`](Self::lookup) where records cover `p` (some lattice corner around it
+    /// covered, or a zone holding it without the lattice); `None` elsewhere.
+    fn lookup_covered(&self, p: Vec3, rng: &mut Rng) -> Option<Vec3> {
+        if let Some(lattice) = &self.lattice {
+            let s = lattice.sample(p, &|x, index| self.corner_value(x, index))?;
+            s.indirect?;
+        } else {
+            self.records_at(p)?;
+        }
+        Some(self.lookup(p, rng))
+    }
+
     /// A lattice corner's value (`cache::lattice`): the records' indirect E_4π (counted as
     /// a lookup) and, with `direct = "exact"`, the exact direct light of the delta suns
     /// and, toward the first point and spot lights, the visibility and the mean
@@ -1218,5 +1236,36 @@ impl<'a> CachedTracer<'a> {
             s.lattice_computed = m.computed() - s.lattice_carried;
         }
         s
+    }
+}
+
+/// Share of a segment's `∫ T σ_s` that may lie outside the records' zones for the volume
+/// cache to take the segment (the uncovered part counts no in-scattered light).
+const SEGMENT_UNCOVERED_SHARE: f32 = 0.05;
+
+impl SmokeSegments for CachedTracer<'_> {
+    /// The render pass's integral on a surface record's ray: voxel-step profile,
+    /// `Σ_steps ∫T (σ_s E/4π + ε)` with E from the records (through the lattice) and the
+    /// span's transmittance; `None` when more than [`SEGMENT_UNCOVERED_SHARE`] of the
+    /// segment's `∫ T σ_s` (luminance) is outside every zone.
+    fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<(Vec3, Vec3)> {
+        let Some((te, ts)) = self.medium_span(o, d, t_max) else {
+            return Some((Vec3::ZERO, Vec3::ONE));
+        };
+        let (pts, tr) = self.profile(o, d, te, ts, rng.uniform());
+        let (mut l, mut all, mut missing) = (Vec3::ZERO, 0.0f32, 0.0f32);
+        for p in &pts {
+            l += p.tr * p.emission;
+            if p.sigma_s == Vec3::ZERO {
+                continue;
+            }
+            let w = luminance(p.tr * p.sigma_s);
+            all += w;
+            match self.lookup_covered(p.x, rng) {
+                Some(e) => l += p.tr * p.sigma_s * e / (4.0 * PI),
+                None => missing += w,
+            }
+        }
+        (missing <= SEGMENT_UNCOVERED_SHARE * all).then_some((l, tr))
     }
 }

@@ -386,6 +386,36 @@ impl<'a> PathTracer<'a> {
         first_emission: bool,
         prior: Prior,
     ) -> (Vec3, FirstHit, f32) {
+        self.trace(o, d, rng, want_transmittance, first_emission, prior, true)
+    }
+
+    /// [`radiance_ex`](Self::radiance_ex) with the media left out of the first segment
+    /// (from `o` to the first surface): the light that reaches `o` from that surface and
+    /// beyond, unattenuated, for callers that integrate the first segment's smoke
+    /// (in-scattering and transmittance) themselves.
+    pub fn radiance_past_first_segment(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        rng: &mut Rng,
+        first_emission: bool,
+        prior: Prior,
+    ) -> (Vec3, FirstHit) {
+        let (l, first, _) = self.trace(o, d, rng, false, first_emission, prior, false);
+        (l, first)
+    }
+
+    #[allow(clippy::too_many_arguments)] // the two public entry points above name them
+    fn trace(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        rng: &mut Rng,
+        want_transmittance: bool,
+        first_emission: bool,
+        prior: Prior,
+        first_segment_media: bool,
+    ) -> (Vec3, FirstHit, f32) {
         let scene = &self.scene;
         let settings = &scene.settings;
         let mut l = Vec3::ZERO;
@@ -422,11 +452,18 @@ impl<'a> PathTracer<'a> {
             }
             // Point and spot lights scattered once along this segment (equiangular),
             // where a collision of the segment would take next-event estimation.
-            let equiangular = !self.point_lights.is_empty() && (n_here > 0 || prior_continues);
+            let media_here = n_here > 0 || first_segment_media;
+            let equiangular =
+                media_here && !self.point_lights.is_empty() && (n_here > 0 || prior_continues);
             if equiangular {
                 l += beta * self.point_in_scattering(o, d, t_max, rng);
             }
-            match self.track(o, d, t_max, &mut beta, &mut l, rng) {
+            let event = if media_here {
+                self.track(o, d, t_max, &mut beta, &mut l, rng)
+            } else {
+                MediumEvent::Pass
+            };
+            match event {
                 MediumEvent::Absorbed => break,
                 MediumEvent::Scatter { t, medium } => {
                     let x = o + d * t;

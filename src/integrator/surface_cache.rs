@@ -32,11 +32,23 @@
 //!
 //! **Render**: a camera ray's diffuse hit covered by records is shaded as
 //! `L_e + albedo/π · E`; an uncovered hit (or a non-diffuse one) uses the path tracer.
-//! **Cache reuse** (`surface_reuse`, ARIC in smoke-free scenes): a record's hemisphere
-//! ray whose first hit is a diffuse surface already covered by records takes
+//! **Smoke from the volume cache** (`surface_smoke`, with `method = "cached"`'s volume
+//! records): a record's hemisphere ray takes its first segment's smoke as the render
+//! pass does for a camera ray, `∫ T (σ_s E/4π + ε) dt` with the volume records' E on a
+//! voxel-step profile and the segment's transmittance T as a weight on what lies beyond
+//! (traced on by the path tracer with the first segment clear,
+//! `PathTracer::radiance_past_first_segment`), where the volume records' zones hold at
+//! least 95 % of the segment's `∫ T σ_s`; elsewhere the path tracer tracks the segment.
+//! In thin smoke a delta-tracked ray collides with probability 1 − T and then carries all
+//! of the smoke's light, which made records in smoke noisy (corridor room: two seeds
+//! 3.1 % apart, 0.6 % without the smoke). The smoke's light is then as accurate as the
+//! volume cache: tight volume zones (the corridor bench uses 0.25 mean free path; with
+//! the default 1 mfp the room's smoke pixels read +6 % and the walls +3 %).
+//! **Cache reuse** (`surface_reuse`, ARIC; in smoke only with `surface_smoke`): a record's
+//! hemisphere ray whose first hit is a diffuse surface already covered by records takes
 //! `albedo/π · E` there instead of continuing the path (records of the same round do not
 //! see each other, so the fill stays deterministic).
-//! Not implemented: reuse with smoke, Křivánek's adaptive caching for HMDIC,
+//! Not implemented: Křivánek's adaptive caching for HMDIC,
 //! glossy materials (the renderer has Lambert surfaces only), visibility retests of the
 //! path (indirect) sources in the equivalent-source model (light sources are retested).
 
@@ -51,6 +63,14 @@ use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
 use std::time::Instant;
+
+/// The smoke's part of a ray segment from another method's representation of it (the
+/// volume irradiance cache): `(∫ T (σ_s L_s + ε) dt, T)` over `o + t d`, `t ∈ (0, t_max)`,
+/// or `None` where that representation does not hold the segment (the path tracer then
+/// tracks it).
+pub trait SmokeSegments: Sync {
+    fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<(Vec3, Vec3)>;
+}
 
 /// Figures about the surface cache.
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -108,6 +128,19 @@ pub struct SurfaceTracer<'a> {
 impl<'a> SurfaceTracer<'a> {
     /// Builds the cache with its fill pass (`None` for `surfaces = "path"`).
     pub fn fill(scene: &'a Scene, progress: bool) -> Option<Self> {
+        Self::fill_with(scene, progress, None)
+    }
+
+    /// [`fill`](Self::fill) with the records' hemisphere rays taking the smoke of their
+    /// first segment from `smoke` (the volume cache) where it holds it: in-scattered light
+    /// integrated along the segment and a transmittance weight, instead of delta-tracked
+    /// collisions (a thin plume is rarely collided with, and each collision carries all
+    /// its light); cache reuse then applies in smoke too.
+    pub fn fill_with(
+        scene: &'a Scene,
+        progress: bool,
+        smoke: Option<&dyn SmokeSegments>,
+    ) -> Option<Self> {
         let settings = scene.settings.cache.clone();
         if settings.surfaces == SurfaceMethod::Path {
             return None;
@@ -124,13 +157,13 @@ impl<'a> SurfaceTracer<'a> {
             cache: SurfaceCache::default(),
             reuse: settings.surface_reuse
                 && settings.surfaces == SurfaceMethod::Aric
-                && scene.media.is_empty(),
+                && (scene.media.is_empty() || smoke.is_some()),
             min_r: settings.surface_min_radius * diag,
             max_r: settings.surface_max_radius * diag,
             settings,
             stats: SurfaceStats::default(),
         };
-        t.run_fill(progress);
+        t.run_fill(progress, smoke);
         t.stats.records = t.cache.records.len();
         t.stats.fill_seconds = start.elapsed().as_secs_f64();
         Some(t)
@@ -283,6 +316,23 @@ impl<'a> SurfaceTracer<'a> {
         seed: u64,
         index: u64,
     ) -> SurfaceRecord {
+        self.create_record_with(x, ng, ns, view, albedo, seed, index, None)
+    }
+
+    /// [`create_record`](Self::create_record), the hemisphere rays' first segments taking
+    /// their smoke from `smoke` where it holds it ([`fill_with`](Self::fill_with)).
+    #[allow(clippy::too_many_arguments)] // create_record's, plus the smoke
+    pub fn create_record_with(
+        &self,
+        x: Vec3,
+        ng: Vec3,
+        ns: Vec3,
+        view: Vec3,
+        albedo: Vec3,
+        seed: u64,
+        index: u64,
+        smoke: Option<&dyn SmokeSegments>,
+    ) -> SurfaceRecord {
         let s = &self.settings;
         let surfaces = &self.scene.surfaces;
         let mut rng = Rng::for_sample(seed ^ 0x5EF_ACE5, u64::MAX - 11, index);
@@ -309,9 +359,19 @@ impl<'a> SurfaceTracer<'a> {
                 let (ks, _) = sector(w.dot(b).atan2(w.dot(t)) + std::f32::consts::PI / 8.0);
                 lengths[ks] = lengths[ks].min(h.t);
             }
-            // Cache reuse (ARIC, smoke-free scenes): a path reaching a covered diffuse
-            // surface stops there with the interpolated irradiance (albedo/π · E).
-            let reused = if self.reuse {
+            // The first segment's smoke from the volume cache, when it holds it.
+            let segment = smoke.and_then(|sm| {
+                sm.segment(
+                    origin,
+                    w,
+                    hit.as_ref().map_or(f32::INFINITY, |h| h.t),
+                    &mut rng,
+                )
+            });
+            // Cache reuse (ARIC; in smoke only with the segment's smoke from the volume
+            // cache): a path reaching a covered diffuse surface stops there with the
+            // interpolated irradiance (albedo/π · E).
+            let reused = if self.reuse && (segment.is_some() || self.scene.media.is_empty()) {
                 hit.as_ref().and_then(|h| {
                     let albedo = surfaces.albedo_at(h);
                     if albedo == Vec3::ZERO {
@@ -324,9 +384,20 @@ impl<'a> SurfaceTracer<'a> {
             } else {
                 None
             };
-            let (l, vertex) = match reused {
-                Some((l, v)) => (l, v),
-                None => {
+            let (l, vertex) = match (reused, segment) {
+                (Some((l, v)), None) => (l, v),
+                (Some((l, v)), Some((ls, tr))) => (ls + tr * l, v),
+                (None, Some((ls, tr))) => {
+                    let (l, first) = self.path.radiance_past_first_segment(
+                        origin,
+                        w,
+                        &mut rng,
+                        false,
+                        Prior::SURFACE_VERTEX,
+                    );
+                    (ls + tr * l, first.vertex)
+                }
+                (None, None) => {
                     let (l, first, _) = self.path.radiance_ex(
                         origin,
                         w,
@@ -514,7 +585,7 @@ impl<'a> SurfaceTracer<'a> {
         Some(l)
     }
 
-    fn run_fill(&mut self, progress: bool) {
+    fn run_fill(&mut self, progress: bool, smoke: Option<&dyn SmokeSegments>) {
         use super::cached::coarse_to_fine_levels;
         let cam = &self.scene.camera;
         let (w, h) = (cam.width, cam.height);
@@ -528,7 +599,7 @@ impl<'a> SurfaceTracer<'a> {
         let seed = self.scene.settings.seed;
         for level in levels {
             for chunk in level.chunks(512) {
-                self.fill_chunk(chunk, seed);
+                self.fill_chunk(chunk, seed, smoke);
                 bar.inc(chunk.len() as u64);
                 self.stats.fill_rays += chunk.len();
             }
@@ -536,7 +607,7 @@ impl<'a> SurfaceTracer<'a> {
         bar.finish_and_clear();
     }
 
-    fn fill_chunk(&mut self, chunk: &[(u32, u32)], seed: u64) {
+    fn fill_chunk(&mut self, chunk: &[(u32, u32)], seed: u64, smoke: Option<&dyn SmokeSegments>) {
         let cam = &self.scene.camera;
         let surfaces = &self.scene.surfaces;
         // (pixel, x, ng, ns, view direction, albedo) of diffuse first hits.
@@ -576,7 +647,10 @@ impl<'a> SurfaceTracer<'a> {
             let new: Vec<SurfaceRecord> = chosen
                 .par_iter()
                 .enumerate()
-                .map(|(k, c)| self.create_record(c.1, c.2, c.3, c.4, c.5, seed, base + k as u64))
+                .map(|(k, c)| {
+                    let index = base + k as u64;
+                    self.create_record_with(c.1, c.2, c.3, c.4, c.5, seed, index, smoke)
+                })
                 .collect();
             self.cache
                 .extend_clamped(new, self.method == SurfaceMethod::Hmdic);
