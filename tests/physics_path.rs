@@ -54,6 +54,60 @@ fn lum(p: [f32; 3]) -> f64 {
     (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0
 }
 
+/// `o + t d`.
+fn at(o: [f64; 3], d: [f64; 3], t: f64) -> [f64; 3] {
+    [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]]
+}
+
+/// The unit cube of `write_box` (voxels of `h`, density 1, centred on the origin) as the
+/// trilinear field fumee reads, scaled to σ_t = `k` per unit density.
+struct CubeSmoke {
+    h: f64,
+    k: f64,
+}
+
+impl CubeSmoke {
+    /// The trilinear box is the product of 1D ramps, 1 inside the outer voxel centres
+    /// (|s| ≤ 0.5 − h/2), 0 beyond |s| = 0.5 + h/2.
+    fn rho(&self, p: [f64; 3]) -> f64 {
+        let f = |s: f64| ((0.5 + self.h / 2.0 - s.abs()) / self.h).clamp(0.0, 1.0);
+        f(p[0]) * f(p[1]) * f(p[2])
+    }
+
+    /// Optical depth from `a` to `b`, midpoint rule on `n` steps.
+    fn depth(&self, a: [f64; 3], b: [f64; 3], n: usize) -> f64 {
+        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let mean = (0..n)
+            .map(|i| self.rho(at(a, d, (i as f64 + 0.5) / n as f64)))
+            .sum::<f64>()
+            / n as f64;
+        self.k * mean * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+    }
+}
+
+/// `∫_{ta}^{tb} f(t, o + t d) dt` for an integrand peaked near the point `c`, on `n`
+/// midpoints of θ with `t = Δ + h tan θ` (Δ, h: foot and distance of `c` from the line).
+fn integrate_toward(
+    o: [f64; 3],
+    d: [f64; 3],
+    c: [f64; 3],
+    (ta, tb): (f64, f64),
+    n: usize,
+    mut f: impl FnMut(f64, [f64; 3]) -> f64,
+) -> f64 {
+    let delta = (c[0] - o[0]) * d[0] + (c[1] - o[1]) * d[1] + (c[2] - o[2]) * d[2];
+    let foot = at(o, d, delta);
+    let h = ((c[0] - foot[0]).powi(2) + (c[1] - foot[1]).powi(2) + (c[2] - foot[2]).powi(2)).sqrt();
+    let (qa, qb) = (((ta - delta) / h).atan(), ((tb - delta) / h).atan());
+    (0..n)
+        .map(|s| {
+            let th = qa + (qb - qa) * (s as f64 + 0.5) / n as f64;
+            let t = delta + h * th.tan();
+            f(t, at(o, d, t)) * h / th.cos().powi(2) * (qb - qa) / n as f64
+        })
+        .sum()
+}
+
 #[test]
 fn transmittance_through_a_slab_is_exp_minus_sigma_t_d() {
     let dir = tempfile::tempdir().unwrap();
@@ -697,48 +751,21 @@ power = {power}
         ),
     );
     let (img, _) = render(&scene);
-    // Density: the trilinear box is the product of 1D ramps, 1 inside the outer voxel
-    // centres (|s| ≤ 0.5 − h/2), 0 beyond |s| = 0.5 + h/2.
-    let f = |s: f64| ((0.5 + h / 2.0 - s.abs()) / h).clamp(0.0, 1.0);
-    let rho = |p: [f64; 3]| f(p[0]) * f(p[1]) * f(p[2]);
-    let at = |o: [f64; 3], d: [f64; 3], t: f64| [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
-    let depth = |a: [f64; 3], b: [f64; 3], n: usize| {
-        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        (0..n)
-            .map(|i| rho(at(a, d, (i as f64 + 0.5) / n as f64)))
-            .sum::<f64>()
-            * k
-            / n as f64
-            * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-    };
+    let cube = CubeSmoke { h, k };
     let intensity = power / (4.0 * PI);
     let mut ratios = Vec::new();
     for j in 0..hh {
         for i in 0..w {
             let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, w, hh, i, j);
-            let lc = [light[0] - cam[0], light[1] - cam[1], light[2] - cam[2]];
-            let delta = lc[0] * d[0] + lc[1] * d[1] + lc[2] * d[2];
-            let foot = at(cam, d, delta);
-            let hd = ((light[0] - foot[0]).powi(2)
-                + (light[1] - foot[1]).powi(2)
-                + (light[2] - foot[2]).powi(2))
-            .sqrt();
             // The ray meets the smoke on t ∈ [2.45, 3.55].
-            let (ta, tb) = (2.45, 3.55);
-            let (qa, qb) = (((ta - delta) / hd).atan(), ((tb - delta) / hd).atan());
-            let n = 4000;
-            let mut l = 0.0;
-            for s in 0..n {
-                let th = qa + (qb - qa) * (s as f64 + 0.5) / n as f64;
-                let t = delta + hd * th.tan();
-                let dt = hd / th.cos().powi(2) * (qb - qa) / n as f64;
-                let x = at(cam, d, t);
+            let entry = at(cam, d, 2.45);
+            let l = integrate_toward(cam, d, light, (2.45, 3.55), 4000, |_, x| {
                 let r2 = (light[0] - x[0]).powi(2)
                     + (light[1] - x[1]).powi(2)
                     + (light[2] - x[2]).powi(2);
-                let tau = depth(at(cam, d, ta), x, 400) + depth(x, light, 400);
-                l += k * albedo * rho(x) * (-tau).exp() * intensity / (4.0 * PI * r2) * dt;
-            }
+                let tau = cube.depth(entry, x, 400) + cube.depth(x, light, 400);
+                k * albedo * cube.rho(x) * (-tau).exp() * intensity / (4.0 * PI * r2)
+            });
             ratios.push(lum(img.get(i as usize, j as usize)) / l);
         }
     }
@@ -808,18 +835,7 @@ emission = {emission}
         ),
     );
     let (img, _) = render(&scene);
-    let f = |s: f64| ((0.5 + h / 2.0 - s.abs()) / h).clamp(0.0, 1.0);
-    let rho = |p: [f64; 3]| f(p[0]) * f(p[1]) * f(p[2]);
-    let at = |o: [f64; 3], d: [f64; 3], t: f64| [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
-    let depth = |a: [f64; 3], b: [f64; 3], n: usize| {
-        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        (0..n)
-            .map(|i| rho(at(a, d, (i as f64 + 0.5) / n as f64)))
-            .sum::<f64>()
-            * k
-            / n as f64
-            * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-    };
+    let cube = CubeSmoke { h, k };
     let centre = [corner[0] + side / 2.0, corner[1] + side / 2.0, corner[2]];
     let cells = 16;
     let da = (side / cells as f64).powi(2);
@@ -827,23 +843,9 @@ emission = {emission}
     for j in 0..hh {
         for i in 0..w {
             let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, w, hh, i, j);
-            let lc = [centre[0] - cam[0], centre[1] - cam[1], centre[2] - cam[2]];
-            let delta = lc[0] * d[0] + lc[1] * d[1] + lc[2] * d[2];
-            let foot = at(cam, d, delta);
-            let hd = ((centre[0] - foot[0]).powi(2)
-                + (centre[1] - foot[1]).powi(2)
-                + (centre[2] - foot[2]).powi(2))
-            .sqrt();
-            let (ta, tb) = (2.45, 3.55);
-            let (qa, qb) = (((ta - delta) / hd).atan(), ((tb - delta) / hd).atan());
-            let n = 1000;
-            let mut l = 0.0;
-            for s in 0..n {
-                let th = qa + (qb - qa) * (s as f64 + 0.5) / n as f64;
-                let t = delta + hd * th.tan();
-                let dt = hd / th.cos().powi(2) * (qb - qa) / n as f64;
-                let x = at(cam, d, t);
-                let t_cam = (-depth(at(cam, d, ta), x, 200)).exp();
+            let entry = at(cam, d, 2.45);
+            let l = integrate_toward(cam, d, centre, (2.45, 3.55), 1000, |_, x| {
+                let t_cam = (-cube.depth(entry, x, 200)).exp();
                 let mut e = 0.0;
                 for a in 0..cells {
                     for b in 0..cells {
@@ -855,11 +857,11 @@ emission = {emission}
                         let r2 =
                             (y[0] - x[0]).powi(2) + (y[1] - x[1]).powi(2) + (y[2] - x[2]).powi(2);
                         let cos_y = (y[2] - x[2]).abs() / r2.sqrt();
-                        e += emission * cos_y / r2 * (-depth(x, y, 8)).exp() * da;
+                        e += emission * cos_y / r2 * (-cube.depth(x, y, 8)).exp() * da;
                     }
                 }
-                l += k * albedo * rho(x) * t_cam * e / (4.0 * PI) * dt;
-            }
+                k * albedo * cube.rho(x) * t_cam * e / (4.0 * PI)
+            });
             ratios.push(lum(img.get(i as usize, j as usize)) / l);
         }
     }

@@ -8,7 +8,11 @@
 //!   simple glTF room (floor, ceiling, three walls, a one-sided ceiling panel), rendered
 //!   with `method = "cached"` (volume cache for the smoke, surface cache for the walls);
 //!   the error is taken over the pixels whose reference transmittance is ≥ 0.9 (surfaces
-//!   seen past little smoke, lit through it).
+//!   seen past little smoke, lit through it). The volume cache runs at its tight rung
+//!   (zones of at most 0.25 mean free path and 4 voxels: the default 1 mfp is +6 % in
+//!   this room's smoke) and every surface method's record rays take their first
+//!   segment's smoke from it (`surface_smoke`); ARIC also reuses the cache in its record
+//!   paths (`surface_reuse`, the "cache reuse while computing new records").
 //!
 //! **Error**: mean relative luminance difference `(1/|P|) Σ |L − L_ref|/L_ref`
 //! ([`crate::film::Metrics`]) against a path-traced reference rendered as two independent
@@ -338,6 +342,7 @@ fn ladder(method: &str) -> Vec<(String, usize, usize, f32, f32, u32)> {
             (2048, 512, 0.02, 0.03, 64),
             (2048, 512, 0.02, 0.03, 256),
             (4096, 2048, 0.02, 0.03, 256),
+            (4096, 2048, 0.02, 0.03, 1024),
         ],
         "aric-pd" => &[
             (256, 0, 0.05, 0.1, 16),

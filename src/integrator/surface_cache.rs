@@ -384,31 +384,33 @@ impl<'a> SurfaceTracer<'a> {
             } else {
                 None
             };
-            let (l, vertex) = match (reused, segment) {
-                (Some((l, v)), None) => (l, v),
-                (Some((l, v)), Some((ls, tr))) => (ls + tr * l, v),
-                (None, Some((ls, tr))) => {
-                    let (l, first) = self.path.radiance_past_first_segment(
-                        origin,
-                        w,
-                        &mut rng,
-                        false,
-                        Prior::SURFACE_VERTEX,
-                    );
-                    (ls + tr * l, first.vertex)
-                }
-                (None, None) => {
-                    let (l, first, _) = self.path.radiance_ex(
-                        origin,
-                        w,
-                        &mut rng,
-                        false,
-                        false,
-                        Prior::SURFACE_VERTEX,
-                    );
+            let (l, vertex) = match reused {
+                Some((l, v)) => (l, v),
+                None => {
+                    let (l, first) = if segment.is_some() {
+                        (self.path).radiance_past_first_segment(
+                            origin,
+                            w,
+                            &mut rng,
+                            false,
+                            Prior::SURFACE_VERTEX,
+                        )
+                    } else {
+                        let (l, first, _) = self.path.radiance_ex(
+                            origin,
+                            w,
+                            &mut rng,
+                            false,
+                            false,
+                            Prior::SURFACE_VERTEX,
+                        );
+                        (l, first)
+                    };
                     (l, first.vertex)
                 }
             };
+            // The first segment's smoke: its light, and its transmittance on the rest.
+            let l = segment.map_or(l, |(ls, tr)| ls + tr * l);
             if !l.is_finite() || l == Vec3::ZERO {
                 continue;
             }
