@@ -78,7 +78,7 @@ use super::surface_cache::SmokeSegments;
 use crate::cache::{
     CacheSettings, DirectLight, Gradients, Integration, SourceExtinction, VolumeCache,
     VolumeRecord, coverage,
-    lattice::{CornerValue, Lattice, POINT_LIGHTS},
+    lattice::{CornerValue, Lattice, LatticeSample, POINT_LIGHTS},
     memo::RecordMemo,
     sources::{Source, SourceSet},
     zone,
@@ -346,8 +346,23 @@ impl<'a> CachedTracer<'a> {
     /// Voxel-step profile of `[t_e, t_s]` starting at offset `u` ∈ [0, 1) of a step, and
     /// the transmittance through the whole span.
     fn profile(&self, o: Vec3, d: Vec3, te: f32, ts: f32, u: f32) -> (Vec<ProfilePoint>, Vec3) {
+        let mut pts = Vec::with_capacity(((ts - te) / self.step) as usize + 2);
+        let tr = self.profile_each(o, d, te, ts, u, |p| pts.push(p));
+        (pts, tr)
+    }
+
+    /// [`profile`](Self::profile)'s steps handed to `f` in order instead of collected;
+    /// returns the span's transmittance.
+    fn profile_each(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        te: f32,
+        ts: f32,
+        u: f32,
+        mut f: impl FnMut(ProfilePoint),
+    ) -> Vec3 {
         let h = self.step;
-        let mut pts = Vec::with_capacity(((ts - te) / h) as usize + 2);
         let mut tr = Vec3::ONE;
         let mut t0 = te;
         let mut t1 = (te + u * h).min(ts);
@@ -377,7 +392,7 @@ impl<'a> CachedTracer<'a> {
                     (Vec3::ONE - step_tr) / st,
                     Vec3::splat(dt),
                 );
-                pts.push(ProfilePoint {
+                f(ProfilePoint {
                     x,
                     t,
                     dt,
@@ -393,7 +408,7 @@ impl<'a> CachedTracer<'a> {
             t0 = t1;
             t1 = (t1 + h).min(ts);
         }
-        (pts, tr)
+        tr
     }
 
     /// The records' interpolated E_4π at x (through the memo of a sequence frame,
@@ -933,30 +948,10 @@ impl<'a> CachedTracer<'a> {
     /// (`Light::sample`) with the trilinear blends of the corners' visibility V and mean
     /// extinction κ toward them.
     fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
-        let exact = self.settings.direct == DirectLight::Exact;
         if let Some(lattice) = &self.lattice
             && let Some(s) = lattice.sample(p, &|x, index| self.corner_value(x, index))
         {
-            let mut near = Vec3::ZERO;
-            if exact {
-                let points = self
-                    .scene
-                    .lights
-                    .lights
-                    .iter()
-                    .filter(|l| l.position().is_some());
-                for (k, light) in points.enumerate() {
-                    if k >= POINT_LIGHTS {
-                        near += self.direct_of(light, p, rng);
-                    } else if s.points[k].x > 0.0
-                        && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
-                    {
-                        let [visibility, kappa] = s.points[k].to_array();
-                        near += ls.li * (visibility * (-kappa * ls.dist).exp() / ls.pdf);
-                    }
-                }
-            }
-            return s.direct + s.indirect.unwrap_or(Vec3::ZERO) + near;
+            return self.lattice_value(&s, p, rng);
         }
         let e = self.irradiance_at(p);
         if self.settings.direct == DirectLight::Exact {
@@ -966,15 +961,34 @@ impl<'a> CachedTracer<'a> {
         }
     }
 
+    /// [`lookup`](Self::lookup)'s value at `p` from its lattice blend `s`.
+    fn lattice_value(&self, s: &LatticeSample, p: Vec3, rng: &mut Rng) -> Vec3 {
+        let mut near = Vec3::ZERO;
+        if self.settings.direct == DirectLight::Exact {
+            let points = (self.scene.lights.lights.iter()).filter(|l| l.position().is_some());
+            for (k, light) in points.enumerate() {
+                if k >= POINT_LIGHTS {
+                    near += self.direct_of(light, p, rng);
+                } else if s.points[k].x > 0.0
+                    && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
+                {
+                    let [visibility, kappa] = s.points[k].to_array();
+                    near += ls.li * (visibility * (-kappa * ls.dist).exp() / ls.pdf);
+                }
+            }
+        }
+        s.direct + s.indirect.unwrap_or(Vec3::ZERO) + near
+    }
+
     /// [`lookup`](Self::lookup) where records cover `p` (some lattice corner around it
     /// covered, or a zone holding it without the lattice); `None` elsewhere.
     fn lookup_covered(&self, p: Vec3, rng: &mut Rng) -> Option<Vec3> {
         if let Some(lattice) = &self.lattice {
             let s = lattice.sample(p, &|x, index| self.corner_value(x, index))?;
             s.indirect?;
-        } else {
-            self.records_at(p)?;
+            return Some(self.lattice_value(&s, p, rng));
         }
+        self.records_at(p)?;
         Some(self.lookup(p, rng))
     }
 
@@ -1252,12 +1266,12 @@ impl SmokeSegments for CachedTracer<'_> {
         let Some((te, ts)) = self.medium_span(o, d, t_max) else {
             return Some((Vec3::ZERO, Vec3::ONE));
         };
-        let (pts, tr) = self.profile(o, d, te, ts, rng.uniform());
         let (mut l, mut all, mut missing) = (Vec3::ZERO, 0.0f32, 0.0f32);
-        for p in &pts {
+        let u = rng.uniform();
+        let tr = self.profile_each(o, d, te, ts, u, |p| {
             l += p.tr * p.emission;
             if p.sigma_s == Vec3::ZERO {
-                continue;
+                return;
             }
             let w = luminance(p.tr * p.sigma_s);
             all += w;
@@ -1265,7 +1279,7 @@ impl SmokeSegments for CachedTracer<'_> {
                 Some(e) => l += p.tr * p.sigma_s * e / (4.0 * PI),
                 None => missing += w,
             }
-        }
+        });
         (missing <= SEGMENT_UNCOVERED_SHARE * all).then_some((l, tr))
     }
 }
