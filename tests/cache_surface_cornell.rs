@@ -74,10 +74,13 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
         mp.mean_relative_difference
     );
     let mut rows = Vec::new();
-    for method in ["aric", "mdic", "hmdic", "aric-reuse"] {
+    for method in ["aric", "mdic", "hmdic", "aric-reuse", "aric-pd-reuse"] {
         let t0 = Instant::now();
         let section = match method {
             "aric-reuse" => cache_section("aric") + "surface_reuse = true\n",
+            "aric-pd-reuse" => {
+                cache_section("aric") + "surface_reuse = true\nsurface_pixel_direct = true\n"
+            }
             m => cache_section(m),
         };
         let (img, stats) = render(&write_scene(dir.path(), &cornell(&section, 0.3, 12.0)));
@@ -111,6 +114,18 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
         (aric.mean_ratio - 1.0).abs() < 0.04,
         "ARIC mean ratio {}",
         aric.mean_ratio
+    );
+    // Reuse takes a covered surface's interpolated E as all the light it reflects, so it
+    // must not apply to records that hold indirect light only (pixel-direct ARIC): it
+    // did, and the record paths lost the direct light of every reused hit (the 128×128
+    // bench box: 1.2 % → 12 %; here the mean ratio 0.940, now 0.998). Its per-pixel
+    // light samples at 16 spp are noisy (mean relative difference 0.22), so the bound is
+    // on the mean ratio: ±3 %.
+    let pd = &rows[4].2;
+    assert!(
+        (pd.mean_ratio - 1.0).abs() < 0.03,
+        "pixel-direct ARIC with surface_reuse: mean ratio {}",
+        pd.mean_ratio
     );
     // The baselines' records: fewer than the pixels, more than a handful.
     for (m, n, _) in &rows {

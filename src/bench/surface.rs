@@ -508,7 +508,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         {
             let c = &mut scene.settings.cache;
             c.surface_pixel_direct = method == "aric-pd";
-            c.surface_reuse = method.starts_with("aric");
+            c.surface_reuse = method == "aric";
             c.surfaces = match method {
                 "aric" | "aric-pd" => crate::cache::SurfaceMethod::Aric,
                 "mdic" => crate::cache::SurfaceMethod::Mdic,

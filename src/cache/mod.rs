@@ -333,7 +333,7 @@ pub struct CacheSettings {
     pub surface_min_radius: f32,
     pub surface_max_radius: f32,
     /// ARIC: record paths stop at surfaces already covered by records (in smoke only with
-    /// `surface_smoke`).
+    /// `surface_smoke`; not with `surface_pixel_direct`, whose records miss the direct part).
     pub surface_reuse: bool,
     /// Surface records' hemisphere rays take their first segment's smoke from the volume
     /// cache (in-scattered light integrated along it, transmittance as a weight) where the

@@ -155,8 +155,11 @@ impl<'a> SurfaceTracer<'a> {
             path: PathTracer::new(scene),
             method: settings.surfaces,
             cache: SurfaceCache::default(),
+            // Reuse needs records holding all the light leaving a surface: not with
+            // `surface_pixel_direct` (indirect-only records).
             reuse: settings.surface_reuse
                 && settings.surfaces == SurfaceMethod::Aric
+                && !settings.surface_pixel_direct
                 && (scene.media.is_empty() || smoke.is_some()),
             min_r: settings.surface_min_radius * diag,
             max_r: settings.surface_max_radius * diag,
