@@ -74,10 +74,10 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
         mp.mean_relative_difference
     );
     let mut rows = Vec::new();
-    for method in ["aric", "mdic", "hmdic", "aric-reuse", "aric-pd-reuse"] {
+    for method in ["aric", "mdic", "hmdic", "aric-no-reuse", "aric-pd-reuse"] {
         let t0 = Instant::now();
         let section = match method {
-            "aric-reuse" => cache_section("aric") + "surface_reuse = true\n",
+            "aric-no-reuse" => cache_section("aric") + "surface_reuse = false\n",
             "aric-pd-reuse" => {
                 cache_section("aric") + "surface_reuse = true\nsurface_pixel_direct = true\n"
             }
