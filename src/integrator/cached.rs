@@ -347,22 +347,21 @@ impl<'a> CachedTracer<'a> {
     /// the transmittance through the whole span.
     fn profile(&self, o: Vec3, d: Vec3, te: f32, ts: f32, u: f32) -> (Vec<ProfilePoint>, Vec3) {
         let mut pts = Vec::with_capacity(((ts - te) / self.step) as usize + 2);
-        let tr = self.profile_each(o, d, te, ts, u, |p| pts.push(p));
+        let tr = self.profile_each(o, d, (te, ts), u, self.step, |p| pts.push(p));
         (pts, tr)
     }
 
-    /// [`profile`](Self::profile)'s steps handed to `f` in order instead of collected;
-    /// returns the span's transmittance.
+    /// [`profile`](Self::profile)'s steps (of length `h`) handed to `f` in order instead of
+    /// collected; returns the span's transmittance.
     fn profile_each(
         &self,
         o: Vec3,
         d: Vec3,
-        te: f32,
-        ts: f32,
+        (te, ts): (f32, f32),
         u: f32,
+        h: f32,
         mut f: impl FnMut(ProfilePoint),
     ) -> Vec3 {
-        let h = self.step;
         let mut tr = Vec3::ONE;
         let mut t0 = te;
         let mut t1 = (te + u * h).min(ts);
@@ -1257,8 +1256,16 @@ impl<'a> CachedTracer<'a> {
 /// cache to take the segment (the uncovered part counts no in-scattered light).
 const SEGMENT_UNCOVERED_SHARE: f32 = 0.05;
 
+/// Profile step of a surface record's segment, in voxels: each record averages thousands
+/// of rays, so 3-voxel steps (random offset per ray) lose nothing measurable. Corridor
+/// room, 128×96, 4096 + 2048 samples at 1024 spp against the 2 × 65536-spp reference:
+/// 2.14 % net at 1 voxel (25.7–31.4 s), 2.09 % at 2, 2.14 % at 3 (20.7–21.1 s); mean ratio
+/// 1.0006 / 1.0002 / 1.0003.
+const RECORD_SEGMENT_STEP_VOXELS: f32 = 3.0;
+
 impl SmokeSegments for CachedTracer<'_> {
-    /// The render pass's integral on a surface record's ray: voxel-step profile,
+    /// The render pass's integral on a surface record's ray: a profile of
+    /// [`RECORD_SEGMENT_STEP_VOXELS`]-voxel steps,
     /// `Σ_steps ∫T (σ_s E/4π + ε)` with E from the records (through the lattice) and the
     /// span's transmittance; `None` when more than [`SEGMENT_UNCOVERED_SHARE`] of the
     /// segment's `∫ T σ_s` (luminance) is outside every zone.
@@ -1268,7 +1275,8 @@ impl SmokeSegments for CachedTracer<'_> {
         };
         let (mut l, mut all, mut missing) = (Vec3::ZERO, 0.0f32, 0.0f32);
         let u = rng.uniform();
-        let tr = self.profile_each(o, d, te, ts, u, |p| {
+        let h = self.step * RECORD_SEGMENT_STEP_VOXELS;
+        let tr = self.profile_each(o, d, (te, ts), u, h, |p| {
             l += p.tr * p.emission;
             if p.sigma_s == Vec3::ZERO {
                 return;
