@@ -85,6 +85,22 @@ impl CubeSmoke {
     }
 }
 
+/// Writes `cube.vdb` in `dir`: density 1 on 32³ voxels of 1/32 m centred on the origin
+/// (the [`CubeSmoke`] field); returns the voxel size.
+fn write_unit_cube(dir: &std::path::Path) -> f64 {
+    let h = 1.0 / 32.0;
+    write_box(
+        dir,
+        "cube.vdb",
+        h,
+        [-0.5 + h / 2.0; 3],
+        [0, 0, 0],
+        [31, 31, 31],
+        1.0,
+    );
+    h
+}
+
 /// `∫_{ta}^{tb} f(t, o + t d) dt` for an integrand peaked near the point `c`, on `n`
 /// midpoints of θ with `t = Δ + h tan θ` (Δ, h: foot and distance of `c` from the line).
 fn integrate_toward(
@@ -710,17 +726,7 @@ albedo = 0.9
 #[test]
 fn point_light_in_smoke_single_scattering_matches_quadrature() {
     let dir = tempfile::tempdir().unwrap();
-    let h = 1.0 / 32.0;
-    let off = -0.5 + 1.0 / 64.0;
-    write_box(
-        dir.path(),
-        "cube.vdb",
-        h,
-        [off; 3],
-        [0, 0, 0],
-        [31, 31, 31],
-        1.0,
-    );
+    let h = write_unit_cube(dir.path());
     let (k, albedo, power) = (3.0f64, 0.9f64, 10.0f64);
     let light = [0.0, 0.1, 0.04];
     let (w, hh) = (6u32, 6u32);
@@ -791,17 +797,7 @@ power = {power}
 #[test]
 fn emissive_quad_in_smoke_single_scattering_matches_quadrature() {
     let dir = tempfile::tempdir().unwrap();
-    let h = 1.0 / 32.0;
-    let off = -0.5 + 1.0 / 64.0;
-    write_box(
-        dir.path(),
-        "cube.vdb",
-        h,
-        [off; 3],
-        [0, 0, 0],
-        [31, 31, 31],
-        1.0,
-    );
+    let h = write_unit_cube(dir.path());
     let (k, albedo, emission) = (3.0f64, 0.9f64, 5.0f64);
     let (corner, side) = ([-0.04, 0.06, 0.04], 0.08);
     let (w, hh) = (4u32, 4u32);
