@@ -101,6 +101,16 @@ fn write_unit_cube(dir: &std::path::Path) -> f64 {
     h
 }
 
+/// The single-scattering quadrature tests' scene: `lights` (TOML, placed first so a
+/// `light = []` line stays top-level), a `w × h` pinhole view from (0, −3, 0) at 0.6°
+/// with point pixel samples, no volume bounce, and `cube.vdb` with σ_t = k, albedo a.
+fn single_scatter_scene((w, h): (u32, u32), spp: u32, (k, a): (f64, f64), lights: &str) -> String {
+    format!(
+        "{lights}[camera]\nposition = [0, -3, 0]\nlook_at = [0, 0, 0]\nup = [0, 0, 1]\nfov = 0.6\nresolution = [{w}, {h}]\npixel_filter = \"point\"\n\
+         [render]\nspp = {spp}\nvolume_bounces = 0\n[[volume]]\nfile = \"cube.vdb\"\ndensity_scale = {k}\nalbedo = {a}\n"
+    )
+}
+
 /// `∫_{ta}^{tb} f(t, o + t d) dt` for an integrand peaked near the point `c`, on `n`
 /// midpoints of θ with `t = Δ + h tan θ` (Δ, h: foot and distance of `c` from the line).
 fn integrate_toward(
@@ -731,30 +741,11 @@ fn point_light_in_smoke_single_scattering_matches_quadrature() {
     let light = [0.0, 0.1, 0.04];
     let (w, hh) = (6u32, 6u32);
     let cam = [0.0, -3.0, 0.0];
+    let light_text =
+        format!("[[light]]\ntype = \"point\"\nposition = {light:?}\npower = {power}\n");
     let scene = write_scene(
         dir.path(),
-        &format!(
-            r#"
-[camera]
-position = {cam:?}
-look_at = [0, 0, 0]
-up = [0, 0, 1]
-fov = 0.6
-resolution = [{w}, {hh}]
-pixel_filter = "point"
-[render]
-spp = 256
-volume_bounces = 0
-[[volume]]
-file = "cube.vdb"
-density_scale = {k}
-albedo = {albedo}
-[[light]]
-type = "point"
-position = {light:?}
-power = {power}
-"#
-        ),
+        &single_scatter_scene((w, hh), 256, (k, albedo), &light_text),
     );
     let (img, _) = render(&scene);
     let cube = CubeSmoke { h, k };
@@ -802,33 +793,12 @@ fn emissive_quad_in_smoke_single_scattering_matches_quadrature() {
     let (corner, side) = ([-0.04, 0.06, 0.04], 0.08);
     let (w, hh) = (4u32, 4u32);
     let cam = [0.0, -3.0, 0.0];
+    let quad_text = format!(
+        "light = []\n[[quad]]\ncorner = {corner:?}\nedge_u = [{side}, 0, 0]\nedge_v = [0, {side}, 0]\nalbedo = 0\nemission = {emission}\n"
+    );
     let scene = write_scene(
         dir.path(),
-        &format!(
-            r#"
-light = []
-[camera]
-position = {cam:?}
-look_at = [0, 0, 0]
-up = [0, 0, 1]
-fov = 0.6
-resolution = [{w}, {hh}]
-pixel_filter = "point"
-[render]
-spp = 16384
-volume_bounces = 0
-[[volume]]
-file = "cube.vdb"
-density_scale = {k}
-albedo = {albedo}
-[[quad]]
-corner = {corner:?}
-edge_u = [{side}, 0, 0]
-edge_v = [0, {side}, 0]
-albedo = 0
-emission = {emission}
-"#
-        ),
+        &single_scatter_scene((w, hh), 16384, (k, albedo), &quad_text),
     );
     let (img, _) = render(&scene);
     let cube = CubeSmoke { h, k };
