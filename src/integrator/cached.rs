@@ -162,6 +162,9 @@ pub struct FrameCache {
     next_index: u64,
     /// The memoised irradiance of the records (`cache::memo`).
     memo: Option<RecordMemo>,
+    /// The surface cache's records (`[cache] surfaces`), validated by their own smoke
+    /// test (`SurfaceTracer::reuse`) when the signature still matches.
+    surface: Option<super::surface_cache::SurfaceFrame>,
 }
 
 impl FrameCache {
@@ -171,8 +174,14 @@ impl FrameCache {
         FrameCache::default()
     }
 
+    /// Volume records carried.
     pub fn len(&self) -> usize {
         self.cache.records.len()
+    }
+
+    /// Surface records carried.
+    pub fn surface_len(&self) -> usize {
+        self.surface.as_ref().map_or(0, |s| s.len())
     }
 
     pub fn is_empty(&self) -> bool {
@@ -292,11 +301,18 @@ impl<'a> CachedTracer<'a> {
             complete: Vec::new(),
         };
         let mut prev_memo = None;
+        let mut prev_surface = None;
+        let mut surface_dropped_scene = 0;
         let sequence = previous.is_some() && t.settings.temporal;
         if let Some(mut prev) = previous
             && t.settings.temporal
         {
             prev_memo = prev.memo.take();
+            match prev.surface.take() {
+                Some(sf) if prev.signature == scene_signature(scene) => prev_surface = Some(sf),
+                Some(sf) => surface_dropped_scene = sf.len(),
+                None => {}
+            }
             t.reuse(prev);
         }
         if bounds.is_some() {
@@ -314,8 +330,12 @@ impl<'a> CachedTracer<'a> {
             scene,
             progress,
             (t.settings.surface_smoke && bounds.is_some()).then_some(&t as &dyn SmokeSegments),
+            prev_surface,
         );
         t.surface = surface;
+        if let Some(s) = &mut t.surface {
+            s.stats.dropped_scene = surface_dropped_scene;
+        }
         t.stats.surface = t.surface.as_ref().map(|s| s.stats.clone());
         t.stats.records = t.cache.records.len();
         t.stats.new_records = t.stats.records - t.stats.kept;
@@ -1232,6 +1252,7 @@ impl<'a> CachedTracer<'a> {
             .collect();
         depths.extend(fresh);
         FrameCache {
+            surface: self.surface.take().map(|s| s.into_frame()),
             next_index: self.index_base + self.cache.records.len() as u64,
             signature: scene_signature(self.scene),
             depths,

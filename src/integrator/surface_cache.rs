@@ -48,6 +48,12 @@
 //! hemisphere ray whose first hit is a diffuse surface already covered by records takes
 //! `albedo/π · E` there instead of continuing the path (records of the same round do not
 //! see each other, so the fill stays deterministic).
+//! **Temporal reuse** (`fumee sequence` with `[cache] temporal`, through the volume
+//! cache's `FrameCache`): when the geometry, lights and settings are unchanged, a frame's
+//! fill starts from the previous frame's records whose 16 probe rays (cosine-weighted
+//! stratum centres, to the first surface) still cross the same smoke,
+//! `Σ|τ'_j − τ_j| ≤ temporal_tolerance · (Σ τ_j + 16 · 0.02)`; new records take random
+//! streams numbered after all earlier frames' ([`SurfaceTracer::reuse`]).
 //! Not implemented: Křivánek's adaptive caching for HMDIC,
 //! glossy materials (the renderer has Lambert surfaces only), visibility retests of the
 //! path (indirect) sources in the equivalent-source model (light sources are retested).
@@ -78,6 +84,42 @@ pub struct SurfaceStats {
     pub records: usize,
     pub fill_rays: usize,
     pub fill_seconds: f64,
+    /// Temporal reuse: records carried from the previous frame, records it had that the
+    /// smoke test dropped, and records this frame's fill created.
+    pub kept: usize,
+    pub dropped_smoke: usize,
+    /// Records of the previous frame dropped because geometry, lights or settings changed.
+    pub dropped_scene: usize,
+    pub new_records: usize,
+}
+
+/// Probe rays of a surface record's smoke test (temporal reuse): the centres of a 4×4
+/// stratification of the cosine-weighted hemisphere around the record's normal.
+pub const SMOKE_PROBES: usize = 16;
+
+/// Optical depth per probe below which a probe counts as clear air (temporal reuse; the
+/// volume records' floor).
+const CLEAR_PROBE_TAU: f32 = 0.02;
+
+/// What a surface cache hands to the next frame of a sequence (temporal reuse; the
+/// caller checks that the geometry, lights and settings are unchanged).
+#[derive(Clone, Debug, Default)]
+pub struct SurfaceFrame {
+    pub records: Vec<SurfaceRecord>,
+    /// Per record: optical depth along each probe in the frame that created it.
+    depths: Vec<[f32; SMOKE_PROBES]>,
+    /// First record stream index free for the next frame.
+    next_index: u64,
+}
+
+impl SurfaceFrame {
+    pub fn len(&self) -> usize {
+        self.records.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.records.is_empty()
+    }
 }
 
 /// Shading frame of a hit seen along `d`: position, geometric and shading normals facing
@@ -123,23 +165,33 @@ pub struct SurfaceTracer<'a> {
     /// Reuse the cache inside record paths (ARIC, `surface_reuse`, no media).
     reuse: bool,
     pub stats: SurfaceStats,
+    /// Temporal reuse: stream index of this frame's first new record (after earlier
+    /// frames' records), and the creation-frame probe depths of the kept records (a
+    /// prefix of `cache`).
+    index_base: u64,
+    kept_depths: Vec<[f32; SMOKE_PROBES]>,
+    /// World step of the probes' marches (the finest voxel of the media).
+    step: f32,
 }
 
 impl<'a> SurfaceTracer<'a> {
     /// Builds the cache with its fill pass (`None` for `surfaces = "path"`).
     pub fn fill(scene: &'a Scene, progress: bool) -> Option<Self> {
-        Self::fill_with(scene, progress, None)
+        Self::fill_with(scene, progress, None, None)
     }
 
     /// [`fill`](Self::fill) with the records' hemisphere rays taking the smoke of their
     /// first segment from `smoke` (the volume cache) where it holds it: in-scattered light
     /// integrated along the segment and a transmittance weight, instead of delta-tracked
     /// collisions (a thin plume is rarely collided with, and each collision carries all
-    /// its light); cache reuse then applies in smoke too.
+    /// its light); cache reuse then applies in smoke too. With `previous` (temporal reuse
+    /// in a sequence, same geometry, lights and settings) the fill starts from its records
+    /// that pass the smoke test ([`reuse`](Self::reuse)).
     pub fn fill_with(
         scene: &'a Scene,
         progress: bool,
         smoke: Option<&dyn SmokeSegments>,
+        previous: Option<SurfaceFrame>,
     ) -> Option<Self> {
         let settings = scene.settings.cache.clone();
         if settings.surfaces == SurfaceMethod::Path {
@@ -165,9 +217,20 @@ impl<'a> SurfaceTracer<'a> {
             max_r: settings.surface_max_radius * diag,
             settings,
             stats: SurfaceStats::default(),
+            index_base: 0,
+            kept_depths: Vec::new(),
+            step: scene
+                .media
+                .iter()
+                .map(|m| m.density.transform().voxel_size().min_element() as f32)
+                .fold(f32::INFINITY, f32::min),
         };
+        if let Some(prev) = previous {
+            t.reuse(prev);
+        }
         t.run_fill(progress, smoke);
         t.stats.records = t.cache.records.len();
+        t.stats.new_records = t.stats.records - t.stats.kept;
         t.stats.fill_seconds = start.elapsed().as_secs_f64();
         Some(t)
     }
@@ -590,6 +653,102 @@ impl<'a> SurfaceTracer<'a> {
         Some(l)
     }
 
+    /// Optical depth `τ_j = ∫ σ_t dt` (luminance of the media's σ_t, midpoint rule on
+    /// voxel steps) along each of the record's [`SMOKE_PROBES`] probe rays, from the record
+    /// to the first surface or out of the media's box (all 0 without media).
+    pub fn probe_depths(&self, r: &SurfaceRecord) -> [f32; SMOKE_PROBES] {
+        let Some((lo, hi)) = self.path.media_box() else {
+            return [0.0; SMOKE_PROBES];
+        };
+        let origin = r.position + r.normal * surface_epsilon(r.position);
+        std::array::from_fn(|j| {
+            // Cosine-weighted stratum centre (j mod 4, j div 4): Malley's method on the
+            // concentric-free polar map, r = √u, φ = 2πv.
+            let (u, v) = ((j % 4) as f32 * 0.25 + 0.125, (j / 4) as f32 * 0.25 + 0.125);
+            let (rad, phi) = (u.sqrt(), 2.0 * PI * v);
+            let d = (r.tangent * (rad * phi.cos())
+                + r.bitangent * (rad * phi.sin())
+                + r.normal * (1.0 - u).max(0.0).sqrt())
+            .normalize();
+            let t_hit = self
+                .scene
+                .surfaces
+                .closest_hit(origin, d, 0.0, f32::INFINITY)
+                .map_or(f32::INFINITY, |h| h.t);
+            let (t0, t1) =
+                crate::cache::coverage::box_span(origin, Vec3::ONE / d, lo, hi, 0.0, t_hit);
+            if t1 <= t0 {
+                return 0.0;
+            }
+            let n = ((t1 - t0) / self.step).ceil().clamp(1.0, 4096.0) as usize;
+            let dt = (t1 - t0) / n as f32;
+            (0..n)
+                .map(|i| {
+                    let x = origin + d * (t0 + (i as f32 + 0.5) * dt);
+                    self.scene
+                        .media
+                        .iter()
+                        .map(|m| {
+                            let c = m.coefficients(x);
+                            luminance(c.sigma_a + c.sigma_s)
+                        })
+                        .sum::<f32>()
+                })
+                .sum::<f32>()
+                * dt
+        })
+    }
+
+    /// The validation pass of temporal reuse: keeps a record of `prev` while the smoke
+    /// along its probes has not changed, `Σ_j |τ'_j − τ_j| ≤ temporal_tolerance ·
+    /// (Σ_j τ_j + 16 · 0.02)` with `τ_j` from the frame that created it (the volume
+    /// records' rule: slow drift cannot accumulate, nearly clear air is relative to
+    /// τ = 0.02 per probe). A record is kept whether or not it is in view: it still serves
+    /// the reuse in other records' paths, and the geometry bounds how many there can be.
+    fn reuse(&mut self, prev: SurfaceFrame) {
+        self.index_base = prev.next_index;
+        let tol = self.settings.temporal_tolerance;
+        let verdict: Vec<Option<[f32; SMOKE_PROBES]>> = prev
+            .records
+            .par_iter()
+            .zip(prev.depths.par_iter())
+            .map(|(r, old)| {
+                let new = self.probe_depths(r);
+                let change: f32 = new.iter().zip(old).map(|(a, b)| (a - b).abs()).sum();
+                let scale = old.iter().sum::<f32>() + SMOKE_PROBES as f32 * CLEAR_PROBE_TAU;
+                (change <= tol * scale).then_some(*old)
+            })
+            .collect();
+        let mut kept = Vec::new();
+        for (r, v) in prev.records.into_iter().zip(verdict) {
+            match v {
+                Some(d) => {
+                    kept.push(r);
+                    self.kept_depths.push(d);
+                }
+                None => self.stats.dropped_smoke += 1,
+            }
+        }
+        self.stats.kept = kept.len();
+        self.cache.extend(kept);
+    }
+
+    /// The records for the next frame: the kept ones with their creation-frame probe
+    /// depths, the new ones with this frame's.
+    pub fn into_frame(self) -> SurfaceFrame {
+        let mut depths = self.kept_depths.clone();
+        let fresh: Vec<[f32; SMOKE_PROBES]> = self.cache.records[depths.len()..]
+            .par_iter()
+            .map(|r| self.probe_depths(r))
+            .collect();
+        depths.extend(fresh);
+        SurfaceFrame {
+            next_index: self.index_base + (self.cache.records.len() - self.stats.kept) as u64,
+            depths,
+            records: self.cache.records,
+        }
+    }
+
     fn run_fill(&mut self, progress: bool, smoke: Option<&dyn SmokeSegments>) {
         use super::cached::coarse_to_fine_levels;
         let cam = &self.scene.camera;
@@ -648,7 +807,7 @@ impl<'a> SurfaceTracer<'a> {
                     chosen.push(c);
                 }
             }
-            let base = self.cache.records.len() as u64;
+            let base = self.index_base + (self.cache.records.len() - self.stats.kept) as u64;
             let new: Vec<SurfaceRecord> = chosen
                 .par_iter()
                 .enumerate()

@@ -726,8 +726,17 @@ pub fn run(args: &SequenceArgs) -> u8 {
             crate::integrator::render_with_cache(&scene, false, carry.take());
         carry = next;
         let reuse = stats.cache.as_ref().map_or(String::new(), |c| {
+            let surface = c.surface.as_ref().map_or(String::new(), |s| {
+                format!(
+                    "; surface records {} kept {} new {} dropped {}",
+                    s.records,
+                    s.kept,
+                    s.new_records,
+                    s.dropped_smoke + s.dropped_scene
+                )
+            });
             format!(
-                ", records {} kept {} new {} dropped {}",
+                ", records {} kept {} new {} dropped {}{surface}",
                 c.records,
                 c.kept,
                 c.new_records,

@@ -1,0 +1,146 @@
+//! Temporal reuse of surface records across the frames of a sequence
+//! (`SurfaceTracer::reuse`): a record is carried while the smoke along its 16 probe rays
+//! has not changed beyond `temporal_tolerance`, and the whole surface cache is dropped
+//! when the geometry, the lights or the settings change.
+
+mod common;
+
+use common::{write_box, write_scene};
+use fumee::film::{Image, compare};
+use fumee::integrator::cached::FrameCache;
+use fumee::integrator::render_with_cache;
+use fumee::integrator::surface_cache::SurfaceStats;
+use fumee::scene::Scene;
+use std::path::Path;
+
+/// A 4 × 4 m grey floor under a 0.4 m emissive panel at z = 1.2 and a 1 × 1 × 0.5 m slab
+/// of thin smoke (σ_t = 0.8 /m, τ = 0.4 across it) from `smoke` (a VDB in `dir`), seen
+/// from above at 48 × 36 by the cached method with ARIC surface records.
+fn room(dir: &Path, smoke: &str, emission: f32, cache: &str) -> Scene {
+    let text = format!(
+        "light = []\n[camera]\nposition = [0, -2.2, 2.4]\nlook_at = [0, 0, 0]\nfov = 70\nresolution = [48, 36]\n\
+         [render]\nmethod = \"cached\"\nspp = 16\nseed = 3\n\
+         [cache]\nsurfaces = \"aric\"\nsurface_directions = 1024\nsurface_light_samples = 512\n{cache}\n\
+         [[volume]]\nfile = \"{smoke}\"\ndensity_scale = 0.8\nalbedo = 0.9\n\
+         [[quad]]\ncorner = [-2, -2, 0]\nedge_u = [4, 0, 0]\nedge_v = [0, 4, 0]\nalbedo = 0.5\n\
+         [[quad]]\ncorner = [-0.2, -0.2, 1.2]\nedge_u = [0.4, 0, 0]\nedge_v = [0, 0.4, 0]\nalbedo = 0\nemission = {emission}\n"
+    );
+    Scene::load(&write_scene(dir, &text)).unwrap()
+}
+
+/// A slab of 1/16 m voxels over x ∈ [x0, x0 + 1], y ∈ [−0.5, 0.5], z ∈ [0.25, 0.75].
+fn slab(dir: &Path, name: &str, x0: f64) {
+    let h = 1.0 / 16.0;
+    write_box(
+        dir,
+        name,
+        h,
+        [x0 + h / 2.0, -0.5 + h / 2.0, 0.25 + h / 2.0],
+        [0, 0, 0],
+        [15, 15, 7],
+        1.0,
+    );
+}
+
+fn run(s: &Scene, prev: Option<FrameCache>) -> (Image, SurfaceStats, FrameCache) {
+    let (img, stats, next) = render_with_cache(s, false, prev);
+    (img, stats.cache.unwrap().surface.unwrap(), next.unwrap())
+}
+
+/// Pixels that show the floor past almost no smoke (the surface records' own pixels).
+fn clear_floor(img: &Image) -> Vec<bool> {
+    let t = &img.aov("transmittance").unwrap().data;
+    t.iter()
+        .zip(&img.pixels)
+        .map(|(&t, p)| t >= 0.99 && p[1] > 0.0)
+        .collect()
+}
+
+/// The same scene twice: every surface record is kept, the fill adds almost none
+/// (≤ 2 %: rays the old records cover make no record) and the image is the fresh one
+/// up to the render pass's own sampling (same seed; ≤ 1 % mean relative difference on
+/// the clear floor, where another seed's records are 3–4 % away: measured below).
+#[test]
+fn identical_frames_keep_every_surface_record() {
+    let dir = tempfile::tempdir().unwrap();
+    slab(dir.path(), "a.vdb", -0.5);
+    let mut s = room(dir.path(), "a.vdb", 40.0, "");
+    let (fresh, st1, cache) = run(&s, Some(FrameCache::start()));
+    let n = cache.surface_len();
+    assert!(n > 50 && n == st1.records, "{st1:?}");
+    let (reused, st2, _) = run(&s, Some(cache));
+    eprintln!("fresh {st1:?}\nreused {st2:?}");
+    assert_eq!(st2.kept, n);
+    assert_eq!(st2.dropped_smoke + st2.dropped_scene, 0);
+    assert!(st2.new_records * 50 <= n, "{st2:?}");
+    let mask = clear_floor(&fresh);
+    let same = compare(&reused, &fresh, Some(&mask)).unwrap();
+    s.settings.seed = 4;
+    let (another, _, _) = run(&s, Some(FrameCache::start()));
+    let seed = compare(&another, &fresh, Some(&mask)).unwrap();
+    eprintln!(
+        "reused vs fresh {:.4}, another seed vs fresh {:.4}",
+        same.mean_relative_difference, seed.mean_relative_difference
+    );
+    assert!(same.mean_relative_difference < 0.01, "{same:?}");
+    assert!(same.mean_relative_difference < 0.5 * seed.mean_relative_difference);
+}
+
+/// The slab moves 1 m along x between the frames: records whose probes cross the old
+/// or the new slab are dropped, those far from both are kept. The reused frame is as
+/// close to a fresh render of the new frame as another seed's fresh render is, and
+/// carrying every record regardless (tolerance 10⁹, the control) leaves the old slab's
+/// shadow and light on the floor: at least 1.5× as far (measured 0.091, 0.156 and 0.197).
+#[test]
+fn moved_smoke_drops_the_records_that_see_it() {
+    let dir = tempfile::tempdir().unwrap();
+    slab(dir.path(), "a.vdb", -1.0);
+    slab(dir.path(), "b.vdb", 0.0);
+    let (_, st1, cache) = run(
+        &room(dir.path(), "a.vdb", 40.0, ""),
+        Some(FrameCache::start()),
+    );
+    let mut next = room(dir.path(), "b.vdb", 40.0, "");
+    let (reused, st2, _) = run(&next, Some(cache.clone()));
+    eprintln!("first {st1:?}\nmoved {st2:?}");
+    assert!(st2.dropped_smoke > 0 && st2.kept > 0, "{st2:?}");
+    let (fresh, _, _) = run(&next, Some(FrameCache::start()));
+    next.settings.seed = 4;
+    let (another, _, _) = run(&next, Some(FrameCache::start()));
+    let blind = room(dir.path(), "b.vdb", 40.0, "temporal_tolerance = 1e9");
+    let (_, _, blind_cache) = run(
+        &room(dir.path(), "a.vdb", 40.0, "temporal_tolerance = 1e9"),
+        Some(FrameCache::start()),
+    );
+    let (stale, st3, _) = run(&blind, Some(blind_cache));
+    assert_eq!(st3.dropped_smoke, 0);
+    let mask = clear_floor(&fresh);
+    let e = |img: &Image| {
+        compare(img, &fresh, Some(&mask))
+            .unwrap()
+            .mean_relative_difference
+    };
+    let (e_reused, e_seed, e_stale) = (e(&reused), e(&another), e(&stale));
+    eprintln!("vs fresh: reused {e_reused:.4}, another seed {e_seed:.4}, stale {e_stale:.4}");
+    assert!(e_reused < 1.3 * e_seed, "{e_reused} vs {e_seed}");
+    assert!(e_stale > 1.5 * e_reused, "{e_stale} vs {e_reused}");
+}
+
+/// A brighter panel drops every surface record (their E holds the panel's light), and
+/// the reused frame is identical at 1 and 2 threads.
+#[test]
+fn light_change_drops_all_and_reuse_is_thread_independent() {
+    let dir = tempfile::tempdir().unwrap();
+    slab(dir.path(), "a.vdb", -0.5);
+    let mut s = room(dir.path(), "a.vdb", 40.0, "");
+    let (_, _, cache) = run(&s, Some(FrameCache::start()));
+    let n = cache.surface_len();
+    let (_, st, _) = run(&room(dir.path(), "a.vdb", 60.0, ""), Some(cache.clone()));
+    assert_eq!((st.dropped_scene, st.kept), (n, 0), "{st:?}");
+    let mut images = Vec::new();
+    for threads in [1, 2] {
+        s.settings.threads = Some(threads);
+        images.push(run(&s, Some(cache.clone())).0);
+    }
+    assert_eq!(images[0].pixels, images[1].pixels);
+}
