@@ -170,8 +170,6 @@ pub struct SurfaceTracer<'a> {
     /// prefix of `cache`).
     index_base: u64,
     kept_depths: Vec<[f32; SMOKE_PROBES]>,
-    /// World step of the probes' marches (the finest voxel of the media).
-    step: f32,
 }
 
 impl<'a> SurfaceTracer<'a> {
@@ -219,11 +217,6 @@ impl<'a> SurfaceTracer<'a> {
             stats: SurfaceStats::default(),
             index_base: 0,
             kept_depths: Vec::new(),
-            step: scene
-                .media
-                .iter()
-                .map(|m| m.density.transform().voxel_size().min_element() as f32)
-                .fold(f32::INFINITY, f32::min),
         };
         if let Some(prev) = previous {
             t.reuse(prev);
@@ -653,8 +646,8 @@ impl<'a> SurfaceTracer<'a> {
         Some(l)
     }
 
-    /// Optical depth `τ_j = ∫ σ_t dt` (luminance of the media's σ_t, midpoint rule on
-    /// voxel steps) along each of the record's [`SMOKE_PROBES`] probe rays, from the record
+    /// Optical depth `τ_j = ∫ σ_t dt` (luminance, every medium's midpoint rule on voxel
+    /// steps, `Medium::optical_depth`) along each of the record's [`SMOKE_PROBES`] probe rays, from the record
     /// to the first surface or out of the media's box (all 0 without media).
     pub fn probe_depths(&self, r: &SurfaceRecord) -> [f32; SMOKE_PROBES] {
         let Some((lo, hi)) = self.path.media_box() else {
@@ -662,8 +655,8 @@ impl<'a> SurfaceTracer<'a> {
         };
         let origin = r.position + r.normal * surface_epsilon(r.position);
         std::array::from_fn(|j| {
-            // Cosine-weighted stratum centre (j mod 4, j div 4): Malley's method on the
-            // concentric-free polar map, r = √u, φ = 2πv.
+            // Centre of cosine-weighted stratum (j mod 4, j div 4), Malley's method:
+            // r = √u, φ = 2πv on the tangent disc, lifted to the hemisphere.
             let (u, v) = ((j % 4) as f32 * 0.25 + 0.125, (j / 4) as f32 * 0.25 + 0.125);
             let (rad, phi) = (u.sqrt(), 2.0 * PI * v);
             let d = (r.tangent * (rad * phi.cos())
@@ -680,22 +673,11 @@ impl<'a> SurfaceTracer<'a> {
             if t1 <= t0 {
                 return 0.0;
             }
-            let n = ((t1 - t0) / self.step).ceil().clamp(1.0, 4096.0) as usize;
-            let dt = (t1 - t0) / n as f32;
-            (0..n)
-                .map(|i| {
-                    let x = origin + d * (t0 + (i as f32 + 0.5) * dt);
-                    self.scene
-                        .media
-                        .iter()
-                        .map(|m| {
-                            let c = m.coefficients(x);
-                            luminance(c.sigma_a + c.sigma_s)
-                        })
-                        .sum::<f32>()
-                })
+            self.scene
+                .media
+                .iter()
+                .map(|m| luminance(m.optical_depth(origin, d, t0, t1, 1.0)))
                 .sum::<f32>()
-                * dt
         })
     }
 
