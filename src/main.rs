@@ -309,6 +309,10 @@ enum BenchCommand {
         /// Also time independent frames that each build their own irradiance lattice.
         #[arg(long)]
         lattice_baseline: bool,
+        /// Put the smoke in the surface bench's corridor room with ARIC surface records
+        /// (so surface records are carried too).
+        #[arg(long)]
+        room: bool,
         /// Image size WxH.
         #[arg(long, default_value = "96x72", value_parser = resolution_arg)]
         resolution: (u32, u32),
@@ -538,6 +542,7 @@ fn bench(which: BenchCommand) -> ExitCode {
             first,
             static_smoke,
             lattice_baseline,
+            room,
             resolution,
             spp,
             orbit,
@@ -563,6 +568,7 @@ fn bench(which: BenchCommand) -> ExitCode {
                 first,
                 static_smoke,
                 lattice_baseline,
+                room,
                 width,
                 height,
                 spp,

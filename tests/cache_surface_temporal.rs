@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{write_box, write_scene};
+use common::{fumee, stderr, stdout, write_box, write_scene};
 use fumee::film::{Image, compare};
 use fumee::integrator::cached::FrameCache;
 use fumee::integrator::render_with_cache;
@@ -143,4 +143,46 @@ fn light_change_drops_all_and_reuse_is_thread_independent() {
         images.push(run(&s, Some(cache.clone())).0);
     }
     assert_eq!(images[0].pixels, images[1].pixels);
+}
+
+/// `fumee bench temporal --room` on static smoke with a still camera: the second frame
+/// keeps every surface record of the first (the probes see the same smoke) and builds
+/// at most 10 % more (hits the first frame's 8 fill rounds per chunk left uncovered;
+/// measured 20 of 412), and the bench prints it.
+#[test]
+fn room_bench_keeps_every_surface_record_on_static_smoke() {
+    let out = fumee(&[
+        "bench",
+        "temporal",
+        "--room",
+        "--static-smoke",
+        "--first",
+        "40",
+        "--frames",
+        "2",
+        "--orbit",
+        "0",
+        "--resolution",
+        "32x24",
+        "--spp",
+        "1",
+    ]);
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}\n{text}", stderr(&out));
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("surface records: independent"))
+        .collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    let numbers = |l: &str| -> Vec<usize> {
+        l.split(|c: char| !c.is_ascii_digit())
+            .filter_map(|w| w.parse().ok())
+            .collect()
+    };
+    // "surface records: independent N | reuse kept K dropped D new M (...)"
+    let second = numbers(lines[1]);
+    let (n, kept, dropped, new) = (second[0], second[1], second[2], second[3]);
+    assert!(n > 20, "{text}");
+    assert_eq!((kept, dropped), (n, 0), "{text}");
+    assert!(new * 10 <= n, "{text}");
 }

@@ -252,29 +252,10 @@ fn write_scene(dir: &Path, which: &str, res: (u32, u32)) -> Result<(PathBuf, boo
                 false,
             )
         }
-        "corridor" => {
-            let quads = room((-0.5, 2.5), (0.0, 3.5), 3.2, (1.0, 1.5, 1.0));
-            let g = write_gltf(dir, "corridor_room", &quads, &materials(8.0))?;
-            let vdb = super::locate("volumes/fluid_data_0040.vdb");
-            // Absolute: the scene file is written in another folder, against which a
-            // relative path would resolve.
-            let vdb = std::fs::canonicalize(&vdb).map_err(|e| {
-                BenchError::Input(format!(
-                    "{}: {e} (the corridor scene needs it)",
-                    vdb.display()
-                ))
-            })?;
-            (
-                format!(
-                    "light = []\n[camera]\nposition = [1.0, -2.6, 1.6]\nlook_at = [1.0, 1.5, 1.3]\nfov = 60\nresolution = [{w}, {h}]\n\
-                     [cache]\nmax_optical_radius = 0.25\nmax_radius_voxels = 4\nsurface_smoke = true\n\
-                     [[surface]]\nfile = {:?}\n[[volume]]\nfile = {:?}\n",
-                    g.to_string_lossy(),
-                    vdb.to_string_lossy()
-                ),
-                true,
-            )
-        }
+        "corridor" => (
+            corridor_room_text(dir, res, &super::locate("volumes/fluid_data_0040.vdb"), "")?,
+            true,
+        ),
         other => {
             return Err(BenchError::Input(format!(
                 "unknown scene '{other}' (cornell, corridor)"
@@ -284,6 +265,34 @@ fn write_scene(dir: &Path, which: &str, res: (u32, u32)) -> Result<(PathBuf, boo
     let p = dir.join(format!("{which}.toml"));
     std::fs::write(&p, text).map_err(|e| BenchError::Input(format!("{}: {e}", p.display())))?;
     Ok((p, masked))
+}
+
+/// The corridor room's scene text (its glTF written into `dir`): the smoke `vdb` in a
+/// room lit by a one-sided ceiling panel, the volume cache at its tight rung (0.25 mean
+/// free path, 4 voxels) and `surface_smoke`; `cache` adds `[cache]` keys.
+pub(super) fn corridor_room_text(
+    dir: &Path,
+    (w, h): (u32, u32),
+    vdb: &Path,
+    cache: &str,
+) -> Result<String, BenchError> {
+    let quads = room((-0.5, 2.5), (0.0, 3.5), 3.2, (1.0, 1.5, 1.0));
+    let g = write_gltf(dir, "corridor_room", &quads, &materials(8.0))?;
+    // Absolute: the scene file is written in another folder, against which a relative
+    // path would resolve.
+    let vdb = std::fs::canonicalize(vdb).map_err(|e| {
+        BenchError::Input(format!(
+            "{}: {e} (the corridor scene needs it)",
+            vdb.display()
+        ))
+    })?;
+    Ok(format!(
+        "light = []\n[camera]\nposition = [1.0, -2.6, 1.6]\nlook_at = [1.0, 1.5, 1.3]\nfov = 60\nresolution = [{w}, {h}]\n\
+         [cache]\nmax_optical_radius = 0.25\nmax_radius_voxels = 4\nsurface_smoke = true\n{cache}\
+         [[surface]]\nfile = {:?}\n[[volume]]\nfile = {:?}\n",
+        g.to_string_lossy(),
+        vdb.to_string_lossy()
+    ))
 }
 
 /// One measured render.

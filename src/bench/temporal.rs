@@ -28,8 +28,17 @@ pub struct TemporalBench {
     /// Also run independent frames that each build their own irradiance lattice
     /// (`FrameCache::start()`), to separate the lattice's own speed-up from reuse.
     pub lattice_baseline: bool,
+    /// Put the smoke in the surface bench's corridor room (glTF, lit by its ceiling
+    /// panel) with ARIC surface records (2048 paths + 512 light samples, ρ 0.02, R 0.03),
+    /// so that surface records are carried too; its camera orbits instead.
+    pub room: bool,
     pub threads: Option<usize>,
 }
+
+/// `[cache]` keys of the room's surface cache (`--room`): the surface bench's ARIC rung
+/// 2048 + 512, ρ 0.02, R 0.03 (3.0 % on the corridor room at 64 spp).
+const ROOM_CACHE: &str = "surfaces = \"aric\"\nsurface_directions = 2048\nsurface_light_samples = 512\n\
+                          surface_threshold = 0.02\nsurface_max_radius = 0.03\n";
 
 /// One way of rendering the sequence: per-frame images and figures.
 #[derive(Default)]
@@ -83,40 +92,57 @@ fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
             opts.first
         )));
     }
-    let first = Scene::load(&files[0])?;
-    let c0 = first.camera.clone();
-    let lights = first.lights.clone();
-    let scenes = files
-        .iter()
-        .enumerate()
-        .map(|(k, f)| -> Result<Scene, BenchError> {
-            let mut s = Scene::load(f)?;
-            let a = (opts.orbit_degrees * k as f32).to_radians();
-            let v = c0.position - c0.look_at;
-            let v = glam::Vec3::new(
-                v.x * a.cos() - v.y * a.sin(),
-                v.x * a.sin() + v.y * a.cos(),
-                v.z,
-            );
-            s.camera = Camera::new(
-                c0.look_at + v,
-                c0.look_at,
-                c0.up,
-                c0.fov.to_degrees(),
-                opts.width,
-                opts.height,
-                c0.filter,
-            )
-            .map_err(|e| BenchError::Input(e.to_string()))?;
-            s.lights = lights.clone();
-            s.settings.method = Method::Cached;
-            s.settings.spp = opts.spp;
-            s.settings.seed = 1;
-            s.settings.threads = opts.threads;
-            s.settings.cache.temporal_tolerance = opts.tolerance;
-            Ok(s)
-        })
-        .collect::<Result<_, _>>()?;
+    // With `room`, each step's scene file is written (with the room's glTF) into a
+    // temporary folder and loaded from there.
+    let room_dir = opts
+        .room
+        .then(|| std::env::temp_dir().join(format!("fumee-bench-temporal-{}", std::process::id())));
+    if let Some(d) = &room_dir {
+        std::fs::create_dir_all(d)
+            .map_err(|e| BenchError::Input(format!("{}: {e}", d.display())))?;
+    }
+    let load = |k: usize, f: &PathBuf| -> Result<Scene, BenchError> {
+        let Some(d) = &room_dir else {
+            return Ok(Scene::load(f)?);
+        };
+        let text = super::surface::corridor_room_text(d, (opts.width, opts.height), f, ROOM_CACHE)?;
+        let p = d.join(format!("frame_{k:04}.toml"));
+        std::fs::write(&p, text).map_err(|e| BenchError::Input(format!("{}: {e}", p.display())))?;
+        Ok(Scene::load(&p)?)
+    };
+    let loaded: Result<Vec<Scene>, BenchError> =
+        files.iter().enumerate().map(|(k, f)| load(k, f)).collect();
+    if let Some(d) = &room_dir {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    let mut scenes = loaded?;
+    let c0 = scenes[0].camera.clone();
+    let lights = scenes[0].lights.clone();
+    for (k, s) in scenes.iter_mut().enumerate() {
+        let a = (opts.orbit_degrees * k as f32).to_radians();
+        let v = c0.position - c0.look_at;
+        let v = glam::Vec3::new(
+            v.x * a.cos() - v.y * a.sin(),
+            v.x * a.sin() + v.y * a.cos(),
+            v.z,
+        );
+        s.camera = Camera::new(
+            c0.look_at + v,
+            c0.look_at,
+            c0.up,
+            c0.fov.to_degrees(),
+            opts.width,
+            opts.height,
+            c0.filter,
+        )
+        .map_err(|e| BenchError::Input(e.to_string()))?;
+        s.lights = lights.clone();
+        s.settings.method = Method::Cached;
+        s.settings.spp = opts.spp;
+        s.settings.seed = 1;
+        s.settings.threads = opts.threads;
+        s.settings.cache.temporal_tolerance = opts.tolerance;
+    }
     Ok((scenes, dir))
 }
 
@@ -141,12 +167,17 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
     let (scenes, dir) = scenes(opts)?;
     crate::integrator::cached::CachedTracer::check(&scenes[0]).map_err(BenchError::Input)?;
     println!(
-        "bench temporal: {} frames of {} from step {}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
+        "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
         scenes.len(),
         dir.display(),
         opts.first,
         if opts.static_smoke {
             " (static smoke)"
+        } else {
+            ""
+        },
+        if opts.room {
+            " in the corridor room (ARIC surface records)"
         } else {
             ""
         },
@@ -195,6 +226,17 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
             100.0 * m.as_ref().map_or(f64::NAN, |m| m.relative_rmse),
             m.as_ref().map_or(f64::NAN, |m| m.mean_ratio),
         );
+        if let (Some(sa), Some(sb)) = (&ca.surface, &cb.surface) {
+            println!(
+                "        surface records: independent {} | reuse kept {} dropped {} new {} (surface fill {:.2} s | {:.2} s)",
+                sa.records,
+                sb.kept,
+                sb.dropped_smoke + sb.dropped_scene,
+                sb.new_records,
+                sa.fill_seconds,
+                sb.fill_seconds
+            );
+        }
     }
     let pct = |a: f64, b: f64| 100.0 * a / b.max(1e-9);
     println!(
@@ -243,6 +285,21 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         pct(reu.built() as f64, ind.built() as f64),
         ratio_sum / ratio_n.max(1) as f64
     );
+    let surface_built = |run: &Run| -> usize {
+        run.stats
+            .iter()
+            .filter_map(|s| s.surface.as_ref())
+            .map(|s| s.new_records)
+            .sum()
+    };
+    if opts.room {
+        println!(
+            "  surface records built: independent {}, reuse {} ({:.1} %)",
+            surface_built(&ind),
+            surface_built(&reu),
+            pct(surface_built(&reu) as f64, surface_built(&ind) as f64)
+        );
+    }
     let whole = vec![true; ind.frames[0].pixels.len()];
     let smoke: Vec<bool> = (0..whole.len())
         .map(|p| {
