@@ -9,7 +9,7 @@ use common::{fumee, stderr, stdout, write_box, write_scene};
 use fumee::film::{Image, compare};
 use fumee::integrator::cached::FrameCache;
 use fumee::integrator::render_with_cache;
-use fumee::integrator::surface_cache::SurfaceStats;
+use fumee::integrator::surface_cache::{SurfaceStats, SurfaceTracer};
 use fumee::scene::Scene;
 use std::path::Path;
 
@@ -90,7 +90,7 @@ fn identical_frames_keep_every_surface_record() {
 /// or the new slab are dropped, those far from both are kept. The reused frame is as
 /// close to a fresh render of the new frame as another seed's fresh render is, and
 /// carrying every record regardless (tolerance 10⁹, the control) leaves the old slab's
-/// shadow and light on the floor: at least 1.5× as far (measured 0.091, 0.156 and 0.197).
+/// shadow and light on the floor: at least 1.5× as far (measured 0.121, 0.156 and 0.197).
 #[test]
 fn moved_smoke_drops_the_records_that_see_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -124,6 +124,40 @@ fn moved_smoke_drops_the_records_that_see_it() {
     eprintln!("vs fresh: reused {e_reused:.4}, another seed {e_seed:.4}, stale {e_stale:.4}");
     assert!(e_reused < 1.3 * e_seed, "{e_reused} vs {e_seed}");
     assert!(e_stale > 1.5 * e_reused, "{e_stale} vs {e_reused}");
+}
+
+/// The shares of the records' light over the smoke test's probes (`LightShares`) sum
+/// to 1, and under the panel (no walls: the floor's light is nearly all direct) the
+/// light probe holds most of it and points up at the panel.
+#[test]
+fn light_shares_follow_where_the_light_came_from() {
+    let dir = tempfile::tempdir().unwrap();
+    slab(dir.path(), "a.vdb", 1.0);
+    let s = room(dir.path(), "a.vdb", 40.0, "");
+    let t = SurfaceTracer::fill(&s, false).unwrap();
+    let mut under = 0;
+    for r in &t.cache.records {
+        let sh = &r.light_shares;
+        let sum: f32 = sh.shares.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-4, "{sh:?}");
+        let offset = r.position.truncate().length();
+        if offset < 0.8 {
+            under += 1;
+            eprintln!(
+                "{:?} light share {:.3} direction {:?}",
+                r.position, sh.shares[16], sh.light_direction
+            );
+            // The panel's centre is seen at z / |·| = 1.2 / √(1.2² + offset²).
+            let expected = 1.2 / (1.44 + offset * offset).sqrt();
+            assert!(sh.shares[16] > 0.8, "{:?} {sh:?}", r.position);
+            assert!(
+                (sh.light_direction.z - expected).abs() < 0.05,
+                "{:?} {sh:?}",
+                r.position
+            );
+        }
+    }
+    assert!(under >= 3, "records under the panel: {under}");
 }
 
 /// A brighter panel drops every surface record (their E holds the panel's light), and

@@ -153,6 +153,54 @@ pub enum SurfaceShape {
     Circular { a: f32 },
 }
 
+/// Probe rays of a surface record's smoke test (temporal reuse): the centres of a 4×4
+/// stratification of the cosine-weighted hemisphere (stratum `i + 4 j` holds
+/// `u1 ∈ [i/4, (i+1)/4)`, `u2 ∈ [j/4, (j+1)/4)` of `sampling::cosine_hemisphere` in the
+/// record's frame), then one toward its lights.
+pub const SMOKE_PROBES: usize = 17;
+
+/// Where a record's light came from, for the smoke test of temporal reuse: the share of
+/// its irradiance (luminance) that arrived through each probe's stratum (the indirect
+/// part) and from its lights (the direct part, probe 16, along `light_direction`, the
+/// mean direction of the light samples weighted by their irradiance). The shares sum to
+/// 1; a record without this knowledge spreads it evenly over the 16 strata.
+#[derive(Clone, Copy, Debug)]
+pub struct LightShares {
+    pub shares: [f32; SMOKE_PROBES],
+    pub light_direction: Vec3,
+}
+
+impl Default for LightShares {
+    fn default() -> Self {
+        let mut shares = [1.0 / 16.0; SMOKE_PROBES];
+        shares[16] = 0.0;
+        LightShares {
+            shares,
+            light_direction: Vec3::Z,
+        }
+    }
+}
+
+impl LightShares {
+    /// Shares from the luminance that came through each stratum (`indirect`) and from
+    /// the lights (`direct`, mean direction `toward`); even spread when all is 0.
+    pub fn new(indirect: [f32; 16], direct: f32, toward: Vec3) -> Self {
+        let total = indirect.iter().sum::<f32>() + direct;
+        if !(total > 0.0 && total.is_finite()) {
+            return LightShares::default();
+        }
+        let mut shares = [0.0; SMOKE_PROBES];
+        for (s, e) in shares.iter_mut().zip(indirect) {
+            *s = e / total;
+        }
+        shares[16] = direct / total;
+        LightShares {
+            shares,
+            light_direction: toward.try_normalize().unwrap_or(Vec3::Z),
+        }
+    }
+}
+
 /// A surface irradiance record.
 #[derive(Clone, Debug)]
 pub struct SurfaceRecord {
@@ -173,6 +221,8 @@ pub struct SurfaceRecord {
     /// Largest normal difference accepted, radians.
     pub alpha_max: f32,
     pub shape: SurfaceShape,
+    /// Where its light came from (temporal reuse's smoke test).
+    pub light_shares: LightShares,
 }
 
 fn rel_err(fit: Vec3, truth: Vec3) -> f32 {
@@ -273,6 +323,7 @@ impl SurfaceRecord {
             r2,
             alpha_max: p.alpha_max,
             shape: SurfaceShape::Adaptive,
+            light_shares: LightShares::default(),
         }
     }
 
@@ -294,6 +345,7 @@ impl SurfaceRecord {
             r2: [Vec3::ZERO; SECTORS],
             alpha_max: std::f32::consts::FRAC_PI_2,
             shape: SurfaceShape::Circular { a },
+            light_shares: LightShares::default(),
         }
     }
 

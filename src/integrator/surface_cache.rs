@@ -50,16 +50,20 @@
 //! see each other, so the fill stays deterministic).
 //! **Temporal reuse** (`fumee sequence` with `[cache] temporal`, through the volume
 //! cache's `FrameCache`): when the geometry, lights and settings are unchanged, a frame's
-//! fill starts from the previous frame's records whose 16 probe rays (cosine-weighted
-//! stratum centres, to the first surface) still cross the same smoke,
-//! `Σ|τ'_j − τ_j| ≤ temporal_tolerance · (Σ τ_j + 16 · 0.02)`; new records take random
-//! streams numbered after all earlier frames' ([`SurfaceTracer::reuse`]).
+//! fill starts from the previous frame's records whose light through the smoke has not
+//! changed: 17 probe rays (the centres of 16 cosine-weighted strata and the mean
+//! direction of the lights, to the first surface), each weighted by the share of the
+//! record's irradiance that came through it, `Σ_j s_j |τ'_j − τ_j| ≤ temporal_tolerance`;
+//! new records take random streams numbered after all earlier frames'
+//! ([`SurfaceTracer::reuse`]).
 //! Not implemented: Křivánek's adaptive caching for HMDIC,
 //! glossy materials (the renderer has Lambert surfaces only), visibility retests of the
 //! path (indirect) sources in the equivalent-source model (light sources are retested).
 
 use super::path::{PathTracer, Prior, surface_epsilon};
-use crate::cache::surface_record::{ShapeParams, SurfaceCache, SurfaceRecord, SurfaceSource};
+use crate::cache::surface_record::{
+    LightShares, SMOKE_PROBES, ShapeParams, SurfaceCache, SurfaceRecord, SurfaceSource,
+};
 use crate::cache::surface_zone::{SECTORS, sector};
 use crate::cache::{CacheSettings, SurfaceMethod};
 use crate::sampling::{Rng, basis, cosine_hemisphere};
@@ -92,14 +96,6 @@ pub struct SurfaceStats {
     pub dropped_scene: usize,
     pub new_records: usize,
 }
-
-/// Probe rays of a surface record's smoke test (temporal reuse): the centres of a 4×4
-/// stratification of the cosine-weighted hemisphere around the record's normal.
-pub const SMOKE_PROBES: usize = 16;
-
-/// Optical depth per probe below which a probe counts as clear air (temporal reuse; the
-/// volume records' floor).
-const CLEAR_PROBE_TAU: f32 = 0.02;
 
 /// What a surface cache hands to the next frame of a sequence (temporal reuse; the
 /// caller checks that the geometry, lights and settings are unchanged).
@@ -403,6 +399,8 @@ impl<'a> SurfaceTracer<'a> {
         let mut e = Vec3::ZERO;
         let mut lengths = [self.max_r; SECTORS];
         let (mut d_min, mut inv_sum) = (f32::INFINITY, 0.0f32);
+        // Luminance through each of the smoke test's 16 strata (`LightShares`).
+        let mut strata = [0.0f32; 16];
         for k in 0..n {
             let (i, j) = (k % side, k / side);
             let u1 = (i as f32 + rng.uniform()) / side as f32;
@@ -475,6 +473,7 @@ impl<'a> SurfaceTracer<'a> {
             }
             let ek = l * (PI / n as f32);
             e += ek;
+            strata[(4 * i / side).min(3) + 4 * (4 * j / side).min(3)] += luminance(ek);
             let src = match (vertex, &hit) {
                 (Some(v), Some(h)) if (v - h.position).length() <= 1e-3 * h.t.max(1e-3) => {
                     SurfaceSource::new(x, ns, v, Some(h.geometric_normal), ek, self.min_r)
@@ -491,7 +490,9 @@ impl<'a> SurfaceTracer<'a> {
         let clamp = |r: f32| r.clamp(self.min_r, self.max_r);
         match self.method {
             SurfaceMethod::Mdic => {
-                return SurfaceRecord::circular(x, ns, e, clamp(d_min), 1.0);
+                let mut r = SurfaceRecord::circular(x, ns, e, clamp(d_min), 1.0);
+                r.light_shares = LightShares::new(strata, 0.0, ns);
+                return r;
             }
             SurfaceMethod::Hmdic => {
                 let hm = if inv_sum > 0.0 {
@@ -499,7 +500,9 @@ impl<'a> SurfaceTracer<'a> {
                 } else {
                     f32::INFINITY
                 };
-                return SurfaceRecord::circular(x, ns, e, clamp(hm), 0.4);
+                let mut r = SurfaceRecord::circular(x, ns, e, clamp(hm), 0.4);
+                r.light_shares = LightShares::new(strata, 0.0, ns);
+                return r;
             }
             _ => {}
         }
@@ -512,11 +515,14 @@ impl<'a> SurfaceTracer<'a> {
         let mut direct: Vec<SurfaceSource> = Vec::with_capacity(m);
         let mut visible_at_x: Vec<bool> = Vec::with_capacity(m);
         let mut light_of: Vec<usize> = Vec::with_capacity(m);
+        let (mut direct_lum, mut toward) = (0.0f32, Vec3::ZERO);
         for (ds, weight, light) in self.record_light_samples(x, origin, ns, ng, m, &mut rng) {
             light_of.push(light);
             let ej = ds.e * weight;
             if ds.visible {
                 e += ej;
+                direct_lum += luminance(ej);
+                toward += ds.wi * luminance(ej);
             }
             visible_at_x.push(ds.visible);
             direct.push(if ds.dist.is_finite() {
@@ -619,7 +625,9 @@ impl<'a> SurfaceTracer<'a> {
             }
             sum
         };
-        SurfaceRecord::shape(x, ns, e, e_at, lengths, &params)
+        let mut r = SurfaceRecord::shape(x, ns, e, e_at, lengths, &params);
+        r.light_shares = LightShares::new(strata, direct_lum, toward);
+        r
     }
 
     /// Radiance leaving the camera ray's hit `h` toward the camera from the cache, or
@@ -647,22 +655,30 @@ impl<'a> SurfaceTracer<'a> {
     }
 
     /// Optical depth `τ_j = ∫ σ_t dt` (luminance, every medium's midpoint rule on voxel
-    /// steps, `Medium::optical_depth`) along each of the record's [`SMOKE_PROBES`] probe rays, from the record
-    /// to the first surface or out of the media's box (all 0 without media).
+    /// steps, `Medium::optical_depth`) along each of the record's [`SMOKE_PROBES`] probe
+    /// rays, from the record to the first surface or out of the media's box (all 0
+    /// without media; the light probe 0 for a record without direct light).
     pub fn probe_depths(&self, r: &SurfaceRecord) -> [f32; SMOKE_PROBES] {
         let Some((lo, hi)) = self.path.media_box() else {
             return [0.0; SMOKE_PROBES];
         };
         let origin = r.position + r.normal * surface_epsilon(r.position);
         std::array::from_fn(|j| {
-            // Centre of cosine-weighted stratum (j mod 4, j div 4), Malley's method:
-            // r = √u, φ = 2πv on the tangent disc, lifted to the hemisphere.
-            let (u, v) = ((j % 4) as f32 * 0.25 + 0.125, (j / 4) as f32 * 0.25 + 0.125);
-            let (rad, phi) = (u.sqrt(), 2.0 * PI * v);
-            let d = (r.tangent * (rad * phi.cos())
-                + r.bitangent * (rad * phi.sin())
-                + r.normal * (1.0 - u).max(0.0).sqrt())
-            .normalize();
+            let d = if j < 16 {
+                // Centre of cosine-weighted stratum (j mod 4, j div 4), Malley's method
+                // as in `sampling::cosine_hemisphere`: r = √u, φ = 2πv on the tangent
+                // disc, lifted to the hemisphere.
+                let (u, v) = ((j % 4) as f32 * 0.25 + 0.125, (j / 4) as f32 * 0.25 + 0.125);
+                let (rad, phi) = (u.sqrt(), 2.0 * PI * v);
+                (r.tangent * (rad * phi.cos())
+                    + r.bitangent * (rad * phi.sin())
+                    + r.normal * (1.0 - u).max(0.0).sqrt())
+                .normalize()
+            } else if r.light_shares.shares[16] > 0.0 {
+                r.light_shares.light_direction
+            } else {
+                return 0.0;
+            };
             let t_hit = self
                 .scene
                 .surfaces
@@ -681,12 +697,18 @@ impl<'a> SurfaceTracer<'a> {
         })
     }
 
-    /// The validation pass of temporal reuse: keeps a record of `prev` while the smoke
-    /// along its probes has not changed, `Σ_j |τ'_j − τ_j| ≤ temporal_tolerance ·
-    /// (Σ_j τ_j + 16 · 0.02)` with `τ_j` from the frame that created it (the volume
-    /// records' rule: slow drift cannot accumulate, nearly clear air is relative to
-    /// τ = 0.02 per probe). A record is kept whether or not it is in view: it still serves
-    /// the reuse in other records' paths, and the geometry bounds how many there can be.
+    /// The validation pass of temporal reuse: keeps a record of `prev` while the light
+    /// reaching it through the smoke has changed by at most `temporal_tolerance`, to
+    /// first order `Σ_j s_j |τ'_j − τ_j| ≤ temporal_tolerance`: `s_j` the share of its
+    /// irradiance that came through probe j's stratum or from its lights
+    /// ([`LightShares`]), `τ_j` the probe's optical depth in the frame that created it
+    /// (so slow drift cannot accumulate). A change Δτ along a probe scales the light
+    /// attenuated along it by `e^{−Δτ} ≈ 1 − Δτ` and changes the light the smoke
+    /// scatters into it by about as much, relative to the stratum's share. (Light that
+    /// reaches the record after another bounce off a surface the smoke now shadows is
+    /// second order and not tested.) A record is kept whether or not it is in view: it
+    /// still serves the reuse in other records' paths, and the geometry bounds how many
+    /// there can be.
     fn reuse(&mut self, prev: SurfaceFrame) {
         self.index_base = prev.next_index;
         let tol = self.settings.temporal_tolerance;
@@ -696,9 +718,11 @@ impl<'a> SurfaceTracer<'a> {
             .zip(prev.depths.par_iter())
             .map(|(r, old)| {
                 let new = self.probe_depths(r);
-                let change: f32 = new.iter().zip(old).map(|(a, b)| (a - b).abs()).sum();
-                let scale = old.iter().sum::<f32>() + SMOKE_PROBES as f32 * CLEAR_PROBE_TAU;
-                (change <= tol * scale).then_some(*old)
+                let change: f32 = (new.iter().zip(old))
+                    .zip(&r.light_shares.shares)
+                    .map(|((a, b), s)| s * (a - b).abs())
+                    .sum();
+                (change <= tol).then_some(*old)
             })
             .collect();
         let mut kept = Vec::new();
