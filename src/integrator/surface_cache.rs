@@ -568,7 +568,49 @@ impl<'a> SurfaceTracer<'a> {
         // where the light is wholly visible or hidden, a ratio estimate in penumbrae (which
         // shorten the axes anyway); a shadow ray per sample cost 8–16× more than the record's
         // paths.
+        //
+        // In smoke, a light sample's contribution holds the transmittance from the record
+        // to the light: its re-estimate at p is scaled by `e^{−(τ(p) − τ(x))}` (luminance
+        // optical depths on 3-voxel steps, [`smoke_depth`](Self::smoke_depth)) for the
+        // tested samples, so that the gradients see the smoke's shadow. (Without it the
+        // corridor room's records predicted ~half of the change of E over 2 cm and ~10 %
+        // of it over 8 cm where the plume's shadow lies.)
         let groups = shadow_subsets(&light_of, s.surface_shape_shadow_rays);
+        let smoky = !self.scene.media.is_empty();
+        let source_ray = |o: Vec3, src: &SurfaceSource| -> Option<(Vec3, f32)> {
+            match *src {
+                SurfaceSource::Near { position, .. } => {
+                    let v = position - o;
+                    let dist = v.length();
+                    (dist > 0.0).then(|| (v / dist, dist * (1.0 - 1e-3)))
+                }
+                SurfaceSource::Distant { direction, .. } => Some((direction, f32::INFINITY)),
+                SurfaceSource::Constant { .. } => None,
+            }
+        };
+        let tau_from = |o: Vec3, src: &SurfaceSource| -> f32 {
+            source_ray(o, src).map_or(0.0, |(d, t)| self.smoke_depth(o, d, t))
+        };
+        let mut tau_x = vec![0.0f32; direct.len()];
+        if smoky {
+            for (members, subset) in &groups {
+                let tested: Vec<usize> = if subset.len() == members.len() {
+                    members.clone()
+                } else {
+                    subset.iter().map(|&i| members[i]).collect()
+                };
+                for j in tested {
+                    tau_x[j] = tau_from(origin, &direct[j]);
+                }
+            }
+        }
+        let smoke_ratio = |o: Vec3, j: usize| -> f32 {
+            if smoky {
+                (tau_x[j] - tau_from(o, &direct[j])).min(80.0).exp()
+            } else {
+                1.0
+            }
+        };
         let visible_from = |o: Vec3, src: &SurfaceSource| match *src {
             SurfaceSource::Near { position, .. } => {
                 let v = position - o;
@@ -608,7 +650,7 @@ impl<'a> SurfaceTracer<'a> {
                         if l > 0.0 {
                             den += l;
                             if visible_from(o, &direct[members[i]]) {
-                                num += l;
+                                num += l * smoke_ratio(o, members[i]);
                             }
                         }
                     }
@@ -616,7 +658,7 @@ impl<'a> SurfaceTracer<'a> {
                 if all_tested || den <= 0.0 {
                     for (i, &j) in members.iter().enumerate() {
                         if irr[i] != Vec3::ZERO && visible_from(o, &direct[j]) {
-                            sum += irr[i];
+                            sum += irr[i] * smoke_ratio(o, j);
                         }
                     }
                 } else {
@@ -658,10 +700,34 @@ impl<'a> SurfaceTracer<'a> {
     /// steps, `Medium::optical_depth`) along each of the record's [`SMOKE_PROBES`] probe
     /// rays, from the record to the first surface or out of the media's box (all 0
     /// without media; the light probe 0 for a record without direct light).
-    pub fn probe_depths(&self, r: &SurfaceRecord) -> [f32; SMOKE_PROBES] {
+    /// Optical depth (luminance) of the media along `o + t d`, `t ∈ (0, t_max)` clipped
+    /// to the media's box: every medium's midpoint rule at `steps_per_voxel` points per
+    /// voxel (`Medium::optical_depth`); 0 without media.
+    fn media_depth(&self, o: Vec3, d: Vec3, t_max: f32, steps_per_voxel: f32) -> f32 {
         let Some((lo, hi)) = self.path.media_box() else {
-            return [0.0; SMOKE_PROBES];
+            return 0.0;
         };
+        let (t0, t1) = crate::cache::coverage::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
+        if t1 <= t0 {
+            return 0.0;
+        }
+        self.scene
+            .media
+            .iter()
+            .map(|m| luminance(m.optical_depth(o, d, t0, t1, steps_per_voxel)))
+            .sum()
+    }
+
+    /// [`media_depth`](Self::media_depth) on 3-voxel steps: the smoke's shadow between a
+    /// shape test's point and a light sample (smooth at that scale; hundreds per record).
+    fn smoke_depth(&self, o: Vec3, d: Vec3, t_max: f32) -> f32 {
+        self.media_depth(o, d, t_max, 1.0 / 3.0)
+    }
+
+    pub fn probe_depths(&self, r: &SurfaceRecord) -> [f32; SMOKE_PROBES] {
+        if self.scene.media.is_empty() {
+            return [0.0; SMOKE_PROBES];
+        }
         let origin = r.position + r.normal * surface_epsilon(r.position);
         std::array::from_fn(|j| {
             let d = if j < 16 {
@@ -684,16 +750,7 @@ impl<'a> SurfaceTracer<'a> {
                 .surfaces
                 .closest_hit(origin, d, 0.0, f32::INFINITY)
                 .map_or(f32::INFINITY, |h| h.t);
-            let (t0, t1) =
-                crate::cache::coverage::box_span(origin, Vec3::ONE / d, lo, hi, 0.0, t_hit);
-            if t1 <= t0 {
-                return 0.0;
-            }
-            self.scene
-                .media
-                .iter()
-                .map(|m| luminance(m.optical_depth(origin, d, t0, t1, 1.0)))
-                .sum::<f32>()
+            self.media_depth(origin, d, t_hit, 1.0)
         })
     }
 
