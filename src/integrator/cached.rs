@@ -74,7 +74,7 @@
 //! is refused with a message (use `method = "path"`).
 
 use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
-use super::surface_cache::SmokeSegments;
+use super::surface_cache::{SegmentSmoke, SmokeSegments};
 use crate::cache::{
     CacheSettings, DirectLight, Gradients, Integration, SourceExtinction, VolumeCache,
     VolumeRecord, coverage,
@@ -1290,25 +1290,37 @@ impl SmokeSegments for CachedTracer<'_> {
     /// `Σ_steps ∫T (σ_s E/4π + ε)` with E from the records (through the lattice) and the
     /// span's transmittance; `None` when more than [`SEGMENT_UNCOVERED_SHARE`] of the
     /// segment's `∫ T σ_s` (luminance) is outside every zone.
-    fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<(Vec3, Vec3)> {
+    fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<SegmentSmoke> {
         let Some((te, ts)) = self.medium_span(o, d, t_max) else {
-            return Some((Vec3::ZERO, Vec3::ONE));
+            return Some(SegmentSmoke {
+                light: Vec3::ZERO,
+                transmittance: Vec3::ONE,
+                centroid: 0.0,
+            });
         };
         let (mut l, mut all, mut missing) = (Vec3::ZERO, 0.0f32, 0.0f32);
+        let (mut t_sum, mut w_sum) = (0.0f32, 0.0f32);
         let u = rng.uniform();
         let h = self.step * RECORD_SEGMENT_STEP_VOXELS;
         let tr = self.profile_each(o, d, (te, ts), u, h, |p| {
-            l += p.tr * p.emission;
-            if p.sigma_s == Vec3::ZERO {
-                return;
+            let mut step = p.tr * p.emission;
+            if p.sigma_s != Vec3::ZERO {
+                let w = luminance(p.tr * p.sigma_s);
+                all += w;
+                match self.lookup_covered(p.x, rng) {
+                    Some(e) => step += p.tr * p.sigma_s * e / (4.0 * PI),
+                    None => missing += w,
+                }
             }
-            let w = luminance(p.tr * p.sigma_s);
-            all += w;
-            match self.lookup_covered(p.x, rng) {
-                Some(e) => l += p.tr * p.sigma_s * e / (4.0 * PI),
-                None => missing += w,
-            }
+            l += step;
+            let ws = luminance(step);
+            t_sum += ws * p.t;
+            w_sum += ws;
         });
-        (missing <= SEGMENT_UNCOVERED_SHARE * all).then_some((l, tr))
+        (missing <= SEGMENT_UNCOVERED_SHARE * all).then_some(SegmentSmoke {
+            light: l,
+            transmittance: tr,
+            centroid: if w_sum > 0.0 { t_sum / w_sum } else { 0.0 },
+        })
     }
 }

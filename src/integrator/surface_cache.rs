@@ -74,12 +74,23 @@ use rayon::prelude::*;
 use std::f32::consts::PI;
 use std::time::Instant;
 
+/// The smoke's light along a ray segment (see [`SmokeSegments`]).
+#[derive(Clone, Copy, Debug)]
+pub struct SegmentSmoke {
+    /// `∫ T (σ_s L_s + ε) dt`: the light the smoke sends along the ray.
+    pub light: Vec3,
+    /// Transmittance across the segment.
+    pub transmittance: Vec3,
+    /// Where that light comes from: the mean of t weighted by the integrand's luminance
+    /// (0 when it is 0).
+    pub centroid: f32,
+}
+
 /// The smoke's part of a ray segment from another method's representation of it (the
-/// volume irradiance cache): `(∫ T (σ_s L_s + ε) dt, T)` over `o + t d`, `t ∈ (0, t_max)`,
-/// or `None` where that representation does not hold the segment (the path tracer then
-/// tracks it).
+/// volume irradiance cache) over `o + t d`, `t ∈ (0, t_max)`, or `None` where that
+/// representation does not hold the segment (the path tracer then tracks it).
 pub trait SmokeSegments: Sync {
-    fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<(Vec3, Vec3)>;
+    fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<SegmentSmoke>;
 }
 
 /// Figures about the surface cache.
@@ -466,14 +477,31 @@ impl<'a> SurfaceTracer<'a> {
                     (l, first.vertex)
                 }
             };
-            // The first segment's smoke: its light, and its transmittance on the rest.
-            let l = segment.map_or(l, |(ls, tr)| ls + tr * l);
+            // The first segment's smoke: its light (an equivalent source of its own, at
+            // the centroid of the in-scattered light along the ray: the shape tests see
+            // the smoke's glow where it is, not on the surface behind it), and its
+            // transmittance on the rest.
+            let (l, glow) = match segment {
+                Some(sg) => (sg.transmittance * l, Some(sg)),
+                None => (l, None),
+            };
+            let stratum = (4 * i / side).min(3) + 4 * (4 * j / side).min(3);
+            if let Some(sg) = glow
+                && sg.light.is_finite()
+                && sg.light != Vec3::ZERO
+            {
+                let eg = sg.light * (PI / n as f32);
+                e += eg;
+                strata[stratum] += luminance(eg);
+                let at = origin + w * sg.centroid;
+                srcs.push(SurfaceSource::new(x, ns, at, None, eg, self.min_r));
+            }
             if !l.is_finite() || l == Vec3::ZERO {
                 continue;
             }
             let ek = l * (PI / n as f32);
             e += ek;
-            strata[(4 * i / side).min(3) + 4 * (4 * j / side).min(3)] += luminance(ek);
+            strata[stratum] += luminance(ek);
             let src = match (vertex, &hit) {
                 (Some(v), Some(h)) if (v - h.position).length() <= 1e-3 * h.t.max(1e-3) => {
                     SurfaceSource::new(x, ns, v, Some(h.geometric_normal), ek, self.min_r)
