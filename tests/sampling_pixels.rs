@@ -93,3 +93,54 @@ fn multi_jittered_pixels_estimate_an_edge_with_less_error_than_independent_jitte
         "multi-jittered {e_mj} vs independent {e_ind}"
     );
 }
+
+/// `[render] edge_spp`: pixels straddling a geometric edge take more samples. An
+/// emissive quad (radiance 1) covers the image left of x = 8.3 pixels (plane facing the
+/// camera, so coverage is exact: pixel column 8 is 30 % covered). With 4 spp the
+/// column-8 pixels miss 0.3 by ≥ 0.04 somewhere (the control); with 1024 samples in edge
+/// pixels every one is within 0.02, `is_edge_pixel` picks column 8 and no other, and
+/// every other pixel is bit-identical to the 4-spp render (same samples).
+#[test]
+fn edge_pixels_take_edge_spp_and_only_they_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, d, half) = (16.0f32, 3.0f32, 10f32.to_radians().tan());
+    let x_edge = (2.0 * 8.3 / w - 1.0) * d * half;
+    let text = |edge: u32| {
+        format!(
+            "light = []\n[camera]\nposition = [0, -3, 0]\nlook_at = [0, 0, 0]\nup = [0, 0, 1]\nfov = 20\nresolution = [16, 16]\n\
+             [render]\nmethod = \"path\"\nspp = 4\nedge_spp = {edge}\n\
+             [[quad]]\ncorner = [{}, 0, -5]\nedge_u = [10, 0, 0]\nedge_v = [0, 0, 10]\nalbedo = 0\nemission = 1\n",
+            x_edge - 10.0
+        )
+    };
+    let render = |edge: u32| {
+        let p = dir.path().join(format!("edge_{edge}.toml"));
+        std::fs::write(&p, text(edge)).unwrap();
+        let scene = fumee::scene::Scene::load(&p).unwrap();
+        let edges: Vec<(u32, u32)> = (0..16)
+            .flat_map(|j| (0..16).map(move |i| (i, j)))
+            .filter(|&(i, j)| fumee::integrator::is_edge_pixel(&scene, i, j))
+            .collect();
+        (fumee::integrator::render(&scene, false).0, edges)
+    };
+    let (plain, edges) = render(0);
+    let (sharp, _) = render(1024);
+    assert_eq!(edges, (0..16).map(|j| (8, j)).collect::<Vec<_>>());
+    let value = |img: &fumee::film::Image, i: usize, j: usize| img.pixels[j * 16 + i][1];
+    let worst = |img: &fumee::film::Image| {
+        (0..16)
+            .map(|j| (value(img, 8, j) - 0.3).abs())
+            .fold(0.0f32, f32::max)
+    };
+    assert!(worst(&plain) >= 0.04, "4 spp: {}", worst(&plain));
+    assert!(worst(&sharp) < 0.02, "edge_spp 1024: {}", worst(&sharp));
+    for j in 0..16 {
+        for i in (0..16).filter(|&i| i != 8) {
+            assert_eq!(
+                plain.pixels[j * 16 + i],
+                sharp.pixels[j * 16 + i],
+                "({i}, {j})"
+            );
+        }
+    }
+}

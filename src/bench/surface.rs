@@ -353,6 +353,7 @@ fn ladder(method: &str) -> Vec<(String, usize, usize, f32, f32, u32)> {
             (4096, 2048, 0.02, 0.03, 256),
             (4096, 2048, 0.02, 0.03, 1024),
             (8192, 4096, 0.02, 0.03, 1024),
+            (16384, 8192, 0.02, 0.03, 1024),
         ],
         "aric-pd" => &[
             (256, 0, 0.05, 0.1, 16),
@@ -380,6 +381,15 @@ fn ladder(method: &str) -> Vec<(String, usize, usize, f32, f32, u32)> {
             (label, d, l, t, r, spp)
         })
         .collect()
+}
+
+/// Samples in edge pixels (`[render] edge_spp`) for a cache rung of `spp`: 16 × spp,
+/// at most 8192. A cache method's render pass costs one camera ray and one lookup per
+/// sample, so its pixel error is the anti-aliasing of silhouettes, creases and the open
+/// side's partly covered pixels (corridor room, ARIC 4096 + 2048 at 256 spp: 2.14 →
+/// 1.64 % with 4096 samples in edge pixels, for 25–40 % more time).
+fn edge_spp(spp: u32) -> u32 {
+    (16 * spp).min(8192)
 }
 
 fn fmt_opt(v: Option<(f64, f64)>) -> (String, String) {
@@ -528,7 +538,9 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             c.surface_light_samples = lights.max(1);
             c.surface_threshold = thr;
             c.surface_max_radius = radius;
+            scene.settings.edge_spp = edge_spp(spp);
             let (img, stats, t) = run(&mut scene, Method::Cached, spp, 3);
+            scene.settings.edge_spp = 0;
             let records = stats
                 .cache
                 .as_ref()

@@ -84,6 +84,34 @@ struct TileResult {
     albedo: Vec<Vec3>,
     normal: Vec<Vec3>,
     invalid: u64,
+    /// Camera samples taken (more in edge pixels with `edge_spp`).
+    samples: u64,
+}
+
+/// Whether pixel (i, j) straddles a geometric edge: of the first surface hits of camera
+/// rays through its four corners and its centre, some miss and some hit, or two differ in
+/// material, in geometric normal (more than ~8°) or in distance (more than 5 %). It looks
+/// at geometry only, never at a sample's radiance, so taking `edge_spp` samples there
+/// keeps every pixel's estimate unbiased.
+pub fn is_edge_pixel(scene: &Scene, i: u32, j: u32) -> bool {
+    let cam = &scene.camera;
+    let probe = |u1: f32, u2: f32| {
+        let (o, d) = cam.ray(i, j, u1, u2);
+        scene
+            .surfaces
+            .closest_hit(o, d, 0.0, f32::INFINITY)
+            .map(|h| (h.material, h.geometric_normal, h.t))
+    };
+    let centre = probe(0.5, 0.5);
+    [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+        .into_iter()
+        .any(|(u1, u2)| match (centre, probe(u1, u2)) {
+            (None, None) => false,
+            (Some((m0, n0, t0)), Some((m1, n1, t1))) => {
+                m0 != m1 || n0.dot(n1).abs() < 0.99 || (t1 - t0).abs() > 0.05 * t0
+            }
+            _ => true,
+        })
 }
 
 /// Renders the scene with its method and settings; `progress` shows a bar on a terminal.
@@ -141,6 +169,7 @@ fn render_in_pool(
     };
     let want_tr = scene.output.aovs.contains(&AovKind::Transmittance);
     let spp = scene.settings.spp;
+    let edge_spp = scene.settings.edge_spp;
     let seed = scene.settings.seed;
     let results: Vec<TileResult> = tiles
         .par_iter()
@@ -157,6 +186,7 @@ fn render_in_pool(
                 albedo: vec![Vec3::ZERO; n],
                 normal: vec![Vec3::ZERO; n],
                 invalid: 0,
+                samples: 0,
             };
             let tracer = Tracer::new(scene, cache.as_ref());
             for j in 0..th {
@@ -167,6 +197,12 @@ fn render_in_pool(
                     let mut sum = Vec3::ZERO;
                     let mut tr_sum = 0.0;
                     let pattern = crate::sampling::pixel_pattern(seed, pixel);
+                    let spp = if edge_spp > spp && is_edge_pixel(scene, px, py) {
+                        edge_spp
+                    } else {
+                        spp
+                    };
+                    r.samples += u64::from(spp);
                     for s in 0..spp {
                         let mut rng = Rng::for_sample(seed, pixel, s as u64);
                         // Pixel positions stratified over the pixel (multi-jittered).
@@ -227,7 +263,7 @@ fn render_in_pool(
     }
     let stats = RenderStats {
         seconds: start.elapsed().as_secs_f64(),
-        samples: w as u64 * h as u64 * spp as u64,
+        samples: results.iter().map(|r| r.samples).sum(),
         invalid_samples: invalid,
         threads,
         cache: cache.as_ref().map(|c| c.finish_stats()),

@@ -91,6 +91,9 @@ pub struct RenderSpec {
     pub method: Option<Method>,
     /// Samples per pixel (default 64).
     pub spp: Option<u32>,
+    /// Samples per pixel where the pixel straddles a geometric edge (a silhouette, a
+    /// crease, a change of material or depth), when above `spp` (default 0: off).
+    pub edge_spp: Option<u32>,
     pub seed: Option<u64>,
     /// Limits counted like Cycles': N allows N+1 scattering vertices of that kind.
     pub max_bounces: Option<u32>,

@@ -61,6 +61,9 @@ pub enum AovKind {
 pub struct RenderSettings {
     pub method: Method,
     pub spp: u32,
+    /// Samples in pixels that straddle a geometric edge (0 = `spp` everywhere):
+    /// [`crate::integrator::is_edge_pixel`].
+    pub edge_spp: u32,
     pub seed: u64,
     /// Cycles-style limits: a limit of N allows N+1 scattering vertices of that kind.
     pub max_bounces: u32,
@@ -325,6 +328,13 @@ impl Scene {
                 format!("render.spp must be in [1, 1000000] (got {spp})"),
             ));
         }
+        let edge_spp = r.edge_spp.unwrap_or(0);
+        if edge_spp > 1_000_000 {
+            return Err(invalid(
+                source,
+                format!("render.edge_spp must be in [0, 1000000] (got {edge_spp})"),
+            ));
+        }
         if let Some(0) = r.threads {
             return Err(invalid(source, "render.threads must be at least 1"));
         }
@@ -346,6 +356,7 @@ impl Scene {
         let settings = RenderSettings {
             method: r.method.unwrap_or_default(),
             spp,
+            edge_spp,
             seed: r.seed.unwrap_or(1),
             max_bounces: r.max_bounces.unwrap_or(1024),
             volume_bounces: r.volume_bounces.unwrap_or(1024),
