@@ -42,6 +42,14 @@ fn slab(dir: &Path, name: &str, x0: f64) {
     );
 }
 
+/// The room over a slab at x0 = −0.5 and its first sequence frame.
+fn first_frame(dir: &Path) -> (Scene, (Image, SurfaceStats, FrameCache)) {
+    slab(dir, "a.vdb", -0.5);
+    let s = room(dir, "a.vdb", 40.0, "");
+    let first = run(&s, Some(FrameCache::start()));
+    (s, first)
+}
+
 fn run(s: &Scene, prev: Option<FrameCache>) -> (Image, SurfaceStats, FrameCache) {
     let (img, stats, next) = render_with_cache(s, false, prev);
     (img, stats.cache.unwrap().surface.unwrap(), next.unwrap())
@@ -63,9 +71,7 @@ fn clear_floor(img: &Image) -> Vec<bool> {
 #[test]
 fn identical_frames_keep_every_surface_record() {
     let dir = tempfile::tempdir().unwrap();
-    slab(dir.path(), "a.vdb", -0.5);
-    let mut s = room(dir.path(), "a.vdb", 40.0, "");
-    let (fresh, st1, cache) = run(&s, Some(FrameCache::start()));
+    let (mut s, (fresh, st1, cache)) = first_frame(dir.path());
     let n = cache.surface_len();
     assert!(n > 50 && n == st1.records, "{st1:?}");
     let (reused, st2, _) = run(&s, Some(cache));
@@ -165,9 +171,7 @@ fn light_shares_follow_where_the_light_came_from() {
 #[test]
 fn light_change_drops_all_and_reuse_is_thread_independent() {
     let dir = tempfile::tempdir().unwrap();
-    slab(dir.path(), "a.vdb", -0.5);
-    let mut s = room(dir.path(), "a.vdb", 40.0, "");
-    let (_, _, cache) = run(&s, Some(FrameCache::start()));
+    let (mut s, (_, _, cache)) = first_frame(dir.path());
     let n = cache.surface_len();
     let (_, st, _) = run(&room(dir.path(), "a.vdb", 60.0, ""), Some(cache.clone()));
     assert_eq!((st.dropped_scene, st.kept), (n, 0), "{st:?}");

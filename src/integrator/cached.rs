@@ -308,12 +308,13 @@ impl<'a> CachedTracer<'a> {
             && t.settings.temporal
         {
             prev_memo = prev.memo.take();
+            let same_scene = prev.signature == scene_signature(scene);
             match prev.surface.take() {
-                Some(sf) if prev.signature == scene_signature(scene) => prev_surface = Some(sf),
+                Some(sf) if same_scene => prev_surface = Some(sf),
                 Some(sf) => surface_dropped_scene = sf.len(),
                 None => {}
             }
-            t.reuse(prev);
+            t.reuse(prev, same_scene);
         }
         if bounds.is_some() {
             t.run_fill(progress);
@@ -1170,9 +1171,10 @@ impl<'a> CachedTracer<'a> {
 
     /// The validation pass of temporal reuse (module doc): keeps the valid records of
     /// `prev` as this frame's initial cache.
-    fn reuse(&mut self, prev: FrameCache) {
+    /// `same_scene`: `prev`'s signature is this scene's ([`scene_signature`]).
+    fn reuse(&mut self, prev: FrameCache, same_scene: bool) {
         self.index_base = prev.next_index;
-        if prev.signature != scene_signature(self.scene) {
+        if !same_scene {
             self.stats.dropped_scene = prev.cache.records.len();
             return;
         }

@@ -605,6 +605,8 @@ impl<'a> SurfaceTracer<'a> {
         // of it over 8 cm where the plume's shadow lies.)
         let groups = shadow_subsets(&light_of, s.surface_shape_shadow_rays);
         let smoky = !self.scene.media.is_empty();
+        // The shadow ray from `o` toward a light source: direction and length (`None` for
+        // a constant source, which no surface hides).
         let source_ray = |o: Vec3, src: &SurfaceSource| -> Option<(Vec3, f32)> {
             match *src {
                 SurfaceSource::Near { position, .. } => {
@@ -639,16 +641,8 @@ impl<'a> SurfaceTracer<'a> {
                 1.0
             }
         };
-        let visible_from = |o: Vec3, src: &SurfaceSource| match *src {
-            SurfaceSource::Near { position, .. } => {
-                let v = position - o;
-                let dist = v.length();
-                !surfaces.occluded(o, v / dist.max(1e-12), 0.0, dist * (1.0 - 1e-3))
-            }
-            SurfaceSource::Distant { direction, .. } => {
-                !surfaces.occluded(o, direction, 0.0, f32::INFINITY)
-            }
-            SurfaceSource::Constant { .. } => true,
+        let visible_from = |o: Vec3, src: &SurfaceSource| {
+            source_ray(o, src).is_none_or(|(d, t)| !surfaces.occluded(o, d, 0.0, t))
         };
         let e_at = |p: Vec3, nn: Vec3| {
             let mut sum = crate::cache::surface_record::irradiance(&srcs, p, nn);
@@ -827,11 +821,11 @@ impl<'a> SurfaceTracer<'a> {
     /// The records for the next frame: the kept ones with their creation-frame probe
     /// depths, the new ones with this frame's.
     pub fn into_frame(self) -> SurfaceFrame {
-        let mut depths = self.kept_depths.clone();
-        let fresh: Vec<[f32; SMOKE_PROBES]> = self.cache.records[depths.len()..]
+        let fresh: Vec<[f32; SMOKE_PROBES]> = self.cache.records[self.kept_depths.len()..]
             .par_iter()
             .map(|r| self.probe_depths(r))
             .collect();
+        let mut depths = self.kept_depths;
         depths.extend(fresh);
         SurfaceFrame {
             next_index: self.index_base + (self.cache.records.len() - self.stats.kept) as u64,
