@@ -89,8 +89,11 @@ fn corner_scene() -> String {
 
 /// Concave corner: a record on the edge where the floor meets the wall (a camera ray's
 /// hit can lie on the wall's plane) must not see the sun through the wall. With its rays
-/// leaving from x + ε n (no step back toward the viewer: `view` = 0) it does, and gets
-/// the sun's 3 cos 45° = 2.12 W/m²; leaving from x + ε n − ε d it gets the shadow's 0.
+/// leaving from x + ε n (no step back toward the viewer: `view` = 0) they start on the
+/// wall's plane, meet the wall at t = 0 ± round-off, and those rounded below 0 pass
+/// through it: the record gets part of the sun's 3 cos 45° = 2.12 W/m² (0.54 measured;
+/// the full 2.12 while the BVH also skipped walls nearer than 1e-4); leaving from
+/// x + ε n − ε d it gets the shadow's 0.
 #[test]
 fn record_in_a_concave_corner_does_not_see_through_the_wall() {
     let dir = tempfile::tempdir().unwrap();
@@ -103,9 +106,9 @@ fn record_in_a_concave_corner_does_not_see_through_the_wall() {
         t.create_record(x, z, z, Vec3::ZERO, albedo, 1, 0)
             .irradiance,
     );
-    // The degenerate case is real: without the step back the sun leaks in fully.
+    // The degenerate case is real: without the step back the sun leaks in.
     assert!(
-        (leaking - 3.0 * 0.5f32.sqrt()).abs() < 0.05,
+        leaking > 0.1 * 3.0 * 0.5f32.sqrt(),
         "leaking record {leaking}"
     );
     let e = luminance(t.create_record(x, z, z, view, albedo, 1, 0).irradiance);

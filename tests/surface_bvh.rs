@@ -255,3 +255,44 @@ fn shading_normals_are_interpolated_and_unit() {
     assert!((h.shading_normal - expected).length() < 1e-5);
     assert_eq!(h.geometric_normal, Vec3::Z);
 }
+
+/// A ray that starts within obvhs' box epsilon (1e-4) of a wall must still hit it: the
+/// case of a camera ray re-cast from just before the wall it hit, or of a hemisphere ray
+/// leaving a floor point in a concave corner toward the adjacent wall. The room is the
+/// corridor's left wall (a flat BVH box) plus a floor; distances 1e-6 … 3e-4.
+#[test]
+fn rays_starting_next_to_a_wall_hit_it() {
+    let mut tris = quad(Vec3::new(-0.5, 0.0, 0.0), Vec3::Z * 3.2, Vec3::Y * 3.5, 0).to_vec();
+    tris.extend(quad(
+        Vec3::new(-0.5, 0.0, 0.0),
+        Vec3::Y * 3.5,
+        Vec3::X * 3.0,
+        0,
+    ));
+    let s = Surfaces::from_triangles(tris, vec![Material::diffuse("w", [0.5; 3])]).unwrap();
+    let d = Vec3::new(-0.40293333, 0.90080595, -0.16184391);
+    for gap in [1e-6f32, 1e-5, 4e-5, 9e-5, 1.5e-4, 3e-4] {
+        // `gap` along the ray from the wall x = −0.5, at (y, z) = (0.75, 1.0).
+        let o = Vec3::new(-0.5, 0.75, 1.0) - d * gap;
+        let h = s.closest_hit(o, d, 0.0, f32::INFINITY);
+        let h = h.unwrap_or_else(|| panic!("gap {gap}: the wall was missed"));
+        assert!((h.t - gap).abs() < 2e-6, "gap {gap}: t {}", h.t);
+        assert!(
+            s.occluded(o, d, 0.0, 1.0),
+            "gap {gap}: shadow ray missed the wall"
+        );
+        assert!(
+            !s.occluded(o, d, 0.0, 0.5 * gap),
+            "gap {gap}: t_max not respected"
+        );
+        assert!(s.closest_hit(o, d, 2.0 * gap, f32::INFINITY).is_none());
+    }
+    // A floor point 5e-5 from the wall, its ray toward the wall at 60° from the floor.
+    let o = Vec3::new(-0.5 + 5e-5, 1.0, 1e-4);
+    let d = Vec3::new(-0.5, 0.0, 0.75f32.sqrt());
+    let h = s
+        .closest_hit(o, d, 0.0, f32::INFINITY)
+        .expect("corner ray hits the wall");
+    assert_eq!(h.geometric_normal.x.abs(), 1.0);
+    assert!((h.t - 1e-4).abs() < 2e-6, "t {}", h.t);
+}

@@ -124,6 +124,10 @@ impl Bvh {
     }
 
     /// Closest intersection with `t_min ≤ t < t_max`. Inputs must be finite (checked by the caller).
+    ///
+    /// The traversal runs on [`traversal_ray`] (the origin moved back by
+    /// [`TRAVERSAL_MARGIN`]) and tests the triangles from the true origin, so hits closer
+    /// than obvhs' box epsilon are found.
     pub(crate) fn closest(
         &self,
         origin: Vec3,
@@ -132,22 +136,22 @@ impl Bvh {
         t_max: f32,
     ) -> Option<RawHit> {
         let (o, d) = (Vec3A::from(origin), positive_zeros(dir));
-        let ray = Ray::new(o, d, t_min, t_max);
+        let ray = traversal_ray(o, d, t_min, t_max);
         let mut hit = RayHit::none();
         let mut best: Option<RawHit> = None;
-        self.bvh.ray_traverse(ray, &mut hit, |ray, slot| {
+        self.bvh.ray_traverse(ray, &mut hit, |_, slot| {
             let tri = &self.tris[slot];
-            match intersect_prepared(tri, o, d, ray.tmin, ray.tmax) {
+            let t_hi = best.map_or(t_max, |b| b.t);
+            match intersect_prepared(tri, o, d, t_min, t_hi) {
                 Some((t, u, v)) => {
-                    // The traversal accepts exactly the hits with t < its current tmax, which
-                    // `intersect_prepared` already enforces: every hit returned here is the new closest.
+                    // Accepted hits have t below the current closest: each is the new closest.
                     best = Some(RawHit {
                         triangle: tri.index,
                         t,
                         u,
                         v,
                     });
-                    t
+                    t + TRAVERSAL_MARGIN
                 }
                 None => f32::INFINITY,
             }
@@ -155,15 +159,33 @@ impl Bvh {
         best
     }
 
-    /// Whether any triangle is hit with `t_min ≤ t < t_max`.
+    /// Whether any triangle is hit with `t_min ≤ t < t_max` (same traversal as [`closest`](Self::closest)).
     pub(crate) fn any(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> bool {
         let (o, d) = (Vec3A::from(origin), positive_zeros(dir));
-        let ray = Ray::new(o, d, t_min, t_max);
-        !self.bvh.ray_traverse_miss(ray, |ray, slot| {
-            intersect_prepared(&self.tris[slot], o, d, ray.tmin, ray.tmax)
-                .map_or(f32::INFINITY, |(t, _, _)| t)
+        let ray = traversal_ray(o, d, t_min, t_max);
+        !self.bvh.ray_traverse_miss(ray, |_, slot| {
+            intersect_prepared(&self.tris[slot], o, d, t_min, t_max)
+                .map_or(f32::INFINITY, |(t, _, _)| t + TRAVERSAL_MARGIN)
         })
     }
+}
+
+/// How far back (in units of the ray's `t`) the BVH traversal starts. obvhs' compressed
+/// wide BVH raises every child box's entry distance to 1e-4 (`cwbvh::node::EPSILON`), so
+/// a box the ray leaves before t = 1e-4 is skipped: a wall 1e-4 ahead of a ray that
+/// starts on a surface was missed (a camera ray re-cast from just before the wall it hit
+/// saw nothing; hemisphere rays in a concave corner left through the other wall).
+/// Starting the traversal 2e-4 earlier puts every box the true ray meets past that epsilon.
+const TRAVERSAL_MARGIN: f32 = 2.0e-4;
+
+/// The ray obvhs traverses: `origin − margin·dir`, its interval shifted by the margin.
+fn traversal_ray(o: Vec3A, d: Vec3A, t_min: f32, t_max: f32) -> Ray {
+    Ray::new(
+        o - d * TRAVERSAL_MARGIN,
+        d,
+        t_min + TRAVERSAL_MARGIN,
+        t_max + TRAVERSAL_MARGIN,
+    )
 }
 
 /// `dir` with every −0.0 component replaced by +0.0 (`x + 0.0`). obvhs 0.4.0's CWBVH
