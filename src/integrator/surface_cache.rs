@@ -718,10 +718,6 @@ impl<'a> SurfaceTracer<'a> {
         Some(l)
     }
 
-    /// Optical depth `τ_j = ∫ σ_t dt` (luminance, every medium's midpoint rule on voxel
-    /// steps, `Medium::optical_depth`) along each of the record's [`SMOKE_PROBES`] probe
-    /// rays, from the record to the first surface or out of the media's box (all 0
-    /// without media; the light probe 0 for a record without direct light).
     /// Optical depth (luminance) of the media along `o + t d`, `t ∈ (0, t_max)` clipped
     /// to the media's box: every medium's midpoint rule at `steps_per_voxel` points per
     /// voxel (`Medium::optical_depth`); 0 without media.
@@ -746,6 +742,10 @@ impl<'a> SurfaceTracer<'a> {
         self.media_depth(o, d, t_max, 1.0 / 3.0)
     }
 
+    /// Optical depth `τ_j = ∫ σ_t dt` (luminance, every medium's midpoint rule on voxel
+    /// steps, `Medium::optical_depth`) along each of the record's [`SMOKE_PROBES`] probe
+    /// rays, from the record to the first surface or out of the media's box (all 0
+    /// without media; the light probe 0 for a record without direct light).
     pub fn probe_depths(&self, r: &SurfaceRecord) -> [f32; SMOKE_PROBES] {
         if self.scene.media.is_empty() {
             return [0.0; SMOKE_PROBES];
@@ -818,6 +818,12 @@ impl<'a> SurfaceTracer<'a> {
         self.cache.extend(kept);
     }
 
+    /// The random stream index of the next record created: after all earlier frames'
+    /// records and this frame's new ones (kept records keep their own).
+    fn next_stream_index(&self) -> u64 {
+        self.index_base + (self.cache.records.len() - self.stats.kept) as u64
+    }
+
     /// The records for the next frame: the kept ones with their creation-frame probe
     /// depths, the new ones with this frame's.
     pub fn into_frame(self) -> SurfaceFrame {
@@ -825,10 +831,11 @@ impl<'a> SurfaceTracer<'a> {
             .par_iter()
             .map(|r| self.probe_depths(r))
             .collect();
+        let next_index = self.next_stream_index();
         let mut depths = self.kept_depths;
         depths.extend(fresh);
         SurfaceFrame {
-            next_index: self.index_base + (self.cache.records.len() - self.stats.kept) as u64,
+            next_index,
             depths,
             records: self.cache.records,
         }
@@ -892,7 +899,7 @@ impl<'a> SurfaceTracer<'a> {
                     chosen.push(c);
                 }
             }
-            let base = self.index_base + (self.cache.records.len() - self.stats.kept) as u64;
+            let base = self.next_stream_index();
             let new: Vec<SurfaceRecord> = chosen
                 .par_iter()
                 .enumerate()
