@@ -28,10 +28,10 @@ fn bench_surface_prints_the_equal_error_table() {
     let out = stdout(&o);
     println!("{out}");
     assert!(out.contains("at equal error"), "{out}");
-    // Every ladder rung of every method is a row: path 3, ARIC 8, the other caches 4.
+    // Every ladder rung of every method is a row: path 3, ARIC 9, the other caches 4.
     for (method, rows) in [
         ("path", 3),
-        ("aric", 8),
+        ("aric", 9),
         ("mdic", 4),
         ("hmdic", 4),
         ("aric-pd", 4),

@@ -337,48 +337,79 @@ fn average(a: &Image, b: &Image) -> Image {
     out
 }
 
-/// The ladder of one cache method: (label, surface_directions, surface_light_samples,
-/// surface_threshold, surface_max_radius, spp). The finer rungs shorten the longest axis
-/// (0.1 → 0.03 of the diagonal: measured on the 128×128 box, the indirect part's
-/// equivalent sources, V = 1, drift by ~10 % over 0.1 m near the walls, which the
-/// shortening test cannot see) and render more pixel samples (edge anti-aliasing: the
-/// render pass of ARIC costs one camera ray and one interpolation per sample).
-fn ladder(method: &str) -> Vec<(String, usize, usize, f32, f32, u32)> {
-    let rungs: &[(usize, usize, f32, f32, u32)] = match method {
+/// One rung of a cache method's ladder.
+struct LadderRung {
+    label: String,
+    directions: usize,
+    light_samples: usize,
+    /// `surface_threshold` (ρ).
+    threshold: f32,
+    /// `surface_max_radius` and `surface_min_radius`, fractions of the scene diagonal.
+    max_radius: f32,
+    min_radius: f32,
+    spp: u32,
+}
+
+/// The ladder of one cache method. The finer rungs shorten the longest axis (0.1 → 0.03
+/// of the diagonal: measured on the 128×128 box, the indirect part's equivalent sources,
+/// V = 1, drift by ~10 % over 0.1 m near the walls, which the shortening test cannot see)
+/// and render more pixel samples (edge anti-aliasing: the render pass of ARIC costs one
+/// camera ray and one interpolation per sample). ARIC's last three rungs also lower ρ to
+/// 0.01 and the shortest axis to 0.002 of the diagonal (default 0.005, 2.8 cm in the
+/// corridor room): near concave edges and under the panel the shortening wants shorter
+/// axes than 0.005 allows (corridor room, 16384 + 8192 samples, seed 7: 1.14 % → 1.02 %
+/// with the shorter axis alone, 0.99 % with ρ 0.01 too, at equal time).
+fn ladder(method: &str) -> Vec<LadderRung> {
+    const MIN_R: f32 = 0.005;
+    let rungs: &[(usize, usize, f32, f32, f32, u32)] = match method {
         "aric" => &[
-            (256, 128, 0.05, 0.1, 16),
-            (1024, 256, 0.03, 0.05, 16),
-            (2048, 512, 0.02, 0.03, 64),
-            (2048, 512, 0.02, 0.03, 256),
-            (4096, 2048, 0.02, 0.03, 256),
-            (4096, 2048, 0.02, 0.03, 1024),
-            (8192, 4096, 0.02, 0.03, 1024),
-            (16384, 8192, 0.02, 0.03, 1024),
+            (256, 128, 0.05, 0.1, MIN_R, 16),
+            (1024, 256, 0.03, 0.05, MIN_R, 16),
+            (2048, 512, 0.02, 0.03, MIN_R, 64),
+            (2048, 512, 0.02, 0.03, MIN_R, 256),
+            (4096, 2048, 0.02, 0.03, MIN_R, 256),
+            (4096, 2048, 0.02, 0.03, MIN_R, 1024),
+            (8192, 4096, 0.01, 0.03, 0.002, 1024),
+            (16384, 8192, 0.01, 0.03, 0.002, 1024),
+            (32768, 16384, 0.01, 0.03, 0.002, 1024),
         ],
         "aric-pd" => &[
-            (256, 0, 0.05, 0.1, 16),
-            (1024, 0, 0.03, 0.05, 64),
-            (2048, 0, 0.02, 0.03, 128),
-            (4096, 0, 0.02, 0.03, 256),
+            (256, 0, 0.05, 0.1, MIN_R, 16),
+            (1024, 0, 0.03, 0.05, MIN_R, 64),
+            (2048, 0, 0.02, 0.03, MIN_R, 128),
+            (4096, 0, 0.02, 0.03, MIN_R, 256),
         ],
         _ => &[
-            (256, 0, 0.05, 0.1, 16),
-            (1024, 0, 0.05, 0.1, 64),
-            (2048, 0, 0.05, 0.1, 128),
-            (4096, 0, 0.05, 0.1, 256),
+            (256, 0, 0.05, 0.1, MIN_R, 16),
+            (1024, 0, 0.05, 0.1, MIN_R, 64),
+            (2048, 0, 0.05, 0.1, MIN_R, 128),
+            (4096, 0, 0.05, 0.1, MIN_R, 256),
         ],
     };
     rungs
         .iter()
-        .map(|&(d, l, t, r, spp)| {
+        .map(|&(d, l, t, r, r_min, spp)| {
+            let short = if r_min == MIN_R {
+                String::new()
+            } else {
+                format!(" r {r_min}")
+            };
             let label = if method == "aric" {
-                format!("{d}+{l} light, ρ {t}, R {r}, {spp} spp")
+                format!("{d}+{l} light, ρ {t}, R {r}{short}, {spp} spp")
             } else if method == "aric-pd" {
                 format!("{d} paths, ρ {t}, R {r}, {spp} spp")
             } else {
                 format!("{d} paths, {spp} spp")
             };
-            (label, d, l, t, r, spp)
+            LadderRung {
+                label,
+                directions: d,
+                light_samples: l,
+                threshold: t,
+                max_radius: r,
+                min_radius: r_min,
+                spp,
+            }
         })
         .collect()
 }
@@ -507,12 +538,12 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         sec_per_spp
     );
     println!(
-        "  {:<7} {:<36} {:>8} {:>9} {:>10}",
+        "  {:<7} {:<48} {:>8} {:>9} {:>10}",
         "method", "setting", "records", "seconds", "error"
     );
     for r in &path_rungs {
         println!(
-            "  {:<7} {:<36} {:>8} {:>9.2} {:>9.2} %",
+            "  {:<7} {:<48} {:>8} {:>9.2} {:>9.2} %",
             "path",
             r.setting,
             "–",
@@ -523,9 +554,8 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
     let mut all: Vec<(&str, Vec<Rung>)> = Vec::new();
     for method in ["aric", "mdic", "hmdic", "aric-pd"] {
         let mut rungs = Vec::new();
-        for (rung, (label, dirs, lights, thr, radius, spp)) in
-            ladder(method).into_iter().enumerate()
-        {
+        for (rung, step) in ladder(method).into_iter().enumerate() {
+            let spp = step.spp;
             let c = &mut scene.settings.cache;
             c.surface_pixel_direct = method == "aric-pd";
             c.surface_reuse = method == "aric";
@@ -534,10 +564,11 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
                 "mdic" => crate::cache::SurfaceMethod::Mdic,
                 _ => crate::cache::SurfaceMethod::Hmdic,
             };
-            c.surface_directions = dirs;
-            c.surface_light_samples = lights.max(1);
-            c.surface_threshold = thr;
-            c.surface_max_radius = radius;
+            c.surface_directions = step.directions;
+            c.surface_light_samples = step.light_samples.max(1);
+            c.surface_threshold = step.threshold;
+            c.surface_max_radius = step.max_radius;
+            c.surface_min_radius = step.min_radius;
             scene.settings.edge_spp = edge_spp(spp);
             let (img, stats, t) = run(&mut scene, Method::Cached, spp, 3);
             scene.settings.edge_spp = 0;
@@ -549,11 +580,12 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             save(&img, &format!("{method}_{rung}"));
             let e = net(mrd(&img, &reference));
             println!(
-                "  {method:<7} {label:<36} {records:>8} {t:>9.2} {:>9.2} %",
+                "  {method:<7} {:<48} {records:>8} {t:>9.2} {:>9.2} %",
+                step.label,
                 100.0 * e
             );
             rungs.push(Rung {
-                setting: label,
+                setting: step.label,
                 records,
                 seconds: t,
                 error: e,
