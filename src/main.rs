@@ -775,14 +775,27 @@ fn render(
         }
         scene.settings.threads = Some(t);
     }
+    let output_key = if output.is_some() {
+        "-o"
+    } else {
+        "render.output"
+    };
     if let Some(o) = output {
-        scene.output.exr = o;
+        if o.as_os_str().is_empty() {
+            return fail("-o is empty: give a file path such as render.exr".into());
+        }
+        if let Err(m) = scene.output.set_path(&o) {
+            return fail(format!("-o {m}"));
+        }
     }
     if let Some((w, h)) = resolution {
         match scene.camera.with_resolution(w, h) {
             Ok(c) => scene.camera = c,
             Err(e) => return fail(e.to_string()),
         }
+    }
+    if let Err(e) = scene.check_outputs(output_key) {
+        return fail(e.to_string());
     }
     for w in &scene.warnings {
         eprintln!("warning: {w}");

@@ -50,6 +50,13 @@ pub fn cycles_command(a: &CyclesArgs) -> u8 {
         .script
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("{stem}_cycles.py")));
+    let outputs = [
+        ("-o".to_string(), path.clone()),
+        ("--output".to_string(), script.output.clone()),
+    ];
+    if let Err(e) = crate::film::check_outputs(&outputs, &script.inputs) {
+        return fail(&e);
+    }
     if let Err(e) = crate::film::write_atomic(&path, |w| {
         w.write_all(script.text.as_bytes())
             .map_err(|e| crate::film::FilmError::io(&path, "write", e))

@@ -109,6 +109,14 @@ pub fn compare_files(
     b_path: &Path,
     opts: &CompareOptions,
 ) -> Result<CompareReport, CompareError> {
+    let mut outputs = Vec::new();
+    if let Some(p) = &opts.diff {
+        outputs.push(("--diff".to_string(), p.clone()));
+    }
+    if let Some(p) = &opts.side_by_side {
+        outputs.push(("--side-by-side".to_string(), p.clone()));
+    }
+    film::check_outputs(&outputs, &[a_path.to_path_buf(), b_path.to_path_buf()])?;
     let a = read_image(a_path)?;
     let b = read_image(b_path)?;
     if a.size() != b.size() {
@@ -198,15 +206,18 @@ pub fn compare_files(
         (Some(_), Some(d)) => Some(film::side_by_side(&a, &b, d, opts.exposure)?),
         _ => None,
     };
-    let mut written = Vec::new();
+    let mut batch = film::OutputBatch::new();
     if let (Some(p), Some(d)) = (&opts.diff, &diff) {
-        film::write_png8(p, d)?;
-        written.push(p.display().to_string());
+        batch.add(p, film::encode_png8(p, d)?);
     }
     if let (Some(p), Some(s)) = (&opts.side_by_side, &sbs) {
-        film::write_png8(p, s)?;
-        written.push(p.display().to_string());
+        batch.add(p, film::encode_png8(p, s)?);
     }
+    let written: Vec<String> = batch
+        .commit()?
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
     Ok(CompareReport {
         a: a_path.display().to_string(),
         b: b_path.display().to_string(),

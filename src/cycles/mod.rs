@@ -67,6 +67,8 @@ pub struct Script {
     pub output: PathBuf,
     /// The `SCENE` description embedded in the script.
     pub description: Value,
+    /// Every file the scene reads ([`Scene::inputs`]).
+    pub inputs: Vec<PathBuf>,
 }
 
 fn invalid(path: &Path, message: impl Into<String>) -> CyclesError {
@@ -448,6 +450,7 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
         voxel_centre,
         output,
         description,
+        inputs: scene.inputs.clone(),
     })
 }
 

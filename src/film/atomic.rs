@@ -39,12 +39,30 @@ impl Drop for TempGuard {
     }
 }
 
-/// Writes `path` atomically: `write` fills a buffered temp file (see [`temp_path_for`]),
-/// which is then flushed, fsynced and renamed over `path`; finally the directory is
-/// fsynced (best effort). If `write` fails (or panics) or any step fails, the temp file is
-/// removed and an existing `path` is left untouched: readers see either the old file or
-/// the complete new one, never a partial file.
-pub fn write_atomic<F>(path: impl AsRef<Path>, write: F) -> Result<(), FilmError>
+/// A complete temp file waiting to be renamed onto its target ([`Staged::commit`]); the
+/// temp file is removed if it is dropped uncommitted.
+pub struct Staged {
+    target: PathBuf,
+    guard: TempGuard,
+}
+
+impl Staged {
+    /// Renames the temp file onto its target, then fsyncs the folder (best effort).
+    /// Returns the target.
+    pub fn commit(mut self) -> Result<PathBuf, FilmError> {
+        fs::rename(&self.guard.path, &self.target)
+            .map_err(|e| FilmError::io(&self.target, "rename temp file onto", e))?;
+        self.guard.armed = false;
+        sync_parent_dir(&self.target);
+        Ok(std::mem::take(&mut self.target))
+    }
+}
+
+/// Writes the temp file of `path` (see [`temp_path_for`]): `write` fills it through a
+/// buffer, then it is flushed and fsynced. Nothing is renamed yet: the returned
+/// [`Staged`] commits it. If `write` fails (or panics) or any step fails, the temp file
+/// is removed.
+pub fn stage_file<F>(path: impl AsRef<Path>, write: F) -> Result<Staged, FilmError>
 where
     F: FnOnce(&mut dyn Write) -> Result<(), FilmError>,
 {
@@ -52,11 +70,10 @@ where
     let tmp = temp_path_for(path)?;
     let file = OpenOptions::new()
         .write(true)
-        .create(true)
-        .truncate(true)
+        .create_new(true)
         .open(&tmp)
         .map_err(|e| FilmError::io(&tmp, "create temp file", e))?;
-    let mut guard = TempGuard {
+    let guard = TempGuard {
         path: tmp.clone(),
         armed: true,
     };
@@ -68,10 +85,20 @@ where
     file.sync_all()
         .map_err(|e| FilmError::io(&tmp, "fsync temp file", e))?;
     drop(file);
-    fs::rename(&tmp, path).map_err(|e| FilmError::io(path, "rename temp file onto", e))?;
-    guard.armed = false;
-    sync_parent_dir(path);
-    Ok(())
+    Ok(Staged {
+        target: path.to_path_buf(),
+        guard,
+    })
+}
+
+/// Writes `path` atomically: [`stage_file`], then [`Staged::commit`]. Readers see either
+/// the old file or the complete new one, never a partial file; on any failure an
+/// existing `path` is left untouched.
+pub fn write_atomic<F>(path: impl AsRef<Path>, write: F) -> Result<(), FilmError>
+where
+    F: FnOnce(&mut dyn Write) -> Result<(), FilmError>,
+{
+    stage_file(path, write)?.commit().map(|_| ())
 }
 
 /// Fsyncs the directory holding `path` so the rename itself is durable (best effort: not

@@ -92,6 +92,19 @@ pub fn write_exr(
     metadata: &[(String, String)],
 ) -> Result<(), FilmError> {
     let path = path.as_ref();
+    let bytes = encode_exr(path, image, metadata)?;
+    write_atomic(path, |out: &mut dyn Write| {
+        out.write_all(&bytes).map_err(write_err(path))
+    })
+}
+
+/// The bytes of the OpenEXR file [`write_exr`] writes; `path` only names the file in
+/// errors.
+pub fn encode_exr(
+    path: &Path,
+    image: &Image,
+    metadata: &[(String, String)],
+) -> Result<Vec<u8>, FilmError> {
     let invalid = |m: String| FilmError::Invalid(format!("{}: {m}", path.display()));
     let (w, h) = image.size();
     if w == 0 || h == 0 {
@@ -166,10 +179,7 @@ pub fn write_exr(
             path: path.to_path_buf(),
             source,
         })?;
-    let bytes = buffer.into_inner();
-    write_atomic(path, |out: &mut dyn Write| {
-        out.write_all(&bytes).map_err(write_err(path))
-    })
+    Ok(buffer.into_inner())
 }
 
 /// One channel found in a file: its full name split at the last '.', and its samples.

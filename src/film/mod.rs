@@ -2,6 +2,8 @@
 //!
 //! * [`Image`] — linear HDR RGB pixels plus optional named AOV layers ([`Aov`]).
 //! * [`write_atomic`] — temp file + fsync + rename, used by every writer here.
+//! * [`check_outputs`] / [`OutputBatch`] — a run's outputs checked before any work (never
+//!   an input, a folder or a special file) and written all or none.
 //! * [`write_exr`] / [`read_exr`] / [`read_exr_metadata`] — OpenEXR (float32, lossless ZIP),
 //!   reading also what Blender writes.
 //! * [`write_png`] / [`read_png`] / [`tonemap_srgb8`] — 8-bit sRGB with an exposure in stops.
@@ -19,12 +21,13 @@ mod font;
 mod image;
 mod image8;
 mod metrics;
+mod output;
 mod png_io;
 
-pub use atomic::{temp_path_for, write_atomic};
+pub use atomic::{Staged, stage_file, temp_path_for, write_atomic};
 pub use colour_map::viridis;
 pub use error::FilmError;
-pub use exr_io::{read_exr, read_exr_metadata, write_exr};
+pub use exr_io::{encode_exr, read_exr, read_exr_metadata, write_exr};
 pub use false_colour::{
     false_colour_luminance, false_colour_relative_difference, legend_width, log_range, side_by_side,
 };
@@ -32,4 +35,7 @@ pub use font::{GLYPH_HEIGHT, GLYPH_WIDTH, draw_text, text_width};
 pub use image::{Aov, Image, luminance};
 pub use image8::Image8;
 pub use metrics::{Metrics, compare};
-pub use png_io::{linear_to_srgb, read_png, srgb_to_linear, tonemap_srgb8, write_png, write_png8};
+pub use output::{OutputBatch, check_output_location, check_outputs};
+pub use png_io::{
+    encode_png8, linear_to_srgb, read_png, srgb_to_linear, tonemap_srgb8, write_png, write_png8,
+};

@@ -62,6 +62,15 @@ pub fn tonemap_srgb8(image: &Image, exposure_stops: f32) -> Image8 {
 /// Writes an 8-bit RGB image as PNG, atomically (see [`write_atomic`]).
 pub fn write_png8(path: impl AsRef<Path>, image: &Image8) -> Result<(), FilmError> {
     let path = path.as_ref();
+    let bytes = encode_png8(path, image)?;
+    write_atomic(path, |out: &mut dyn Write| {
+        out.write_all(&bytes)
+            .map_err(|e| FilmError::io(path, "write", e))
+    })
+}
+
+/// The bytes of the PNG file [`write_png8`] writes; `path` only names the file in errors.
+pub fn encode_png8(path: &Path, image: &Image8) -> Result<Vec<u8>, FilmError> {
     if image.pixels.len() != image.width * image.height || image.width == 0 || image.height == 0 {
         return Err(FilmError::Invalid(format!(
             "{}: cannot write a {}x{} image with {} pixels",
@@ -76,14 +85,14 @@ pub fn write_png8(path: impl AsRef<Path>, image: &Image8) -> Result<(), FilmErro
         u32::try_from(image.height).map_err(|_| FilmError::Invalid("image too tall".into()))?,
     );
     let bytes: Vec<u8> = image.pixels.iter().flatten().copied().collect();
-    write_atomic(path, |out: &mut dyn Write| {
-        PngEncoder::new(out)
-            .write_image(&bytes, w, h, ExtendedColorType::Rgb8)
-            .map_err(|source| FilmError::Png {
-                path: path.to_path_buf(),
-                source,
-            })
-    })
+    let mut encoded = Vec::new();
+    PngEncoder::new(&mut encoded)
+        .write_image(&bytes, w, h, ExtendedColorType::Rgb8)
+        .map_err(|source| FilmError::Png {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    Ok(encoded)
 }
 
 /// Writes a linear HDR image as an 8-bit sRGB PNG, atomically: the pixels are tone-mapped

@@ -284,7 +284,9 @@ fn render_in_pool(
     )
 }
 
-/// Writes the image as EXR (with metadata) plus the PNGs the scene asks for; returns the paths written.
+/// Writes the image as EXR (with metadata) plus the PNGs the scene asks for
+/// ([`crate::scene::OutputSettings::files`]), all or none ([`crate::film::OutputBatch`]);
+/// returns the paths written.
 pub fn write_outputs(
     scene: &Scene,
     image: &Image,
@@ -342,44 +344,30 @@ pub fn write_outputs(
                 .join("; "),
         ),
     ];
-    let mut written = Vec::new();
-    crate::film::write_exr(&out.exr, image, &meta)?;
-    written.push(out.exr.clone());
-    if out.png {
-        let p = out.exr.with_extension("png");
-        crate::film::write_png(&p, image, out.exposure)?;
-        written.push(p);
+    let mut batch = crate::film::OutputBatch::new();
+    for (kind, path) in out.files(s) {
+        use crate::scene::OutputKind;
+        let bytes = match kind {
+            OutputKind::Exr => crate::film::encode_exr(&path, image, &meta)?,
+            OutputKind::Png => {
+                crate::film::encode_png8(&path, &crate::film::tonemap_srgb8(image, out.exposure))?
+            }
+            OutputKind::Records => {
+                let img = record_image(scene, image, &stats.record_positions);
+                crate::film::encode_png8(&path, &img)?
+            }
+            OutputKind::SurfaceRecords => {
+                let img = record_image(scene, image, &stats.surface_record_positions);
+                crate::film::encode_png8(&path, &img)?
+            }
+            OutputKind::FalseColour => {
+                let fc = crate::film::false_colour_luminance(image, None, None)?;
+                crate::film::encode_png8(&path, &fc)?
+            }
+        };
+        batch.add(path, bytes);
     }
-    if scene.settings.method == Method::Cached && scene.settings.cache.record_image {
-        let stem = out
-            .exr
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let p = out.exr.with_file_name(format!("{stem}_records.png"));
-        crate::film::write_png8(&p, &record_image(scene, image, &stats.record_positions))?;
-        written.push(p);
-        if scene.settings.cache.surfaces != crate::cache::SurfaceMethod::Path {
-            let p = out
-                .exr
-                .with_file_name(format!("{stem}_surface_records.png"));
-            let img = record_image(scene, image, &stats.surface_record_positions);
-            crate::film::write_png8(&p, &img)?;
-            written.push(p);
-        }
-    }
-    if out.false_colour {
-        let stem = out
-            .exr
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let p = out.exr.with_file_name(format!("{stem}_false.png"));
-        let fc = crate::film::false_colour_luminance(image, None, None)?;
-        crate::film::write_png8(&p, &fc)?;
-        written.push(p);
-    }
-    Ok(written)
+    batch.commit()
 }
 
 /// The thesis' diagnostic picture: the render in grey, darkened, with each record's

@@ -421,6 +421,25 @@ pub fn frame_outputs(plan: &Plan, frame: i64) -> Vec<PathBuf> {
     v
 }
 
+/// Every file a sequence reads: the scene file, every step of every series found on disk
+/// (not only this run's), the other volumes' files, the glTF files and what they reference.
+pub fn sequence_inputs(plan: &Plan) -> Vec<PathBuf> {
+    let base = plan.scene_path.parent().unwrap_or(Path::new(""));
+    let mut inputs = vec![plan.scene_path.clone()];
+    for (v, series) in plan.spec.volumes.iter().zip(&plan.patterns) {
+        match series {
+            Some((_, found)) => inputs.extend(found.values().map(|p| base.join(p))),
+            None => inputs.push(base.join(&v.file)),
+        }
+    }
+    for s in &plan.spec.surfaces {
+        let file = base.join(&s.file);
+        inputs.extend(crate::surface::referenced_files(&file));
+        inputs.push(file);
+    }
+    inputs
+}
+
 /// A frame is done when every output exists and its EXR header reads.
 pub fn frame_done(outputs: &[PathBuf]) -> bool {
     outputs.iter().all(|p| p.is_file()) && crate::film::read_exr_metadata(&outputs[0]).is_ok()
@@ -502,6 +521,7 @@ pub fn build_frame(plan: &Plan, args: &SequenceArgs, fs: &FrameSteps) -> Result<
     let mut scene = with_step(fs.a, true)?;
     if let Some((b, w)) = fs.b {
         let other = with_step(b, false)?;
+        scene.inputs.extend(other.inputs.iter().cloned());
         for (n, series) in plan.patterns.iter().enumerate() {
             if series.is_none() {
                 continue;
@@ -684,14 +704,32 @@ pub fn run(args: &SequenceArgs) -> u8 {
             p.display()
         );
     }
-    if let Some(dir) = outputs[0][0].parent()
-        && !dir.as_os_str().is_empty()
+    let folder = outputs[0][0]
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .map(Path::to_path_buf);
+    let created = folder.as_ref().filter(|d| !d.exists()).cloned();
+    if let Some(dir) = &folder
         && let Err(e) = std::fs::create_dir_all(dir)
     {
         return fail(format!(
             "cannot create the output folder {}: {e}",
             dir.display()
         ));
+    }
+    let mut keyed: Vec<(String, PathBuf)> = outputs
+        .iter()
+        .flatten()
+        .map(|p| ("sequence.output".to_string(), p.clone()))
+        .collect();
+    if let Some(v) = &args.video {
+        keyed.push(("--video".to_string(), v.clone()));
+    }
+    if let Err(e) = crate::film::check_outputs(&keyed, &sequence_inputs(&plan)) {
+        if let Some(dir) = created {
+            let _ = std::fs::remove_dir(dir);
+        }
+        return fail(e.to_string());
     }
     signal::install();
     let start = Instant::now();
@@ -719,6 +757,12 @@ pub fn run(args: &SequenceArgs) -> u8 {
                 continue;
             }
         };
+        if let Err(e) = scene.check_outputs("sequence.output") {
+            sum.failed += 1;
+            carry = Some(FrameCache::start());
+            eprintln!("{tag}: FAILED: {e}");
+            continue;
+        }
         for w in &scene.warnings {
             eprintln!("{tag}: warning: {w}");
         }

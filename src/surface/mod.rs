@@ -44,12 +44,14 @@ mod bvh;
 mod emitters;
 mod error;
 mod gltf_load;
+mod gltf_refs;
 mod shapes;
 mod texture;
 
 pub use bvh::{EDGE_EPSILON, intersect_triangle};
 pub use emitters::{EmitterSample, EmitterTable, luminance};
 pub use error::SurfaceError;
+pub use gltf_refs::referenced_files;
 pub use shapes::{cuboid, quad};
 pub use texture::{Texture, TextureId, Wrap, srgb_to_linear};
 
