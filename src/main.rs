@@ -800,6 +800,9 @@ fn render(
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
+    for n in &scene.notes {
+        eprintln!("note: {n}");
+    }
     let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
     let (image, stats) = fumee::integrator::render(&scene, progress);
     let written = match fumee::integrator::write_outputs(&scene, &image, &stats) {

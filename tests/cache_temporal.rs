@@ -12,9 +12,16 @@ fn volume(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// The bundled Mantaflow step `name` rendered by the cached method at 48x36.
+/// The bundled Mantaflow step `name` rendered by the cached method at 48x36, with one
+/// extinction scale (σ_t = 10 /m per unit density) for every step, as a sequence fixes it.
 fn scene(name: &str) -> Scene {
-    let mut s = Scene::load(&volume(name)).unwrap();
+    let path = volume(name);
+    let spec: fumee::scene::SceneFile = toml::from_str(&format!(
+        "[[volume]]\nfile = {:?}\ndensity_scale = 10\n",
+        path.to_str().unwrap()
+    ))
+    .unwrap();
+    let mut s = Scene::build(spec, &path).unwrap();
     let c = &s.camera;
     s.camera = Camera::new(
         c.position,

@@ -343,7 +343,20 @@ pub fn write_outputs(
                 .collect::<Vec<_>>()
                 .join("; "),
         ),
+        (
+            "fumee.sigma_t_scale".to_string(),
+            scene
+                .media
+                .iter()
+                .map(|m| format!("{}={:?} 1/m", m.name, m.sigma_t_scale.to_array()))
+                .collect::<Vec<_>>()
+                .join("; "),
+        ),
     ];
+    let mut meta = meta;
+    if !scene.notes.is_empty() {
+        meta.push(("fumee.notes".to_string(), scene.notes.join("\n")));
+    }
     let mut batch = crate::film::OutputBatch::new();
     for (kind, path) in out.files(s) {
         use crate::scene::OutputKind;

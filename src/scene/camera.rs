@@ -40,6 +40,9 @@ pub enum CameraError {
     NotFinite(&'static str),
 }
 
+/// Fraction of the image kept free around the framed box, on its tighter side.
+pub const FRAMING_MARGIN: f32 = 0.06;
+
 impl Camera {
     /// Builds the camera; `fov_deg` is the vertical field of view in degrees.
     pub fn new(
@@ -143,8 +146,14 @@ impl Camera {
     }
 
     /// A camera that frames the world box `[lo, hi]`: looking at its centre from the
-    /// direction `from` (world, e.g. front-left and a little above), far enough that the
-    /// box's bounding sphere fits the narrower field of view with a 10 % margin.
+    /// direction `from` (world, e.g. [`super::auto::three_quarter_view`]), at the
+    /// smallest distance `D` at which the projection of all 8 corners fills the image up
+    /// to a margin of [`FRAMING_MARGIN`] on the tighter side. With the camera basis
+    /// (right `r`, up `u`, forward `f`) and a corner at `c − centre = x r + y u + z f`,
+    /// the corner is inside when `|x| ≤ t_x (D + z)` and `|y| ≤ t_y (D + z)`, where
+    /// `t = tan(fov/2) · (1 − margin)` per axis, so
+    /// `D = max over corners of max(|x|/t_x − z, |y|/t_y − z)`, and at least a little
+    /// more than the box's nearest corner so the camera stays outside the box.
     pub fn framing(
         lo: Vec3,
         hi: Vec3,
@@ -155,13 +164,31 @@ impl Camera {
         filter: PixelFilter,
     ) -> Result<Self, CameraError> {
         let centre = (lo + hi) * 0.5;
-        let radius = ((hi - lo) * 0.5).length().max(1e-3);
+        let half = ((hi - lo) * 0.5).max(Vec3::splat(1e-3));
+        let radius = half.length();
+        let back = from.normalize();
+        let forward = -back;
+        let right = forward.cross(Vec3::Z).try_normalize().unwrap_or(Vec3::X);
+        let up = right.cross(forward);
         let vfov = fov_deg.to_radians();
-        let hfov = 2.0 * ((vfov / 2.0).tan() * width as f32 / height as f32).atan();
-        let half = vfov.min(hfov) / 2.0;
-        let dist = 1.1 * radius / half.sin();
+        let t_y = (vfov / 2.0).tan() * (1.0 - FRAMING_MARGIN);
+        let t_x = (vfov / 2.0).tan() * width as f32 / height as f32 * (1.0 - FRAMING_MARGIN);
+        let mut dist = 0.0f32;
+        for k in 0..8 {
+            let sign = Vec3::new(
+                if k & 1 == 0 { -1.0 } else { 1.0 },
+                if k & 2 == 0 { -1.0 } else { 1.0 },
+                if k & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            let c = half * sign;
+            let (x, y, z) = (c.dot(right), c.dot(up), c.dot(forward));
+            dist = dist
+                .max(x.abs() / t_x - z)
+                .max(y.abs() / t_y - z)
+                .max(-z + 0.05 * radius);
+        }
         Camera::new(
-            centre + from.normalize() * dist,
+            centre + back * dist,
             centre,
             Vec3::Z,
             fov_deg,

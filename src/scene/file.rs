@@ -157,9 +157,12 @@ pub struct EmissionSpec {
 pub struct VolumeSpec {
     /// The `.vdb` file (relative to the scene file). Required.
     pub file: PathBuf,
-    /// Density grid name (default "density").
+    /// Density grid name (default "density"; without one, the file's density-like grid,
+    /// see `density_like_grid` in `scene/mod.rs`).
     pub grid: Option<String>,
-    /// σ_t per unit grid value, 1/m (default 10). Grey unless sigma_s/sigma_a are given.
+    /// σ_t per unit grid value, 1/m. Grey unless sigma_s/sigma_a are given. Default:
+    /// chosen from the grid so the median optical depth through the smoke is 1
+    /// ([`crate::scene::auto::auto_density_scale`]), printed and recorded in the EXR.
     pub density_scale: Option<f32>,
     /// Single-scattering albedo σ_s/σ_t (default 0.8).
     pub albedo: Option<Rgb>,
@@ -236,6 +239,20 @@ pub struct EnvironmentSpec {
 pub struct SurfaceSpec {
     pub file: PathBuf,
     pub transform: Option<TransformSpec>,
+    /// The file's up axis: `"y"` (glTF's own convention, the default) or `"z"` (as CFD
+    /// and CAD tools often export); a Z-up file is taken as it is, in fumee's Z-up world.
+    pub up_axis: Option<UpAxis>,
+}
+
+/// The up axis of a glTF file's coordinates.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum UpAxis {
+    /// +Y up (the glTF specification): rotated into fumee's +Z-up world.
+    #[default]
+    Y,
+    /// +Z up: already in fumee's world axes.
+    Z,
 }
 
 /// `[[quad]]`: a parallelogram `corner + s·edge_u + t·edge_v`, s, t ∈ [0, 1], Lambert.

@@ -2,12 +2,15 @@
 //! scene file (see [`file`]) or from a bare `.vdb` with defaults.
 //!
 //! Defaults ("model no more than a scene needs"): the camera frames the volumes'
-//! bounds from the front (−Y), a little above and to the right, vertical fov 40°,
-//! 512×384 pixels, box filter; lights are a sun of 3 W/m² from (0.3, −0.4, 0.87) and
-//! a dim sky of radiance 0.03 W/(m²·sr); smoke has σ_t = 10 /m per unit density, grey,
-//! albedo 0.8, isotropic; 64 spp, seed 1; full multiple scattering (limits of 1024);
+//! bounds from a three-quarter view ([`auto::three_quarter_view`]) so that they fill the
+//! image up to a small margin ([`Camera::framing`]), vertical fov 40°, 512×384 pixels,
+//! box filter; lights are a sun of 3 W/m² from (0.3, −0.4, 0.87) and a dim sky of
+//! radiance 0.03 W/(m²·sr); smoke has the σ_t per unit density that gives a median
+//! optical depth of 1 through it ([`auto::auto_density_scale`]; 10 /m for a grid with
+//! nothing to scale), grey, albedo 0.8, isotropic; 64 spp, seed 1; full multiple scattering (limits of 1024);
 //! output `<stem>.exr` and `<stem>.png` in the current folder.
 
+pub mod auto;
 pub mod camera;
 pub mod file;
 pub mod light;
@@ -186,9 +189,55 @@ pub struct Scene {
     pub inputs: Vec<PathBuf>,
     /// Non-fatal remarks (empty grids, skipped primitives...).
     pub warnings: Vec<String>,
+    /// Choices made for the user, with the reason (each volume's extinction scale and
+    /// where it came from); printed in the log and recorded in the EXR metadata.
+    pub notes: Vec<String>,
 }
 
+/// σ_t per unit density of a grid [`auto::auto_density_scale`] cannot scale (no positive
+/// value on any probe ray).
 const DEFAULT_DENSITY_SCALE: f32 = 10.0;
+/// Smallest automatic σ_t per unit density, 1/m.
+const MIN_AUTO_DENSITY_SCALE: f32 = 1e-6;
+
+/// The grid a volume without a `grid` key renders: `density` if the file has one; else
+/// the only scalar (float or double) grid that is not a level set and whose name contains
+/// "density" (any case, e.g. Bifrost's `voxel_fog_density`); else the file's only such
+/// scalar grid whatever its name. Otherwise `density` (whose absence is then reported
+/// with the list of grids).
+fn density_like_grid(vdb: &VdbFile) -> String {
+    use crate::vdb::ValueType;
+    if vdb.find_grid("density").is_ok() {
+        return "density".into();
+    }
+    let scalars: Vec<_> = vdb
+        .grids()
+        .iter()
+        .filter(|g| {
+            matches!(g.value_type, ValueType::Float | ValueType::Double)
+                && g.grid_class != GridClass::LevelSet
+        })
+        .collect();
+    let named: Vec<_> = scalars
+        .iter()
+        .filter(|g| g.name.to_ascii_lowercase().contains("density"))
+        .collect();
+    match (named.as_slice(), scalars.as_slice()) {
+        ([g], _) => g.unique_name.clone(),
+        ([], [g]) => g.unique_name.clone(),
+        _ => "density".into(),
+    }
+}
+
+/// A scale with three significant digits (`0.312`, `41.7`, `1.25e-5`).
+fn format_scale(k: f32) -> String {
+    if (1e-3..1e5).contains(&k.abs()) {
+        let digits = (2 - k.abs().log10().floor() as i32).max(0) as usize;
+        format!("{k:.digits$}")
+    } else {
+        format!("{k:.2e}")
+    }
+}
 const DEFAULT_ALBEDO: f32 = 0.8;
 /// Largest accepted σ_t·voxel: beyond it a voxel is opaque to 4000 orders of magnitude.
 const MAX_OPTICAL_DEPTH_PER_VOXEL: f32 = 1e4;
@@ -321,6 +370,7 @@ impl Scene {
             }
         };
         let mut warnings = Vec::new();
+        let mut notes = Vec::new();
         let mut inputs = vec![source.to_path_buf()];
 
         // Volumes.
@@ -334,6 +384,7 @@ impl Scene {
                 v,
                 &resolve(&v.file),
                 &mut warnings,
+                &mut notes,
             )?);
         }
 
@@ -341,7 +392,13 @@ impl Scene {
         let mut parts = Vec::new();
         for (n, s) in spec.surfaces.iter().enumerate() {
             let what = format!("surface[{n}]");
-            let m = object_transform(source, &what, s.transform.as_ref())?;
+            let mut m = object_transform(source, &what, s.transform.as_ref())?;
+            if s.up_axis.unwrap_or_default() == file::UpAxis::Z {
+                // The loader turns glTF's Y-up into Z-up (`gltf_to_world`); a Z-up file
+                // must stay as it is, so that rotation is undone first.
+                let g = crate::surface::gltf_to_world();
+                m *= DAffine3::from_mat3(g.matrix3.as_dmat3()).inverse();
+            }
             let file = resolve(&s.file);
             inputs.push(file.clone());
             inputs.extend(crate::surface::referenced_files(&file));
@@ -555,7 +612,7 @@ impl Scene {
                     lo = Vec3::splat(-1.0);
                     hi = Vec3::splat(1.0);
                 }
-                Camera::framing(lo, hi, Vec3::new(0.25, -1.0, 0.3), fov, w, h, filter)
+                Camera::framing(lo, hi, auto::three_quarter_view(), fov, w, h, filter)
                     .map_err(cam_err)?
             }
             _ => {
@@ -576,6 +633,7 @@ impl Scene {
             output,
             inputs,
             warnings,
+            notes,
         };
         if scene.settings.method == Method::Cached {
             crate::integrator::cached::CachedTracer::check(&scene)
@@ -590,10 +648,22 @@ impl Scene {
         v: &VolumeSpec,
         file: &Path,
         warnings: &mut Vec<String>,
+        notes: &mut Vec<String>,
     ) -> Result<Medium, SceneError> {
         let what = &format!("{what} ({})", file.display());
         let vdb = VdbFile::open(file).map_err(volume::LoadError::from)?;
-        let grid_name = v.grid.clone().unwrap_or_else(|| "density".to_string());
+        let grid_name = match &v.grid {
+            Some(g) => g.clone(),
+            None => {
+                let name = density_like_grid(&vdb);
+                if name != "density" {
+                    notes.push(format!(
+                        "{what}: no grid named 'density'; using '{name}', the file's density-like grid (set [[volume]] grid to choose another)"
+                    ));
+                }
+                name
+            }
+        };
         let centre = match v.voxel_centre.unwrap_or_default() {
             VoxelCentreSpec::Openvdb => VoxelCentre::OpenVdb,
             VoxelCentreSpec::Cycles => VoxelCentre::Cycles,
@@ -647,7 +717,23 @@ impl Scene {
                 (s + a, s)
             }
             (None, None) => {
-                let k = v.density_scale.unwrap_or(DEFAULT_DENSITY_SCALE);
+                let k = match v.density_scale {
+                    Some(k) => k,
+                    None => match auto::auto_density_scale(&density) {
+                        Some(a) => {
+                            let k = a.density_scale.clamp(MIN_AUTO_DENSITY_SCALE, 1e6);
+                            notes.push(format!(
+                                "{what}: density_scale = {} /m chosen from the grid: median optical depth {} through the smoke along {} probe rays (median integral {:.4} grid units·m); set [[volume]] density_scale to override",
+                                format_scale(k),
+                                auto::TARGET_MEDIAN_OPTICAL_DEPTH,
+                                a.rays,
+                                a.median_unit_depth
+                            ));
+                            k
+                        }
+                        None => DEFAULT_DENSITY_SCALE,
+                    },
+                };
                 if !k.is_finite() || !(0.0..=1e6).contains(&k) {
                     return Err(invalid(
                         source,

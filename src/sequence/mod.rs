@@ -139,6 +139,8 @@ pub fn steps_for(f: i64, first: i64, start_step: f64, per_frame: f64, map: TimeM
 /// A planned sequence, checked before anything renders.
 pub struct Plan {
     pub spec: SceneFile,
+    /// Choices made for the user (automatic extinction scales), for the log.
+    pub notes: Vec<String>,
     pub scene_path: PathBuf,
     /// Per `[[volume]]`: its pattern, if it is a series.
     pub patterns: Vec<Option<(Pattern, BTreeMap<i64, PathBuf>)>>,
@@ -372,8 +374,11 @@ pub fn plan(args: &SequenceArgs) -> Result<Plan, String> {
             "{src}: sequence.fps must be within [0.01, 1000] (got {fps})"
         ));
     }
+    let mut spec = spec;
+    let notes = fix_density_scales(&mut spec, &patterns, &args.scene)?;
     Ok(Plan {
         spec,
+        notes,
         scene_path: args.scene.clone(),
         patterns,
         all_frames: all,
@@ -385,6 +390,46 @@ pub fn plan(args: &SequenceArgs) -> Result<Plan, String> {
         vary_seed: seq.vary_seed.unwrap_or(false),
         fps,
     })
+}
+
+/// Fixes the extinction scale of every series volume that gives neither `density_scale`
+/// nor σ_s/σ_a: the automatic scale ([`crate::scene::auto::auto_density_scale`]) is
+/// chosen once, from the series' first step on disk, and written into `spec`, so every
+/// frame (in any shard, in any run that finds the same first step) uses the same scale
+/// and the smoke does not flicker from a per-frame choice. Returns the notes to print.
+fn fix_density_scales(
+    spec: &mut SceneFile,
+    patterns: &[Option<(Pattern, BTreeMap<i64, PathBuf>)>],
+    scene_path: &Path,
+) -> Result<Vec<String>, String> {
+    let mut notes = Vec::new();
+    for (n, series) in patterns.iter().enumerate() {
+        let Some((_, found)) = series else {
+            continue;
+        };
+        let v = &spec.volumes[n];
+        if v.density_scale.is_some() || v.sigma_s.is_some() || v.sigma_a.is_some() {
+            continue;
+        }
+        let Some((step, file)) = found.iter().next() else {
+            continue;
+        };
+        let mut probe = v.clone();
+        probe.file = file.clone();
+        let one = SceneFile {
+            volumes: vec![probe],
+            ..Default::default()
+        };
+        let scene = Scene::build(one, scene_path).map_err(|e| e.to_string())?;
+        let k = scene.media[0].sigma_t_scale.x;
+        spec.volumes[n].density_scale = Some(k);
+        for note in scene.notes {
+            notes.push(format!(
+                "{note} (chosen once, from step {step}, for every frame)"
+            ));
+        }
+    }
+    Ok(notes)
 }
 
 fn display_pattern(s: &(Pattern, BTreeMap<i64, PathBuf>)) -> String {
@@ -668,6 +713,9 @@ pub fn run(args: &SequenceArgs) -> u8 {
         return fail("--video assembles the PNG frames: set render.png = true".into());
     }
     let total = plan.frames.len();
+    for n in &plan.notes {
+        eprintln!("note: {n}");
+    }
     eprintln!(
         "sequence {}: {} frame(s) of {} in this run ({}), output {}",
         plan.scene_path.display(),
