@@ -18,6 +18,7 @@ use crate::scene::{Light, Method, Scene};
 use crate::sweep::methods::CACHED_SPP;
 use crate::vdb::VdbFile;
 use crate::volume::{self, NonFinitePolicy, VoxelCentre};
+use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -444,6 +445,57 @@ impl Default for RenderBench {
     }
 }
 
+/// σ_t per unit density with which the benchmarks render a bare `.vdb` (their tables were
+/// measured with it; a bare `.vdb` rendered by `fumee render` gets a scale chosen from
+/// the grid instead).
+pub const BENCH_DENSITY_SCALE: f32 = 10.0;
+
+/// Loads a benchmark scene: a scene file as it is; a bare `.vdb` with σ_t =
+/// [`BENCH_DENSITY_SCALE`] per unit density (so every step of a sequence shares it) and
+/// the front view the tables were measured with: looking at the centre of the smoke's
+/// bounds from the direction (0.25, −1, 0.3), at 1.1 times the distance at which the
+/// bounds' sphere fills the narrower field of view.
+pub fn load_bench_scene(path: &Path) -> Result<Scene, BenchError> {
+    if !path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vdb"))
+    {
+        return Ok(Scene::load(path)?);
+    }
+    let mut spec = crate::scene::read_scene_file(path)?;
+    for v in &mut spec.volumes {
+        v.density_scale = Some(BENCH_DENSITY_SCALE);
+    }
+    let mut scene = Scene::build(spec, path)?;
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for m in &scene.media {
+        if let Some((a, b)) = m.world_bounds() {
+            lo = lo.min(a);
+            hi = hi.max(b);
+        }
+    }
+    if lo.x <= hi.x {
+        let c = &scene.camera;
+        let centre = (lo + hi) * 0.5;
+        let radius = ((hi - lo) * 0.5).length().max(1e-3);
+        let vfov = c.fov;
+        let hfov = 2.0 * ((vfov / 2.0).tan() * c.width as f32 / c.height as f32).atan();
+        let dist = 1.1 * radius / (vfov.min(hfov) / 2.0).sin();
+        let from = Vec3::new(0.25, -1.0, 0.3).normalize();
+        scene.camera = crate::scene::Camera::new(
+            centre + from * dist,
+            centre,
+            Vec3::Z,
+            c.fov.to_degrees(),
+            c.width,
+            c.height,
+            c.filter,
+        )
+        .map_err(|e| BenchError::Input(format!("{}: {e}", path.display())))?;
+    }
+    Ok(scene)
+}
+
 /// The benchmark's scene: `scene` if given, else the bundled Mantaflow frame; an error
 /// when the file is missing.
 fn scene_or_bundled_frame(scene: Option<&Path>) -> Result<PathBuf, BenchError> {
@@ -468,7 +520,7 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
             opts.reference_spp, opts.max_spp
         )));
     }
-    let mut scene = Scene::load(&path)?;
+    let mut scene = load_bench_scene(&path)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
@@ -730,7 +782,7 @@ const CACHE_SEEDS: [u64; 3] = [3, 4, 5];
 /// render's (medians over the seeds).
 pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
     let path = scene_or_bundled_frame(opts.scene.as_deref())?;
-    let mut scene = Scene::load(&path)?;
+    let mut scene = load_bench_scene(&path)?;
     scene.camera = scene
         .camera
         .with_resolution(opts.width, opts.height)

@@ -12,6 +12,7 @@ pub mod film;
 pub mod info;
 pub mod integrator;
 pub mod medium;
+pub mod preview;
 pub mod samples;
 pub mod sampling;
 pub mod scene;

@@ -32,6 +32,24 @@ enum Command {
         #[arg(long)]
         grid: Option<String>,
     },
+    /// A contact sheet of .vdb files: one thumbnail per density-like grid, in seconds.
+    Preview {
+        /// The .vdb files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// The contact sheet (.png).
+        #[arg(short, long, default_value = "sheet.png")]
+        output: PathBuf,
+        /// Thumbnail size WxH.
+        #[arg(long, default_value = "192x144", value_parser = resolution_arg)]
+        size: (u32, u32),
+        /// Samples per pixel of each thumbnail.
+        #[arg(long, default_value_t = 4)]
+        spp: u32,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Render a scene file (.toml) or a .vdb with default camera, lights and smoke.
     Render {
         /// Scene file (.toml) or a .vdb file.
@@ -352,6 +370,38 @@ fn main() -> ExitCode {
             json,
         } => render(&scene, spp, seed, threads, output, resolution, json),
         Command::Bench { which } => bench(which),
+        Command::Preview {
+            files,
+            output,
+            size,
+            spp,
+            threads,
+        } => {
+            if threads == Some(0) {
+                eprintln!("error: --threads must be at least 1");
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
+            let opts = fumee::preview::PreviewOptions {
+                files,
+                output: output.clone(),
+                thumbnail: size,
+                spp,
+                threads,
+            };
+            match fumee::preview::run(&opts) {
+                Ok(lines) => {
+                    for l in lines {
+                        eprintln!("{l}");
+                    }
+                    println!("wrote {}", output.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_BAD_INPUT)
+                }
+            }
+        }
         Command::Sweep(args) => sweep(&args),
         Command::Samples { dir } => match fumee::samples::write_samples(&dir) {
             Ok(paths) => {

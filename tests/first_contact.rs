@@ -63,7 +63,7 @@ fn centre_transmittance_and_coverage(exr: &Path) -> (f64, f64) {
 
 /// Zero-config renders of every shared VDB: each one either renders with its centre
 /// region's transmittance within [0.05, 0.9] (neither opaque nor invisible) and the smoke
-/// in the frame (at least 5 % of the pixels), or is refused with exit 2 and a message naming the
+/// filling the frame (at least 20 % of the pixels), or is refused with exit 2 and a message naming the
 /// file (no renderable density: no grids, only level sets or points, NaN voxels, empty
 /// grids, coordinates beyond float precision). The centre figure averages the
 /// transmittance AOV over 4 samples in each of ~350 pixels: its noise is far below the
@@ -116,9 +116,10 @@ fn every_shared_vdb_renders_as_smoke_or_is_refused_clearly() {
                 f.display()
             ));
         }
-        // The framing holds the smoke's bounding box; irregular plumes fill 9–36 % of
-        // the frame (measured), so this checks that the smoke is framed at all.
-        if cover < 0.05 {
+        // The framing fits the smoke's visible voxels; compact smoke then covers 33–63 %
+        // of the frame and thin plumes 23–28 % (measured at 4 spp, 64x48), so 20 %
+        // catches a camera that misses or loosely frames the smoke.
+        if cover < 0.2 {
             failures.push(format!(
                 "{}: the smoke covers only {:.0} % of the frame",
                 f.display(),

@@ -11,6 +11,11 @@ use std::time::{Duration, Instant};
 /// A temp folder with steps 20-22 of the corridor (or 39-40 from volumes/ without
 /// ../shared) in `data/` and a scene `s.toml`; returns the folder and the first step.
 fn setup(extra: &str) -> (tempfile::TempDir, i64) {
+    setup_with_volume(extra, "density_scale = 10\n")
+}
+
+/// As [`setup`], with `volume_keys` in the `[[volume]]` table instead of a fixed scale.
+fn setup_with_volume(extra: &str, volume_keys: &str) -> (tempfile::TempDir, i64) {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     std::fs::create_dir(&data).unwrap();
@@ -23,7 +28,7 @@ fn setup(extra: &str) -> (tempfile::TempDir, i64) {
         std::fs::copy(src.join(&name), data.join(&name)).unwrap();
     }
     let scene = format!(
-        "[camera]\nresolution = [32, 24]\n[render]\nspp = 4\n[[volume]]\nfile = \"data/fluid_data_####.vdb\"\n{extra}"
+        "[camera]\nresolution = [32, 24]\n[render]\nspp = 4\n[[volume]]\nfile = \"data/fluid_data_####.vdb\"\n{volume_keys}{extra}"
     );
     std::fs::write(dir.path().join("s.toml"), scene).unwrap();
     (dir, steps[0])
@@ -148,14 +153,32 @@ fn shards_together_render_every_frame_once() {
         .filter(|n| n.ends_with(".exr"))
         .collect();
     assert_eq!(exrs.len(), expected);
-    // A blended frame lies between its two steps (mean transmittance).
-    let mean_t = |f: i64| {
+    // A blended frame's optical depth is the blend of its two steps': density is blended
+    // linearly, so along each camera ray τ_m = (τ_a + τ_b)/2 (its transmittance need not
+    // lie between theirs: exp is convex). Per pixel −ln T is that up to the spread of
+    // the pixel's 4 jittered rays, so the means agree to a few percent.
+    let t_of = |f: i64| {
         let img = fumee::film::read_exr(d.join(format!("frames/frame_{f:04}.exr"))).unwrap();
-        let t = &img.aov("transmittance").unwrap().data;
-        t.iter().sum::<f32>() / t.len() as f32
+        img.aov("transmittance").unwrap().data.clone()
     };
-    let (a, m, b) = (mean_t(first), mean_t(first + 1), mean_t(first + 2));
-    assert!((m - a) * (m - b) <= 1e-4, "blend {m} between {a} and {b}");
+    let (ta, tm, tb) = (t_of(first), t_of(first + 1), t_of(first + 2));
+    // Pixels seen through some smoke but not saturated in any of the three frames.
+    let keep: Vec<usize> = (0..ta.len())
+        .filter(|&k| {
+            [ta[k], tm[k], tb[k]]
+                .iter()
+                .all(|&v| (0.01..0.99).contains(&v))
+        })
+        .collect();
+    assert!(keep.len() > 50, "{} pixels kept", keep.len());
+    let mean_tau =
+        |t: &[f32]| keep.iter().map(|&k| -(t[k] as f64).ln()).sum::<f64>() / keep.len() as f64;
+    let (a, m, b) = (mean_tau(&ta), mean_tau(&tm), mean_tau(&tb));
+    let half = (a + b) / 2.0;
+    assert!(
+        (m - half).abs() <= 0.03 * half + 0.25 * (a - b).abs(),
+        "blend τ {m} against the steps' mean {half} ({a}, {b})"
+    );
     // Dry run prints the blend weights.
     let dry = fumee_in(
         d,
@@ -402,4 +425,37 @@ fn blocks_shard_mode_gives_contiguous_frames() {
         seen.push(frames);
     }
     assert_eq!(seen, vec![vec![0, 1, 2], vec![3, 4, 5]], "{seen:?}");
+}
+
+/// A sequence whose volume gives no extinction scale chooses one, once, from its first
+/// step on disk: every frame, in every shard, is rendered with the same σ_t scale (else
+/// the smoke would flicker with a per-frame choice), recorded in each EXR.
+#[test]
+fn an_automatic_scale_is_chosen_once_for_every_frame() {
+    let (dir, first) = setup_with_volume("", "");
+    let d = dir.path();
+    let mut notes = String::new();
+    for i in 0..2 {
+        let out = fumee_in(d, &["sequence", "s.toml", "--shard", &format!("{i}/2")]);
+        let err = stderr(&out);
+        assert!(out.status.success(), "{err}");
+        notes += &err;
+    }
+    assert!(
+        notes.contains(&format!("chosen once, from step {first}, for every frame")),
+        "{notes}"
+    );
+    let scales: Vec<String> = names(&d.join("frames"))
+        .into_iter()
+        .filter(|n| n.ends_with(".exr"))
+        .map(|n| {
+            let meta = fumee::film::read_exr_metadata(d.join("frames").join(&n)).unwrap();
+            meta.into_iter()
+                .find(|(k, _)| k == "fumee.sigma_t_scale")
+                .map(|(_, v)| v.split('=').nth(1).unwrap().to_string())
+                .unwrap()
+        })
+        .collect();
+    assert!(scales.len() >= 2, "{scales:?}");
+    assert!(scales.iter().all(|s| s == &scales[0]), "{scales:?}");
 }

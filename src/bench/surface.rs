@@ -289,7 +289,7 @@ pub(super) fn corridor_room_text(
     Ok(format!(
         "light = []\n[camera]\nposition = [1.0, -2.6, 1.6]\nlook_at = [1.0, 1.5, 1.3]\nfov = 60\nresolution = [{w}, {h}]\n\
          [cache]\nmax_optical_radius = 0.25\nmax_radius_voxels = 4\nsurface_smoke = true\n{cache}\
-         [[surface]]\nfile = {:?}\n[[volume]]\nfile = {:?}\n",
+         [[surface]]\nfile = {:?}\n[[volume]]\nfile = {:?}\ndensity_scale = 10\n",
         g.to_string_lossy(),
         vdb.to_string_lossy()
     ))

@@ -103,7 +103,7 @@ fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
     }
     let load = |k: usize, f: &PathBuf| -> Result<Scene, BenchError> {
         let Some(d) = &room_dir else {
-            return Ok(Scene::load(f)?);
+            return super::load_bench_scene(f);
         };
         let text = super::surface::corridor_room_text(d, (opts.width, opts.height), f, ROOM_CACHE)?;
         let p = d.join(format!("frame_{k:04}.toml"));

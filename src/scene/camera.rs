@@ -40,6 +40,17 @@ pub enum CameraError {
     NotFinite(&'static str),
 }
 
+/// The 8 corners of the box `[lo, hi]`.
+pub fn box_corners(lo: Vec3, hi: Vec3) -> [Vec3; 8] {
+    std::array::from_fn(|k| {
+        Vec3::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        )
+    })
+}
+
 /// Fraction of the image kept free around the framed box, on its tighter side.
 pub const FRAMING_MARGIN: f32 = 0.06;
 
@@ -145,15 +156,8 @@ impl Camera {
         self.forward
     }
 
-    /// A camera that frames the world box `[lo, hi]`: looking at its centre from the
-    /// direction `from` (world, e.g. [`super::auto::three_quarter_view`]), at the
-    /// smallest distance `D` at which the projection of all 8 corners fills the image up
-    /// to a margin of [`FRAMING_MARGIN`] on the tighter side. With the camera basis
-    /// (right `r`, up `u`, forward `f`) and a corner at `c − centre = x r + y u + z f`,
-    /// the corner is inside when `|x| ≤ t_x (D + z)` and `|y| ≤ t_y (D + z)`, where
-    /// `t = tan(fov/2) · (1 − margin)` per axis, so
-    /// `D = max over corners of max(|x|/t_x − z, |y|/t_y − z)`, and at least a little
-    /// more than the box's nearest corner so the camera stays outside the box.
+    /// A camera that frames the world box `[lo, hi]`: [`Camera::framing_points`] of its
+    /// 8 corners.
     pub fn framing(
         lo: Vec3,
         hi: Vec3,
@@ -163,24 +167,48 @@ impl Camera {
         height: u32,
         filter: PixelFilter,
     ) -> Result<Self, CameraError> {
-        let centre = (lo + hi) * 0.5;
-        let half = ((hi - lo) * 0.5).max(Vec3::splat(1e-3));
-        let radius = half.length();
+        Self::framing_points(&box_corners(lo, hi), from, fov_deg, width, height, filter)
+    }
+
+    /// A camera that frames the world points `points` from the direction `from` (world,
+    /// e.g. [`super::auto::three_quarter_view`]). With the camera basis (right `r`, up `u`,
+    /// forward `f = −from`), the look-at point is the box's centre shifted so that the
+    /// points' extents across `r` and `u` are centred, and the distance `D` is the
+    /// smallest at which every point fits the image up to a margin of [`FRAMING_MARGIN`]:
+    /// a point at `p − centre = x r + y u + z f` is inside when `|x| ≤ t_x (D + z)` and
+    /// `|y| ≤ t_y (D + z)`, with `t = tan(fov/2) · (1 − margin)` per axis, so
+    /// `D = max over points of max(|x|/t_x − z, |y|/t_y − z)`, and a little more than the
+    /// nearest point so the camera stays outside them. Fails on an empty slice.
+    pub fn framing_points(
+        points: &[Vec3],
+        from: Vec3,
+        fov_deg: f32,
+        width: u32,
+        height: u32,
+        filter: PixelFilter,
+    ) -> Result<Self, CameraError> {
         let back = from.normalize();
         let forward = -back;
         let right = forward.cross(Vec3::Z).try_normalize().unwrap_or(Vec3::X);
         let up = right.cross(forward);
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for &p in points {
+            let q = Vec3::new(p.dot(right), p.dot(up), p.dot(forward));
+            lo = lo.min(q);
+            hi = hi.max(q);
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            return Err(CameraError::Degenerate);
+        }
+        let mid = (lo + hi) * 0.5;
+        let centre = right * mid.x + up * mid.y + forward * mid.z;
+        let radius = ((hi - lo) * 0.5).length().max(1e-3);
         let vfov = fov_deg.to_radians();
         let t_y = (vfov / 2.0).tan() * (1.0 - FRAMING_MARGIN);
         let t_x = (vfov / 2.0).tan() * width as f32 / height as f32 * (1.0 - FRAMING_MARGIN);
         let mut dist = 0.0f32;
-        for k in 0..8 {
-            let sign = Vec3::new(
-                if k & 1 == 0 { -1.0 } else { 1.0 },
-                if k & 2 == 0 { -1.0 } else { 1.0 },
-                if k & 4 == 0 { -1.0 } else { 1.0 },
-            );
-            let c = half * sign;
+        for &p in points {
+            let c = p - centre;
             let (x, y, z) = (c.dot(right), c.dot(up), c.dot(forward));
             dist = dist
                 .max(x.abs() / t_x - z)

@@ -594,25 +594,17 @@ impl Scene {
             )
             .map_err(cam_err)?,
             (None, None) => {
-                let mut lo = Vec3::splat(f32::INFINITY);
-                let mut hi = Vec3::splat(f32::NEG_INFINITY);
-                for m in &media {
-                    if let Some((a, b)) = m.world_bounds() {
-                        lo = lo.min(a);
-                        hi = hi.max(b);
-                    }
+                let mut points: Vec<Vec3> = media
+                    .iter()
+                    .flat_map(|m| auto::visible_points(&m.density))
+                    .collect();
+                if points.is_empty() {
+                    let (lo, hi) = surfaces
+                        .bounds()
+                        .unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
+                    points = camera::box_corners(lo, hi).to_vec();
                 }
-                if lo.x > hi.x
-                    && let Some((a, b)) = surfaces.bounds()
-                {
-                    lo = a;
-                    hi = b;
-                }
-                if lo.x > hi.x {
-                    lo = Vec3::splat(-1.0);
-                    hi = Vec3::splat(1.0);
-                }
-                Camera::framing(lo, hi, auto::three_quarter_view(), fov, w, h, filter)
+                Camera::framing_points(&points, auto::three_quarter_view(), fov, w, h, filter)
                     .map_err(cam_err)?
             }
             _ => {

@@ -375,7 +375,10 @@ pub fn plan(args: &SequenceArgs) -> Result<Plan, String> {
         ));
     }
     let mut spec = spec;
-    let notes = fix_density_scales(&mut spec, &patterns, &args.scene)?;
+    let mut notes = fix_density_scales(&mut spec, &patterns, &args.scene)?;
+    if camera.is_none() {
+        notes.extend(fix_default_camera(&mut spec, &patterns, &args.scene)?);
+    }
     Ok(Plan {
         spec,
         notes,
@@ -430,6 +433,42 @@ fn fix_density_scales(
         }
     }
     Ok(notes)
+}
+
+/// Fixes the default camera of a sequence with no camera position and no camera path:
+/// the framing of the first step on disk of every series ([`Camera::framing_points`]),
+/// written into `spec`, so the view does not jump as the smoke grows. Returns the note.
+fn fix_default_camera(
+    spec: &mut SceneFile,
+    patterns: &[Option<(Pattern, BTreeMap<i64, PathBuf>)>],
+    scene_path: &Path,
+) -> Result<Vec<String>, String> {
+    let given = spec
+        .camera
+        .as_ref()
+        .is_some_and(|c| c.position.is_some() || c.look_at.is_some());
+    if given {
+        return Ok(Vec::new());
+    }
+    let mut probe = spec.clone();
+    probe.sequence = None;
+    for (v, series) in probe.volumes.iter_mut().zip(patterns) {
+        if let Some((_, found)) = series
+            && let Some(file) = found.values().next()
+        {
+            v.file = file.clone();
+        }
+    }
+    let scene = Scene::build(probe, scene_path).map_err(|e| e.to_string())?;
+    let c = &scene.camera;
+    let cam = spec.camera.get_or_insert_with(Default::default);
+    cam.position = Some(c.position.to_array());
+    cam.look_at = Some(c.look_at.to_array());
+    Ok(vec![format!(
+        "camera framed once, on the first step of the sequence, for every frame: position {:?} look_at {:?} (set [camera] position and look_at to choose)",
+        c.position.to_array(),
+        c.look_at.to_array()
+    )])
 }
 
 fn display_pattern(s: &(Pattern, BTreeMap<i64, PathBuf>)) -> String {

@@ -23,7 +23,7 @@ const FONT_CANDIDATES: [&str; 3] = [
 ];
 
 /// Registers the chart font once; `Err(why)` when there is none.
-fn font() -> Result<(), String> {
+pub(crate) fn font() -> Result<(), String> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let choice = std::env::var("FUMEE_CHART_FONT").ok();
