@@ -1,5 +1,9 @@
 //! Builds the C++ shim in `wrapper/` against the system OpenVDB, generates its
 //! Rust bindings with bindgen and links `openvdb` and `tbb`.
+//!
+//! `FUMEE_SANITIZE=address,undefined` (any `-fsanitize=` list) compiles the shim
+//! with those sanitizers; see `scripts/shim_sanitize.sh` for the standalone
+//! driver that runs the shim under AddressSanitizer and UBSan on damaged files.
 
 use std::path::{Path, PathBuf};
 
@@ -24,6 +28,9 @@ fn find_header(roots: &[&str], rel: &str) -> Option<PathBuf> {
 fn main() {
     println!("cargo:rerun-if-changed=wrapper/fumee_vdb.h");
     println!("cargo:rerun-if-changed=wrapper/fumee_vdb.cpp");
+    println!("cargo:rerun-if-changed=wrapper/fumee_vdb_check.h");
+    println!("cargo:rerun-if-changed=wrapper/fumee_vdb_check.cpp");
+    println!("cargo:rerun-if-env-changed=FUMEE_SANITIZE");
     println!("cargo:rerun-if-env-changed=OPENVDB_INCLUDE_DIR");
 
     let extra = std::env::var("OPENVDB_INCLUDE_DIR").unwrap_or_default();
@@ -43,10 +50,25 @@ fn main() {
         .cpp(true)
         .std("c++17")
         .file("wrapper/fumee_vdb.cpp")
+        .file("wrapper/fumee_vdb_check.cpp")
         .include("wrapper")
         .flag_if_supported("-Wno-deprecated-declarations")
         .flag_if_supported("-Wno-unused-parameter")
         .opt_level(2);
+    let sanitize = std::env::var("FUMEE_SANITIZE").unwrap_or_default();
+    if !sanitize.is_empty() {
+        build
+            .flag(format!("-fsanitize={sanitize}"))
+            .flag("-fno-omit-frame-pointer")
+            .flag("-fno-sanitize-recover=all");
+        for lib in sanitize.split(',') {
+            match lib.trim() {
+                "address" => println!("cargo:rustc-link-lib=dylib=asan"),
+                "undefined" => println!("cargo:rustc-link-lib=dylib=ubsan"),
+                _ => {}
+            }
+        }
+    }
     if !extra.is_empty() {
         build.include(&extra);
     }
@@ -57,6 +79,9 @@ fn main() {
     println!("cargo:rustc-link-lib=dylib=tbb");
     // OpenVDB's half-float conversions live in Imath (inline in the headers).
     println!("cargo:rustc-link-lib=dylib=Imath");
+    // The shim's own check decompresses value blocks as OpenVDB would.
+    println!("cargo:rustc-link-lib=dylib=blosc");
+    println!("cargo:rustc-link-lib=dylib=z");
     println!("cargo:rustc-link-lib=dylib=stdc++");
 
     let bindings = match std::panic::catch_unwind(|| {

@@ -4,6 +4,7 @@
 // library's and unknown ones) and turns it into a status code and a message.
 
 #include "fumee_vdb.h"
+#include "fumee_vdb_check.h"
 
 #include <openvdb/openvdb.h>
 #include <openvdb/io/File.h>
@@ -189,19 +190,13 @@ FvStatus fv_file_open(const char *path, FvFile **out, FvError *err) {
     *out = nullptr;
     return guarded(err, [&]() -> FvStatus {
         ensure_initialized();
-        {
-            std::ifstream probe(path, std::ios::binary);
-            if (!probe) {
-                set_message(err, "cannot open the file (missing or unreadable)");
-                return FV_ERR_IO;
-            }
-            // OpenVDB files start with the 64-bit magic number 0x56444220 ("VDB ").
-            char magic[8] = {0};
-            probe.read(magic, 8);
-            if (probe.gcount() < 8 || std::memcmp(magic, " BDV", 4) != 0) {
-                set_message(err, "not an OpenVDB file (bad magic number)");
-                return FV_ERR_IO;
-            }
+        // OpenVDB's reader trusts every length and count in the file; check the whole
+        // layout first so that only consistent files reach it.
+        fumee_check::Summary summary;
+        const std::string problem = fumee_check::check_vdb_path(path, summary);
+        if (!problem.empty()) {
+            set_message(err, problem);
+            return FV_ERR_IO;
         }
         auto f = std::make_unique<FvFile>();
         f->path = path;
@@ -215,6 +210,12 @@ FvStatus fv_file_open(const char *path, FvFile **out, FvError *err) {
             const std::string unique = it.gridName();
             f->unique_names.push_back(unique);
             f->meta.push_back(f->file->readGridMetadata(unique));
+        }
+        if (f->format_version != summary.format_version ||
+            f->library_major != summary.library_major || f->library_minor != summary.library_minor ||
+            f->meta.size() != summary.grid_count) {
+            set_message(err, "the file changed while it was being read");
+            return FV_ERR_IO;
         }
         *out = f.release();
         return FV_OK;

@@ -249,6 +249,11 @@ fn new_error() -> ffi::FvError {
 
 impl VdbFile {
     /// Opens a VDB file and reads every grid's descriptor and metadata (not its voxels).
+    ///
+    /// Refuses anything but a non-empty regular file, and any file whose layout is
+    /// not consistent from its header to its last byte (the shim checks every
+    /// length, count, offset and compressed block against the file's size before
+    /// OpenVDB reads it).
     pub fn open(path: impl AsRef<Path>) -> Result<Self, VdbError> {
         let path = path.as_ref().to_path_buf();
         let p = path_string(&path);
@@ -256,11 +261,22 @@ impl VdbFile {
             path: p.clone(),
             message,
         };
-        if !path.exists() {
-            return Err(io("no such file".into()));
-        }
-        if path.is_dir() {
+        // Only a regular file can be read to its end: opening a FIFO would block.
+        let meta = std::fs::metadata(&path).map_err(|e| {
+            io(if e.kind() == std::io::ErrorKind::NotFound {
+                "no such file".into()
+            } else {
+                format!("cannot open: {e}")
+            })
+        })?;
+        if meta.is_dir() {
             return Err(io("is a directory, not a .vdb file".into()));
+        }
+        if !meta.is_file() {
+            return Err(io("not a regular file (a FIFO, socket or device)".into()));
+        }
+        if meta.len() == 0 {
+            return Err(io("empty file (0 bytes)".into()));
         }
         let c_path = CString::new(path.as_os_str().as_encoded_bytes())
             .map_err(|_| io("path contains a NUL byte".into()))?;
