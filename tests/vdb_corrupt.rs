@@ -668,3 +668,56 @@ fn fifo_directory_and_empty_file_are_refused_without_blocking() {
         assert!(run.stderr.contains(needle), "{}", run.stderr);
     }
 }
+
+/// The shim itself, built with AddressSanitizer and UBSan by
+/// `scripts/shim_sanitize.sh` (a standalone C++ driver over the shim's C API,
+/// cached in `target/shim-sanitize/`), reads a corpus of damaged files and the
+/// intact ones: every file is read or refused with a message, and any memory
+/// error or undefined behaviour in the shim aborts the driver and fails here.
+/// (OpenVDB itself is the uninstrumented system library.)
+#[test]
+fn shim_under_sanitizers_reads_the_corpus() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    let mut sources = vec![
+        (common::volumes().join("corridor.vdb"), true),
+        (common::volumes().join("fluid_data_0040.vdb"), false),
+    ];
+    if let Some(shared) = common::shared() {
+        let p = shared.join("vdb_public");
+        sources.push((p.join("openusd/smoke_000001.vdb"), false));
+        sources.push((p.join("gaffer/points.vdb"), false));
+        sources.push((shared.join("data/analytic/box_tiles.vdb"), false));
+    }
+    for (i, (path, dense)) in sources.iter().enumerate() {
+        let bytes = std::fs::read(path).unwrap();
+        files.push(path.clone());
+        for (k, case) in corpus(&bytes, *dense, 0xa5a + i as u64).iter().enumerate() {
+            let p = dir.path().join(format!("{i}-{k}.vdb"));
+            std::fs::write(&p, &case.bytes).unwrap();
+            files.push(p);
+        }
+    }
+    let driver = common::repo().join("target/shim-sanitize/fv_corpus_driver");
+    let out = Command::new(common::repo().join("scripts/shim_sanitize.sh"))
+        .arg(&driver)
+        .args(&files)
+        .output()
+        .expect("scripts/shim_sanitize.sh runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "the sanitized shim failed (exit {:?}):\n{}\n{}",
+        out.status.code(),
+        stderr.chars().take(6000).collect::<String>(),
+        stdout.lines().rev().take(5).collect::<Vec<_>>().join("\n")
+    );
+    let ok = stdout.lines().filter(|l| l.contains(": ok ")).count();
+    let refused = stdout.lines().filter(|l| l.contains(": refused ")).count();
+    assert_eq!(ok + refused, files.len(), "{stdout}");
+    assert!(
+        ok >= sources.len() && refused > files.len() / 2,
+        "{ok} read, {refused} refused"
+    );
+}

@@ -31,6 +31,12 @@ void set_message(FvError *err, const std::string &message) {
     std::snprintf(err->message, FV_MESSAGE_LEN, "%s", message.c_str());
 }
 
+// Copies a vector's elements to dst (memcpy must not see the null data() of an empty vector).
+template <typename T>
+void copy_out(T *dst, const std::vector<T> &src) {
+    if (!src.empty()) std::memcpy(dst, src.data(), src.size() * sizeof(T));
+}
+
 void copy_string(char *dst, size_t len, const std::string &src) {
     std::snprintf(dst, len, "%s", src.c_str());
 }
@@ -348,9 +354,9 @@ FvStatus fv_scalar_grid_copy_leaves(const FvScalarGrid *grid, int32_t *origins, 
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
-    std::memcpy(origins, d.leaf_origins.data(), d.leaf_origins.size() * sizeof(int32_t));
-    std::memcpy(values, d.leaf_values.data(), d.leaf_values.size() * sizeof(float));
-    std::memcpy(masks, d.leaf_masks.data(), d.leaf_masks.size() * sizeof(uint64_t));
+    copy_out(origins, d.leaf_origins);
+    copy_out(values, d.leaf_values);
+    copy_out(masks, d.leaf_masks);
     return FV_OK;
 }
 
@@ -362,9 +368,9 @@ FvStatus fv_scalar_grid_copy_tiles(const FvScalarGrid *grid, int32_t *origins, i
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
-    std::memcpy(origins, d.tile_origins.data(), d.tile_origins.size() * sizeof(int32_t));
-    std::memcpy(sizes, d.tile_sizes.data(), d.tile_sizes.size() * sizeof(int32_t));
-    std::memcpy(values, d.tile_values.data(), d.tile_values.size() * sizeof(float));
+    copy_out(origins, d.tile_origins);
+    copy_out(sizes, d.tile_sizes);
+    copy_out(values, d.tile_values);
     return FV_OK;
 }
 
@@ -405,10 +411,10 @@ FvStatus fv_vec3_grid_copy_leaves(const FvVec3Grid *grid, int32_t *origins, floa
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
-    std::memcpy(origins, d.leaf_origins.data(), d.leaf_origins.size() * sizeof(int32_t));
+    copy_out(origins, d.leaf_origins);
     for (size_t n = 0; n < d.leaf_values.size(); ++n)
         for (int c = 0; c < 3; ++c) values[3 * n + c] = d.leaf_values[n][c];
-    std::memcpy(masks, d.leaf_masks.data(), d.leaf_masks.size() * sizeof(uint64_t));
+    copy_out(masks, d.leaf_masks);
     return FV_OK;
 }
 
@@ -420,8 +426,8 @@ FvStatus fv_vec3_grid_copy_tiles(const FvVec3Grid *grid, int32_t *origins, int32
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
-    std::memcpy(origins, d.tile_origins.data(), d.tile_origins.size() * sizeof(int32_t));
-    std::memcpy(sizes, d.tile_sizes.data(), d.tile_sizes.size() * sizeof(int32_t));
+    copy_out(origins, d.tile_origins);
+    copy_out(sizes, d.tile_sizes);
     for (size_t n = 0; n < d.tile_values.size(); ++n)
         for (int c = 0; c < 3; ++c) values[3 * n + c] = d.tile_values[n][c];
     return FV_OK;
