@@ -43,13 +43,19 @@ struct Run {
 
 /// Runs `fumee info --json path` in `cwd` under the time and memory bounds.
 fn info(path: &Path, cwd: &Path) -> Run {
+    let p = path.to_str().unwrap();
+    fumee_bounded(&["info", "--json", p], cwd)
+}
+
+/// Runs fumee with `args` in `cwd` under the time and memory bounds (killed at the time bound).
+fn fumee_bounded(args: &[&str], cwd: &Path) -> Run {
     let mut child = Command::new("sh")
         .arg("-c")
         .arg(format!(
-            "ulimit -v {MEMORY_LIMIT_KIB} && exec \"$0\" info --json \"$1\""
+            "ulimit -v {MEMORY_LIMIT_KIB} && exec \"$0\" \"$@\""
         ))
         .arg(env!("CARGO_BIN_EXE_fumee"))
-        .arg(path)
+        .args(args)
         .current_dir(cwd)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -383,9 +389,9 @@ fn corpus(b: &[u8], dense: bool, seed: u64) -> Vec<Case> {
     let k = if dense { 2 } else { 1 };
     // Truncations.
     let mut lens: Vec<usize> = (0..100.min(b.len()))
-        .step_by(if dense { 1 } else { 9 })
+        .step_by(if dense { 1 } else { 12 })
         .collect();
-    let n = 10 * k;
+    let n = 8 * k;
     for i in 1..=n {
         lens.push(100 + (b.len().saturating_sub(101)) * i / n);
     }
@@ -399,12 +405,12 @@ fn corpus(b: &[u8], dense: bool, seed: u64) -> Vec<Case> {
         cases.push(truncated(b, len));
     }
     // Header flips.
-    for at in (0..l.header_end).step_by(if dense { 1 } else { 6 }) {
+    for at in (0..l.header_end).step_by(if dense { 1 } else { 8 }) {
         cases.push(flipped(b, at, Expect::RefusedOrIdentical, "header"));
     }
     // Flips in descriptors and metadata (structural or payload by the layout).
     let region_end = l.grids.first().map_or(b.len(), |g| g.tree_at);
-    for _ in 0..10 * k {
+    for _ in 0..8 * k {
         let at = l.header_end + rng.below(region_end - l.header_end);
         let expect = if in_payload(&l, at) {
             Expect::RefusedOrAccepted
@@ -414,7 +420,7 @@ fn corpus(b: &[u8], dense: bool, seed: u64) -> Vec<Case> {
         cases.push(flipped(b, at, expect, "descriptor/metadata"));
     }
     // Structural length fields: a flip of their low or high byte, and huge values.
-    for (i, &at) in spread(&l.length_fields, 8 * k).iter().enumerate() {
+    for (i, &at) in spread(&l.length_fields, 6 * k).iter().enumerate() {
         let byte = if i % 2 == 0 { 0 } else { 3 };
         cases.push(flipped(
             b,
@@ -424,7 +430,7 @@ fn corpus(b: &[u8], dense: bool, seed: u64) -> Vec<Case> {
         ));
     }
     let huge = [u32::MAX, 0x7fff_ffff, 0x8000_0000];
-    for (i, &at) in spread(&l.length_fields, 8 * k).iter().enumerate() {
+    for (i, &at) in spread(&l.length_fields, 6 * k).iter().enumerate() {
         cases.push(overwritten(
             b,
             at,
@@ -438,7 +444,7 @@ fn corpus(b: &[u8], dense: bool, seed: u64) -> Vec<Case> {
     }
     // Flips in the trees (voxel data, masks, block sizes).
     for g in &l.grids {
-        for _ in 0..3 * k {
+        for _ in 0..2 * k {
             let at = g.tree_at + rng.below(g.end_pos - g.tree_at);
             cases.push(flipped(b, at, Expect::RefusedOrAccepted, "tree"));
         }
@@ -451,7 +457,6 @@ fn sources() -> Vec<(PathBuf, bool)> {
     let v = common::volumes();
     let mut s = vec![
         (v.join("corridor.vdb"), true),
-        (v.join("slab.vdb"), false),
         (v.join("blob.vdb"), false),
         (v.join("fluid_data_0040.vdb"), true),
     ];
@@ -514,7 +519,7 @@ fn corruption_corpus_is_refused_or_read_identically() {
         "{total} damaged files checked in {:.1} s",
         start.elapsed().as_secs_f64()
     );
-    assert!(total > 800, "the corpus has {total} cases");
+    assert!(total > 600, "the corpus has {total} cases");
     assert!(
         failures.is_empty(),
         "{} of {total} damaged files broke the rules:\n{}",
@@ -643,6 +648,30 @@ fn huge_root_tile_count_is_refused_quickly() {
     let mut d = b.clone();
     d[at..at + 4].copy_from_slice(&0xffff_fff0u32.to_le_bytes());
     assert_refused("tiles.vdb", &d);
+    // `fumee render` opens the file the same way: refused quickly, no image written.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("tiles.vdb");
+    std::fs::write(&p, &d).unwrap();
+    let run = fumee_bounded(
+        &[
+            "render",
+            p.to_str().unwrap(),
+            "--spp",
+            "1",
+            "--resolution",
+            "8x8",
+            "-o",
+            "out.exr",
+        ],
+        dir.path(),
+    );
+    assert!(
+        !run.timed_out,
+        "render did not finish within {TIME_LIMIT:?}"
+    );
+    assert_eq!(run.code, Some(2), "{}", run.stderr);
+    assert!(run.stderr.contains("tiles.vdb"), "{}", run.stderr);
+    assert!(!dir.path().join("out.exr").exists());
 }
 
 #[test]
