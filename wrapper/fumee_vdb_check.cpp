@@ -220,7 +220,7 @@ struct ValueLayout {
 
 // Checks one MetaMap; with `leaf_count_out`, records the delayed-load leaf count.
 void check_meta_map(Input &in, const std::string &where, std::string *grid_name,
-                    int64_t *delayed_count) {
+                    int64_t *delayed_count, int64_t *voxel_count) {
     const uint32_t count = in.get<uint32_t>(where + " metadata count");
     // Each entry holds at least two string lengths and a value size.
     if (static_cast<uint64_t>(count) * 12 > in.left())
@@ -240,6 +240,8 @@ void check_meta_map(Input &in, const std::string &where, std::string *grid_name,
             if (type == "bool") {
                 const uint8_t b = in.get<uint8_t>(what);
                 if (b > 1) throw Bad("corrupt: " + what + " holds bool byte " + num(b));
+            } else if (type == "int64" && key == "file_voxel_count" && voxel_count) {
+                *voxel_count = in.get<int64_t>(what);
             } else {
                 in.skip(size, what);
             }
@@ -329,6 +331,7 @@ struct TreeWalk {
     ValueLayout v;
     std::string where;
     std::vector<std::vector<uint8_t>> leaf_masks;
+    unsigned __int128 active = 0;  // active voxels: leaf voxels and active tiles
 
     // Internal node of 2^(3*log2dim) entries whose children span child_total bits.
     void internal(int log2dim, int child_total, int level) {
@@ -340,6 +343,8 @@ struct TreeWalk {
             if (child_mask[i] & value_mask[i])
                 throw Bad("corrupt: " + what + " marks entries both child and active value");
         check_values(in, compression, v, value_mask, n, what);
+        // An active tile covers a whole child: 8^3 voxels below level 1, 128^3 below level 2.
+        active += static_cast<unsigned __int128>(popcount_bytes(value_mask)) << (3 * child_total);
         const uint64_t children = static_cast<uint64_t>(popcount_bytes(child_mask));
         // Each child holds at least its masks.
         const uint64_t min_child = level == 1 ? 64 : 2 * 512 + 1;
@@ -350,6 +355,7 @@ struct TreeWalk {
             if (!bit(child_mask, i)) continue;
             if (level == 1) {
                 leaf_masks.push_back(in.bytes(64, where + " leaf mask"));
+                active += static_cast<unsigned>(popcount_bytes(leaf_masks.back()));
             } else {
                 internal(4, 3, 1);
             }
@@ -387,9 +393,9 @@ struct TreeWalk {
             in.read(c, 12, where + " root tile origin");
             key_of(c, "tile");
             in.skip(v.full, where + " root tile value");
-            const uint8_t active = in.get<uint8_t>(where + " root tile state");
-            if (active > 1)
-                throw Bad("corrupt: " + where + " root tile state byte " + num(active));
+            const uint8_t on = in.get<uint8_t>(where + " root tile state");
+            if (on > 1) throw Bad("corrupt: " + where + " root tile state byte " + num(on));
+            if (on) active += static_cast<unsigned __int128>(1) << 36;  // 4096^3 voxels
         }
         bool first = true;
         std::tuple<int32_t, int32_t, int32_t> last{};
@@ -466,7 +472,7 @@ void check_file(Input &in, Summary &summary) {
         const bool ok = dash ? uuid[i] == '-' : std::isxdigit(static_cast<unsigned char>(uuid[i]));
         if (!ok) throw Bad("corrupt: file UUID has an invalid character at offset " + num(21 + i));
     }
-    check_meta_map(in, "file", nullptr, nullptr);
+    check_meta_map(in, "file", nullptr, nullptr, nullptr);
     const int32_t count = in.get<int32_t>("grid count");
     // A descriptor holds at least three string lengths and three offsets.
     if (count < 0 || static_cast<uint64_t>(count) * 36 > in.left())
@@ -503,8 +509,8 @@ void check_file(Input &in, Summary &summary) {
         if (compression & ~(kZip | kActiveMask | kBlosc))
             throw Bad("corrupt: " + where + " compression flags " + num(compression));
         std::string meta_name;
-        int64_t delayed = -1;
-        check_meta_map(in, where, &meta_name, &delayed);
+        int64_t delayed = -1, voxels = -1;
+        check_meta_map(in, where, &meta_name, &delayed, &voxels);
         if (!meta_name.empty() && meta_name != visible(unique))
             throw Bad("corrupt: " + where + " is named '" + meta_name + "' in its metadata");
         check_map(in, where, true);
@@ -525,6 +531,11 @@ void check_file(Input &in, Summary &summary) {
                 throw Bad("corrupt: " + where + " delayed-load metadata counts " +
                           std::to_string(delayed) + " leaves, the tree has " +
                           num(walk.leaf_masks.size()));
+            if (voxels >= 0 && static_cast<unsigned __int128>(voxels) != walk.active)
+                throw Bad("corrupt: " + where + " metadata counts " + std::to_string(voxels) +
+                          " active voxels, its tree has " +
+                          (walk.active > UINT64_MAX ? std::string("more than 2^64")
+                                                    : num(static_cast<uint64_t>(walk.active))));
         }
         in.seek(static_cast<uint64_t>(end_pos));
     }
