@@ -4,6 +4,7 @@
 // library's and unknown ones) and turns it into a status code and a message.
 
 #include "fumee_vdb.h"
+#include "fumee_vdb_check.h"
 
 #include <openvdb/openvdb.h>
 #include <openvdb/io/File.h>
@@ -28,6 +29,12 @@ void ensure_initialized() {
 void set_message(FvError *err, const std::string &message) {
     if (!err) return;
     std::snprintf(err->message, FV_MESSAGE_LEN, "%s", message.c_str());
+}
+
+// Copies a vector's elements to dst (memcpy must not see the null data() of an empty vector).
+template <typename T>
+void copy_out(T *dst, const std::vector<T> &src) {
+    if (!src.empty()) std::memcpy(dst, src.data(), src.size() * sizeof(T));
 }
 
 void copy_string(char *dst, size_t len, const std::string &src) {
@@ -189,19 +196,13 @@ FvStatus fv_file_open(const char *path, FvFile **out, FvError *err) {
     *out = nullptr;
     return guarded(err, [&]() -> FvStatus {
         ensure_initialized();
-        {
-            std::ifstream probe(path, std::ios::binary);
-            if (!probe) {
-                set_message(err, "cannot open the file (missing or unreadable)");
-                return FV_ERR_IO;
-            }
-            // OpenVDB files start with the 64-bit magic number 0x56444220 ("VDB ").
-            char magic[8] = {0};
-            probe.read(magic, 8);
-            if (probe.gcount() < 8 || std::memcmp(magic, " BDV", 4) != 0) {
-                set_message(err, "not an OpenVDB file (bad magic number)");
-                return FV_ERR_IO;
-            }
+        // OpenVDB's reader trusts every length and count in the file; check the whole
+        // layout first so that only consistent files reach it.
+        fumee_check::Summary summary;
+        const std::string problem = fumee_check::check_vdb_path(path, summary);
+        if (!problem.empty()) {
+            set_message(err, problem);
+            return FV_ERR_IO;
         }
         auto f = std::make_unique<FvFile>();
         f->path = path;
@@ -215,6 +216,12 @@ FvStatus fv_file_open(const char *path, FvFile **out, FvError *err) {
             const std::string unique = it.gridName();
             f->unique_names.push_back(unique);
             f->meta.push_back(f->file->readGridMetadata(unique));
+        }
+        if (f->format_version != summary.format_version ||
+            f->library_major != summary.library_major || f->library_minor != summary.library_minor ||
+            f->meta.size() != summary.grid_count) {
+            set_message(err, "the file changed while it was being read");
+            return FV_ERR_IO;
         }
         *out = f.release();
         return FV_OK;
@@ -347,9 +354,9 @@ FvStatus fv_scalar_grid_copy_leaves(const FvScalarGrid *grid, int32_t *origins, 
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
-    std::memcpy(origins, d.leaf_origins.data(), d.leaf_origins.size() * sizeof(int32_t));
-    std::memcpy(values, d.leaf_values.data(), d.leaf_values.size() * sizeof(float));
-    std::memcpy(masks, d.leaf_masks.data(), d.leaf_masks.size() * sizeof(uint64_t));
+    copy_out(origins, d.leaf_origins);
+    copy_out(values, d.leaf_values);
+    copy_out(masks, d.leaf_masks);
     return FV_OK;
 }
 
@@ -361,9 +368,9 @@ FvStatus fv_scalar_grid_copy_tiles(const FvScalarGrid *grid, int32_t *origins, i
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
-    std::memcpy(origins, d.tile_origins.data(), d.tile_origins.size() * sizeof(int32_t));
-    std::memcpy(sizes, d.tile_sizes.data(), d.tile_sizes.size() * sizeof(int32_t));
-    std::memcpy(values, d.tile_values.data(), d.tile_values.size() * sizeof(float));
+    copy_out(origins, d.tile_origins);
+    copy_out(sizes, d.tile_sizes);
+    copy_out(values, d.tile_values);
     return FV_OK;
 }
 
@@ -404,10 +411,10 @@ FvStatus fv_vec3_grid_copy_leaves(const FvVec3Grid *grid, int32_t *origins, floa
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
-    std::memcpy(origins, d.leaf_origins.data(), d.leaf_origins.size() * sizeof(int32_t));
+    copy_out(origins, d.leaf_origins);
     for (size_t n = 0; n < d.leaf_values.size(); ++n)
         for (int c = 0; c < 3; ++c) values[3 * n + c] = d.leaf_values[n][c];
-    std::memcpy(masks, d.leaf_masks.data(), d.leaf_masks.size() * sizeof(uint64_t));
+    copy_out(masks, d.leaf_masks);
     return FV_OK;
 }
 
@@ -419,8 +426,8 @@ FvStatus fv_vec3_grid_copy_tiles(const FvVec3Grid *grid, int32_t *origins, int32
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
-    std::memcpy(origins, d.tile_origins.data(), d.tile_origins.size() * sizeof(int32_t));
-    std::memcpy(sizes, d.tile_sizes.data(), d.tile_sizes.size() * sizeof(int32_t));
+    copy_out(origins, d.tile_origins);
+    copy_out(sizes, d.tile_sizes);
     for (size_t n = 0; n < d.tile_values.size(); ++n)
         for (int c = 0; c < 3; ++c) values[3 * n + c] = d.tile_values[n][c];
     return FV_OK;
