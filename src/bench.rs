@@ -189,7 +189,7 @@ pub fn load(files: &[PathBuf], repeat: usize) -> Result<(), BenchError> {
             .map_err(|e| BenchError::Input(format!("{}: {e}", f.display())))?
             .len() as u64;
     }
-    println!(
+    crate::outln!(
         "bench load: {} files, {:.2} MiB on disk, {repeat} timed passes (minimum reported)",
         files.len(),
         mib(bytes as f64)
@@ -284,9 +284,9 @@ pub fn load(files: &[PathBuf], repeat: usize) -> Result<(), BenchError> {
         eprintln!("warning: vdb_print not found (Debian: libopenvdb-tools); no OpenVDB figure");
     }
 
-    println!();
-    println!("load time (every grid of every file, {n_grids} grids)");
-    println!(
+    crate::outln!();
+    crate::outln!("load time (every grid of every file, {n_grids} grids)");
+    crate::outln!(
         "  fumee (VdbFile::open + load_scalar/load_vec3)   {:8.3} s   {:7.2} ms/file",
         fumee_best,
         1e3 * fumee_best / files.len() as f64
@@ -294,26 +294,26 @@ pub fn load(files: &[PathBuf], repeat: usize) -> Result<(), BenchError> {
     if let Some((ov, startup)) = openvdb {
         let n = files.len() as f64;
         let ov_read = (ov - n * startup).max(1e-9);
-        println!(
+        crate::outln!(
             "  OpenVDB (vdb_print -l, one process per file)     {:8.3} s   {:7.2} ms/file",
             ov,
             1e3 * ov / n
         );
-        println!(
+        crate::outln!(
             "  OpenVDB minus process start-up ({:.2} ms × {})   {:8.3} s",
             1e3 * startup,
             files.len(),
             ov_read
         );
-        println!(
+        crate::outln!(
             "  ratio fumee / OpenVDB: {:.2}x (whole processes), {:.2}x (start-up subtracted); target ≤ 1.5x",
             fumee_best / ov,
             fumee_best / ov_read
         );
     }
 
-    println!();
-    println!(
+    crate::outln!();
+    crate::outln!(
         "memory per grid: fumee memory_bytes() against the sparse content = active leaf voxels × value size + bricks × {BRICK_OVERHEAD} B (mask + origin) + tiles × (16 B + value size)"
     );
     // The file with the most memory is listed in full.
@@ -326,9 +326,15 @@ pub fn load(files: &[PathBuf], repeat: usize) -> Result<(), BenchError> {
         .max_by_key(|(_, v)| **v)
         .map(|(k, _)| k.to_string())
         .unwrap_or_default();
-    println!(
+    crate::outln!(
         "  {:<22} {:<12} {:>9} {:>7} {:>11} {:>11} {:>7}",
-        "file", "grid", "active", "bricks", "fumee", "content", "ratio"
+        "file",
+        "grid",
+        "active",
+        "bricks",
+        "fumee",
+        "content",
+        "ratio"
     );
     let (mut sum_mem, mut sum_content) = (0usize, 0usize);
     let mut worst: Option<(f64, String)> = None;
@@ -344,7 +350,7 @@ pub fn load(files: &[PathBuf], repeat: usize) -> Result<(), BenchError> {
             worst = Some((ratio, format!("{} {}", m.file, m.name)));
         }
         if show_all || m.file == largest {
-            println!(
+            crate::outln!(
                 "  {:<22} {:<12} {:>9} {:>7} {:>9.1}Ki {:>9.1}Ki {:>7.2}",
                 m.file,
                 m.name,
@@ -357,30 +363,32 @@ pub fn load(files: &[PathBuf], repeat: usize) -> Result<(), BenchError> {
         }
     }
     if !show_all {
-        println!(
+        crate::outln!(
             "  (the file with the most memory shown; {} more files)",
             files.len() - 1
         );
     }
-    println!(
+    crate::outln!(
         "  all {n_grids} grids: fumee {:.2} MiB, content {:.2} MiB, ratio {:.2}",
         mib(sum_mem as f64),
         mib(sum_content as f64),
         sum_mem as f64 / sum_content.max(1) as f64
     );
     if let Some((r, w)) = worst {
-        println!("  largest ratio: {r:.2} ({w}; a grid of few active voxels in one brick or tile)");
+        crate::outln!(
+            "  largest ratio: {r:.2} ({w}; a grid of few active voxels in one brick or tile)"
+        );
     }
-    println!();
+    crate::outln!();
     match (hwm_before, hwm_after, rss_before, rss_after) {
         (Some(hb), Some(ha), Some(rb), Some(ra)) => {
-            println!(
+            crate::outln!(
                 "peak RSS (VmHWM) before loading {:.1} MiB, after loading all {} files (kept in memory) {:.1} MiB",
                 mib(hb as f64),
                 files.len(),
                 mib(ha as f64)
             );
-            println!(
+            crate::outln!(
                 "  growth of VmHWM {:.1} MiB = {:.2} × Σ memory_bytes ({:.1} MiB); growth of VmRSS {:.1} MiB = {:.2} ×",
                 mib((ha - hb) as f64),
                 (ha - hb) as f64 / sum_mem.max(1) as f64,
@@ -388,9 +396,9 @@ pub fn load(files: &[PathBuf], repeat: usize) -> Result<(), BenchError> {
                 mib(ra as f64 - rb as f64),
                 (ra as f64 - rb as f64) / sum_mem.max(1) as f64
             );
-            println!("  peak RSS after / before: {:.2}", ha as f64 / hb as f64);
+            crate::outln!("  peak RSS after / before: {:.2}", ha as f64 / hb as f64);
         }
-        _ => println!("peak RSS: /proc/self/status is not readable here"),
+        _ => crate::outln!("peak RSS: /proc/self/status is not readable here"),
     }
     Ok(())
 }
@@ -479,7 +487,7 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
     scene.settings.threads = opts.threads;
     let threads = opts.threads.unwrap_or_else(rayon::current_num_threads);
     let pixels = (opts.width * opts.height) as f64;
-    println!(
+    crate::outln!(
         "bench render: {} at {}x{}, {threads} threads",
         path.display(),
         opts.width,
@@ -489,8 +497,8 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
     // Path tracer: reference, then a series of spp with other seeds.
     let (reference, ref_s) = render_image(&mut scene, Method::Path, opts.reference_spp, 1_000_003);
     let sps = pixels * opts.reference_spp as f64 / ref_s;
-    println!();
-    println!(
+    crate::outln!();
+    crate::outln!(
         "path tracer: reference {} spp in {:.2} s: {:.3} M samples/s ({:.0} samples/s per thread)",
         opts.reference_spp,
         ref_s,
@@ -529,13 +537,17 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
     } else {
         (f64::NAN, f64::NAN)
     };
-    println!(
+    crate::outln!(
         "  {:>5} {:>9} {:>14} {:>14} {:>10}",
-        "spp", "seconds", "rel RMSE", "minus ref", "fit c/√n"
+        "spp",
+        "seconds",
+        "rel RMSE",
+        "minus ref",
+        "fit c/√n"
     );
     for &(n, s, e) in &series {
         let corr = (e * e - c2 / n_ref).max(0.0).sqrt();
-        println!(
+        crate::outln!(
             "  {:>5} {:>9.3} {:>13.2}% {:>13.2}% {:>9.2}%",
             n,
             s,
@@ -544,7 +556,7 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
             100.0 * c / (n as f64).sqrt()
         );
     }
-    println!(
+    crate::outln!(
         "  fit: relative RMSE = {:.3} / √spp (reference noise {:.2}% removed in quadrature); free fit {:.3} · spp^-{:.3}",
         c,
         100.0 * c / n_ref.sqrt(),
@@ -553,7 +565,7 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
     );
     for &t in &opts.targets {
         let n = c2 / (t * t);
-        println!(
+        crate::outln!(
             "  time to {:.1}% relative RMSE: {:.0} spp → {:.2} s at {:.3} M samples/s",
             100.0 * t,
             n,
@@ -605,8 +617,8 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
         let (_, s) = render_image(&mut scene, Method::Single, 1, 2 + r);
         single_s = single_s.min(s);
     }
-    println!();
-    println!(
+    crate::outln!();
+    crate::outln!(
         "single-scattering preview (sun only, step {} voxel, shadow step {} voxel, 1 spp): {:.3} s ({:.3} M camera rays/s)",
         opts.step,
         opts.step,
@@ -644,7 +656,7 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
         .args(["-light", &format!("{},{}", v3(sun.0), v3(sun.1))])
         .args(["-cpus", &threads.to_string()])
         .arg("-v");
-    println!("  vdb_render command: {cmd:?}");
+    crate::outln!("  vdb_render command: {cmd:?}");
     let mut best_render = f64::INFINITY;
     let mut best_wall = f64::INFINITY;
     for _ in 0..3 {
@@ -680,11 +692,12 @@ pub fn render(opts: &RenderBench) -> Result<(), BenchError> {
         }
     }
     let _ = std::fs::remove_file(&out);
-    println!(
+    crate::outln!(
         "  vdb_render: ray tracing {:.3} s (its -v timing), whole process {:.3} s",
-        best_render, best_wall
+        best_render,
+        best_wall
     );
-    println!(
+    crate::outln!(
         "  time ratio fumee single / vdb_render: {:.2}x (render only)",
         single_s / best_render
     );
@@ -737,7 +750,7 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         .map_err(|e| BenchError::Input(e.to_string()))?;
     scene.settings.threads = opts.threads;
     crate::integrator::cached::CachedTracer::check(&scene).map_err(BenchError::Input)?;
-    println!(
+    crate::outln!(
         "bench cache: {} at {}x{}",
         path.display(),
         opts.width,
@@ -748,7 +761,7 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         .aov("transmittance")
         .map(|a| a.data.iter().map(|&t| t < 0.95).collect())
         .unwrap_or_else(|| vec![true; reference.pixels.len()]);
-    println!(
+    crate::outln!(
         "  reference: path tracer {} spp in {t_ref:.1} s; {} smoke pixels",
         opts.reference_spp,
         mask.iter().filter(|&&m| m).count()
@@ -763,19 +776,19 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         let (img, t) = render_image(&mut scene, Method::Path, spp, 2);
         let e = err(&img);
         fit.push(e * (spp as f64).sqrt());
-        println!(
+        crate::outln!(
             "  path {spp:>3} spp: relative RMSE {:.2} % in {t:.2} s",
             100.0 * e
         );
     }
     let c = fit.iter().sum::<f64>() / fit.len() as f64;
     let ref_noise = c / (opts.reference_spp as f64).sqrt();
-    println!(
+    crate::outln!(
         "  path error ≈ {:.3}/√spp; the reference's own noise ≈ {:.2} %",
         c,
         100.0 * ref_noise
     );
-    println!(
+    crate::outln!(
         "  zone       threshold  radius  opt.radius  records  seconds (fill)  rel.RMSE  (−ref noise)  path time to it  speed-up"
     );
     for zone in [
@@ -814,7 +827,7 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
             let per_spp = median(&mut path_t);
             let e_net = (e * e - ref_noise * ref_noise).max(0.0).sqrt();
             let t_path = (c / e_net.max(1e-6)).powi(2) * per_spp;
-            println!(
+            crate::outln!(
                 "  {:<10} {threshold:>9} {radius:>7} {optical:>11} {records:>8} {:>8.2} ({fill:>4.2}) {:>8.2} % {:>10.2} % {:>14.1} s {:>8.1}x",
                 format!("{zone:?}").to_lowercase(),
                 seconds,

@@ -16,6 +16,7 @@ pub mod samples;
 pub mod sampling;
 pub mod scene;
 pub mod sequence;
+pub mod stdout;
 pub mod surface;
 pub mod sweep;
 pub mod vdb;

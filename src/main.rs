@@ -356,7 +356,7 @@ fn main() -> ExitCode {
         Command::Samples { dir } => match fumee::samples::write_samples(&dir) {
             Ok(paths) => {
                 for p in paths {
-                    println!("wrote {}", p.display());
+                    fumee::outln!("wrote {}", p.display());
                 }
                 ExitCode::SUCCESS
             }
@@ -614,10 +614,10 @@ fn sweep(a: &SweepArgs) -> ExitCode {
             };
             fumee::sweep::stability::run_suite(&opts).map(|rows| {
                 for r in &rows {
-                    println!("{}", fumee::sweep::stability::format_row(r));
+                    fumee::outln!("{}", fumee::sweep::stability::format_row(r));
                 }
-                println!("wrote {}", a.output.join("stability.csv").display());
-                println!("wrote {}", a.output.join("stability.md").display());
+                fumee::outln!("wrote {}", a.output.join("stability.csv").display());
+                fumee::outln!("wrote {}", a.output.join("stability.md").display());
             })
         }
         Some(other) => {
@@ -678,7 +678,7 @@ fn info(files: &[PathBuf], json: bool, sanitize: bool, grid: Option<&str>) -> Ex
                 if json {
                     reports.push(r);
                 } else {
-                    print!("{}", fumee::info::format_table(&r));
+                    fumee::out!("{}", fumee::info::format_table(&r));
                 }
             }
             Err(e) => {
@@ -688,7 +688,7 @@ fn info(files: &[PathBuf], json: bool, sanitize: bool, grid: Option<&str>) -> Ex
         }
     }
     if json {
-        println!(
+        fumee::outln!(
             "{}",
             serde_json::to_string_pretty(&reports).expect("reports serialise")
         );
@@ -770,9 +770,12 @@ fn render(
         scene.settings.seed = s;
     }
     if let Some(t) = threads {
-        if t == 0 {
-            return fail("--threads must be at least 1".into());
+        if let Err(m) = fumee::scene::check_threads("--threads", t) {
+            return fail(m);
         }
+        scene
+            .warnings
+            .extend(fumee::scene::threads_warning("--threads", t));
         scene.settings.threads = Some(t);
     }
     if let Some(o) = output {
@@ -782,6 +785,9 @@ fn render(
         match scene.camera.with_resolution(w, h) {
             Ok(c) => scene.camera = c,
             Err(e) => return fail(e.to_string()),
+        }
+        if let Err(m) = scene.check_memory() {
+            return fail(format!("--resolution {w}x{h}: {m}"));
         }
     }
     for w in &scene.warnings {
@@ -794,7 +800,7 @@ fn render(
         Err(e) => return fail(e.to_string()),
     };
     if json {
-        println!(
+        fumee::outln!(
             "{}",
             serde_json::to_string_pretty(&stats).expect("stats serialise")
         );
@@ -819,7 +825,7 @@ fn render(
             );
         }
         for p in written {
-            println!("wrote {}", p.display());
+            fumee::outln!("wrote {}", p.display());
         }
     }
     ExitCode::SUCCESS

@@ -439,7 +439,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
     let (path, masked) = write_scene(dir, which, res)?;
     let mut scene = Scene::load(&path)?;
     scene.settings.threads = opts.threads;
-    println!("scene {which}: {}x{} ({})", res.0, res.1, path.display());
+    crate::outln!("scene {which}: {}x{} ({})", res.0, res.1, path.display());
     let half = (opts.reference_spp / 2).max(1);
     let run = |scene: &mut Scene, method: Method, spp: u32, seed: u64| {
         scene.settings.method = method;
@@ -498,7 +498,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
     let pixels = mask
         .as_ref()
         .map_or(reference.pixels.len(), |m| m.iter().filter(|&&v| v).count());
-    println!(
+    crate::outln!(
         "  reference: path tracer 2 × {half} spp {}; its own mean relative difference ≈ {:.2} % (removed in quadrature); {pixels} pixels compared{}",
         if t1 + t2 > 0.0 {
             format!("in {:.1} s", t1 + t2)
@@ -533,16 +533,20 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
     let c = fit.iter().sum::<f64>() / fit.len() as f64;
     let sec_per_spp = per_spp[1..].iter().sum::<f64>() / (per_spp.len() - 1) as f64;
     let path_time = |e: f64| (c / e).powi(2) * sec_per_spp;
-    println!(
+    crate::outln!(
         "  path tracer: net error ≈ {c:.3}/√spp, {:.3} s per spp",
         sec_per_spp
     );
-    println!(
+    crate::outln!(
         "  {:<7} {:<48} {:>8} {:>9} {:>10}",
-        "method", "setting", "records", "seconds", "error"
+        "method",
+        "setting",
+        "records",
+        "seconds",
+        "error"
     );
     for r in &path_rungs {
-        println!(
+        crate::outln!(
             "  {:<7} {:<48} {:>8} {:>9.2} {:>9.2} %",
             "path",
             r.setting,
@@ -579,7 +583,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
                 .map_or(0, |s| s.records);
             save(&img, &format!("{method}_{rung}"));
             let e = net(mrd(&img, &reference));
-            println!(
+            crate::outln!(
                 "  {method:<7} {:<48} {records:>8} {t:>9.2} {:>9.2} %",
                 step.label,
                 100.0 * e
@@ -601,8 +605,10 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         .fold(f64::INFINITY, f64::min);
     let mut targets = opts.targets.clone();
     targets.push(aric_best);
-    println!("  at equal error (table 2.1 style; path time from its fit, others interpolated):");
-    println!(
+    crate::outln!(
+        "  at equal error (table 2.1 style; path time from its fit, others interpolated):"
+    );
+    crate::outln!(
         "  {:>9}  {:>12}  {:>22}  {:>22}  {:>22}  {:>22}  {:>12}  {:>16}",
         "error",
         "path",
@@ -625,7 +631,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         } else {
             format!("{:.2} %", 100.0 * e)
         };
-        println!(
+        crate::outln!(
             "  {label:>9}  {:>10.2} s  {:>22}  {:>22}  {:>22}  {:>22}  {speed:>12}  {speed_pd:>16}",
             path_time(e),
             format!("{} ({})", cells[0].0, cells[0].1),
@@ -634,7 +640,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             format!("{} ({})", cells[3].0, cells[3].1),
         );
     }
-    println!("  (* ARIC's lowest error on its ladder)");
+    crate::outln!("  (* ARIC's lowest error on its ladder)");
     Ok(())
 }
 

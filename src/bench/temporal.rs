@@ -166,7 +166,7 @@ fn frame(run: &mut Run, s: &Scene, previous: Option<FrameCache>) -> Option<Frame
 pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
     let (scenes, dir) = scenes(opts)?;
     crate::integrator::cached::CachedTracer::check(&scenes[0]).map_err(BenchError::Input)?;
-    println!(
+    crate::outln!(
         "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
         scenes.len(),
         dir.display(),
@@ -187,7 +187,7 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         opts.orbit_degrees,
         opts.tolerance
     );
-    println!(
+    crate::outln!(
         "  frame  indep.s (fill) records | reuse.s (fill)  kept  dropped s/v/sc   new  records  lattice carried/computed  uncov.%  rel.RMSE  mean ratio"
     );
     let (mut ind, mut reu, mut lat) = (Run::default(), Run::default(), Run::default());
@@ -206,7 +206,7 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
             ratio_sum += m.mean_ratio;
             ratio_n += 1;
         }
-        println!(
+        crate::outln!(
             "  {:>5} {:>7.2} ({:.2}) {:>7} | {:>7.2} ({:.2}) {:>5} {:>6}/{}/{} {:>5} {:>8} {:>13}/{:<10} {:>7.2} {:>8.2} % {:>10.4}",
             k + 1,
             ind.seconds[k],
@@ -227,7 +227,7 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
             m.as_ref().map_or(f64::NAN, |m| m.mean_ratio),
         );
         if let (Some(sa), Some(sb)) = (&ca.surface, &cb.surface) {
-            println!(
+            crate::outln!(
                 "        surface records: independent {} | reuse kept {} dropped {} new {} (surface fill {:.2} s | {:.2} s)",
                 sa.records,
                 sb.kept,
@@ -239,27 +239,27 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         }
     }
     let pct = |a: f64, b: f64| 100.0 * a / b.max(1e-9);
-    println!(
+    crate::outln!(
         "  total: independent {:.2} s, reuse {:.2} s: reuse costs {:.1} % of independent",
         ind.total(),
         reu.total(),
         pct(reu.total(), ind.total())
     );
-    println!(
+    crate::outln!(
         "  fill pass: independent {:.2} s ({:.0} % of its total), reuse {:.2} s: {:.1} % of the independent fill",
         ind.fill(),
         pct(ind.fill(), ind.total()),
         reu.fill(),
         pct(reu.fill(), ind.fill())
     );
-    println!(
+    crate::outln!(
         "  render pass: independent {:.2} s, reuse {:.2} s: {:.1} % of the independent render",
         ind.render(),
         reu.render(),
         pct(reu.render(), ind.render())
     );
     if opts.lattice_baseline {
-        println!(
+        crate::outln!(
             "  independent frames with their own lattice: {:.2} s ({:.1} % of independent; fill {:.2} s, render {:.2} s); reuse costs {:.1} % of them",
             lat.total(),
             pct(lat.total(), ind.total()),
@@ -275,10 +275,10 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         )
     };
     let ((ri, si), (rr, sr)) = (rays(&ind), rays(&reu));
-    println!(
+    crate::outln!(
         "  fill rays traced: independent {ri} ({si} skipped as covered), reuse {rr} ({sr} skipped)"
     );
-    println!(
+    crate::outln!(
         "  records built: independent {}, reuse {} ({:.1} %); mean image ratio reuse/independent {:.4}",
         ind.built(),
         reu.built(),
@@ -293,7 +293,7 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
             .sum()
     };
     if opts.room {
-        println!(
+        crate::outln!(
             "  surface records built: independent {}, reuse {} ({:.1} %)",
             surface_built(&ind),
             surface_built(&reu),
@@ -314,25 +314,25 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         crate::sequence::flicker::flicker(&run.frames, mask, "")
             .map_or(f64::NAN, |f| 100.0 * f.mean)
     };
-    print!(
+    crate::out!(
         "  flicker, whole image: independent {:.3} %, reuse {:.3} %",
         fl(&ind, &whole),
         fl(&reu, &whole)
     );
     if opts.lattice_baseline {
-        print!(", independent with lattice {:.3} %", fl(&lat, &whole));
+        crate::out!(", independent with lattice {:.3} %", fl(&lat, &whole));
     }
-    println!();
+    crate::outln!();
     if n_smoke > 0 {
-        print!(
+        crate::out!(
             "  flicker, {n_smoke} smoke pixels (transmittance < 0.9 in every frame): independent {:.3} %, reuse {:.3} %",
             fl(&ind, &smoke),
             fl(&reu, &smoke)
         );
         if opts.lattice_baseline {
-            print!(", independent with lattice {:.3} %", fl(&lat, &smoke));
+            crate::out!(", independent with lattice {:.3} %", fl(&lat, &smoke));
         }
-        println!();
+        crate::outln!();
     }
     Ok(())
 }

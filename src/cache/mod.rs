@@ -390,6 +390,11 @@ impl Default for CacheSettings {
     }
 }
 
+/// Largest `directions` per volume record (128× the default; each direction is a path).
+pub const MAX_DIRECTIONS: usize = 16_384;
+/// Largest `surface_directions` and `surface_light_samples` per surface record.
+pub const MAX_SURFACE_SAMPLES: usize = 65_536;
+
 impl CacheSettings {
     /// Checks ranges; the error names the key.
     pub fn validate(&self) -> Result<(), String> {
@@ -416,7 +421,7 @@ impl CacheSettings {
             ),
             (
                 "directions",
-                (1..=1_000_000).contains(&self.directions),
+                (1..=MAX_DIRECTIONS).contains(&self.directions),
                 self.directions.to_string(),
             ),
             (
@@ -448,8 +453,8 @@ impl CacheSettings {
             }
         }
         let ok_frac = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0;
-        let surface_ok = (1..=1_000_000).contains(&self.surface_directions)
-            && self.surface_light_samples <= 1_000_000
+        let surface_ok = (1..=MAX_SURFACE_SAMPLES).contains(&self.surface_directions)
+            && self.surface_light_samples <= MAX_SURFACE_SAMPLES
             && self.surface_threshold.is_finite()
             && self.surface_threshold > 0.0
             && self.surface_alpha_max > 0.0

@@ -60,7 +60,7 @@ pub fn cycles_command(a: &CyclesArgs) -> u8 {
         eprintln!("warning: {w}");
     }
     eprintln!("note: {}", voxel_centre_note(script.voxel_centre));
-    println!("wrote {}", path.display());
+    crate::outln!("wrote {}", path.display());
     if !a.run {
         eprintln!(
             "run it with: blender -b --factory-startup --python-exit-code 2 -P {} (or python3 {} with bpy); it writes {}",
@@ -111,7 +111,7 @@ pub fn cycles_command(a: &CyclesArgs) -> u8 {
                     );
                 }
             }
-            println!(
+            crate::outln!(
                 "wrote {} ({:.1} s)",
                 script.output.display(),
                 rep.wall_seconds
@@ -175,14 +175,14 @@ pub fn compare_command(a: &CompareArgs) -> u8 {
     match compare_files(&a.a, &a.b, &opts) {
         Ok(r) => {
             if a.json {
-                println!(
+                crate::outln!(
                     "{}",
                     serde_json::to_string_pretty(&r).expect("report serialises")
                 );
             } else {
-                print!("{}", format_report(&r));
+                crate::out!("{}", format_report(&r));
                 for p in &r.written {
-                    println!("wrote {p}");
+                    crate::outln!("wrote {p}");
                 }
             }
             0

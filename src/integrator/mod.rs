@@ -131,7 +131,7 @@ pub fn render_with_cache(
     let threads = scene
         .settings
         .threads
-        .unwrap_or_else(rayon::current_num_threads);
+        .map_or_else(rayon::current_num_threads, crate::scene::capped_threads);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

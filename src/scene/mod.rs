@@ -106,6 +106,75 @@ const DEFAULT_ALBEDO: f32 = 0.8;
 /// Largest accepted σ_t·voxel: beyond it a voxel is opaque to 4000 orders of magnitude.
 const MAX_OPTICAL_DEPTH_PER_VOXEL: f32 = 1e4;
 
+/// Smallest march step of `method = "single"`, in voxels: ten samples per voxel already
+/// resolve the trilinear density; finer steps only cost time.
+pub const MIN_STEP_VOXELS: f32 = 0.1;
+
+/// Largest accepted worker-thread count (`render.threads`, `--threads`).
+pub const MAX_THREADS: usize = 1024;
+
+/// Checks a requested worker-thread count: within `[1, MAX_THREADS]`; the message names `key`.
+pub fn check_threads(key: &str, threads: usize) -> Result<(), String> {
+    if !(1..=MAX_THREADS).contains(&threads) {
+        return Err(format!(
+            "{key} must be within [1, {MAX_THREADS}] (got {threads})"
+        ));
+    }
+    Ok(())
+}
+
+/// The worker threads a render uses for a requested count: at most 4 per available core
+/// (more only adds scheduling and per-thread memory; the image does not depend on it).
+pub fn capped_threads(threads: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    threads.clamp(1, 4 * cores)
+}
+
+/// A warning when [`capped_threads`] lowers the requested count, naming `key`.
+pub fn threads_warning(key: &str, threads: usize) -> Option<String> {
+    let used = capped_threads(threads);
+    (used < threads).then(|| {
+        format!("{key} = {threads} is more than 4 per available core: using {used} threads")
+    })
+}
+
+/// Bytes the renderer may allocate: half of the smaller of the physical memory
+/// (`MemTotal` of /proc/meminfo) and the cgroup memory limit, or 8 GiB when neither can
+/// be read.
+pub fn memory_limit_bytes() -> u64 {
+    let read = |p: &str| std::fs::read_to_string(p).ok();
+    let mut limit = read("/proc/meminfo").and_then(|m| {
+        m.lines()
+            .find_map(|l| l.strip_prefix("MemTotal:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            .map(|kib| kib * 1024)
+    });
+    for p in [
+        "/sys/fs/cgroup/memory.max",
+        "/sys/fs/cgroup/memory/memory.limit_in_bytes",
+    ] {
+        if let Some(v) = read(p).and_then(|t| t.trim().parse::<u64>().ok()) {
+            limit = Some(limit.map_or(v, |l| l.min(v)));
+        }
+    }
+    limit.map_or(8 << 30, |l| l / 2)
+}
+
+/// Bytes a render of `width`×`height` pixels with `aovs` allocates, at least: per pixel,
+/// the tiles' beauty and first-hit buffers (44 B), the assembled copies (44 B), the AOV
+/// layers copied into the image and encoded (2 × 4 B per channel) and the beauty's EXR
+/// and PNG encodings (16 B).
+pub fn render_memory_bytes(width: u32, height: u32, aovs: &[AovKind]) -> u64 {
+    let channels: u64 = aovs
+        .iter()
+        .map(|a| match a {
+            AovKind::Depth | AovKind::Transmittance => 1,
+            AovKind::Albedo | AovKind::Normal => 3,
+        })
+        .sum();
+    u64::from(width) * u64::from(height) * (44 + 44 + 8 * channels + 16)
+}
+
 fn invalid(path: &Path, message: impl Into<String>) -> SceneError {
     SceneError::Invalid {
         path: path.display().to_string(),
@@ -210,6 +279,23 @@ pub fn object_transform(
 }
 
 impl Scene {
+    /// Refuses a resolution whose render would allocate more than [`memory_limit_bytes`]
+    /// (estimated by [`render_memory_bytes`]), with both figures.
+    pub fn check_memory(&self) -> Result<(), String> {
+        let (w, h) = (self.camera.width, self.camera.height);
+        let need = render_memory_bytes(w, h, &self.output.aovs);
+        let limit = memory_limit_bytes();
+        if need > limit {
+            let gb = |b: u64| b as f64 / 1e9;
+            return Err(format!(
+                "a {w}x{h} render needs at least {:.1} GB, more than the {:.1} GB allowed (half of this machine's memory limit); lower the resolution",
+                gb(need),
+                gb(limit)
+            ));
+        }
+        Ok(())
+    }
+
     /// Loads a scene: a `.toml` scene file, or a `.vdb` rendered with every default.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         Self::build(read_scene_file(path)?, path)
@@ -335,8 +421,9 @@ impl Scene {
                 format!("render.edge_spp must be in [0, 1000000] (got {edge_spp})"),
             ));
         }
-        if let Some(0) = r.threads {
-            return Err(invalid(source, "render.threads must be at least 1"));
+        if let Some(t) = r.threads {
+            check_threads("render.threads", t).map_err(|m| invalid(source, m))?;
+            warnings.extend(threads_warning("render.threads", t));
         }
         let step_voxels = r
             .step_voxels
@@ -346,10 +433,10 @@ impl Scene {
             ("render.step_voxels", step_voxels),
             ("render.shadow_step_voxels", shadow_step_voxels),
         ] {
-            if !v.is_finite() || !(0.01..=64.0).contains(&v) {
+            if !v.is_finite() || !(MIN_STEP_VOXELS..=64.0).contains(&v) {
                 return Err(invalid(
                     source,
-                    format!("{key} must be within [0.01, 64] voxels (got {v})"),
+                    format!("{key} must be within [{MIN_STEP_VOXELS}, 64] voxels (got {v})"),
                 ));
             }
         }
@@ -381,7 +468,7 @@ impl Scene {
             .clone()
             .unwrap_or_else(|| vec!["depth".into(), "transmittance".into()])
         {
-            aovs.push(match a.as_str() {
+            let kind = match a.as_str() {
                 "depth" => AovKind::Depth,
                 "transmittance" => AovKind::Transmittance,
                 "albedo" => AovKind::Albedo,
@@ -389,10 +476,19 @@ impl Scene {
                 other => {
                     return Err(invalid(
                         source,
-                        format!("render.aovs: unknown AOV '{other}' (known: depth, transmittance, albedo, normal)"),
+                        format!(
+                            "render.aovs: unknown AOV '{other}' (known: depth, transmittance, albedo, normal)"
+                        ),
                     ));
                 }
-            });
+            };
+            if aovs.contains(&kind) {
+                return Err(invalid(
+                    source,
+                    format!("render.aovs: '{a}' is listed twice; list each AOV once"),
+                ));
+            }
+            aovs.push(kind);
         }
         let exposure = r.exposure.unwrap_or(0.0);
         if !exposure.is_finite() || exposure.abs() > 64.0 {
@@ -469,6 +565,7 @@ impl Scene {
             output,
             warnings,
         };
+        scene.check_memory().map_err(|m| invalid(source, m))?;
         if scene.settings.method == Method::Cached {
             crate::integrator::cached::CachedTracer::check(&scene)
                 .map_err(|m| invalid(source, m))?;

@@ -177,11 +177,11 @@ pub fn run(
         None => None,
     };
     if json {
-        println!("{}", serde_json::json!({ "frames": fa, "reference": fb }));
+        crate::outln!("{}", serde_json::json!({ "frames": fa, "reference": fb }));
         return Ok(());
     }
     let line = |name: &str, f: &Flicker| {
-        println!(
+        crate::outln!(
             "{name}: {} frames, {} px in the static region ({}): mean frame-to-frame relative difference {:.3} % (max pair {:.3} %)",
             f.frames,
             f.pixels_in_mask,
@@ -194,7 +194,7 @@ pub fn run(
     if let (Some(r), Some(fb)) = (reference, &fb) {
         line(r, fb);
         if fb.mean > 0.0 {
-            println!("ratio frames / reference: {:.3}", fa.mean / fb.mean);
+            crate::outln!("ratio frames / reference: {:.3}", fa.mean / fb.mean);
         }
     }
     Ok(())

@@ -542,6 +542,7 @@ pub fn build_frame(plan: &Plan, args: &SequenceArgs, fs: &FrameSteps) -> Result<
     };
     scene.camera = Camera::new(pos, look, c.up, fov, w, h, c.filter)
         .map_err(|e| format!("frame {}: camera: {e}", fs.frame))?;
+    scene.check_memory()?;
     // Lights.
     for t in &plan.lights {
         let (p, i) = t.at(fs.frame as f64);
@@ -617,8 +618,13 @@ pub fn run(args: &SequenceArgs) -> u8 {
             args.spp.unwrap()
         ));
     }
-    if args.threads == Some(0) {
-        return fail("--threads must be at least 1".into());
+    if let Some(t) = args.threads {
+        if let Err(m) = crate::scene::check_threads("--threads", t) {
+            return fail(m);
+        }
+        if let Some(w) = crate::scene::threads_warning("--threads", t) {
+            eprintln!("warning: {w}");
+        }
     }
     if let Some((w, h)) = args.resolution
         && (w == 0 || h == 0 || w > 65536 || h > 65536)
@@ -664,13 +670,17 @@ pub fn run(args: &SequenceArgs) -> u8 {
                 None => format!("step {}", fs.a),
                 Some((b, w)) => format!("{:.3}·step {} + {w:.3}·step {b}", 1.0 - w, fs.a),
             };
-            println!(
+            crate::outln!(
                 "frame {} {} -> {}",
                 fs.frame,
                 step,
                 plan.output.path_for(fs.frame).unwrap().display()
             );
         }
+        return EXIT_OK;
+    }
+    if plan.frames.is_empty() && args.video.is_none() {
+        eprintln!("no frame falls in this run: nothing to do");
         return EXIT_OK;
     }
     let outputs: Vec<Vec<PathBuf>> = plan
@@ -684,7 +694,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
             p.display()
         );
     }
-    if let Some(dir) = outputs[0][0].parent()
+    if let Some(dir) = outputs.first().and_then(|o| o[0].parent())
         && !dir.as_os_str().is_empty()
         && let Err(e) = std::fs::create_dir_all(dir)
     {

@@ -1,0 +1,169 @@
+//! Bad scene values and command-line arguments: each is a clear exit-2 error naming what
+//! is wrong (or renders correctly), never a panic, an unbounded request or a silently
+//! wrong answer.
+
+mod common;
+
+use common::{fumee_in, stderr, stdout, write_scene};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A scene of the bundled Gaussian blob at 8×6, 1 spp, with `extra` appended.
+fn blob_scene(dir: &Path, extra: &str) -> std::path::PathBuf {
+    let vdb = common::volumes().join("blob.vdb");
+    write_scene(
+        dir,
+        &format!(
+            "[camera]\nresolution = [8, 6]\n[render]\nspp = 1\npng = false\n{extra}\n[[volume]]\nfile = {:?}\n",
+            vdb.to_str().unwrap()
+        ),
+    )
+}
+
+/// Like [`blob_scene`] but the `[render]` table is left open for `render_keys`.
+fn blob_scene_render(dir: &Path, render_keys: &str) -> std::path::PathBuf {
+    blob_scene(dir, render_keys)
+}
+
+fn render(dir: &Path, args: &[&str]) -> std::process::Output {
+    let mut a = vec!["render", "scene.toml"];
+    a.extend_from_slice(args);
+    fumee_in(dir, &a)
+}
+
+fn assert_exit2(o: &std::process::Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "expected '{n}' in: {err}");
+    }
+}
+
+#[test]
+fn duplicate_aovs_are_refused_naming_the_key() {
+    let d = tempfile::tempdir().unwrap();
+    blob_scene_render(d.path(), "aovs = [\"depth\", \"depth\"]");
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["render.aovs", "'depth'", "twice"]);
+    assert!(!d.path().join("scene.exr").exists());
+}
+
+#[test]
+fn threads_beyond_the_maximum_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    blob_scene(d.path(), "");
+    let o = render(d.path(), &["--threads", "2000"]);
+    assert_exit2(&o, &["--threads", "1024"]);
+    blob_scene_render(d.path(), "threads = 100000");
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["render.threads", "1024"]);
+}
+
+#[test]
+fn threads_above_four_per_core_are_capped_with_a_warning() {
+    let d = tempfile::tempdir().unwrap();
+    blob_scene(d.path(), "");
+    let cores = std::thread::available_parallelism().unwrap().get();
+    let asked = (4 * cores + 1).min(1024);
+    if asked <= 4 * cores {
+        return; // a machine with 256+ cores: nothing above the cap to ask for
+    }
+    let o = render(d.path(), &["--threads", &asked.to_string(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: "), "{}", stderr(&o));
+    let stats: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(stats["threads"].as_u64(), Some(4 * cores as u64));
+}
+
+#[test]
+fn an_oversized_resolution_is_refused_with_its_memory_figure() {
+    let d = tempfile::tempdir().unwrap();
+    blob_scene(d.path(), "");
+    let t = Instant::now();
+    // 16384² pixels with the default AOVs need tens of GB: more than the memory limit
+    // here unless the machine has over 100 GB.
+    let o = render(d.path(), &["--resolution", "16384x16384"]);
+    let meminfo = std::fs::read_to_string("/proc/meminfo").unwrap_or_default();
+    let kib: u64 = meminfo
+        .lines()
+        .find_map(|l| l.strip_prefix("MemTotal:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or(0);
+    if kib > 100 << 20 {
+        return;
+    }
+    assert_exit2(&o, &["16384x16384", "GB"]);
+    assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
+    assert!(!d.path().join("scene.exr").exists());
+}
+
+#[test]
+fn tiny_march_steps_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    blob_scene_render(d.path(), "method = \"single\"\nstep_voxels = 0.01");
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["render.step_voxels", "0.1"]);
+}
+
+#[test]
+fn a_million_cache_directions_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    blob_scene(
+        d.path(),
+        "method = \"cached\"\n[cache]\ndirections = 1000000",
+    );
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["cache.directions"]);
+}
+
+#[test]
+fn an_empty_shard_has_nothing_to_do() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    for s in [39, 40] {
+        let name = format!("fluid_data_{s:04}.vdb");
+        std::fs::copy(common::volumes().join(&name), data.join(&name)).unwrap();
+    }
+    std::fs::write(
+        d.path().join("s.toml"),
+        "[camera]\nresolution = [8, 6]\n[render]\nspp = 1\n[[volume]]\nfile = \"data/fluid_data_####.vdb\"\n",
+    )
+    .unwrap();
+    // Two frames over four shards: round-robin shard 3 and blocks shard 2 (positions
+    // [⌊2·2/4⌋, ⌊3·2/4⌋) = [1, 1)) get none.
+    for (shard, mode) in [("3/4", "round-robin"), ("2/4", "blocks")] {
+        let o = fumee_in(
+            d.path(),
+            &["sequence", "s.toml", "--shard", shard, "--shard-mode", mode],
+        );
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(0), "{mode}: {err}");
+        assert!(err.contains("nothing to do"), "{mode}: {err}");
+        assert!(!d.path().join("frames").exists(), "{mode}");
+    }
+}
+
+#[test]
+fn printing_into_a_closed_pipe_exits_quietly() {
+    // Enough output to fill a pipe buffer (64 KiB) with nobody reading it: the writes
+    // must meet a closed pipe.
+    let vdb = common::volumes().join("blob.vdb");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_fumee"));
+    cmd.arg("info");
+    for _ in 0..400 {
+        cmd.arg(&vdb);
+    }
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(o.status.code(), Some(0), "{err}");
+}
