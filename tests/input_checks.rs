@@ -119,6 +119,54 @@ fn a_million_cache_directions_are_refused() {
 }
 
 #[test]
+fn extra_array_elements_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let vdb = common::volumes().join("blob.vdb");
+    write_scene(
+        d.path(),
+        &format!(
+            "[camera]\nresolution = [32, 24, 7]\n[render]\nspp = 1\n[[volume]]\nfile = {:?}\n",
+            vdb.to_str().unwrap()
+        ),
+    );
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["resolution", "exactly 2"]);
+    write_scene(
+        d.path(),
+        &format!(
+            "[camera]\nresolution = [8, 6]\nposition = [0, -3, 0, 1]\nlook_at = [0, 0, 0]\n[render]\nspp = 1\n[[volume]]\nfile = {:?}\n",
+            vdb.to_str().unwrap()
+        ),
+    );
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["position", "exactly 3"]);
+}
+
+#[test]
+fn an_empty_volume_file_key_is_named() {
+    let d = tempfile::tempdir().unwrap();
+    write_scene(
+        d.path(),
+        "[camera]\nresolution = [8, 6]\n[[volume]]\nfile = \"\"\n",
+    );
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["volume[0].file", "empty"]);
+}
+
+#[test]
+fn a_symlink_loop_is_reported_as_a_loop() {
+    let d = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink("b.vdb", d.path().join("a.vdb")).unwrap();
+    std::os::unix::fs::symlink("a.vdb", d.path().join("b.vdb")).unwrap();
+    write_scene(
+        d.path(),
+        "[camera]\nresolution = [8, 6]\n[[volume]]\nfile = \"a.vdb\"\n",
+    );
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["volume[0].file", "symlink loop"]);
+}
+
+#[test]
 fn an_empty_shard_has_nothing_to_do() {
     let d = tempfile::tempdir().unwrap();
     let data = d.path().join("data");
@@ -166,4 +214,67 @@ fn printing_into_a_closed_pipe_exits_quietly() {
     let err = stderr(&o);
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(o.status.code(), Some(0), "{err}");
+}
+
+/// A glTF file holding one triangle with the given material JSON.
+fn one_triangle_gltf(dir: &Path, material: &str) -> std::path::PathBuf {
+    let pos: [f32; 9] = [-1.0, 0.0, -1.0, 1.0, 0.0, -1.0, 0.0, 0.0, 1.0];
+    let bytes: Vec<u8> = pos.iter().flat_map(|v| v.to_le_bytes()).collect();
+    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut b64 = String::new();
+    for c in bytes.chunks(3) {
+        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        for k in 0..4 {
+            b64.push(if k <= c.len() {
+                T[(n >> (18 - 6 * k) & 63) as usize] as char
+            } else {
+                '='
+            });
+        }
+    }
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+"meshes":[{{"name":"T","primitives":[{{"attributes":{{"POSITION":0}},"material":0}}]}}],
+"materials":[{material}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[-1,0,-1],"max":[1,0,1]}}],
+"bufferViews":[{{"buffer":0,"byteLength":36}}],
+"buffers":[{{"byteLength":36,"uri":"data:application/octet-stream;base64,{b64}"}}]}}"#
+    );
+    let p = dir.join("t.gltf");
+    std::fs::write(&p, json).unwrap();
+    p
+}
+
+#[test]
+fn gltf_material_values_are_range_checked_as_quads_are() {
+    let d = tempfile::tempdir().unwrap();
+    for (material, needle) in [
+        (
+            r#"{"name":"Hot","emissiveFactor":[1,1,1],"extensions":{"KHR_materials_emissive_strength":{"emissiveStrength":3e38}}}"#,
+            "emission",
+        ),
+        (
+            r#"{"name":"Bright","pbrMetallicRoughness":{"baseColorFactor":[50,1,1,1]}}"#,
+            "albedo",
+        ),
+        (
+            r#"{"name":"Neg","pbrMetallicRoughness":{"baseColorFactor":[-1,0.5,0.5,1]}}"#,
+            "albedo",
+        ),
+    ] {
+        let p = one_triangle_gltf(d.path(), material);
+        let e = fumee::surface::Surfaces::load(&p).expect_err(material);
+        let m = e.to_string();
+        assert!(m.contains(needle) && m.contains("within"), "{m}");
+    }
+    let p = one_triangle_gltf(d.path(), r#"{"name":"Ok","emissiveFactor":[1,0.5,0]}"#);
+    fumee::surface::Surfaces::load(&p).unwrap();
+    // The quads' message has the same form.
+    blob_scene(
+        d.path(),
+        "[[quad]]\ncorner = [-1, -1, -1]\nedge_u = [2, 0, 0]\nedge_v = [0, 2, 0]\nalbedo = 50",
+    );
+    let o = render(d.path(), &[]);
+    assert_exit2(&o, &["quad[0]", "albedo", "within"]);
 }

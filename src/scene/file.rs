@@ -8,12 +8,51 @@
 use serde::Deserialize;
 use std::path::PathBuf;
 
+/// Fixed-size arrays read exactly: TOML arrays with more or fewer elements than the
+/// Rust array are an error ("invalid length 4, expected exactly 2 elements"), where
+/// serde's own array impl would ignore extra elements.
+pub mod exact {
+    use serde::{Deserialize, Deserializer, de::Error};
+
+    /// `[T; N]` deserialised from a sequence of exactly `N` elements.
+    pub struct Array<T, const N: usize>(pub [T; N]);
+
+    impl<'de, T: Deserialize<'de>, const N: usize> Deserialize<'de> for Array<T, N> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let v = Vec::<T>::deserialize(d)?;
+            let len = v.len();
+            v.try_into().map(Array).map_err(|_| {
+                D::Error::invalid_length(len, &format!("exactly {N} elements").as_str())
+            })
+        }
+    }
+
+    /// A field `[T; N]` of exactly `N` elements.
+    pub fn array<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(
+        d: D,
+    ) -> Result<[T; N], D::Error> {
+        Array::deserialize(d).map(|a| a.0)
+    }
+
+    /// An optional field `[T; N]` of exactly `N` elements (with `#[serde(default)]`).
+    pub fn option<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(
+        d: D,
+    ) -> Result<Option<[T; N]>, D::Error> {
+        Option::<Array<T, N>>::deserialize(d).map(|o| o.map(|a| a.0))
+    }
+
+    /// An optional 4×4 matrix: exactly four rows of exactly four numbers.
+    pub fn matrix<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[[f64; 4]; 4]>, D::Error> {
+        Option::<Array<Array<f64, 4>, 4>>::deserialize(d).map(|o| o.map(|m| m.0.map(|r| r.0)))
+    }
+}
+
 /// RGB given as one number (grey) or three.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(untagged)]
 pub enum Rgb {
     Grey(f32),
-    Colour([f32; 3]),
+    Colour(#[serde(deserialize_with = "exact::array")] [f32; 3]),
 }
 
 impl Rgb {
@@ -60,12 +99,16 @@ pub enum PixelFilter {
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
+    #[serde(default, deserialize_with = "exact::option")]
     pub position: Option<[f32; 3]>,
+    #[serde(default, deserialize_with = "exact::option")]
     pub look_at: Option<[f32; 3]>,
+    #[serde(default, deserialize_with = "exact::option")]
     pub up: Option<[f32; 3]>,
     /// Vertical field of view, degrees (default 40).
     pub fov: Option<f32>,
     /// [width, height] in pixels (default [512, 384]).
+    #[serde(default, deserialize_with = "exact::option")]
     pub resolution: Option<[u32; 2]>,
     pub pixel_filter: Option<PixelFilter>,
 }
@@ -129,9 +172,12 @@ pub enum VoxelCentreSpec {
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TransformSpec {
+    #[serde(default, deserialize_with = "exact::option")]
     pub translate: Option<[f64; 3]>,
+    #[serde(default, deserialize_with = "exact::option")]
     pub rotate_deg: Option<[f64; 3]>,
     pub scale: Option<ScaleSpec>,
+    #[serde(default, deserialize_with = "exact::matrix")]
     pub matrix: Option<[[f64; 4]; 4]>,
 }
 
@@ -139,7 +185,7 @@ pub struct TransformSpec {
 #[serde(untagged)]
 pub enum ScaleSpec {
     Uniform(f64),
-    Axes([f64; 3]),
+    Axes(#[serde(deserialize_with = "exact::array")] [f64; 3]),
 }
 
 /// `[volume.emission]`: `ε = scale · colour · e(x)` W/(m³·sr) from grid `grid`.
@@ -190,6 +236,7 @@ pub enum LightSpec {
 #[serde(deny_unknown_fields)]
 pub struct SunSpec {
     /// Direction from the scene towards the sun (need not be unit). Required.
+    #[serde(deserialize_with = "exact::array")]
     pub direction_to_sun: [f32; 3],
     pub irradiance: Rgb,
     /// Angular diameter in degrees (default 0: a delta direction).
@@ -200,6 +247,7 @@ pub struct SunSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PointSpec {
+    #[serde(deserialize_with = "exact::array")]
     pub position: [f32; 3],
     pub power: Option<Rgb>,
     pub intensity: Option<Rgb>,
@@ -211,8 +259,10 @@ pub struct PointSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpotSpec {
+    #[serde(deserialize_with = "exact::array")]
     pub position: [f32; 3],
     /// The direction the spot points to. Required.
+    #[serde(deserialize_with = "exact::array")]
     pub direction: [f32; 3],
     pub power: Option<Rgb>,
     pub intensity: Option<Rgb>,
@@ -242,8 +292,11 @@ pub struct SurfaceSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct QuadSpec {
+    #[serde(deserialize_with = "exact::array")]
     pub corner: [f32; 3],
+    #[serde(deserialize_with = "exact::array")]
     pub edge_u: [f32; 3],
+    #[serde(deserialize_with = "exact::array")]
     pub edge_v: [f32; 3],
     /// Lambert albedo (default 0.8).
     pub albedo: Option<Rgb>,

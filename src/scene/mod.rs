@@ -175,6 +175,34 @@ pub fn render_memory_bytes(width: u32, height: u32, aovs: &[AovKind]) -> u64 {
     u64::from(width) * u64::from(height) * (44 + 44 + 8 * channels + 16)
 }
 
+/// Checks an input file named by scene key `key` (`given` as written, `path` resolved):
+/// the error names the key and says what is wrong — empty, missing, a symlink loop, a
+/// directory, or unreadable.
+pub fn check_input_file(key: &str, given: &Path, path: &Path) -> Result<(), String> {
+    if given.as_os_str().is_empty() {
+        return Err(format!("{key} is empty: give the path of a file"));
+    }
+    let shown = path.display();
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => Err(format!("{key} = {shown} is a directory, not a file")),
+        Ok(_) => Ok(()),
+        Err(e) if is_symlink_loop(&e) => Err(format!(
+            "{key} = {shown}: symlink loop (too many levels of symbolic links)"
+        )),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(format!("{key} = {shown}: no such file"))
+        }
+        Err(e) => Err(format!("{key} = {shown}: {e}")),
+    }
+}
+
+/// Whether `e` is ELOOP (a symlink loop).
+fn is_symlink_loop(e: &std::io::Error) -> bool {
+    // ELOOP: 40 on Linux, 62 on macOS and the BSDs.
+    let eloop = if cfg!(target_os = "linux") { 40 } else { 62 };
+    e.raw_os_error() == Some(eloop)
+}
+
 fn invalid(path: &Path, message: impl Into<String>) -> SceneError {
     SceneError::Invalid {
         path: path.display().to_string(),
@@ -317,6 +345,8 @@ impl Scene {
         let mut media = Vec::new();
         for (n, v) in spec.volumes.iter().enumerate() {
             let what = format!("volume[{n}]");
+            check_input_file(&format!("{what}.file"), &v.file, &resolve(&v.file))
+                .map_err(|m| invalid(source, m))?;
             media.push(Self::build_medium(
                 source,
                 &what,
@@ -332,6 +362,8 @@ impl Scene {
             let what = format!("surface[{n}]");
             let m = object_transform(source, &what, s.transform.as_ref())?;
             let file = resolve(&s.file);
+            check_input_file(&format!("{what}.file"), &s.file, &file)
+                .map_err(|m| invalid(source, m))?;
             parts.push((
                 Surfaces::load(&file)?,
                 Affine3A::from_mat3_translation(m.matrix3.as_mat3(), m.translation.as_vec3()),
@@ -342,19 +374,10 @@ impl Scene {
             let mut mats = Vec::new();
             for (n, q) in spec.quads.iter().enumerate() {
                 let what = format!("quad[{n}]");
-                let albedo = check_rgb(
-                    source,
-                    &format!("{what}.albedo"),
-                    q.albedo.map(Rgb::vec3).unwrap_or(Vec3::splat(0.8)),
-                    0.0,
-                    1.0,
-                )?;
-                let emission = check_rgb(
-                    source,
-                    &format!("{what}.emission"),
-                    q.emission.map(Rgb::vec3).unwrap_or(Vec3::ZERO),
-                    0.0,
-                    1e9,
+                let albedo = q.albedo.map(Rgb::vec3).unwrap_or(Vec3::splat(0.8));
+                let emission = q.emission.map(Rgb::vec3).unwrap_or(Vec3::ZERO);
+                Material::check_values(albedo.to_array(), emission.to_array()).map_err(
+                    |(field, reason)| invalid(source, format!("{what}.{field} {reason}")),
                 )?;
                 let corner = check_point(source, &format!("{what}.corner"), q.corner)?;
                 let mut mat = Material::diffuse(what.clone(), albedo.to_array());

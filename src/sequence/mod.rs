@@ -45,7 +45,9 @@ pub enum TimeMap {
 pub struct CameraKeySpec {
     /// Output frame number (may be fractional).
     pub time: f64,
+    #[serde(deserialize_with = "crate::scene::file::exact::array")]
     pub position: [f32; 3],
+    #[serde(deserialize_with = "crate::scene::file::exact::array")]
     pub look_at: [f32; 3],
     /// Vertical fov, degrees (default: `[camera] fov`, else 40).
     pub fov: Option<f32>,
@@ -58,6 +60,7 @@ pub struct LightKeySpec {
     pub light: usize,
     pub time: f64,
     /// Point and spot lights.
+    #[serde(default, deserialize_with = "crate::scene::file::exact::option")]
     pub position: Option<[f32; 3]>,
     /// W/sr for point and spot lights, W/m² (irradiance) for a sun.
     pub intensity: Option<Rgb>,
@@ -68,6 +71,7 @@ pub struct LightKeySpec {
 #[serde(deny_unknown_fields)]
 pub struct SequenceSpec {
     /// First and last output frame, inclusive (default: the steps found on disk).
+    #[serde(default, deserialize_with = "crate::scene::file::exact::option")]
     pub frames: Option<[i64; 2]>,
     /// Render every `step`-th frame (default 1).
     pub step: Option<i64>,

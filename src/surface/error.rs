@@ -76,6 +76,16 @@ pub enum SurfaceError {
         /// The number of materials.
         count: usize,
     },
+    /// A material value out of its range ([`super::Material::check_values`]).
+    #[error("{source_name}: material \"{material}\": {reason}")]
+    MaterialValue {
+        /// The file path or in-memory label.
+        source_name: String,
+        /// The material name.
+        material: String,
+        /// Which value, its range and what it was.
+        reason: String,
+    },
     /// The node hierarchy is deeper than [`super::MAX_NODE_DEPTH`] (most likely a cycle).
     #[error("{}: node hierarchy deeper than {depth} levels (cycle?)", path.display())]
     NodeDepth {

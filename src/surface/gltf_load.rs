@@ -92,7 +92,7 @@ pub(crate) fn load(path: &Path) -> Result<Surfaces, SurfaceError> {
         }
     }
     for m in document.materials() {
-        let mat = loader.material(&m);
+        let mat = loader.material(&m)?;
         loader.materials.push(mat);
     }
     let roots: Vec<gltf::Node> = match document.default_scene() {
@@ -120,8 +120,9 @@ impl Loader<'_> {
         self.warnings.push(format!("{}: {msg}", self.source));
     }
 
-    /// Converts a glTF material (textures loaded and cached).
-    fn material(&mut self, m: &gltf::Material) -> Material {
+    /// Converts a glTF material (textures loaded and cached); fails on values out of
+    /// range ([`Material::check_values`]).
+    fn material(&mut self, m: &gltf::Material) -> Result<Material, SurfaceError> {
         let name = m.name().map_or_else(
             || format!("material #{}", m.index().unwrap_or(0)),
             str::to_string,
@@ -129,7 +130,19 @@ impl Loader<'_> {
         let pbr = m.pbr_metallic_roughness();
         let bc = pbr.base_color_factor();
         let strength = m.emissive_strength().unwrap_or(1.0);
-        let emission = m.emissive_factor().map(|e| finite_nonneg(e * strength));
+        let emission = m.emissive_factor().map(|e| e * strength);
+        let albedo = [bc[0], bc[1], bc[2]];
+        Material::check_values(albedo, emission).map_err(|(field, reason)| {
+            let gltf_name = match field {
+                "albedo" => "baseColorFactor",
+                _ => "emissiveFactor × emissiveStrength",
+            };
+            SurfaceError::MaterialValue {
+                source_name: self.source.clone(),
+                material: name.clone(),
+                reason: format!("{field} ({gltf_name}) {reason}"),
+            }
+        })?;
         let base_tex = pbr.base_color_texture();
         let emis_tex = m.emissive_texture();
         let set = match (&base_tex, &emis_tex) {
@@ -156,14 +169,14 @@ impl Loader<'_> {
         }
         let albedo_texture = base_tex.and_then(|t| self.texture(&t.texture(), &name));
         let emission_texture = emis_tex.and_then(|t| self.texture(&t.texture(), &name));
-        Material {
-            albedo: [bc[0], bc[1], bc[2]].map(finite_nonneg),
+        Ok(Material {
+            albedo,
             emission,
             albedo_texture,
             emission_texture,
             double_sided: m.double_sided(),
             name,
-        }
+        })
     }
 
     /// The texture for a glTF texture (one per image and wrap modes).
@@ -382,9 +395,4 @@ impl Loader<'_> {
         }
         Ok(())
     }
-}
-
-/// `x` if finite and positive, else 0.
-fn finite_nonneg(x: f32) -> f32 {
-    if x.is_finite() && x > 0.0 { x } else { 0.0 }
 }

@@ -186,7 +186,31 @@ pub struct Material {
     pub double_sided: bool,
 }
 
+/// Largest accepted emitted radiance of a surface per channel, W/(m²·sr).
+pub const MAX_EMISSION: f32 = 1e9;
+
 impl Material {
+    /// Checks the values a scene file or a glTF file gives: every albedo channel finite
+    /// within [0, 1], every emission channel finite within [0, [`MAX_EMISSION`]]. The
+    /// error is the field (`"albedo"` or `"emission"`) and what is wrong with it.
+    pub fn check_values(
+        albedo: [f32; 3],
+        emission: [f32; 3],
+    ) -> Result<(), (&'static str, String)> {
+        for (field, v, hi) in [
+            ("albedo", albedo, 1.0),
+            ("emission", emission, MAX_EMISSION),
+        ] {
+            if v.iter().any(|c| !c.is_finite() || !(0.0..=hi).contains(c)) {
+                return Err((
+                    field,
+                    format!("must be finite and within [0, {hi}] (got {v:?})"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// A non-emissive grey-or-coloured Lambert material.
     pub fn diffuse(name: impl Into<String>, albedo: [f32; 3]) -> Material {
         Material {
