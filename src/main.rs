@@ -135,7 +135,7 @@ enum Command {
         #[arg(long, value_name = "PATTERN")]
         reference: Option<String>,
         /// Static region: pixels whose transmittance AOV stays >= T in every frame.
-        #[arg(long, value_name = "T", default_value_t = 0.99, conflicts_with = "roi")]
+        #[arg(value_parser = finite_f32, long, value_name = "T", default_value_t = 0.99, conflicts_with = "roi")]
         mask_transmittance_above: f32,
         /// Static region: x,y,w,h (row 0 at the top).
         #[arg(long, value_name = "X,Y,W,H")]
@@ -143,6 +143,9 @@ enum Command {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        /// Leave out the pixels that are NaN or infinite in some frame (counted) instead of refusing.
+        #[arg(long)]
+        skip_non_finite: bool,
     },
     /// Speed against accuracy: every method over a ladder of settings, CSV and chart.
     Sweep(Box<SweepArgs>),
@@ -153,10 +156,10 @@ enum Command {
         /// Reference image.
         b: PathBuf,
         /// Only the smoke pixels: transmittance AOV (of B, else A) below T.
-        #[arg(long, value_name = "T", conflicts_with_all = ["roi", "mask_transmittance_above"])]
+        #[arg(value_parser = finite_f32, long, value_name = "T", conflicts_with_all = ["roi", "mask_transmittance_above"])]
         mask_transmittance_below: Option<f32>,
         /// Only the pixels seen past little smoke: transmittance AOV (of B, else A) at least T.
-        #[arg(long, value_name = "T", conflicts_with = "roi")]
+        #[arg(value_parser = finite_f32, long, value_name = "T", conflicts_with = "roi")]
         mask_transmittance_above: Option<f32>,
         /// Only the region x,y,w,h (row 0 at the top).
         #[arg(long, value_name = "X,Y,W,H")]
@@ -171,11 +174,14 @@ enum Command {
         #[arg(long, value_name = "PNG")]
         side_by_side: Option<PathBuf>,
         /// Relative difference (%) at the top of the colour scale.
-        #[arg(long, default_value_t = 8.0)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 8.0)]
         max_pct: f32,
         /// Exposure (stops) of A and B in the side-by-side PNG.
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 0.0)]
         exposure: f32,
+        /// Leave out the pixels that are NaN or infinite in A or B (counted) instead of refusing.
+        #[arg(long)]
+        skip_non_finite: bool,
     },
 }
 
@@ -190,7 +196,7 @@ struct SweepArgs {
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
     /// Time budget per method, seconds (rungs predicted to exceed it are skipped).
-    #[arg(long)]
+    #[arg(value_parser = finite_f64, long)]
     budget_seconds: Option<f64>,
     /// Output folder (sweep.csv, sweep.png, sweep.svg, readings.txt).
     #[arg(short, long, default_value = "sweep")]
@@ -249,7 +255,7 @@ enum BenchCommand {
         #[arg(long, default_value_t = 64)]
         max_spp: u32,
         /// March step of the preview comparison, voxels.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 1.0)]
         step: f32,
         /// Worker threads (default: all cores).
         #[arg(long)]
@@ -282,7 +288,7 @@ enum BenchCommand {
         #[arg(long, default_value_t = 2048)]
         reference_spp: u32,
         /// Mean relative differences at which the methods are compared, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "0.05,0.02,0.01")]
+        #[arg(value_parser = finite_f64, long, value_delimiter = ',', default_value = "0.05,0.02,0.01")]
         targets: Vec<f64>,
         /// Worker threads (default: all cores).
         #[arg(long)]
@@ -319,10 +325,10 @@ enum BenchCommand {
         #[arg(long, default_value_t = 2)]
         spp: u32,
         /// Camera orbit per frame, degrees.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 1.0)]
         orbit: f32,
         /// temporal_tolerance of the reuse run.
-        #[arg(long, default_value_t = 0.05)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 0.05)]
         tolerance: f32,
         /// Worker threads (default: all cores).
         #[arg(long)]
@@ -417,12 +423,13 @@ fn main() -> ExitCode {
             mask_transmittance_above,
             roi,
             json,
+            skip_non_finite,
         } => flicker(
             &pattern,
             reference.as_deref(),
             mask_transmittance_above,
             roi.as_deref(),
-            json,
+            (json, skip_non_finite),
         ),
         Command::Compare {
             a,
@@ -435,6 +442,7 @@ fn main() -> ExitCode {
             side_by_side,
             max_pct,
             exposure,
+            skip_non_finite,
         } => ExitCode::from(fumee::cycles::cli::compare_command(
             &fumee::cycles::cli::CompareArgs {
                 a,
@@ -447,6 +455,7 @@ fn main() -> ExitCode {
                 side_by_side,
                 max_pct,
                 exposure,
+                skip_non_finite,
             },
         )),
     }
@@ -705,7 +714,7 @@ fn flicker(
     reference: Option<&str>,
     t: f32,
     roi: Option<&str>,
-    json: bool,
+    (json, skip_non_finite): (bool, bool),
 ) -> ExitCode {
     use fumee::sequence::flicker::{Region, run};
     let region = match roi {
@@ -727,12 +736,33 @@ fn flicker(
             Region::TransmittanceAbove(t)
         }
     };
-    match run(pattern, reference, region, json) {
+    match run(pattern, reference, region, json, skip_non_finite) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(EXIT_BAD_INPUT)
         }
+    }
+}
+
+/// A finite f32 option (clap value parser: NaN and ±inf are refused with exit code 2).
+fn finite_f32(text: &str) -> Result<f32, String> {
+    let v = finite_f64(text)? as f32;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!(
+            "must be a finite number (got '{text}', beyond f32)"
+        ))
+    }
+}
+
+/// A finite f64 option (clap value parser: NaN and ±inf are refused with exit code 2).
+fn finite_f64(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("must be a finite number (got '{text}')")),
+        Err(e) => Err(format!("must be a finite number (got '{text}': {e})")),
     }
 }
 

@@ -5,6 +5,7 @@
 mod common;
 
 use common::{fumee_in, stderr, stdout, write_scene};
+use fumee::film::{Image, write_exr};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -167,6 +168,80 @@ fn a_symlink_loop_is_reported_as_a_loop() {
 }
 
 #[test]
+fn non_finite_cli_numbers_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a.exr"), d.path().join("b.exr"));
+    write_exr(&a, &Image::filled(4, 4, [1.0; 3]), &[]).unwrap();
+    write_exr(&b, &Image::filled(4, 4, [1.0; 3]), &[]).unwrap();
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    for args in [
+        vec!["compare", a, b, "--exposure", "nan"],
+        vec!["compare", a, b, "--max-pct", "inf"],
+        vec!["compare", a, b, "--mask-transmittance-below", "NaN"],
+        vec!["flicker", "x_####.exr", "--mask-transmittance-above", "nan"],
+    ] {
+        let o = fumee_in(d.path(), &args);
+        assert_exit2(&o, &["finite"]);
+    }
+}
+
+#[test]
+fn compare_refuses_non_finite_pixels_unless_skipped() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a.exr"), d.path().join("b.exr"));
+    let mut img = Image::filled(4, 4, [1.0; 3]);
+    img.pixels[5] = [f32::NAN; 3];
+    write_exr(&a, &Image::filled(4, 4, [f32::NAN; 3]), &[]).unwrap();
+    write_exr(&b, &Image::filled(4, 4, [1.0; 3]), &[]).unwrap();
+    let (sa, sb) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let o = fumee_in(d.path(), &["compare", sa, sb]);
+    assert_exit2(&o, &["16 non-finite", "--skip-non-finite"]);
+    // One NaN pixel among 16, skipped: the other 15 compare exactly.
+    write_exr(&a, &img, &[]).unwrap();
+    let o = fumee_in(
+        d.path(),
+        &["compare", sa, sb, "--skip-non-finite", "--json"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(r["metrics"]["pixels"].as_u64(), Some(15), "{r}");
+    assert_eq!(r["metrics"]["non_finite_pixels"].as_u64(), Some(1), "{r}");
+    assert_eq!(
+        r["metrics"]["max_abs_difference"].as_f64(),
+        Some(0.0),
+        "{r}"
+    );
+}
+
+#[test]
+fn flicker_refuses_non_finite_frames_unless_skipped() {
+    let d = tempfile::tempdir().unwrap();
+    for f in 0..4 {
+        let v = if f % 2 == 0 { f32::NAN } else { 1.0 };
+        write_exr(
+            d.path().join(format!("f_{f:04}.exr")),
+            &Image::filled(4, 4, [v; 3]),
+            &[],
+        )
+        .unwrap();
+    }
+    let o = fumee_in(d.path(), &["flicker", "f_####.exr", "--roi", "0,0,4,4"]);
+    assert_exit2(&o, &["non-finite", "--skip-non-finite"]);
+    // Skipped, every pixel of the region is non-finite in some frame: nothing to measure.
+    let o = fumee_in(
+        d.path(),
+        &[
+            "flicker",
+            "f_####.exr",
+            "--roi",
+            "0,0,4,4",
+            "--skip-non-finite",
+        ],
+    );
+    assert_exit2(&o, &["non-finite"]);
+}
+
+#[test]
 fn an_empty_shard_has_nothing_to_do() {
     let d = tempfile::tempdir().unwrap();
     let data = d.path().join("data");
@@ -214,6 +289,20 @@ fn printing_into_a_closed_pipe_exits_quietly() {
     let err = stderr(&o);
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(o.status.code(), Some(0), "{err}");
+}
+
+#[test]
+fn cycles_warns_about_what_the_script_does_not_carry_over() {
+    let d = tempfile::tempdir().unwrap();
+    blob_scene_render(d.path(), "method = \"single\"\nedge_spp = 16");
+    let o = fumee_in(d.path(), &["cycles", "scene.toml", "-o", "s.py"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("warning:") && err.contains("\"single\""),
+        "{err}"
+    );
+    assert!(err.contains("edge_spp"), "{err}");
 }
 
 /// A glTF file holding one triangle with the given material JSON.
@@ -277,4 +366,36 @@ fn gltf_material_values_are_range_checked_as_quads_are() {
     );
     let o = render(d.path(), &[]);
     assert_exit2(&o, &["quad[0]", "albedo", "within"]);
+}
+
+#[test]
+fn coincident_triangles_build_in_near_linear_time() {
+    use fumee::surface::{Material, Surfaces, Triangle};
+    use glam::Vec3;
+    let n = 20_000;
+    let tris: Vec<Triangle> = (0..n)
+        .map(|i| {
+            // The same triangle, with its vertices listed in rotated orders.
+            let p = [Vec3::ZERO, Vec3::X, Vec3::Y];
+            Triangle::new(p[i % 3], p[(i + 1) % 3], p[(i + 2) % 3], (i % 2) as u32)
+        })
+        .collect();
+    let mats = vec![
+        Material::diffuse("a".to_string(), [0.5f32; 3]),
+        Material::diffuse("b".to_string(), [0.5f32; 3]),
+    ];
+    let t = Instant::now();
+    let s = Surfaces::from_triangles(tris, mats).unwrap();
+    // 200 000 distinct triangles build in about 0.6 s here; 20 000 copies of one took 12 s.
+    assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+    assert!(
+        s.warnings().iter().any(|w| w.contains("19999")),
+        "{:?}",
+        s.warnings()
+    );
+    // The first of the coincident triangles is the one hit.
+    let h = s
+        .closest_hit(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z, 0.0, f32::INFINITY)
+        .unwrap();
+    assert_eq!(h.triangle, 0);
 }

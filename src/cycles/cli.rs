@@ -139,6 +139,7 @@ pub struct CompareArgs {
     pub side_by_side: Option<PathBuf>,
     pub max_pct: f32,
     pub exposure: f32,
+    pub skip_non_finite: bool,
 }
 
 /// `fumee compare`.
@@ -171,6 +172,7 @@ pub fn compare_command(a: &CompareArgs) -> u8 {
         side_by_side: a.side_by_side.clone(),
         max_pct: a.max_pct,
         exposure: a.exposure,
+        skip_non_finite: a.skip_non_finite,
     };
     match compare_files(&a.a, &a.b, &opts) {
         Ok(r) => {

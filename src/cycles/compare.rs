@@ -33,6 +33,8 @@ pub struct CompareOptions {
     pub max_pct: f32,
     /// Exposure (stops) of A and B in the side-by-side picture.
     pub exposure: f32,
+    /// Leave out (and count) pixels that are NaN or infinite in A or B instead of failing.
+    pub skip_non_finite: bool,
 }
 
 /// What `fumee compare` reports.
@@ -182,7 +184,16 @@ pub fn compare_files(
             Some(m)
         }
     };
-    let metrics = film::compare(&a, &b, mask.as_deref())?;
+    let metrics = if opts.skip_non_finite {
+        film::compare_skipping_non_finite(&a, &b, mask.as_deref())?
+    } else {
+        film::compare(&a, &b, mask.as_deref()).map_err(|e| match e {
+            FilmError::Invalid(m) if m.contains("non-finite") => CompareError::Invalid(format!(
+                "{m}; pass --skip-non-finite to compare only the finite pixels"
+            )),
+            e => e.into(),
+        })?
+    };
 
     // Build every picture first, then write them.
     let diff = if opts.diff.is_some() || opts.side_by_side.is_some() {
@@ -249,6 +260,12 @@ pub fn format_report(r: &CompareReport) -> String {
         "size {}x{}; compared {} pixels ({sel}), {} with B > 0\n",
         r.width, r.height, m.pixels, m.relative_pixels
     );
+    if m.non_finite_pixels > 0 {
+        s += &format!(
+            "left out {} non-finite pixel(s) (NaN or infinite in A or B)\n",
+            m.non_finite_pixels
+        );
+    }
     s += &format!("RMSE                      {:.6e}\n", m.rmse);
     s += &format!("relative RMSE             {}\n", pct(m.relative_rmse));
     s += &format!(

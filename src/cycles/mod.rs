@@ -20,7 +20,7 @@ pub mod cli;
 pub mod compare;
 
 use crate::scene::file::{LightSpec, Rgb, VoxelCentreSpec};
-use crate::scene::{Light, PixelFilter, Scene, SceneError, SceneFile, object_transform};
+use crate::scene::{Light, Method, PixelFilter, Scene, SceneError, SceneFile, object_transform};
 use glam::{DAffine3, Vec3};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -172,6 +172,21 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
     }
     let seed = opts.seed.unwrap_or(scene.settings.seed) % 2_147_483_647;
     let s = &scene.settings;
+    match s.method {
+        Method::Path => {}
+        Method::Single => warnings.push(
+            "render.method = \"single\" is not carried over: the script renders full multiple scattering (Cycles path tracing), not the single-scattering preview".into(),
+        ),
+        Method::Cached => warnings.push(
+            "render.method = \"cached\" is not carried over: the script renders Cycles path tracing, the unbiased reference the cache approximates".into(),
+        ),
+    }
+    if s.edge_spp > spp {
+        warnings.push(format!(
+            "render.edge_spp = {} is not carried over: Cycles renders {spp} samples in every pixel",
+            s.edge_spp
+        ));
+    }
     let mut bounce = |what: &str, n: u32| -> u32 {
         if n > CYCLES_MAX_BOUNCES {
             warnings.push(format!(

@@ -33,17 +33,62 @@ pub struct Metrics {
     pub pixels: usize,
     /// `|P+|`: number of those pixels whose reference luminance is > 0.
     pub relative_pixels: usize,
+    /// Pixels left out of `P` because a channel of the test or the reference is NaN or
+    /// infinite ([`compare_skipping_non_finite`]; [`compare`] refuses them instead).
+    pub non_finite_pixels: usize,
+}
+
+/// Counts the pixels (among those `mask` selects) where `test` or `reference` has a
+/// non-finite channel; returns the count and the first such pixel's (x, y).
+fn non_finite(
+    test: &Image,
+    reference: &Image,
+    mask: Option<&[bool]>,
+) -> (usize, Option<(usize, usize)>) {
+    let w = reference.width.max(1);
+    let mut count = 0;
+    let mut first = None;
+    for (i, (t, r)) in test.pixels.iter().zip(&reference.pixels).enumerate() {
+        if mask.is_some_and(|m| !m[i]) {
+            continue;
+        }
+        if t.iter().chain(r).any(|c| !c.is_finite()) {
+            count += 1;
+            first = first.or(Some((i % w, i / w)));
+        }
+    }
+    (count, first)
+}
+
+/// As [`compare`], but pixels where either image has a NaN or infinite channel are left
+/// out of `P` and counted in [`Metrics::non_finite_pixels`].
+pub fn compare_skipping_non_finite(
+    test: &Image,
+    reference: &Image,
+    mask: Option<&[bool]>,
+) -> Result<Metrics, FilmError> {
+    compare_impl(test, reference, mask, true)
 }
 
 /// Compares `test` with `reference` (see [`Metrics`] for every formula).
 ///
 /// `mask`, when given, has one entry per pixel (row-major) and restricts `P` to the pixels
 /// where it is `true`. Fails if the sizes differ (the message gives both sizes), if the
-/// mask length is not `width * height`, or if `P` is empty.
+/// mask length is not `width * height`, if `P` is empty, or if a pixel of `P` has a NaN
+/// or infinite channel in either image (the message gives their count and the first).
 pub fn compare(
     test: &Image,
     reference: &Image,
     mask: Option<&[bool]>,
+) -> Result<Metrics, FilmError> {
+    compare_impl(test, reference, mask, false)
+}
+
+fn compare_impl(
+    test: &Image,
+    reference: &Image,
+    mask: Option<&[bool]>,
+    skip_non_finite: bool,
 ) -> Result<Metrics, FilmError> {
     if test.size() != reference.size() || test.pixels.len() != reference.pixels.len() {
         return Err(FilmError::SizeMismatch {
@@ -65,6 +110,13 @@ pub fn compare(
         )));
     }
 
+    let (non_finite_pixels, first) = non_finite(test, reference, mask);
+    if non_finite_pixels > 0 && !skip_non_finite {
+        let (x, y) = first.expect("a first non-finite pixel");
+        return Err(FilmError::Invalid(format!(
+            "{non_finite_pixels} non-finite pixel(s) (NaN or infinite) in the pixels to compare, the first at x={x} y={y}; metrics over them would be meaningless"
+        )));
+    }
     let mut count = 0usize;
     let mut sq = 0.0f64;
     let mut ref_sum = 0.0f64;
@@ -76,8 +128,11 @@ pub fn compare(
         if mask.is_some_and(|m| !m[i]) {
             continue;
         }
-        count += 1;
         let (t, r) = (test.pixels[i], reference.pixels[i]);
+        if t.iter().chain(&r).any(|c| !c.is_finite()) {
+            continue;
+        }
+        count += 1;
         for c in 0..3 {
             let d = f64::from(t[c]) - f64::from(r[c]);
             sq += d * d;
@@ -92,9 +147,13 @@ pub fn compare(
         }
     }
     if count == 0 {
-        return Err(FilmError::Invalid(
-            "the mask selects no pixel to compare".into(),
-        ));
+        return Err(FilmError::Invalid(if non_finite_pixels > 0 {
+            format!(
+                "every one of the {non_finite_pixels} pixels to compare is non-finite (NaN or infinite)"
+            )
+        } else {
+            "the mask selects no pixel to compare".into()
+        }));
     }
 
     let div = |a: f64, b: f64| if b != 0.0 { a / b } else { f64::NAN };
@@ -118,5 +177,6 @@ pub fn compare(
         mean_ratio: div(lt_sum, lr_sum),
         pixels: count,
         relative_pixels: rel.len(),
+        non_finite_pixels,
     })
 }

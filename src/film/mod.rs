@@ -31,5 +31,5 @@ pub use false_colour::{
 pub use font::{GLYPH_HEIGHT, GLYPH_WIDTH, draw_text, text_width};
 pub use image::{Aov, Image, luminance};
 pub use image8::Image8;
-pub use metrics::{Metrics, compare};
+pub use metrics::{Metrics, compare, compare_skipping_non_finite};
 pub use png_io::{linear_to_srgb, read_png, srgb_to_linear, tonemap_srgb8, write_png, write_png8};

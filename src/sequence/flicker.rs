@@ -28,6 +28,26 @@ pub struct Flicker {
     pub max_pair: f64,
     pub per_pair: Vec<f64>,
     pub mask: String,
+    /// Pixels of the region left out because some frame has a NaN or infinite value there.
+    pub non_finite_pixels: usize,
+}
+
+/// Clears the pixels of `mask` where a frame of `sets` has a non-finite channel; returns
+/// how many were cleared.
+pub fn drop_non_finite(sets: &[&[Image]], mask: &mut [bool]) -> usize {
+    let mut n = 0;
+    for (k, m) in mask.iter_mut().enumerate() {
+        if *m
+            && sets
+                .iter()
+                .flat_map(|s| s.iter())
+                .any(|img| img.pixels[k].iter().any(|c| !c.is_finite()))
+        {
+            *m = false;
+            n += 1;
+        }
+    }
+    n
 }
 
 /// The frames of a pattern, sorted by number.
@@ -116,11 +136,19 @@ pub fn mask(sets: &[&[Image]], region: Region) -> Result<(Vec<bool>, String), St
     }
 }
 
-/// The flicker of `frames` over `mask`.
+/// The flicker of `frames` over `mask`; fails when the region is empty or a frame has a
+/// NaN or infinite value in it.
 pub fn flicker(frames: &[Image], mask: &[bool], label: &str) -> Result<Flicker, String> {
     let n = mask.iter().filter(|&&b| b).count();
     if n == 0 {
         return Err(format!("the static region ({label}) is empty"));
+    }
+    let mut check = mask.to_vec();
+    let bad = drop_non_finite(&[frames], &mut check);
+    if bad > 0 {
+        return Err(format!(
+            "{bad} pixel(s) of the static region ({label}) are non-finite (NaN or infinite) in some frame; the flicker over them would be meaningless"
+        ));
     }
     let lum: Vec<Vec<f32>> = frames
         .iter()
@@ -146,15 +174,19 @@ pub fn flicker(frames: &[Image], mask: &[bool], label: &str) -> Result<Flicker, 
         max_pair,
         per_pair,
         mask: label.to_string(),
+        non_finite_pixels: 0,
     })
 }
 
 /// `fumee flicker`: the metric of `pattern` and, if given, of `reference` (same mask).
+/// Pixels with a non-finite value in some frame fail the run, or with `skip_non_finite`
+/// are left out of the region (and counted).
 pub fn run(
     pattern: &str,
     reference: Option<&str>,
     region: Region,
     json: bool,
+    skip_non_finite: bool,
 ) -> Result<(), String> {
     let a = read_frames(&frame_files(pattern)?)?;
     let b = match reference {
@@ -170,10 +202,25 @@ pub fn run(
         ));
     }
     let sets: Vec<&[Image]> = std::iter::once(a.as_slice()).chain(b.as_deref()).collect();
-    let (m, label) = mask(&sets, region)?;
-    let fa = flicker(&a, &m, &label)?;
+    let (mut m, mut label) = mask(&sets, region)?;
+    let mut skipped = 0;
+    if skip_non_finite {
+        skipped = drop_non_finite(&sets, &mut m);
+        if skipped > 0 {
+            label += &format!(", less {skipped} non-finite pixel(s)");
+        }
+    }
+    let hint = |e: String| {
+        if e.contains("non-finite") {
+            format!("{e}; pass --skip-non-finite to leave them out")
+        } else {
+            e
+        }
+    };
+    let mut fa = flicker(&a, &m, &label).map_err(hint)?;
+    fa.non_finite_pixels = skipped;
     let fb = match &b {
-        Some(b) => Some(flicker(b, &m, &label)?),
+        Some(b) => Some(flicker(b, &m, &label).map_err(hint)?),
         None => None,
     };
     if json {

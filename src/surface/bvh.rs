@@ -85,6 +85,24 @@ pub(crate) struct Bvh {
     bvh: CwBvh,
     /// `tris[i]` is the triangle for BVH primitive slot `i`.
     tris: Vec<PreparedTriangle>,
+    /// Triangles left out because they coincide with an earlier one.
+    pub(crate) coincident: usize,
+}
+
+/// The indices of `positions` that do not coincide with an earlier triangle (the same
+/// three vertices, bit for bit, in any order): only the first of a coincident set is kept.
+/// Coincident triangles make every BVH box overlap, which turns the build's reinsertion
+/// search and every ray query linear in their number; the first of them is the one a
+/// ray would report anyway (same distance, lowest index on ties).
+fn distinct_triangles(positions: &[[Vec3; 3]]) -> Vec<u32> {
+    let mut seen = std::collections::HashSet::with_capacity(positions.len());
+    (0..positions.len() as u32)
+        .filter(|&i| {
+            let mut key = positions[i as usize].map(|p| p.to_array().map(f32::to_bits));
+            key.sort_unstable();
+            seen.insert(key)
+        })
+        .collect()
 }
 
 /// Result of a closest-hit traversal: the triangle index and Möller–Trumbore's (t, u, v).
@@ -97,13 +115,16 @@ pub(crate) struct RawHit {
 }
 
 impl Bvh {
-    /// Builds the BVH over `positions` (world space). `None` for an empty list.
+    /// Builds the BVH over `positions` (world space), leaving out the triangles that
+    /// coincide with an earlier one ([`distinct_triangles`]). `None` for an empty list.
     pub(crate) fn build(positions: &[[Vec3; 3]]) -> Option<Bvh> {
         if positions.is_empty() {
             return None;
         }
-        let obvhs_tris: Vec<obvhs::triangle::Triangle> = positions
+        let kept = distinct_triangles(positions);
+        let obvhs_tris: Vec<obvhs::triangle::Triangle> = kept
             .iter()
+            .map(|&i| positions[i as usize])
             .map(|p| obvhs::triangle::Triangle {
                 v0: p[0].into(),
                 v1: p[1].into(),
@@ -118,9 +139,16 @@ impl Bvh {
         let tris = bvh
             .primitive_indices
             .iter()
-            .map(|&i| PreparedTriangle::new(positions[i as usize], i))
+            .map(|&slot| {
+                let i = kept[slot as usize];
+                PreparedTriangle::new(positions[i as usize], i)
+            })
             .collect();
-        Some(Bvh { bvh, tris })
+        Some(Bvh {
+            bvh,
+            tris,
+            coincident: positions.len() - kept.len(),
+        })
     }
 
     /// Closest intersection with `t_min ≤ t < t_max`. Inputs must be finite (checked by the caller).

@@ -186,6 +186,10 @@ pub struct Material {
     pub double_sided: bool,
 }
 
+/// The end of the warning for triangles that coincide with an earlier one (the BVH
+/// leaves them out: rays see the first of each coincident set).
+const COINCIDENT_WARNING: &str = "triangle(s) coincide with an earlier triangle (the same three vertices) and are ignored: rays hit the first of each";
+
 /// Largest accepted emitted radiance of a surface per channel, W/(m²·sr).
 pub const MAX_EMISSION: f32 = 1e9;
 
@@ -438,6 +442,10 @@ impl Surfaces {
     fn rebuild(&mut self) {
         let positions: Vec<[Vec3; 3]> = self.triangles.iter().map(|t| t.positions).collect();
         self.bvh = bvh::Bvh::build(&positions);
+        self.warnings.retain(|w| !w.ends_with(COINCIDENT_WARNING));
+        if let Some(n) = self.bvh.as_ref().map(|b| b.coincident).filter(|&n| n > 0) {
+            self.warnings.push(format!("{n} {COINCIDENT_WARNING}"));
+        }
         self.emitters = EmitterTable::new(self);
     }
 
