@@ -453,25 +453,52 @@ impl CacheSettings {
             }
         }
         let ok_frac = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0;
-        let surface_ok = (1..=MAX_SURFACE_SAMPLES).contains(&self.surface_directions)
-            && self.surface_light_samples <= MAX_SURFACE_SAMPLES
-            && self.surface_threshold.is_finite()
-            && self.surface_threshold > 0.0
-            && self.surface_alpha_max > 0.0
-            && self.surface_alpha_max <= 90.0
-            && ok_frac(self.surface_min_radius)
-            && ok_frac(self.surface_max_radius)
-            && self.surface_min_radius <= self.surface_max_radius;
-        if !surface_ok {
-            return Err(format!(
-                "surface_* is out of range (directions {}, light_samples {}, threshold {}, alpha_max {}, min_radius {}, max_radius {})",
-                self.surface_directions,
-                self.surface_light_samples,
-                self.surface_threshold,
-                self.surface_alpha_max,
-                self.surface_min_radius,
-                self.surface_max_radius
-            ));
+        let surface_checks: [(&str, bool, String); 6] = [
+            (
+                "surface_directions",
+                (1..=MAX_SURFACE_SAMPLES).contains(&self.surface_directions),
+                format!(
+                    "[1, {MAX_SURFACE_SAMPLES}], got {}",
+                    self.surface_directions
+                ),
+            ),
+            (
+                "surface_light_samples",
+                self.surface_light_samples <= MAX_SURFACE_SAMPLES,
+                format!(
+                    "[0, {MAX_SURFACE_SAMPLES}], got {}",
+                    self.surface_light_samples
+                ),
+            ),
+            (
+                "surface_threshold",
+                self.surface_threshold.is_finite() && self.surface_threshold > 0.0,
+                format!("(0, inf), got {}", self.surface_threshold),
+            ),
+            (
+                "surface_alpha_max",
+                self.surface_alpha_max > 0.0 && self.surface_alpha_max <= 90.0,
+                format!("(0, 90] degrees, got {}", self.surface_alpha_max),
+            ),
+            (
+                "surface_min_radius",
+                ok_frac(self.surface_min_radius),
+                format!("(0, 1], got {}", self.surface_min_radius),
+            ),
+            (
+                "surface_max_radius",
+                ok_frac(self.surface_max_radius)
+                    && self.surface_min_radius <= self.surface_max_radius,
+                format!(
+                    "(0, 1] and at least surface_min_radius ({}), got {}",
+                    self.surface_min_radius, self.surface_max_radius
+                ),
+            ),
+        ];
+        for (key, ok, range) in surface_checks {
+            if !ok {
+                return Err(format!("{key} is out of range: must be within {range}"));
+            }
         }
         if !(self.temporal_tolerance.is_finite() && self.temporal_tolerance >= 0.0) {
             return Err(format!(

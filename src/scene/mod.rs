@@ -260,6 +260,47 @@ pub fn object_transform(
     let Some(t) = t else {
         return Ok(DAffine3::IDENTITY);
     };
+    // Each given part finite and of a sane size, so that errors name the key.
+    let bad = |key: &str, rule: &str, got: String| {
+        Err(invalid(
+            path,
+            format!("{what}.transform.{key} must be {rule} (got {got})"),
+        ))
+    };
+    if let Some(v) = t.translate
+        && v.iter().any(|c| !c.is_finite() || c.abs() > 1e7)
+    {
+        return bad("translate", "finite and within ±1e7 m", format!("{v:?}"));
+    }
+    if let Some(v) = t.rotate_deg
+        && v.iter().any(|c| !c.is_finite())
+    {
+        return bad("rotate_deg", "finite", format!("{v:?}"));
+    }
+    let scale = match t.scale {
+        None => None,
+        Some(ScaleSpec::Uniform(s)) => Some([s; 3]),
+        Some(ScaleSpec::Axes(a)) => Some(a),
+    };
+    if let Some(v) = scale
+        && v.iter()
+            .any(|c| !c.is_finite() || c.abs() < 1e-9 || c.abs() > 1e9)
+    {
+        return bad(
+            "scale",
+            "finite and within 1e-9 to 1e9 in magnitude",
+            format!("{v:?}"),
+        );
+    }
+    if let Some(m) = t.matrix
+        && m.iter().flatten().any(|c| !c.is_finite() || c.abs() > 1e9)
+    {
+        return bad(
+            "matrix",
+            "finite, every entry within ±1e9",
+            format!("{m:?}"),
+        );
+    }
     let m = if let Some(m) = t.matrix {
         if t.translate.is_some() || t.rotate_deg.is_some() || t.scale.is_some() {
             return Err(invalid(
@@ -300,7 +341,14 @@ pub fn object_transform(
     if !det.is_finite() || det.abs() < 1e-18 || !m.translation.is_finite() {
         return Err(invalid(
             path,
-            format!("{what}.transform is singular or not finite (determinant {det:e})"),
+            format!(
+                "{what}.transform.{} is singular or not finite (determinant {det:e})",
+                if t.matrix.is_some() {
+                    "matrix"
+                } else {
+                    "scale"
+                }
+            ),
         ));
     }
     Ok(m)
@@ -380,16 +428,22 @@ impl Scene {
                     |(field, reason)| invalid(source, format!("{what}.{field} {reason}")),
                 )?;
                 let corner = check_point(source, &format!("{what}.corner"), q.corner)?;
+                let edge_u = check_point(source, &format!("{what}.edge_u"), q.edge_u)?;
+                let edge_v = check_point(source, &format!("{what}.edge_v"), q.edge_v)?;
+                if edge_u.cross(edge_v).length() <= 1e-12 {
+                    return Err(invalid(
+                        source,
+                        format!(
+                            "{what}: edge_u and edge_v must be non-zero and not parallel (got {:?} and {:?})",
+                            q.edge_u, q.edge_v
+                        ),
+                    ));
+                }
                 let mut mat = Material::diffuse(what.clone(), albedo.to_array());
                 mat.emission = emission.to_array();
                 mat.double_sided = true;
                 mats.push(mat);
-                tris.extend(quad(
-                    corner,
-                    Vec3::from_array(q.edge_u),
-                    Vec3::from_array(q.edge_v),
-                    n as u32,
-                ));
+                tris.extend(quad(corner, edge_u, edge_v, n as u32));
             }
             let quads = Surfaces::from_triangles(tris, mats)
                 .map_err(|e| invalid(source, format!("quads: {e}")))?;
