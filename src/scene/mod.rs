@@ -434,7 +434,7 @@ impl Scene {
                     return Err(invalid(
                         source,
                         format!(
-                            "{what}: edge_u and edge_v must be non-zero and not parallel (got {:?} and {:?})",
+                            "{what} is degenerate: edge_u and edge_v must be non-zero and not parallel (got {:?} and {:?})",
                             q.edge_u, q.edge_v
                         ),
                     ));
