@@ -101,6 +101,28 @@ fn an_oversized_resolution_is_refused_with_its_memory_figure() {
 }
 
 #[test]
+fn an_oversized_sequence_resolution_is_refused_before_any_frame() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    let name = "fluid_data_0040.vdb";
+    std::fs::copy(common::volumes().join(name), data.join(name)).unwrap();
+    std::fs::write(
+        d.path().join("s.toml"),
+        "[camera]\nresolution = [8, 6]\n[render]\nspp = 1\n[[volume]]\nfile = \"data/fluid_data_####.vdb\"\n",
+    )
+    .unwrap();
+    // 65536² pixels need terabytes: refused on any machine.
+    let o = fumee_in(
+        d.path(),
+        &["sequence", "s.toml", "--resolution", "65536x65536"],
+    );
+    assert_exit2(&o, &["65536x65536", "GB"]);
+    assert!(!stderr(&o).contains("frame 1/"), "{}", stderr(&o));
+    assert!(!d.path().join("frames").exists());
+}
+
+#[test]
 fn tiny_march_steps_are_refused() {
     let d = tempfile::tempdir().unwrap();
     blob_scene_render(d.path(), "method = \"single\"\nstep_voxels = 0.01");

@@ -160,6 +160,40 @@ pub fn memory_limit_bytes() -> u64 {
     limit.map_or(8 << 30, |l| l / 2)
 }
 
+/// The AOVs a `[render] aovs` list names (unknown names left out: [`Scene::build`]
+/// refuses them), or the default depth and transmittance when there is no list.
+pub fn named_aovs(names: Option<&[String]>) -> Vec<AovKind> {
+    let Some(names) = names else {
+        return vec![AovKind::Depth, AovKind::Transmittance];
+    };
+    names
+        .iter()
+        .filter_map(|n| match n.as_str() {
+            "depth" => Some(AovKind::Depth),
+            "transmittance" => Some(AovKind::Transmittance),
+            "albedo" => Some(AovKind::Albedo),
+            "normal" => Some(AovKind::Normal),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Refuses a `width`×`height` render with `aovs` that would allocate more than
+/// [`memory_limit_bytes`] (estimated by [`render_memory_bytes`]), with both figures.
+pub fn check_render_memory(width: u32, height: u32, aovs: &[AovKind]) -> Result<(), String> {
+    let need = render_memory_bytes(width, height, aovs);
+    let limit = memory_limit_bytes();
+    if need > limit {
+        let gb = |b: u64| b as f64 / 1e9;
+        return Err(format!(
+            "a {width}x{height} render needs at least {:.1} GB, more than the {:.1} GB allowed (half of this machine's memory limit); lower the resolution",
+            gb(need),
+            gb(limit)
+        ));
+    }
+    Ok(())
+}
+
 /// Bytes a render of `width`×`height` pixels with `aovs` allocates, at least: per pixel,
 /// the tiles' beauty and first-hit buffers (44 B), the assembled copies (44 B), the AOV
 /// layers copied into the image and encoded (2 × 4 B per channel) and the beauty's EXR
@@ -358,18 +392,7 @@ impl Scene {
     /// Refuses a resolution whose render would allocate more than [`memory_limit_bytes`]
     /// (estimated by [`render_memory_bytes`]), with both figures.
     pub fn check_memory(&self) -> Result<(), String> {
-        let (w, h) = (self.camera.width, self.camera.height);
-        let need = render_memory_bytes(w, h, &self.output.aovs);
-        let limit = memory_limit_bytes();
-        if need > limit {
-            let gb = |b: u64| b as f64 / 1e9;
-            return Err(format!(
-                "a {w}x{h} render needs at least {:.1} GB, more than the {:.1} GB allowed (half of this machine's memory limit); lower the resolution",
-                gb(need),
-                gb(limit)
-            ));
-        }
-        Ok(())
+        check_render_memory(self.camera.width, self.camera.height, &self.output.aovs)
     }
 
     /// Loads a scene: a `.toml` scene file, or a `.vdb` rendered with every default.

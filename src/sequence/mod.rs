@@ -641,6 +641,13 @@ pub fn run(args: &SequenceArgs) -> u8 {
         Ok(p) => p,
         Err(e) => return fail(e),
     };
+    if let Some((w, h)) = args.resolution {
+        let names = plan.spec.render.as_ref().and_then(|r| r.aovs.as_deref());
+        let aovs = crate::scene::named_aovs(names);
+        if let Err(m) = crate::scene::check_render_memory(w, h, &aovs) {
+            return fail(format!("--resolution {w}x{h}: {m}"));
+        }
+    }
     if args.video.is_some() && !ffmpeg_available() {
         return fail(
             "--video needs ffmpeg, which is not installed (Debian: apt-get install ffmpeg); drop --video to render the frames only"
