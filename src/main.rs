@@ -153,7 +153,7 @@ enum Command {
         #[arg(long, value_name = "PATTERN")]
         reference: Option<String>,
         /// Static region: pixels whose transmittance AOV stays >= T in every frame.
-        #[arg(long, value_name = "T", default_value_t = 0.99, conflicts_with = "roi")]
+        #[arg(value_parser = finite_f32, long, value_name = "T", default_value_t = 0.99, conflicts_with = "roi")]
         mask_transmittance_above: f32,
         /// Static region: x,y,w,h (row 0 at the top).
         #[arg(long, value_name = "X,Y,W,H")]
@@ -161,6 +161,9 @@ enum Command {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        /// Leave out the pixels that are NaN or infinite in some frame (counted) instead of refusing.
+        #[arg(long)]
+        skip_non_finite: bool,
     },
     /// Speed against accuracy: every method over a ladder of settings, CSV and chart.
     Sweep(Box<SweepArgs>),
@@ -171,10 +174,10 @@ enum Command {
         /// Reference image.
         b: PathBuf,
         /// Only the smoke pixels: transmittance AOV (of B, else A) below T.
-        #[arg(long, value_name = "T", conflicts_with_all = ["roi", "mask_transmittance_above"])]
+        #[arg(value_parser = finite_f32, long, value_name = "T", conflicts_with_all = ["roi", "mask_transmittance_above"])]
         mask_transmittance_below: Option<f32>,
         /// Only the pixels seen past little smoke: transmittance AOV (of B, else A) at least T.
-        #[arg(long, value_name = "T", conflicts_with = "roi")]
+        #[arg(value_parser = finite_f32, long, value_name = "T", conflicts_with = "roi")]
         mask_transmittance_above: Option<f32>,
         /// Only the region x,y,w,h (row 0 at the top).
         #[arg(long, value_name = "X,Y,W,H")]
@@ -189,11 +192,14 @@ enum Command {
         #[arg(long, value_name = "PNG")]
         side_by_side: Option<PathBuf>,
         /// Relative difference (%) at the top of the colour scale.
-        #[arg(long, default_value_t = 8.0)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 8.0)]
         max_pct: f32,
         /// Exposure (stops) of A and B in the side-by-side PNG.
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 0.0)]
         exposure: f32,
+        /// Leave out the pixels that are NaN or infinite in A or B (counted) instead of refusing.
+        #[arg(long)]
+        skip_non_finite: bool,
     },
 }
 
@@ -208,7 +214,7 @@ struct SweepArgs {
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
     /// Time budget per method, seconds (rungs predicted to exceed it are skipped).
-    #[arg(long)]
+    #[arg(value_parser = finite_f64, long)]
     budget_seconds: Option<f64>,
     /// Output folder (sweep.csv, sweep.png, sweep.svg, readings.txt).
     #[arg(short, long, default_value = "sweep")]
@@ -267,7 +273,7 @@ enum BenchCommand {
         #[arg(long, default_value_t = 64)]
         max_spp: u32,
         /// March step of the preview comparison, voxels.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 1.0)]
         step: f32,
         /// Worker threads (default: all cores).
         #[arg(long)]
@@ -300,7 +306,7 @@ enum BenchCommand {
         #[arg(long, default_value_t = 2048)]
         reference_spp: u32,
         /// Mean relative differences at which the methods are compared, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "0.05,0.02,0.01")]
+        #[arg(value_parser = finite_f64, long, value_delimiter = ',', default_value = "0.05,0.02,0.01")]
         targets: Vec<f64>,
         /// Worker threads (default: all cores).
         #[arg(long)]
@@ -337,10 +343,10 @@ enum BenchCommand {
         #[arg(long, default_value_t = 2)]
         spp: u32,
         /// Camera orbit per frame, degrees.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 1.0)]
         orbit: f32,
         /// temporal_tolerance of the reuse run.
-        #[arg(long, default_value_t = 0.05)]
+        #[arg(value_parser = finite_f32, long, default_value_t = 0.05)]
         tolerance: f32,
         /// Worker threads (default: all cores).
         #[arg(long)]
@@ -393,7 +399,7 @@ fn main() -> ExitCode {
                     for l in lines {
                         eprintln!("{l}");
                     }
-                    println!("wrote {}", output.display());
+                    fumee::outln!("wrote {}", output.display());
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
@@ -406,7 +412,7 @@ fn main() -> ExitCode {
         Command::Samples { dir } => match fumee::samples::write_samples(&dir) {
             Ok(paths) => {
                 for p in paths {
-                    println!("wrote {}", p.display());
+                    fumee::outln!("wrote {}", p.display());
                 }
                 ExitCode::SUCCESS
             }
@@ -467,12 +473,13 @@ fn main() -> ExitCode {
             mask_transmittance_above,
             roi,
             json,
+            skip_non_finite,
         } => flicker(
             &pattern,
             reference.as_deref(),
             mask_transmittance_above,
             roi.as_deref(),
-            json,
+            (json, skip_non_finite),
         ),
         Command::Compare {
             a,
@@ -485,6 +492,7 @@ fn main() -> ExitCode {
             side_by_side,
             max_pct,
             exposure,
+            skip_non_finite,
         } => ExitCode::from(fumee::cycles::cli::compare_command(
             &fumee::cycles::cli::CompareArgs {
                 a,
@@ -497,6 +505,7 @@ fn main() -> ExitCode {
                 side_by_side,
                 max_pct,
                 exposure,
+                skip_non_finite,
             },
         )),
     }
@@ -664,10 +673,10 @@ fn sweep(a: &SweepArgs) -> ExitCode {
             };
             fumee::sweep::stability::run_suite(&opts).map(|rows| {
                 for r in &rows {
-                    println!("{}", fumee::sweep::stability::format_row(r));
+                    fumee::outln!("{}", fumee::sweep::stability::format_row(r));
                 }
-                println!("wrote {}", a.output.join("stability.csv").display());
-                println!("wrote {}", a.output.join("stability.md").display());
+                fumee::outln!("wrote {}", a.output.join("stability.csv").display());
+                fumee::outln!("wrote {}", a.output.join("stability.md").display());
             })
         }
         Some(other) => {
@@ -728,7 +737,7 @@ fn info(files: &[PathBuf], json: bool, sanitize: bool, grid: Option<&str>) -> Ex
                 if json {
                     reports.push(r);
                 } else {
-                    print!("{}", fumee::info::format_table(&r));
+                    fumee::out!("{}", fumee::info::format_table(&r));
                 }
             }
             Err(e) => {
@@ -738,7 +747,7 @@ fn info(files: &[PathBuf], json: bool, sanitize: bool, grid: Option<&str>) -> Ex
         }
     }
     if json {
-        println!(
+        fumee::outln!(
             "{}",
             serde_json::to_string_pretty(&reports).expect("reports serialise")
         );
@@ -755,7 +764,7 @@ fn flicker(
     reference: Option<&str>,
     t: f32,
     roi: Option<&str>,
-    json: bool,
+    (json, skip_non_finite): (bool, bool),
 ) -> ExitCode {
     use fumee::sequence::flicker::{Region, run};
     let region = match roi {
@@ -777,12 +786,33 @@ fn flicker(
             Region::TransmittanceAbove(t)
         }
     };
-    match run(pattern, reference, region, json) {
+    match run(pattern, reference, region, json, skip_non_finite) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(EXIT_BAD_INPUT)
         }
+    }
+}
+
+/// A finite f32 option (clap value parser: NaN and ±inf are refused with exit code 2).
+fn finite_f32(text: &str) -> Result<f32, String> {
+    let v = finite_f64(text)? as f32;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!(
+            "must be a finite number (got '{text}', beyond f32)"
+        ))
+    }
+}
+
+/// A finite f64 option (clap value parser: NaN and ±inf are refused with exit code 2).
+fn finite_f64(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("must be a finite number (got '{text}')")),
+        Err(e) => Err(format!("must be a finite number (got '{text}': {e})")),
     }
 }
 
@@ -820,9 +850,12 @@ fn render(
         scene.settings.seed = s;
     }
     if let Some(t) = threads {
-        if t == 0 {
-            return fail("--threads must be at least 1".into());
+        if let Err(m) = fumee::scene::check_threads("--threads", t) {
+            return fail(m);
         }
+        scene
+            .warnings
+            .extend(fumee::scene::threads_warning("--threads", t));
         scene.settings.threads = Some(t);
     }
     let output_key = if output.is_some() {
@@ -843,6 +876,9 @@ fn render(
             Ok(c) => scene.camera = c,
             Err(e) => return fail(e.to_string()),
         }
+        if let Err(m) = scene.check_memory() {
+            return fail(format!("--resolution {w}x{h}: {m}"));
+        }
     }
     if let Err(e) = scene.check_outputs(output_key) {
         return fail(e.to_string());
@@ -860,7 +896,7 @@ fn render(
         Err(e) => return fail(e.to_string()),
     };
     if json {
-        println!(
+        fumee::outln!(
             "{}",
             serde_json::to_string_pretty(&stats).expect("stats serialise")
         );
@@ -885,7 +921,7 @@ fn render(
             );
         }
         for p in written {
-            println!("wrote {}", p.display());
+            fumee::outln!("wrote {}", p.display());
         }
     }
     ExitCode::SUCCESS

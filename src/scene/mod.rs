@@ -242,6 +242,137 @@ const DEFAULT_ALBEDO: f32 = 0.8;
 /// Largest accepted σ_t·voxel: beyond it a voxel is opaque to 4000 orders of magnitude.
 const MAX_OPTICAL_DEPTH_PER_VOXEL: f32 = 1e4;
 
+/// Smallest march step of `method = "single"`, in voxels: ten samples per voxel already
+/// resolve the trilinear density; finer steps only cost time.
+pub const MIN_STEP_VOXELS: f32 = 0.1;
+
+/// Largest accepted worker-thread count (`render.threads`, `--threads`).
+pub const MAX_THREADS: usize = 1024;
+
+/// Checks a requested worker-thread count: within `[1, MAX_THREADS]`; the message names `key`.
+pub fn check_threads(key: &str, threads: usize) -> Result<(), String> {
+    if !(1..=MAX_THREADS).contains(&threads) {
+        return Err(format!(
+            "{key} must be within [1, {MAX_THREADS}] (got {threads})"
+        ));
+    }
+    Ok(())
+}
+
+/// The worker threads a render uses for a requested count: at most 4 per available core
+/// (more only adds scheduling and per-thread memory; the image does not depend on it).
+pub fn capped_threads(threads: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    threads.clamp(1, 4 * cores)
+}
+
+/// A warning when [`capped_threads`] lowers the requested count, naming `key`.
+pub fn threads_warning(key: &str, threads: usize) -> Option<String> {
+    let used = capped_threads(threads);
+    (used < threads).then(|| {
+        format!("{key} = {threads} is more than 4 per available core: using {used} threads")
+    })
+}
+
+/// Bytes the renderer may allocate: half of the smaller of the physical memory
+/// (`MemTotal` of /proc/meminfo) and the cgroup memory limit, or 8 GiB when neither can
+/// be read.
+pub fn memory_limit_bytes() -> u64 {
+    let read = |p: &str| std::fs::read_to_string(p).ok();
+    let mut limit = read("/proc/meminfo").and_then(|m| {
+        m.lines()
+            .find_map(|l| l.strip_prefix("MemTotal:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            .map(|kib| kib * 1024)
+    });
+    for p in [
+        "/sys/fs/cgroup/memory.max",
+        "/sys/fs/cgroup/memory/memory.limit_in_bytes",
+    ] {
+        if let Some(v) = read(p).and_then(|t| t.trim().parse::<u64>().ok()) {
+            limit = Some(limit.map_or(v, |l| l.min(v)));
+        }
+    }
+    limit.map_or(8 << 30, |l| l / 2)
+}
+
+/// The AOVs a `[render] aovs` list names (unknown names left out: [`Scene::build`]
+/// refuses them), or the default depth and transmittance when there is no list.
+pub fn named_aovs(names: Option<&[String]>) -> Vec<AovKind> {
+    let Some(names) = names else {
+        return vec![AovKind::Depth, AovKind::Transmittance];
+    };
+    names
+        .iter()
+        .filter_map(|n| match n.as_str() {
+            "depth" => Some(AovKind::Depth),
+            "transmittance" => Some(AovKind::Transmittance),
+            "albedo" => Some(AovKind::Albedo),
+            "normal" => Some(AovKind::Normal),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Refuses a `width`×`height` render with `aovs` that would allocate more than
+/// [`memory_limit_bytes`] (estimated by [`render_memory_bytes`]), with both figures.
+pub fn check_render_memory(width: u32, height: u32, aovs: &[AovKind]) -> Result<(), String> {
+    let need = render_memory_bytes(width, height, aovs);
+    let limit = memory_limit_bytes();
+    if need > limit {
+        let gb = |b: u64| b as f64 / 1e9;
+        return Err(format!(
+            "a {width}x{height} render needs at least {:.1} GB, more than the {:.1} GB allowed (half of this machine's memory limit); lower the resolution",
+            gb(need),
+            gb(limit)
+        ));
+    }
+    Ok(())
+}
+
+/// Bytes a render of `width`×`height` pixels with `aovs` allocates, at least: per pixel,
+/// the tiles' beauty and first-hit buffers (44 B), the assembled copies (44 B), the AOV
+/// layers copied into the image and encoded (2 × 4 B per channel) and the beauty's EXR
+/// and PNG encodings (16 B).
+pub fn render_memory_bytes(width: u32, height: u32, aovs: &[AovKind]) -> u64 {
+    let channels: u64 = aovs
+        .iter()
+        .map(|a| match a {
+            AovKind::Depth | AovKind::Transmittance => 1,
+            AovKind::Albedo | AovKind::Normal => 3,
+        })
+        .sum();
+    u64::from(width) * u64::from(height) * (44 + 44 + 8 * channels + 16)
+}
+
+/// Checks an input file named by scene key `key` (`given` as written, `path` resolved):
+/// the error names the key and says what is wrong — empty, missing, a symlink loop, a
+/// directory, or unreadable.
+pub fn check_input_file(key: &str, given: &Path, path: &Path) -> Result<(), String> {
+    if given.as_os_str().is_empty() {
+        return Err(format!("{key} is empty: give the path of a file"));
+    }
+    let shown = path.display();
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => Err(format!("{key} = {shown} is a directory, not a file")),
+        Ok(_) => Ok(()),
+        Err(e) if is_symlink_loop(&e) => Err(format!(
+            "{key} = {shown}: symlink loop (too many levels of symbolic links)"
+        )),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(format!("{key} = {shown}: no such file"))
+        }
+        Err(e) => Err(format!("{key} = {shown}: {e}")),
+    }
+}
+
+/// Whether `e` is ELOOP (a symlink loop).
+fn is_symlink_loop(e: &std::io::Error) -> bool {
+    // ELOOP: 40 on Linux, 62 on macOS and the BSDs.
+    let eloop = if cfg!(target_os = "linux") { 40 } else { 62 };
+    e.raw_os_error() == Some(eloop)
+}
+
 fn invalid(path: &Path, message: impl Into<String>) -> SceneError {
     SceneError::Invalid {
         path: path.display().to_string(),
@@ -299,6 +430,47 @@ pub fn object_transform(
     let Some(t) = t else {
         return Ok(DAffine3::IDENTITY);
     };
+    // Each given part finite and of a sane size, so that errors name the key.
+    let bad = |key: &str, rule: &str, got: String| {
+        Err(invalid(
+            path,
+            format!("{what}.transform.{key} must be {rule} (got {got})"),
+        ))
+    };
+    if let Some(v) = t.translate
+        && v.iter().any(|c| !c.is_finite() || c.abs() > 1e7)
+    {
+        return bad("translate", "finite and within ±1e7 m", format!("{v:?}"));
+    }
+    if let Some(v) = t.rotate_deg
+        && v.iter().any(|c| !c.is_finite())
+    {
+        return bad("rotate_deg", "finite", format!("{v:?}"));
+    }
+    let scale = match t.scale {
+        None => None,
+        Some(ScaleSpec::Uniform(s)) => Some([s; 3]),
+        Some(ScaleSpec::Axes(a)) => Some(a),
+    };
+    if let Some(v) = scale
+        && v.iter()
+            .any(|c| !c.is_finite() || c.abs() < 1e-9 || c.abs() > 1e9)
+    {
+        return bad(
+            "scale",
+            "finite and within 1e-9 to 1e9 in magnitude",
+            format!("{v:?}"),
+        );
+    }
+    if let Some(m) = t.matrix
+        && m.iter().flatten().any(|c| !c.is_finite() || c.abs() > 1e9)
+    {
+        return bad(
+            "matrix",
+            "finite, every entry within ±1e9",
+            format!("{m:?}"),
+        );
+    }
     let m = if let Some(m) = t.matrix {
         if t.translate.is_some() || t.rotate_deg.is_some() || t.scale.is_some() {
             return Err(invalid(
@@ -339,7 +511,14 @@ pub fn object_transform(
     if !det.is_finite() || det.abs() < 1e-18 || !m.translation.is_finite() {
         return Err(invalid(
             path,
-            format!("{what}.transform is singular or not finite (determinant {det:e})"),
+            format!(
+                "{what}.transform.{} is singular or not finite (determinant {det:e})",
+                if t.matrix.is_some() {
+                    "matrix"
+                } else {
+                    "scale"
+                }
+            ),
         ));
     }
     Ok(m)
@@ -352,6 +531,12 @@ impl Scene {
     /// names where the output path came from (e.g. `-o`, `render.output`).
     pub fn check_outputs(&self, key: &str) -> Result<(), crate::film::FilmError> {
         crate::film::check_outputs(&self.output.keyed_files(&self.settings, key), &self.inputs)
+    }
+
+    /// Refuses a resolution whose render would allocate more than [`memory_limit_bytes`]
+    /// (estimated by [`render_memory_bytes`]), with both figures.
+    pub fn check_memory(&self) -> Result<(), String> {
+        check_render_memory(self.camera.width, self.camera.height, &self.output.aovs)
     }
 
     /// Loads a scene: a `.toml` scene file, or a `.vdb` rendered with every default.
@@ -377,6 +562,8 @@ impl Scene {
         let mut media = Vec::new();
         for (n, v) in spec.volumes.iter().enumerate() {
             let what = format!("volume[{n}]");
+            check_input_file(&format!("{what}.file"), &v.file, &resolve(&v.file))
+                .map_err(|m| invalid(source, m))?;
             inputs.push(resolve(&v.file));
             media.push(Self::build_medium(
                 source,
@@ -400,6 +587,8 @@ impl Scene {
                 m *= DAffine3::from_mat3(g.matrix3.as_dmat3()).inverse();
             }
             let file = resolve(&s.file);
+            check_input_file(&format!("{what}.file"), &s.file, &file)
+                .map_err(|m| invalid(source, m))?;
             inputs.push(file.clone());
             inputs.extend(crate::surface::referenced_files(&file));
             parts.push((
@@ -412,31 +601,28 @@ impl Scene {
             let mut mats = Vec::new();
             for (n, q) in spec.quads.iter().enumerate() {
                 let what = format!("quad[{n}]");
-                let albedo = check_rgb(
-                    source,
-                    &format!("{what}.albedo"),
-                    q.albedo.map(Rgb::vec3).unwrap_or(Vec3::splat(0.8)),
-                    0.0,
-                    1.0,
-                )?;
-                let emission = check_rgb(
-                    source,
-                    &format!("{what}.emission"),
-                    q.emission.map(Rgb::vec3).unwrap_or(Vec3::ZERO),
-                    0.0,
-                    1e9,
+                let albedo = q.albedo.map(Rgb::vec3).unwrap_or(Vec3::splat(0.8));
+                let emission = q.emission.map(Rgb::vec3).unwrap_or(Vec3::ZERO);
+                Material::check_values(albedo.to_array(), emission.to_array()).map_err(
+                    |(field, reason)| invalid(source, format!("{what}.{field} {reason}")),
                 )?;
                 let corner = check_point(source, &format!("{what}.corner"), q.corner)?;
+                let edge_u = check_point(source, &format!("{what}.edge_u"), q.edge_u)?;
+                let edge_v = check_point(source, &format!("{what}.edge_v"), q.edge_v)?;
+                if edge_u.cross(edge_v).length() <= 1e-12 {
+                    return Err(invalid(
+                        source,
+                        format!(
+                            "{what} is degenerate: edge_u and edge_v must be non-zero and not parallel (got {:?} and {:?})",
+                            q.edge_u, q.edge_v
+                        ),
+                    ));
+                }
                 let mut mat = Material::diffuse(what.clone(), albedo.to_array());
                 mat.emission = emission.to_array();
                 mat.double_sided = true;
                 mats.push(mat);
-                tris.extend(quad(
-                    corner,
-                    Vec3::from_array(q.edge_u),
-                    Vec3::from_array(q.edge_v),
-                    n as u32,
-                ));
+                tris.extend(quad(corner, edge_u, edge_v, n as u32));
             }
             let quads = Surfaces::from_triangles(tris, mats)
                 .map_err(|e| invalid(source, format!("quads: {e}")))?;
@@ -491,8 +677,9 @@ impl Scene {
                 format!("render.edge_spp must be in [0, 1000000] (got {edge_spp})"),
             ));
         }
-        if let Some(0) = r.threads {
-            return Err(invalid(source, "render.threads must be at least 1"));
+        if let Some(t) = r.threads {
+            check_threads("render.threads", t).map_err(|m| invalid(source, m))?;
+            warnings.extend(threads_warning("render.threads", t));
         }
         let step_voxels = r
             .step_voxels
@@ -502,10 +689,10 @@ impl Scene {
             ("render.step_voxels", step_voxels),
             ("render.shadow_step_voxels", shadow_step_voxels),
         ] {
-            if !v.is_finite() || !(0.01..=64.0).contains(&v) {
+            if !v.is_finite() || !(MIN_STEP_VOXELS..=64.0).contains(&v) {
                 return Err(invalid(
                     source,
-                    format!("{key} must be within [0.01, 64] voxels (got {v})"),
+                    format!("{key} must be within [{MIN_STEP_VOXELS}, 64] voxels (got {v})"),
                 ));
             }
         }
@@ -537,7 +724,7 @@ impl Scene {
             .clone()
             .unwrap_or_else(|| vec!["depth".into(), "transmittance".into()])
         {
-            aovs.push(match a.as_str() {
+            let kind = match a.as_str() {
                 "depth" => AovKind::Depth,
                 "transmittance" => AovKind::Transmittance,
                 "albedo" => AovKind::Albedo,
@@ -545,10 +732,19 @@ impl Scene {
                 other => {
                     return Err(invalid(
                         source,
-                        format!("render.aovs: unknown AOV '{other}' (known: depth, transmittance, albedo, normal)"),
+                        format!(
+                            "render.aovs: unknown AOV '{other}' (known: depth, transmittance, albedo, normal)"
+                        ),
                     ));
                 }
-            });
+            };
+            if aovs.contains(&kind) {
+                return Err(invalid(
+                    source,
+                    format!("render.aovs: '{a}' is listed twice; list each AOV once"),
+                ));
+            }
+            aovs.push(kind);
         }
         let exposure = r.exposure.unwrap_or(0.0);
         if !exposure.is_finite() || exposure.abs() > 64.0 {
@@ -627,6 +823,7 @@ impl Scene {
             warnings,
             notes,
         };
+        scene.check_memory().map_err(|m| invalid(source, m))?;
         if scene.settings.method == Method::Cached {
             crate::integrator::cached::CachedTracer::check(&scene)
                 .map_err(|m| invalid(source, m))?;

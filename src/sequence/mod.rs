@@ -45,7 +45,9 @@ pub enum TimeMap {
 pub struct CameraKeySpec {
     /// Output frame number (may be fractional).
     pub time: f64,
+    #[serde(deserialize_with = "crate::scene::file::exact::array")]
     pub position: [f32; 3],
+    #[serde(deserialize_with = "crate::scene::file::exact::array")]
     pub look_at: [f32; 3],
     /// Vertical fov, degrees (default: `[camera] fov`, else 40).
     pub fov: Option<f32>,
@@ -58,6 +60,7 @@ pub struct LightKeySpec {
     pub light: usize,
     pub time: f64,
     /// Point and spot lights.
+    #[serde(default, deserialize_with = "crate::scene::file::exact::option")]
     pub position: Option<[f32; 3]>,
     /// W/sr for point and spot lights, W/m² (irradiance) for a sun.
     pub intensity: Option<Rgb>,
@@ -68,6 +71,7 @@ pub struct LightKeySpec {
 #[serde(deny_unknown_fields)]
 pub struct SequenceSpec {
     /// First and last output frame, inclusive (default: the steps found on disk).
+    #[serde(default, deserialize_with = "crate::scene::file::exact::option")]
     pub frames: Option<[i64; 2]>,
     /// Render every `step`-th frame (default 1).
     pub step: Option<i64>,
@@ -646,6 +650,7 @@ pub fn build_frame(plan: &Plan, args: &SequenceArgs, fs: &FrameSteps) -> Result<
     };
     scene.camera = Camera::new(pos, look, c.up, fov, w, h, c.filter)
         .map_err(|e| format!("frame {}: camera: {e}", fs.frame))?;
+    scene.check_memory()?;
     // Lights.
     for t in &plan.lights {
         let (p, i) = t.at(fs.frame as f64);
@@ -721,8 +726,13 @@ pub fn run(args: &SequenceArgs) -> u8 {
             args.spp.unwrap()
         ));
     }
-    if args.threads == Some(0) {
-        return fail("--threads must be at least 1".into());
+    if let Some(t) = args.threads {
+        if let Err(m) = crate::scene::check_threads("--threads", t) {
+            return fail(m);
+        }
+        if let Some(w) = crate::scene::threads_warning("--threads", t) {
+            eprintln!("warning: {w}");
+        }
     }
     if let Some((w, h)) = args.resolution
         && (w == 0 || h == 0 || w > 65536 || h > 65536)
@@ -735,6 +745,13 @@ pub fn run(args: &SequenceArgs) -> u8 {
         Ok(p) => p,
         Err(e) => return fail(e),
     };
+    if let Some((w, h)) = args.resolution {
+        let names = plan.spec.render.as_ref().and_then(|r| r.aovs.as_deref());
+        let aovs = crate::scene::named_aovs(names);
+        if let Err(m) = crate::scene::check_render_memory(w, h, &aovs) {
+            return fail(format!("--resolution {w}x{h}: {m}"));
+        }
+    }
     if args.video.is_some() && !ffmpeg_available() {
         return fail(
             "--video needs ffmpeg, which is not installed (Debian: apt-get install ffmpeg); drop --video to render the frames only"
@@ -771,13 +788,17 @@ pub fn run(args: &SequenceArgs) -> u8 {
                 None => format!("step {}", fs.a),
                 Some((b, w)) => format!("{:.3}·step {} + {w:.3}·step {b}", 1.0 - w, fs.a),
             };
-            println!(
+            crate::outln!(
                 "frame {} {} -> {}",
                 fs.frame,
                 step,
                 plan.output.path_for(fs.frame).unwrap().display()
             );
         }
+        return EXIT_OK;
+    }
+    if plan.frames.is_empty() && args.video.is_none() {
+        eprintln!("no frame falls in this run: nothing to do");
         return EXIT_OK;
     }
     let outputs: Vec<Vec<PathBuf>> = plan
@@ -791,8 +812,9 @@ pub fn run(args: &SequenceArgs) -> u8 {
             p.display()
         );
     }
-    let folder = outputs[0][0]
-        .parent()
+    let folder = outputs
+        .first()
+        .and_then(|o| o[0].parent())
         .filter(|d| !d.as_os_str().is_empty())
         .map(Path::to_path_buf);
     let created = folder.as_ref().filter(|d| !d.exists()).cloned();
