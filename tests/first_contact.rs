@@ -116,9 +116,9 @@ fn every_shared_vdb_renders_as_smoke_or_is_refused_clearly() {
                 f.display()
             ));
         }
-        // The framing fits the smoke's visible voxels; compact smoke then covers 33–63 %
-        // of the frame and thin plumes 23–28 % (measured at 4 spp, 64x48), so 20 %
-        // catches a camera that misses or loosely frames the smoke.
+        // The framing fits the smoke's visible voxels; compact smoke then covers 31–63 %
+        // of the frame, tall plumes and thin slabs 23–28 % (measured at 4 spp, 64x48),
+        // so 20 % catches a camera that misses or loosely frames the smoke.
         if cover < 0.2 {
             failures.push(format!(
                 "{}: the smoke covers only {:.0} % of the frame",

@@ -100,7 +100,7 @@ pub fn auto_density_scale(grid: &ScalarGrid) -> Option<AutoScale> {
 
 /// Fraction of the grid's largest value below which voxels are not framed
 /// ([`visible_points`]).
-pub const VISIBLE_FRACTION: f32 = 0.01;
+pub const VISIBLE_FRACTION: f32 = 0.05;
 
 /// Largest number of points [`visible_points`] returns.
 const MAX_VISIBLE_POINTS: usize = 50_000;
