@@ -191,9 +191,13 @@ impl Camera {
         let forward = -back;
         let right = forward.cross(Vec3::Z).try_normalize().unwrap_or(Vec3::X);
         let up = right.cross(forward);
+        // Each point in camera-basis coordinates (x along r, y along u, z along f).
+        let coords: Vec<Vec3> = points
+            .iter()
+            .map(|p| Vec3::new(p.dot(right), p.dot(up), p.dot(forward)))
+            .collect();
         let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-        for &p in points {
-            let q = Vec3::new(p.dot(right), p.dot(up), p.dot(forward));
+        for &q in &coords {
             lo = lo.min(q);
             hi = hi.max(q);
         }
@@ -207,9 +211,8 @@ impl Camera {
         let t_y = (vfov / 2.0).tan() * (1.0 - FRAMING_MARGIN);
         let t_x = (vfov / 2.0).tan() * width as f32 / height as f32 * (1.0 - FRAMING_MARGIN);
         let mut dist = 0.0f32;
-        for &p in points {
-            let c = p - centre;
-            let (x, y, z) = (c.dot(right), c.dot(up), c.dot(forward));
+        for &q in &coords {
+            let Vec3 { x, y, z } = q - mid;
             dist = dist
                 .max(x.abs() / t_x - z)
                 .max(y.abs() / t_y - z)
