@@ -1,4 +1,4 @@
-//! `fumee bench`: benchmarks that print figures (issues 2 and 3).
+//! `fumee bench`: benchmarks that print figures.
 //!
 //! - [`load`]: time to load every grid of every file with fumee against OpenVDB's
 //!   own read of the same files (`vdb_print -l`, which reads every tree), measured

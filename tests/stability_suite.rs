@@ -1,4 +1,4 @@
-//! The stability suite (issue 8): scenes built to break methods (`fumee::sweep::stability`).
+//! The stability suite: scenes built to break methods (`fumee::sweep::stability`).
 //! Each scene: every method's output is finite with no dropped sample, and each method's
 //! error stays under its bound (`stability::bound`, `stability::bound_single_vs_ss`, whose
 //! comments give the measured values they were set from). 16×16 pixels, path 64 spp,

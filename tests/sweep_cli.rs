@@ -1,4 +1,4 @@
-//! `fumee sweep` (issue 8): CSV, chart files, readings, the error trend of the path
+//! `fumee sweep`: CSV, chart files, readings, the error trend of the path
 //! tracer, bad input.
 
 mod common;

@@ -12,7 +12,7 @@
 //!   (zones of at most 0.25 mean free path and 4 voxels: the default 1 mfp is +6 % in
 //!   this room's smoke) and every surface method's record rays take their first
 //!   segment's smoke from it (`surface_smoke`); ARIC also reuses the cache in its record
-//!   paths (`surface_reuse`, the "cache reuse while computing new records").
+//!   paths (`surface_reuse`: cache reuse while computing new records).
 //!
 //! **Error**: mean relative luminance difference `(1/|P|) Σ |L − L_ref|/L_ref`
 //! ([`crate::film::Metrics`]) against a path-traced reference rendered as two independent

@@ -1,5 +1,5 @@
 //! `fumee bench temporal`: the cached method's temporal reuse on a Mantaflow sequence
-//! with a moving camera (issue 7's benchmark).
+//! with a moving camera.
 
 use super::{BenchError, locate};
 use crate::film::{Image, compare};

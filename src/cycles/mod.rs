@@ -1,4 +1,4 @@
-//! Side by side with Blender Cycles (issue 4).
+//! Side by side with Blender Cycles.
 //!
 //! * [`generate`] writes a Blender Python script that builds a fumee scene in Cycles with
 //!   every default that biases a comparison overridden (see `shared/docs/CYCLES.md`): the

@@ -1,4 +1,4 @@
-//! `fumee sweep`: speed against accuracy (issue 8).
+//! `fumee sweep`: speed against accuracy.
 //!
 //! Every method of [`methods::registry`] renders the scene over its ladder of quality
 //! settings; each render's wall time and its error against a reference are written to
