@@ -801,7 +801,7 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         .with_resolution(opts.width, opts.height)
         .map_err(|e| BenchError::Input(e.to_string()))?;
     scene.settings.threads = opts.threads;
-    crate::integrator::cached::CachedTracer::check(&scene).map_err(BenchError::Input)?;
+    crate::scene::check_cached_media(&scene.media).map_err(BenchError::Input)?;
     crate::outln!(
         "bench cache: {} at {}x{}",
         path.display(),
@@ -844,8 +844,8 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         "  zone       threshold  radius  opt.radius  records  seconds (fill)  rel.RMSE  (−ref noise)  path time to it  speed-up"
     );
     for zone in [
-        crate::cache::ZoneShape::Adaptive,
-        crate::cache::ZoneShape::Spherical,
+        crate::scene::ZoneShape::Adaptive,
+        crate::scene::ZoneShape::Spherical,
     ] {
         for &(threshold, radius, optical) in &crate::sweep::methods::CACHED_RUNGS {
             scene.settings.cache.zone = zone;

@@ -4,7 +4,6 @@
 //! (optical coefficients, majorants, tracking) and `scene` (camera, lights,
 //! `surface`s from glTF) → `integrator` (path tracer) → `film` (images, EXR/PNG,
 //! metrics).
-
 pub mod bench;
 pub mod cache;
 pub mod cycles;
@@ -13,6 +12,7 @@ pub mod info;
 pub mod integrator;
 pub mod medium;
 pub mod preview;
+pub mod ray;
 pub mod samples;
 pub mod sampling;
 pub mod scene;
@@ -20,5 +20,6 @@ pub mod sequence;
 pub mod stdout;
 pub mod surface;
 pub mod sweep;
+pub mod transport;
 pub mod vdb;
 pub mod volume;

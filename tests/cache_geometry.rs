@@ -1,13 +1,13 @@
 //! The volume cache's geometry, each against brute force.
 
-use fumee::cache::coverage::{
-    complement, contains, dichotomic_interval, insert, sphere_span, trapezoid, union,
-};
+use fumee::cache::coverage::{complement, contains, dichotomic_interval, insert, trapezoid, union};
 use fumee::cache::sources::{eval_fit, fit};
 use fumee::cache::tree::SphereTree;
 use fumee::cache::zone::{AXES, AXIS_DIRECTIONS, BorderPlanes, all_triangles, border, weight};
-use fumee::cache::{VolumeCache, VolumeRecord, ZoneShape};
+use fumee::cache::{VolumeCache, VolumeRecord};
+use fumee::ray::sphere_span;
 use fumee::sampling::{Rng, uniform_sphere};
+use fumee::scene::ZoneShape;
 use glam::Vec3;
 
 fn random_lengths(rng: &mut Rng) -> [f32; AXES] {

@@ -173,7 +173,7 @@ fn grid_records(
                     [len; 18],
                     0.05,
                     4,
-                    fumee::cache::ZoneShape::Adaptive,
+                    fumee::scene::ZoneShape::Adaptive,
                 ));
             }
         }

@@ -564,9 +564,9 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             c.surface_pixel_direct = method == "aric-pd";
             c.surface_reuse = method == "aric";
             c.surfaces = match method {
-                "aric" | "aric-pd" => crate::cache::SurfaceMethod::Aric,
-                "mdic" => crate::cache::SurfaceMethod::Mdic,
-                _ => crate::cache::SurfaceMethod::Hmdic,
+                "aric" | "aric-pd" => crate::scene::SurfaceMethod::Aric,
+                "mdic" => crate::scene::SurfaceMethod::Mdic,
+                _ => crate::scene::SurfaceMethod::Hmdic,
             };
             c.surface_directions = step.directions;
             c.surface_light_samples = step.light_samples.max(1);

@@ -165,7 +165,7 @@ fn frame(run: &mut Run, s: &Scene, previous: Option<FrameCache>) -> Option<Frame
 /// pixels that show smoke (transmittance < 0.9) in every independent frame.
 pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
     let (scenes, dir) = scenes(opts)?;
-    crate::integrator::cached::CachedTracer::check(&scenes[0]).map_err(BenchError::Input)?;
+    crate::scene::check_cached_media(&scenes[0].media).map_err(BenchError::Input)?;
     crate::outln!(
         "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
         scenes.len(),

@@ -3,19 +3,9 @@
 
 use super::sources;
 use super::zone::{self, AXES, AXIS_DIRECTIONS};
+use crate::scene::ZoneShape;
 use crate::surface::luminance;
 use glam::Vec3;
-
-/// The shape of a record's zone.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ZoneShape {
-    /// The thesis' 18 axes, each shortened on its own.
-    #[default]
-    Adaptive,
-    /// Classic baseline: a sphere of radius min_k d_k (minimum distance), shortened as one.
-    Spherical,
-}
 
 /// A volume irradiance record.
 #[derive(Clone, Debug)]

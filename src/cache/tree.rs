@@ -154,7 +154,7 @@ impl NodeStack {
 /// Whether the segment `o + t d`, t ∈ [t0, t1], meets box [lo, hi] (touching counts).
 #[inline]
 fn segment_hits_box(o: Vec3, inv_d: Vec3, t0: f32, t1: f32, lo: Vec3, hi: Vec3) -> bool {
-    let (a, b) = super::coverage::box_span(o, inv_d, lo, hi, t0, t1);
+    let (a, b) = crate::ray::box_span(o, inv_d, lo, hi, t0, t1);
     a <= b
 }
 

@@ -73,19 +73,20 @@
 //! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
 //! is refused with a message (use `method = "path"`).
 
-use super::path::{FirstHit, PathTracer, Prior, surface_epsilon};
 use super::surface_cache::{SegmentSmoke, SmokeSegments};
 use crate::cache::{
-    CacheSettings, DirectLight, Gradients, Integration, SourceExtinction, VolumeCache,
-    VolumeRecord, coverage,
+    VolumeCache, VolumeRecord, coverage,
     lattice::{CornerValue, Lattice, LatticeSample, POINT_LIGHTS},
     memo::RecordMemo,
     sources::{Source, SourceSet},
     zone,
 };
 use crate::sampling::{Rng, uniform_sphere};
-use crate::scene::{Light, Scene};
+use crate::scene::{
+    CacheSettings, DirectLight, Gradients, Integration, Light, Scene, SourceExtinction,
+};
 use crate::surface::luminance;
+use crate::transport::{FirstHit, PathTracer, Prior, surface_epsilon};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -255,17 +256,6 @@ pub struct CachedTracer<'a> {
 }
 
 impl<'a> CachedTracer<'a> {
-    /// Checks that the scene suits the method.
-    pub fn check(scene: &Scene) -> Result<(), String> {
-        if let Some(m) = scene.media.iter().find(|m| m.g != 0.0) {
-            return Err(format!(
-                "{}: method \"cached\" stores scalar irradiance and needs an isotropic medium (anisotropy = 0, got {}); use method = \"path\"",
-                m.name, m.g
-            ));
-        }
-        Ok(())
-    }
-
     /// Builds the tracer and runs the fill pass.
     pub fn fill(scene: &'a Scene, progress: bool) -> Self {
         Self::fill_from(scene, progress, None)
@@ -347,7 +337,7 @@ impl<'a> CachedTracer<'a> {
     /// `[t_e, t_s]`: the part of `(0, t_max)` inside the media's bounding box.
     fn medium_span(&self, o: Vec3, d: Vec3, t_max: f32) -> Option<(f32, f32)> {
         let (lo, hi) = self.bounds?;
-        let (t0, t1) = coverage::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
+        let (t0, t1) = crate::ray::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
         (t0 < t1).then_some((t0, t1))
     }
 
@@ -1054,77 +1044,6 @@ impl<'a> CachedTracer<'a> {
         }
     }
 
-    /// Radiance along a camera ray.
-    pub fn radiance(
-        &self,
-        o: Vec3,
-        d: Vec3,
-        rng: &mut Rng,
-        _want_tr: bool,
-    ) -> (Vec3, FirstHit, f32) {
-        let scene = self.scene;
-        let hit = scene.surfaces.closest_hit(o, d, 0.0, f32::INFINITY);
-        let t_max = hit.map_or(f32::INFINITY, |h| h.t);
-        let mut first = FirstHit {
-            depth: t_max,
-            ..Default::default()
-        };
-        if let Some(h) = &hit {
-            first.albedo = scene.surfaces.albedo_at(h);
-            first.normal = h.shading_normal;
-        }
-        let mut l = Vec3::ZERO;
-        let mut tr = Vec3::ONE;
-        if let Some((te, ts)) = self.medium_span(o, d, t_max) {
-            let (pts, span_tr) = self.profile(o, d, te, ts, rng.uniform());
-            tr = span_tr;
-            for p in &pts {
-                l += p.tr * p.emission;
-            }
-            match self.settings.integration {
-                Integration::Voxel => {
-                    for p in &pts {
-                        if p.sigma_s != Vec3::ZERO {
-                            l += p.tr * p.sigma_s * self.lookup(p.x, rng) / (4.0 * PI);
-                        }
-                    }
-                }
-                Integration::Trapezoid => {
-                    let covered = self.cache.covered(o, d, te, ts, self.settings.bisections);
-                    for (a, b) in covered {
-                        let ctrl: Vec<(f32, Vec3)> = [a, 0.5 * (a + b), b]
-                            .iter()
-                            .map(|&t| {
-                                let x = o + d * t;
-                                let (tau, _) = self.tau_between(o, d, te, t);
-                                let ss: Vec3 =
-                                    scene.media.iter().map(|m| m.coefficients(x).sigma_s).sum();
-                                (t, (-tau).exp() * ss * self.lookup(x, rng) / (4.0 * PI))
-                            })
-                            .collect();
-                        l += coverage::trapezoid(&ctrl);
-                    }
-                }
-            }
-        }
-        match hit {
-            Some(h) => {
-                let cached = self.surface.as_ref().and_then(|s| s.shade(&h, d, rng));
-                let ls = cached.unwrap_or_else(|| {
-                    let start = h.position - d * surface_epsilon(h.position);
-                    self.path.radiance(start, d, rng, false).0
-                });
-                l += tr * ls;
-            }
-            None => {
-                for light in &scene.lights.lights {
-                    l += tr * light.escaped_radiance(d);
-                }
-            }
-        }
-        (l, first, tr.element_sum() / 3.0)
-    }
-
     /// Optical depth (RGB) over `[t0, t1]` of the ray, one point per voxel.
     fn tau_between(&self, o: Vec3, d: Vec3, t0: f32, t1: f32) -> (Vec3, f32) {
         let mut tau = Vec3::ZERO;
@@ -1272,6 +1191,85 @@ impl<'a> CachedTracer<'a> {
             s.lattice_computed = m.computed() - s.lattice_carried;
         }
         s
+    }
+}
+
+impl super::Integrator for CachedTracer<'_> {
+    /// Radiance along a camera ray.
+    fn radiance(&self, o: Vec3, d: Vec3, rng: &mut Rng, _want_tr: bool) -> (Vec3, FirstHit, f32) {
+        let scene = self.scene;
+        let hit = scene.surfaces.closest_hit(o, d, 0.0, f32::INFINITY);
+        let t_max = hit.map_or(f32::INFINITY, |h| h.t);
+        let mut first = FirstHit {
+            depth: t_max,
+            ..Default::default()
+        };
+        if let Some(h) = &hit {
+            first.albedo = scene.surfaces.albedo_at(h);
+            first.normal = h.shading_normal;
+        }
+        let mut l = Vec3::ZERO;
+        let mut tr = Vec3::ONE;
+        if let Some((te, ts)) = self.medium_span(o, d, t_max) {
+            let (pts, span_tr) = self.profile(o, d, te, ts, rng.uniform());
+            tr = span_tr;
+            for p in &pts {
+                l += p.tr * p.emission;
+            }
+            match self.settings.integration {
+                Integration::Voxel => {
+                    for p in &pts {
+                        if p.sigma_s != Vec3::ZERO {
+                            l += p.tr * p.sigma_s * self.lookup(p.x, rng) / (4.0 * PI);
+                        }
+                    }
+                }
+                Integration::Trapezoid => {
+                    let covered = self.cache.covered(o, d, te, ts, self.settings.bisections);
+                    for (a, b) in covered {
+                        let ctrl: Vec<(f32, Vec3)> = [a, 0.5 * (a + b), b]
+                            .iter()
+                            .map(|&t| {
+                                let x = o + d * t;
+                                let (tau, _) = self.tau_between(o, d, te, t);
+                                let ss: Vec3 =
+                                    scene.media.iter().map(|m| m.coefficients(x).sigma_s).sum();
+                                (t, (-tau).exp() * ss * self.lookup(x, rng) / (4.0 * PI))
+                            })
+                            .collect();
+                        l += coverage::trapezoid(&ctrl);
+                    }
+                }
+            }
+        }
+        match hit {
+            Some(h) => {
+                let cached = self.surface.as_ref().and_then(|s| s.shade(&h, d, rng));
+                let ls = cached.unwrap_or_else(|| {
+                    let start = h.position - d * surface_epsilon(h.position);
+                    self.path.radiance(start, d, rng, false).0
+                });
+                l += tr * ls;
+            }
+            None => {
+                for light in &scene.lights.lights {
+                    l += tr * light.escaped_radiance(d);
+                }
+            }
+        }
+        (l, first, tr.element_sum() / 3.0)
+    }
+
+    /// The cache's figures, the record positions and the records for the next frame.
+    fn finish(self: Box<Self>) -> super::MethodReport {
+        super::MethodReport {
+            cache: Some(self.finish_stats()),
+            record_positions: self.cache.records.iter().map(|r| r.position).collect(),
+            surface_record_positions: (self.surface.as_ref())
+                .map(|s| s.cache.records.iter().map(|r| r.position).collect())
+                .unwrap_or_default(),
+            next_frame: Some(self.into_frame_cache()),
+        }
     }
 }
 

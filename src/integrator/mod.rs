@@ -6,9 +6,12 @@ pub mod path;
 pub mod single;
 pub mod surface_cache;
 
+pub use cached::{CacheStats, FrameCache};
+
 use crate::film::{Aov, Image};
 use crate::sampling::Rng;
 use crate::scene::{AovKind, Method, Scene};
+use crate::transport::{FirstHit, PathTracer};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -16,35 +19,52 @@ use std::time::Instant;
 /// Edge of a square render tile, pixels.
 const TILE: u32 = 16;
 
-/// The integrator a render uses, by [`Method`].
-enum Tracer<'a> {
-    Path(path::PathTracer<'a>),
-    Single(single::SingleTracer<'a>),
-    Cached(&'a cached::CachedTracer<'a>),
-}
-
-impl<'a> Tracer<'a> {
-    fn new(scene: &'a Scene, cache: Option<&'a cached::CachedTracer<'a>>) -> Self {
-        match (scene.settings.method, cache) {
-            (Method::Single, _) => Tracer::Single(single::SingleTracer::new(scene)),
-            (Method::Cached, Some(c)) => Tracer::Cached(c),
-            _ => Tracer::Path(path::PathTracer::new(scene)),
-        }
-    }
-
-    #[inline]
+/// A rendering method, in pbrt-v4's shape: [`prepare`] is its preprocess step (it may
+/// build state from the scene, and from the previous frame of a sequence), then
+/// [`radiance`](Integrator::radiance) estimates each camera sample from any thread, and
+/// [`finish`](Integrator::finish) hands over its figures and the state the next frame
+/// starts from. The tile loop ([`render_with_cache`]) knows no method.
+pub trait Integrator: Sync {
+    /// One estimate of the radiance arriving at the camera along `o + t d` (unit `d`),
+    /// what the ray saw first (for the AOVs), and, with `want_transmittance`, the ray's
+    /// transmittance to its first surface (mean over channels).
     fn radiance(
         &self,
         o: Vec3,
         d: Vec3,
         rng: &mut Rng,
-        want_tr: bool,
-    ) -> (Vec3, path::FirstHit, f32) {
-        match self {
-            Tracer::Path(t) => t.radiance(o, d, rng, want_tr),
-            Tracer::Single(t) => t.radiance(o, d, rng, want_tr),
-            Tracer::Cached(t) => t.radiance(o, d, rng, want_tr),
-        }
+        want_transmittance: bool,
+    ) -> (Vec3, FirstHit, f32);
+
+    /// The method's figures and the state for the next frame, once every sample is done.
+    fn finish(self: Box<Self>) -> MethodReport {
+        MethodReport::default()
+    }
+}
+
+/// What a method hands over after a render ([`Integrator::finish`]).
+#[derive(Default)]
+pub struct MethodReport {
+    /// Cache figures (`method = "cached"`).
+    pub cache: Option<CacheStats>,
+    /// Volume and surface record positions (for the record images).
+    pub record_positions: Vec<Vec3>,
+    pub surface_record_positions: Vec<Vec3>,
+    /// The records the next frame of a sequence starts from (`method = "cached"`).
+    pub next_frame: Option<FrameCache>,
+}
+
+/// The preprocess step: the integrator of the scene's method, built over the scene
+/// (the cached method runs its fill pass here, seeded with `previous`).
+pub fn prepare<'a>(
+    scene: &'a Scene,
+    progress: bool,
+    previous: Option<FrameCache>,
+) -> Box<dyn Integrator + 'a> {
+    match scene.settings.method {
+        Method::Path => Box::new(PathTracer::new(scene)),
+        Method::Single => Box::new(single::SingleTracer::new(scene)),
+        Method::Cached => Box::new(cached::CachedTracer::fill_from(scene, progress, previous)),
     }
 }
 
@@ -57,7 +77,7 @@ pub struct RenderStats {
     pub invalid_samples: u64,
     pub threads: usize,
     /// Cache figures for `method = "cached"`.
-    pub cache: Option<cached::CacheStats>,
+    pub cache: Option<CacheStats>,
     /// Record positions of the cached method (for the record image).
     #[serde(skip)]
     pub record_positions: Vec<Vec3>,
@@ -126,8 +146,8 @@ pub fn render(scene: &Scene, progress: bool) -> (Image, RenderStats) {
 pub fn render_with_cache(
     scene: &Scene,
     progress: bool,
-    previous: Option<cached::FrameCache>,
-) -> (Image, RenderStats, Option<cached::FrameCache>) {
+    previous: Option<FrameCache>,
+) -> (Image, RenderStats, Option<FrameCache>) {
     let threads = scene
         .settings
         .threads
@@ -143,11 +163,10 @@ fn render_in_pool(
     scene: &Scene,
     progress: bool,
     threads: usize,
-    previous: Option<cached::FrameCache>,
-) -> (Image, RenderStats, Option<cached::FrameCache>) {
+    previous: Option<FrameCache>,
+) -> (Image, RenderStats, Option<FrameCache>) {
     let start = Instant::now();
-    let cache = (scene.settings.method == Method::Cached)
-        .then(|| cached::CachedTracer::fill_from(scene, progress, previous));
+    let integrator = prepare(scene, progress, previous);
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
     let mut tiles = Vec::new();
@@ -188,7 +207,6 @@ fn render_in_pool(
                 invalid: 0,
                 samples: 0,
             };
-            let tracer = Tracer::new(scene, cache.as_ref());
             for j in 0..th {
                 for i in 0..tw {
                     let (px, py) = (x0 + i, y0 + j);
@@ -208,7 +226,7 @@ fn render_in_pool(
                         // Pixel positions stratified over the pixel (multi-jittered).
                         let (u1, u2) = crate::sampling::multi_jittered(s, spp, pattern);
                         let (o, d) = cam.ray(px, py, u1, u2);
-                        let (l, first, tr) = tracer.radiance(o, d, &mut rng, want_tr);
+                        let (l, first, tr) = integrator.radiance(o, d, &mut rng, want_tr);
                         if l.is_finite() {
                             sum += l;
                         } else {
@@ -261,27 +279,17 @@ fn render_in_pool(
         };
         image.add_aov(aov).expect("AOV sizes match the image");
     }
+    let report = integrator.finish();
     let stats = RenderStats {
         seconds: start.elapsed().as_secs_f64(),
         samples: results.iter().map(|r| r.samples).sum(),
         invalid_samples: invalid,
         threads,
-        cache: cache.as_ref().map(|c| c.finish_stats()),
-        record_positions: cache
-            .as_ref()
-            .map(|c| c.cache.records.iter().map(|r| r.position).collect())
-            .unwrap_or_default(),
-        surface_record_positions: cache
-            .as_ref()
-            .and_then(|c| c.surface.as_ref())
-            .map(|s| s.cache.records.iter().map(|r| r.position).collect())
-            .unwrap_or_default(),
+        cache: report.cache,
+        record_positions: report.record_positions,
+        surface_record_positions: report.surface_record_positions,
     };
-    (
-        image,
-        stats,
-        cache.map(cached::CachedTracer::into_frame_cache),
-    )
+    (image, stats, report.next_frame)
 }
 
 /// Writes the image as EXR (with metadata) plus the PNGs the scene asks for

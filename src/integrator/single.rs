@@ -53,10 +53,10 @@
 //! - The transmittance AOV is the channel mean of the camera `T` at the surface (or
 //!   the end of the media).
 
-use super::path::FirstHit;
 use crate::medium::{Medium, Walk, phase};
 use crate::sampling::Rng;
 use crate::scene::Scene;
+use crate::transport::FirstHit;
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -215,10 +215,12 @@ impl<'a> SingleTracer<'a> {
         }
         sum
     }
+}
 
+impl super::Integrator for SingleTracer<'_> {
     /// Radiance along the camera ray `o + t d` (unit `d`), what it saw first, and
     /// the camera transmittance (channel mean) up to the first surface.
-    pub fn radiance(
+    fn radiance(
         &self,
         o: Vec3,
         d: Vec3,

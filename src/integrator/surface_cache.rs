@@ -60,15 +60,15 @@
 //! glossy materials (the renderer has Lambert surfaces only), visibility retests of the
 //! path (indirect) sources in the equivalent-source model (light sources are retested).
 
-use super::path::{PathTracer, Prior, surface_epsilon};
 use crate::cache::surface_record::{
     LightShares, SMOKE_PROBES, ShapeParams, SurfaceCache, SurfaceRecord, SurfaceSource,
 };
 use crate::cache::surface_zone::{SECTORS, sector};
-use crate::cache::{CacheSettings, SurfaceMethod};
 use crate::sampling::{Rng, basis, cosine_hemisphere};
+use crate::scene::{CacheSettings, SurfaceMethod};
 use crate::scene::{Light, LightSample, Scene};
 use crate::surface::{Hit, luminance};
+use crate::transport::{PathTracer, Prior, surface_epsilon};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -725,7 +725,7 @@ impl<'a> SurfaceTracer<'a> {
         let Some((lo, hi)) = self.path.media_box() else {
             return 0.0;
         };
-        let (t0, t1) = crate::cache::coverage::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
+        let (t0, t1) = crate::ray::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
         if t1 <= t0 {
             return 0.0;
         }

@@ -80,7 +80,7 @@ pub struct SceneFile {
     #[serde(default, rename = "quad")]
     pub quads: Vec<QuadSpec>,
     /// `[cache]`: settings of `method = "cached"` (see `cache::CacheSettings`).
-    pub cache: Option<crate::cache::CacheSettings>,
+    pub cache: Option<crate::scene::CacheSettings>,
     /// `[sequence]`: frames, time mapping, camera and light keyframes (`fumee sequence`;
     /// ignored by `fumee render`). See `crate::sequence`.
     pub sequence: Option<crate::sequence::SequenceSpec>,

@@ -11,10 +11,15 @@
 //! output `<stem>.exr` and `<stem>.png` in the current folder.
 
 pub mod auto;
+pub mod cache_settings;
 pub mod camera;
 pub mod file;
 pub mod light;
 
+pub use cache_settings::{
+    CacheSettings, DirectLight, Gradients, Integration, SourceExtinction, SurfaceMethod, ZoneShape,
+    check_cached_media,
+};
 pub use camera::Camera;
 pub use file::{Method, PixelFilter, SceneFile};
 pub use light::{Light, LightSample, Lights};
@@ -78,7 +83,7 @@ pub struct RenderSettings {
     /// `method = "single"`: shadow-ray march step, voxels.
     pub shadow_step_voxels: f32,
     /// Settings of the cached method.
-    pub cache: crate::cache::CacheSettings,
+    pub cache: crate::scene::CacheSettings,
 }
 
 /// Where and how to write the result.
@@ -137,7 +142,7 @@ impl OutputSettings {
         }
         if settings.method == Method::Cached && settings.cache.record_image {
             v.push((OutputKind::Records, self.beside("_records.png")));
-            if settings.cache.surfaces != crate::cache::SurfaceMethod::Path {
+            if settings.cache.surfaces != crate::scene::SurfaceMethod::Path {
                 v.push((
                     OutputKind::SurfaceRecords,
                     self.beside("_surface_records.png"),
@@ -825,8 +830,7 @@ impl Scene {
         };
         scene.check_memory().map_err(|m| invalid(source, m))?;
         if scene.settings.method == Method::Cached {
-            crate::integrator::cached::CachedTracer::check(&scene)
-                .map_err(|m| invalid(source, m))?;
+            cache_settings::check_cached_media(&scene.media).map_err(|m| invalid(source, m))?;
         }
         Ok(scene)
     }

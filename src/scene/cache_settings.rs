@@ -1,0 +1,348 @@
+//! `[cache]`: the settings of `method = "cached"` (the volume and surface irradiance
+//! caches, `crate::cache`), with the defaults used when the section or a key is absent.
+
+/// The shape of a record's zone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZoneShape {
+    /// The thesis' 18 axes, each shortened on its own.
+    #[default]
+    Adaptive,
+    /// Classic baseline: a sphere of radius min_k d_k (minimum distance), shortened as one.
+    Spherical,
+}
+
+/// The extinction κ of a record's equivalent sources, in `E_i(p) ∝ e^{−κ·Δs}` where Δs
+/// is how much farther p is from the source than the record centre.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SourceExtinction {
+    /// Mean σ_t over one voxel centred on the record along the source's direction: the
+    /// derivative of the source's transmittance as the lookup point moves toward or away
+    /// from it (default; four σ_t lookups per source).
+    #[default]
+    Local,
+    /// The thesis' average extinction, τ/d over the whole path to the source (to the
+    /// smoke's exit for distant sources): one march per source, and a slope that belongs
+    /// to the far smoke rather than the zone's.
+    Path,
+}
+
+/// How a volume record's E_4π varies inside its zone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Gradients {
+    /// First order, `E_R + G1·Δ`, with `G1` the analytic derivative of the equivalent
+    /// sources at the record centre (`sources::gradient_along`). Default: on heterogeneous
+    /// smoke the second-order fit through d/2 and d carries the sources' convexity
+    /// (1/d² and exponentials extrapolated away from the centre) and biased E up.
+    #[default]
+    Analytic,
+    /// The thesis' second-order fit per axis from the sources' E at d/2 and d.
+    Fit,
+}
+
+/// How the cached method integrates along camera rays.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integration {
+    /// Interpolate only L_i from the records; integrate T σ_s at voxel resolution (default:
+    /// heterogeneous smoke varies at voxel scale, where sparse control points fail).
+    #[default]
+    Voxel,
+    /// The thesis' trapezoid rule on T σ_s L_i at the entry, middle and exit of each covered interval.
+    Trapezoid,
+}
+
+/// Where the direct light of point, spot and sun lights comes from in the cached method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DirectLight {
+    /// Stored in the records with the indirect light (the thesis' volume records).
+    Records,
+    /// Computed exactly at every integration point (records hold indirect light only, as
+    /// the MDIC/HMDIC surface baselines do): sharp smoke self-shadowing and point lights in
+    /// the smoke, at the cost of one shadow march per light per point. The default: on the
+    /// Mantaflow frame it halves the cache's error and needs half the records.
+    #[default]
+    Exact,
+}
+
+/// How `method = "cached"` shades the surfaces (METHOD.md §2, `integrator::surface_cache`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SurfaceMethod {
+    /// The path tracer's estimator at every surface hit (no surface cache).
+    #[default]
+    Path,
+    /// Adaptive 8-sector records storing direct + indirect light.
+    Aric,
+    /// Circular records, radius = minimum hit distance, a = 1, indirect only.
+    Mdic,
+    /// Circular records, harmonic mean distance, a = 0.4, indirect only.
+    Hmdic,
+}
+
+/// `[cache]`: settings of `method = "cached"`, with the defaults used when absent.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CacheSettings {
+    /// Records created per ray per fill iteration (the thesis' n; default 1). Measured on
+    /// the Mantaflow frame (128×96, 16 spp, seeds 3–5): 1 and 2 give the same error with
+    /// zones of 1 mean free path (3.14 % with 690 records, 3.11 % with 875), and with
+    /// 0.25 mfp zones n = 1 reaches 2.13 % in 0.54 s where n = 2 needs 0.82 s for 1.99 %.
+    pub records_per_step: usize,
+    /// Fill iterations per ray (Algorithm 1's loop), at most.
+    pub max_iterations: usize,
+    /// Stop filling a ray when its estimate changes by at most this fraction.
+    pub variability: f32,
+    /// Bisections of the dichotomic zone search.
+    pub bisections: u32,
+    /// Stratified sphere directions per record (each one path).
+    pub directions: usize,
+    /// Interpolation-error threshold ρ of the axis shortening.
+    pub threshold: f32,
+    /// Temporal reuse in sequences: seed each frame's fill with the previous frame's
+    /// still-valid records (`integrator::cached`'s module doc).
+    pub temporal: bool,
+    /// Largest relative change of a record zone's optical depth for it to be kept.
+    pub temporal_tolerance: f32,
+    /// Temporal reuse: sequence frames read the records' irradiance from a lattice at the
+    /// voxel centres, carried from frame to frame where no record changed (`lattice`).
+    pub temporal_lattice: bool,
+    /// Halvings of an axis, at most.
+    pub max_halvings: u32,
+    /// Longest axis before shortening, in voxels of the density grid.
+    pub max_radius_voxels: f32,
+    /// Longest axis in optical depth (σ_t along the axis, luminance; default 1 mean
+    /// free path): in dense smoke, self-shadowing makes E vary at the scale of one mean
+    /// free path, which the equivalent sources do not see. It sets the error floor on
+    /// heterogeneous smoke (Mantaflow frame, 16 spp: 1 → 3.05 %, 0.5 → 2.45 %,
+    /// 0.25 → 1.84 % with 4.5× the records). `inf` turns it off.
+    pub max_optical_radius: f32,
+    /// Stop creating records beyond this count.
+    pub max_records: usize,
+    pub zone: ZoneShape,
+    /// How a record's E varies along its axes: `analytic` (default) or `fit`.
+    pub gradients: Gradients,
+    /// The equivalent sources' extinction: `local` (default) or `path`.
+    pub source_extinction: SourceExtinction,
+    pub integration: Integration,
+    pub direct: DirectLight,
+    /// Fill pass: skip a finest-level pixel's ray when the already-filled rays around it
+    /// all ended fully covered (`integrator::cached::CachedTracer::neighbours_complete`).
+    pub fill_skip_covered: bool,
+    /// Render pass: evaluate E once per corner of a voxel lattice and blend trilinearly
+    /// (`cache::lattice`) instead of at every sample's every step.
+    pub lattice: bool,
+    /// Write an image of the record positions projected on the view (`*_records.png`).
+    pub record_image: bool,
+    /// Surface shading: "path" (default), "aric", "mdic", "hmdic".
+    pub surfaces: SurfaceMethod,
+    /// Stratified cosine-weighted hemisphere paths per surface record.
+    pub surface_directions: usize,
+    /// Light samples per ARIC surface record (its direct part).
+    pub surface_light_samples: usize,
+    /// ρ_min of the surface axes' shortening (the automatic threshold raises it for dark records).
+    pub surface_threshold: f32,
+    /// α_max, degrees: largest normal difference a surface record accepts.
+    pub surface_alpha_max: f32,
+    /// Axis length bounds of surface records, as fractions of the surfaces' bounding diagonal.
+    pub surface_min_radius: f32,
+    pub surface_max_radius: f32,
+    /// ARIC: record paths stop at surfaces already covered by records (in smoke only with
+    /// `surface_smoke`; not with `surface_pixel_direct`, whose records miss the direct part).
+    /// Default true: the 128×128 bench box reaches 1 % in 5.2 s instead of 5.7 s (5.7× the
+    /// path tracer instead of 4.1×), ARIC's best rung 0.87 % instead of 0.96 %.
+    pub surface_reuse: bool,
+    /// Surface records' hemisphere rays take their first segment's smoke from the volume
+    /// cache (in-scattered light integrated along it, transmittance as a weight) where the
+    /// volume records cover it, instead of delta tracking it.
+    pub surface_smoke: bool,
+    /// ARIC with indirect light only in the records and the direct light sampled per pixel
+    /// sample (as MDIC/HMDIC do); default false (the thesis' ARIC stores both).
+    pub surface_pixel_direct: bool,
+    /// ARIC: shadow rays per light (a stratified subset of the record's light samples)
+    /// when the shortening and rotation tests re-estimate E away from the record: the
+    /// subset's visible fraction scales the light's unoccluded irradiance (ratio
+    /// estimator). 0 = a shadow ray to every light sample.
+    pub surface_shape_shadow_rays: usize,
+}
+
+impl Default for CacheSettings {
+    fn default() -> Self {
+        Self {
+            records_per_step: 1,
+            max_iterations: 4,
+            variability: 0.05,
+            bisections: 5,
+            directions: 128,
+            threshold: 0.05,
+            temporal: true,
+            temporal_tolerance: 0.05,
+            temporal_lattice: true,
+            max_halvings: 4,
+            max_radius_voxels: 6.0,
+            max_optical_radius: 1.0,
+            max_records: 50_000,
+            zone: ZoneShape::Adaptive,
+            gradients: Gradients::Analytic,
+            source_extinction: SourceExtinction::Local,
+            integration: Integration::Voxel,
+            direct: DirectLight::Exact,
+            lattice: true,
+            fill_skip_covered: true,
+            record_image: false,
+            surfaces: SurfaceMethod::Path,
+            surface_directions: 512,
+            surface_light_samples: 256,
+            surface_threshold: 0.05,
+            surface_alpha_max: 20.0,
+            surface_min_radius: 0.005,
+            surface_max_radius: 0.1,
+            surface_reuse: true,
+            surface_smoke: false,
+            surface_pixel_direct: false,
+            surface_shape_shadow_rays: 32,
+        }
+    }
+}
+
+/// Largest `directions` per volume record (128× the default; each direction is a path).
+pub const MAX_DIRECTIONS: usize = 16_384;
+/// Largest `surface_directions` and `surface_light_samples` per surface record.
+pub const MAX_SURFACE_SAMPLES: usize = 65_536;
+
+impl CacheSettings {
+    /// Checks ranges; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let checks: [(&str, bool, String); 9] = [
+            (
+                "records_per_step",
+                (1..=64).contains(&self.records_per_step),
+                self.records_per_step.to_string(),
+            ),
+            (
+                "max_iterations",
+                (1..=64).contains(&self.max_iterations),
+                self.max_iterations.to_string(),
+            ),
+            (
+                "variability",
+                self.variability.is_finite() && self.variability > 0.0,
+                self.variability.to_string(),
+            ),
+            (
+                "bisections",
+                self.bisections <= 30,
+                self.bisections.to_string(),
+            ),
+            (
+                "directions",
+                (1..=MAX_DIRECTIONS).contains(&self.directions),
+                self.directions.to_string(),
+            ),
+            (
+                "threshold",
+                self.threshold.is_finite() && self.threshold > 0.0,
+                self.threshold.to_string(),
+            ),
+            (
+                "max_radius_voxels",
+                self.max_radius_voxels.is_finite()
+                    && self.max_radius_voxels > 0.0
+                    && self.max_radius_voxels <= 1e4,
+                self.max_radius_voxels.to_string(),
+            ),
+            (
+                "max_optical_radius",
+                self.max_optical_radius > 0.0,
+                self.max_optical_radius.to_string(),
+            ),
+            (
+                "max_records",
+                (1..=50_000_000).contains(&self.max_records),
+                self.max_records.to_string(),
+            ),
+        ];
+        for (key, ok, got) in checks {
+            if !ok {
+                return Err(format!("{key} is out of range (got {got})"));
+            }
+        }
+        let ok_frac = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0;
+        let surface_checks: [(&str, bool, String); 6] = [
+            (
+                "surface_directions",
+                (1..=MAX_SURFACE_SAMPLES).contains(&self.surface_directions),
+                format!(
+                    "[1, {MAX_SURFACE_SAMPLES}], got {}",
+                    self.surface_directions
+                ),
+            ),
+            (
+                "surface_light_samples",
+                self.surface_light_samples <= MAX_SURFACE_SAMPLES,
+                format!(
+                    "[0, {MAX_SURFACE_SAMPLES}], got {}",
+                    self.surface_light_samples
+                ),
+            ),
+            (
+                "surface_threshold",
+                self.surface_threshold.is_finite() && self.surface_threshold > 0.0,
+                format!("(0, inf), got {}", self.surface_threshold),
+            ),
+            (
+                "surface_alpha_max",
+                self.surface_alpha_max > 0.0 && self.surface_alpha_max <= 90.0,
+                format!("(0, 90] degrees, got {}", self.surface_alpha_max),
+            ),
+            (
+                "surface_min_radius",
+                ok_frac(self.surface_min_radius),
+                format!("(0, 1], got {}", self.surface_min_radius),
+            ),
+            (
+                "surface_max_radius",
+                ok_frac(self.surface_max_radius)
+                    && self.surface_min_radius <= self.surface_max_radius,
+                format!(
+                    "(0, 1] and at least surface_min_radius ({}), got {}",
+                    self.surface_min_radius, self.surface_max_radius
+                ),
+            ),
+        ];
+        for (key, ok, range) in surface_checks {
+            if !ok {
+                return Err(format!("{key} is out of range: must be within {range}"));
+            }
+        }
+        if !(self.temporal_tolerance.is_finite() && self.temporal_tolerance >= 0.0) {
+            return Err(format!(
+                "temporal_tolerance is out of range (got {})",
+                self.temporal_tolerance
+            ));
+        }
+        if self.max_halvings > 16 {
+            return Err(format!(
+                "max_halvings is out of range (got {})",
+                self.max_halvings
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Whether `method = "cached"` can render `media`: its records store the scalar
+/// irradiance E_4π, which is the in-scattered radiance only for an isotropic phase
+/// function, so every medium must have anisotropy g = 0.
+pub fn check_cached_media(media: &[crate::medium::Medium]) -> Result<(), String> {
+    if let Some(m) = media.iter().find(|m| m.g != 0.0) {
+        return Err(format!(
+            "{}: method \"cached\" stores scalar irradiance and needs an isotropic medium (anisotropy = 0, got {}); use method = \"path\"",
+            m.name, m.g
+        ));
+    }
+    Ok(())
+}
