@@ -288,7 +288,7 @@ fn second_order_fit_is_exact_for_quadratics() {
 
 #[test]
 fn the_fill_order_visits_every_pixel_once_coarse_first() {
-    let levels = fumee::integrator::cached::coarse_to_fine_levels(37, 21);
+    let levels = fumee::cache::fill::coarse_to_fine_levels(37, 21);
     let mut seen = std::collections::HashSet::new();
     for l in &levels {
         for p in l {

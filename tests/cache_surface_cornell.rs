@@ -224,7 +224,7 @@ fn hmdic_radii_obey_neighbour_clamping() {
         12.0,
     );
     let scene = fumee::scene::Scene::load(&write_scene(dir.path(), &text)).unwrap();
-    let t = fumee::integrator::surface_cache::SurfaceTracer::fill(&scene, false).unwrap();
+    let t = fumee::cache::CachedSurfaces::fill(&scene, false).unwrap();
     let recs = &t.cache.records;
     let worst = |radius: &dyn Fn(usize) -> f32| {
         let mut worst = f32::NEG_INFINITY;

@@ -5,7 +5,7 @@
 mod common;
 
 use common::write_scene;
-use fumee::integrator::surface_cache::SurfaceTracer;
+use fumee::cache::CachedSurfaces;
 use fumee::scene::Scene;
 use fumee::surface::luminance;
 use glam::Vec3;
@@ -35,13 +35,13 @@ fn shadow_scene(extra: &str) -> String {
 fn shadowed_record_does_not_extend_into_the_light() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::load(&write_scene(dir.path(), &shadow_scene(""))).unwrap();
-    let t = SurfaceTracer::fill(&scene, false).unwrap();
+    let t = CachedSurfaces::fill(&scene, false).unwrap();
     let hi_scene = Scene::load(&write_scene(
         dir.path(),
         &shadow_scene("surface_directions = 4096\nsurface_light_samples = 4096"),
     ))
     .unwrap();
-    let hi = SurfaceTracer::fill(&hi_scene, false).unwrap();
+    let hi = CachedSurfaces::fill(&hi_scene, false).unwrap();
     let albedo = Vec3::splat(0.5);
     let (z, x_shadow) = (Vec3::Z, Vec3::new(-0.06, 0.0, 0.0));
     let rec = t.create_record(x_shadow, z, z, -z, albedo, 1, 0);
@@ -98,7 +98,7 @@ fn corner_scene() -> String {
 fn record_in_a_concave_corner_does_not_see_through_the_wall() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::load(&write_scene(dir.path(), &corner_scene())).unwrap();
-    let t = SurfaceTracer::fill(&scene, false).unwrap();
+    let t = CachedSurfaces::fill(&scene, false).unwrap();
     let (z, albedo) = (Vec3::Z, Vec3::splat(0.5));
     let x = Vec3::new(1.0, 0.5, 0.0);
     let view = (x - scene.camera.position).normalize();
@@ -137,7 +137,7 @@ fn record_light_samples_are_not_starved_by_an_occluded_sun() {
         scene.lights.lights.len() == 3,
         "sun, sky and the emissive quad"
     );
-    let t = SurfaceTracer::fill(&scene, false).unwrap();
+    let t = CachedSurfaces::fill(&scene, false).unwrap();
     let (z, albedo) = (Vec3::Z, Vec3::splat(0.5));
     let x = Vec3::new(0.0, 0.0, 0.0);
     let e: Vec<f32> = (0..8)

@@ -6,8 +6,8 @@
 mod common;
 
 use common::{write_box, write_scene};
-use fumee::integrator::cached::CachedTracer;
-use fumee::integrator::surface_cache::SurfaceTracer;
+use fumee::cache::CachedVolume;
+use fumee::cache::CachedSurfaces;
 use fumee::scene::Scene;
 use fumee::surface::luminance;
 use glam::Vec3;
@@ -66,29 +66,29 @@ fn surface_records_take_the_smoke_from_the_volume_cache() {
         "max_optical_radius = 0.25\nmax_radius_voxels = 4",
         0.9,
     );
-    let volume = CachedTracer::fill(&volume_scene, false);
+    let volume = CachedVolume::fill(&volume_scene, false);
     assert!(volume.cache.records.len() > 20, "the fill made records");
     let aric = load(
         one_pixel,
         "surfaces = \"aric\"\nsurface_directions = 1024\nsurface_light_samples = 16384",
         0.9,
     );
-    let surfaces = SurfaceTracer::fill(&aric, false).unwrap();
+    let surfaces = CachedSurfaces::fill(&aric, false).unwrap();
     let hi_scene = load(
         one_pixel,
         "surfaces = \"aric\"\nsurface_directions = 16384\nsurface_light_samples = 4096",
         0.9,
     );
-    let hi = SurfaceTracer::fill(&hi_scene, false).unwrap();
+    let hi = CachedSurfaces::fill(&hi_scene, false).unwrap();
     let clear_scene = load(
         one_pixel,
         "surfaces = \"aric\"\nsurface_directions = 16384\nsurface_light_samples = 4096",
         0.0,
     );
-    let clear = SurfaceTracer::fill(&clear_scene, false).unwrap();
+    let clear = CachedSurfaces::fill(&clear_scene, false).unwrap();
     let (x, z, albedo) = (Vec3::new(0.1, 0.05, 0.0), Vec3::Z, Vec3::splat(0.5));
-    let e = |t: &SurfaceTracer, seed: u64, smoke: bool| {
-        let oracle: Option<&dyn fumee::integrator::surface_cache::SmokeSegments> =
+    let e = |t: &CachedSurfaces, seed: u64, smoke: bool| {
+        let oracle: Option<&dyn fumee::cache::SmokeSegments> =
             smoke.then_some(&volume);
         luminance(
             t.create_record_with(x, z, z, -z, albedo, seed, 0, oracle)

@@ -1,11 +1,11 @@
 //! Equivalent sources for light samples and the shadow-ray subsets of ARIC's shortening
-//! test (`integrator::surface_cache`): facts of geometry, checked against closed forms.
+//! test (`cache::surface`): facts of geometry, checked against closed forms.
 
 mod common;
 
 use common::write_scene;
 use fumee::cache::surface_record::SurfaceSource;
-use fumee::integrator::surface_cache::{SurfaceTracer, shadow_subsets};
+use fumee::cache::{CachedSurfaces, shadow_subsets};
 use fumee::scene::Scene;
 use fumee::surface::luminance;
 use glam::Vec3;
@@ -121,13 +121,13 @@ fn a_record_below_a_ceiling_panel_sees_the_light_rise() {
     };
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::load(&write_scene(dir.path(), &text(""))).unwrap();
-    let t = SurfaceTracer::fill(&scene, false).unwrap();
+    let t = CachedSurfaces::fill(&scene, false).unwrap();
     let hi_scene = Scene::load(&write_scene(
         dir.path(),
         &text("surface_directions = 4096\nsurface_light_samples = 4096"),
     ))
     .unwrap();
-    let hi = SurfaceTracer::fill(&hi_scene, false).unwrap();
+    let hi = CachedSurfaces::fill(&hi_scene, false).unwrap();
     let (n, albedo) = (Vec3::new(0.0, -1.0, 0.0), Vec3::splat(0.73));
     let cam = scene.camera.position;
     let at = |z: f32| Vec3::new(0.585, 1.0, z);

@@ -1,5 +1,5 @@
 //! Temporal reuse of surface records across the frames of a sequence
-//! (`SurfaceTracer::reuse`): a record is carried while the smoke along its 16 probe rays
+//! (`CachedSurfaces::reuse`): a record is carried while the smoke along its 16 probe rays
 //! has not changed beyond `temporal_tolerance`, and the whole surface cache is dropped
 //! when the geometry, the lights or the settings change.
 
@@ -7,9 +7,9 @@ mod common;
 
 use common::{fumee, stderr, stdout, write_box, write_scene};
 use fumee::film::{Image, compare};
-use fumee::integrator::cached::FrameCache;
+use fumee::cache::FrameCache;
 use fumee::integrator::render_with_cache;
-use fumee::integrator::surface_cache::{SurfaceStats, SurfaceTracer};
+use fumee::cache::{SurfaceStats, CachedSurfaces};
 use fumee::scene::Scene;
 use std::path::Path;
 
@@ -140,7 +140,7 @@ fn light_shares_follow_where_the_light_came_from() {
     let dir = tempfile::tempdir().unwrap();
     slab(dir.path(), "a.vdb", 1.0);
     let s = room(dir.path(), "a.vdb", 40.0, "");
-    let t = SurfaceTracer::fill(&s, false).unwrap();
+    let t = CachedSurfaces::fill(&s, false).unwrap();
     let mut under = 0;
     for r in &t.cache.records {
         let sh = &r.light_shares;

@@ -2,7 +2,7 @@
 //! Bounds are set from measured behaviour, noted at each assertion.
 
 use fumee::film::{Image, compare};
-use fumee::integrator::{cached::FrameCache, render_with_cache};
+use fumee::{cache::FrameCache, integrator::render_with_cache};
 use fumee::scene::{Camera, Light, Method, Scene};
 use std::path::PathBuf;
 
@@ -50,7 +50,7 @@ fn smoke(img: &Image) -> Vec<bool> {
 fn run(
     s: &Scene,
     prev: Option<FrameCache>,
-) -> (Image, fumee::integrator::cached::CacheStats, FrameCache) {
+) -> (Image, fumee::cache::CacheStats, FrameCache) {
     let (img, stats, next) = render_with_cache(s, false, prev);
     (img, stats.cache.unwrap(), next.unwrap())
 }

@@ -2,8 +2,8 @@
 //! with a moving camera.
 
 use super::{BenchError, locate};
+use crate::cache::{CacheStats, FrameCache};
 use crate::film::{Image, compare};
-use crate::integrator::cached::{CacheStats, FrameCache};
 use crate::integrator::render_with_cache;
 use crate::scene::{Camera, Method, Scene};
 use std::path::PathBuf;

@@ -1,7 +1,7 @@
 //! The records' memo of temporal reuse (`[cache] temporal_lattice`): the records'
 //! interpolated E_4π memoised at the voxel centres of the first medium's density grid,
 //! so that the values whose records did not change carry over to the next frame of a
-//! sequence (`integrator::cached`'s module doc). Within a frame the render pass reads
+//! sequence (`cache::temporal`). Within a frame the render pass reads
 //! the records through it (its corners, `cache::lattice`, ask the memo first).
 //!
 //! A lattice point `i` (integer index of the density grid) sits at world

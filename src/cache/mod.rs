@@ -1,20 +1,46 @@
-//! The thesis' irradiance-cache machinery for volumes (METHOD.md §3): records
-//! with adaptive 18-axis zones ([`zone`], [`record`]), equivalent point sources and
-//! second-order fits ([`sources`]), the record tree ([`tree`]) and ray coverage by
-//! dichotomic zone intersection with trapezoid integration ([`coverage`]).
-//! The fill and render passes that use it live in `integrator::cached`.
+//! The thesis' method: volume and surface irradiance caches (METHOD.md §2–3).
+//!
+//! Where each part lives:
+//! - [`CachedVolume`] (`volume.rs`): the method over one scene, its figures.
+//! - the fill, Algorithm 1 and the surface fill: [`fill`];
+//! - creating a volume record (its paths, equivalent sources, zone): `create.rs`, with
+//!   the zone's 18 axes and border in [`zone`], the shortening test in [`record`], the
+//!   equivalent point sources and fits in [`sources`];
+//! - which parts of a ray the zones cover (bounding sphere, dichotomic zone
+//!   intersection, unions, the trapezoid rule): [`coverage`], over the record tree
+//!   ([`tree`]) and [`VolumeCache`] (records + tree, interpolation);
+//! - the integral along a ray, voxel or trapezoid (`estimate.rs`), the lookups through
+//!   the render lattice ([`lattice`]) and the records' memo ([`memo`]) (`lookup.rs`);
+//! - temporal reuse in sequences: [`temporal`] (volume), `surface_temporal.rs`;
+//! - the surface cache (ARIC, MDIC, HMDIC): [`surface`], records created in
+//!   `surface_create.rs`, zones in [`surface_zone`] and [`surface_record`].
+//!
+//! `integrator::cached` is the method as a rendering method (one camera sample).
 
 pub mod coverage;
+mod create;
+mod estimate;
+pub mod fill;
 pub mod lattice;
+mod lookup;
 pub mod memo;
 pub mod record;
 pub mod sources;
+pub mod surface;
+mod surface_create;
 pub mod surface_record;
+mod surface_temporal;
 pub mod surface_zone;
+pub mod temporal;
 pub mod tree;
+mod volume;
 pub mod zone;
 
 pub use record::VolumeRecord;
+pub use surface::{CachedSurfaces, SegmentSmoke, SmokeSegments, SurfaceFrame, SurfaceStats};
+pub use surface_create::shadow_subsets;
+pub use temporal::FrameCache;
+pub use volume::{CacheStats, CachedVolume};
 
 use glam::Vec3;
 use tree::SphereTree;

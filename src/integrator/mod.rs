@@ -4,9 +4,8 @@
 pub mod cached;
 pub mod path;
 pub mod single;
-pub mod surface_cache;
 
-pub use cached::{CacheStats, FrameCache};
+use crate::cache::{CacheStats, FrameCache};
 
 use crate::film::{Aov, Image};
 use crate::sampling::Rng;
@@ -64,7 +63,9 @@ pub fn prepare<'a>(
     match scene.settings.method {
         Method::Path => Box::new(PathTracer::new(scene)),
         Method::Single => Box::new(single::SingleTracer::new(scene)),
-        Method::Cached => Box::new(cached::CachedTracer::fill_from(scene, progress, previous)),
+        Method::Cached => Box::new(crate::cache::CachedVolume::fill_from(
+            scene, progress, previous,
+        )),
     }
 }
 

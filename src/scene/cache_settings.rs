@@ -68,7 +68,7 @@ pub enum DirectLight {
     Exact,
 }
 
-/// How `method = "cached"` shades the surfaces (METHOD.md §2, `integrator::surface_cache`).
+/// How `method = "cached"` shades the surfaces (METHOD.md §2, `cache::surface`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SurfaceMethod {
@@ -103,7 +103,7 @@ pub struct CacheSettings {
     /// Interpolation-error threshold ρ of the axis shortening.
     pub threshold: f32,
     /// Temporal reuse in sequences: seed each frame's fill with the previous frame's
-    /// still-valid records (`integrator::cached`'s module doc).
+    /// still-valid records (`cache::temporal`).
     pub temporal: bool,
     /// Largest relative change of a record zone's optical depth for it to be kept.
     pub temporal_tolerance: f32,
@@ -130,7 +130,7 @@ pub struct CacheSettings {
     pub integration: Integration,
     pub direct: DirectLight,
     /// Fill pass: skip a finest-level pixel's ray when the already-filled rays around it
-    /// all ended fully covered (`integrator::cached::CachedTracer::neighbours_complete`).
+    /// all ended fully covered (`cache::fill`, `CachedVolume::neighbours_complete`).
     pub fill_skip_covered: bool,
     /// Render pass: evaluate E once per corner of a voxel lattice and blend trilinearly
     /// (`cache::lattice`) instead of at every sample's every step.

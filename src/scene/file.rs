@@ -123,7 +123,7 @@ pub enum Method {
     /// Single-scattering preview by ray marching (no multiple scattering), see
     /// `integrator::single`.
     Single,
-    /// The thesis' volume irradiance cache (`integrator::cached`, settings in `[cache]`).
+    /// The thesis' volume irradiance cache (`cache::CachedVolume`, settings in `[cache]`).
     Cached,
 }
 

@@ -846,7 +846,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
     // Temporal reuse (method = "cached"): the previous frame's records and irradiance
     // lattice, if it was rendered in this run; the first frame, and the one after a
     // skipped or failed frame, start a fresh cache (`FrameCache::start`).
-    use crate::integrator::cached::FrameCache;
+    use crate::cache::FrameCache;
     let mut carry: Option<FrameCache> = Some(FrameCache::start());
     for (k, (fs, outs)) in plan.frames.iter().zip(&outputs).enumerate() {
         let tag = format!("frame {}/{total} (#{})", k + 1, fs.frame);

@@ -1,240 +1,29 @@
-//! The surface irradiance cache of `method = "cached"` (METHOD.md §2), selected by
-//! `[cache] surfaces = "aric" | "mdic" | "hmdic"`.
-//!
-//! **Records** at a diffuse surface point x (normal facing the camera ray):
-//! - indirect part: `surface_directions` stratified cosine-weighted hemisphere paths of
-//!   the reference path tracer with the first segment's emission left out
-//!   (`PathTracer::radiance_ex`), `e_i = π L_i / N` (cosine-weighted rather than the
-//!   thesis' uniform solid angle: lower variance, same equivalent-source model);
-//! - direct part (ARIC only): `surface_light_samples` light samples (the path tracer's
-//!   light choice and shadow rays, transmittance through smoke), `e_j = L cos/(p M)`.
-//!
-//! Each contribution becomes an equivalent source (`cache::surface_record`). ARIC's
-//! axes start at the minimum hit distance of the hemisphere rays whose tangent-plane
-//! angle is within ±22.5° of the axis, clamped to `[surface_min_radius,
-//! surface_max_radius]` × the surfaces' diagonal, and are halved by the fit test with the
-//! automatic threshold `ρ = ρ_min (1 + 2 L₀/(L + L₀))`, L the record's outgoing luminance
-//! `luminance(albedo E/π)`, L₀ = 0.05 (a monotone simplification of Adrian's law: dark
-//! records tolerate up to 3 ρ_min, bright ones ρ_min); `surface_pixel_direct = true` keeps
-//! ARIC's zones but stores indirect light only and samples the direct light per pixel
-//! sample like the baselines. MDIC's radius is the minimum hit
-//! distance (a = 1), HMDIC's the harmonic mean (a = 0.4) with neighbour clamping
-//! (`R_i ≤ R_j + |x_i − x_j|`, [`crate::cache::surface_record::clamp_neighbours`]); both
-//! store indirect light only and the render adds one light sample of direct light per
-//! pixel sample.
-//!
-//! **Fill pass** (deterministic in parallel, like the volume cache's): pixel-centre camera
-//! rays in coarse-to-fine order (every 16th pixel, then 8th, 4th, 2nd, all) in chunks of
-//! 512; within a chunk, up to 8 rounds: the chunk's first hits on diffuse surfaces that
-//! no record covers propose records, kept at least 3 pixels apart within the round;
-//! records are created in parallel (each with its own random stream) and appended in
-//! pixel order, then the tree is rebuilt.
-//!
-//! **Render**: a camera ray's diffuse hit covered by records is shaded as
-//! `L_e + albedo/π · E`; an uncovered hit (or a non-diffuse one) uses the path tracer.
-//! **Smoke from the volume cache** (`surface_smoke`, with `method = "cached"`'s volume
-//! records): a record's hemisphere ray takes its first segment's smoke as the render
-//! pass does for a camera ray, `∫ T (σ_s E/4π + ε) dt` with the volume records' E on a
-//! voxel-step profile and the segment's transmittance T as a weight on what lies beyond
-//! (traced on by the path tracer with the first segment clear,
-//! `PathTracer::radiance_past_first_segment`), where the volume records' zones hold at
-//! least 95 % of the segment's `∫ T σ_s`; elsewhere the path tracer tracks the segment.
-//! In thin smoke a delta-tracked ray collides with probability 1 − T and then carries all
-//! of the smoke's light, which made records in smoke noisy (corridor room: two seeds
-//! 3.1 % apart, 0.6 % without the smoke). The smoke's light is then as accurate as the
-//! volume cache: tight volume zones (the corridor bench uses 0.25 mean free path; with
-//! the default 1 mfp the room's smoke pixels read +6 % and the walls +3 %).
-//! **Cache reuse** (`surface_reuse`, ARIC; in smoke only with `surface_smoke`): a record's
-//! hemisphere ray whose first hit is a diffuse surface already covered by records takes
-//! `albedo/π · E` there instead of continuing the path (records of the same round do not
-//! see each other, so the fill stays deterministic).
-//! **Temporal reuse** (`fumee sequence` with `[cache] temporal`, through the volume
-//! cache's `FrameCache`): when the geometry, lights and settings are unchanged, a frame's
-//! fill starts from the previous frame's records whose light through the smoke has not
-//! changed: 17 probe rays (the centres of 16 cosine-weighted strata and the mean
-//! direction of the lights, to the first surface), each weighted by the share of the
-//! record's irradiance that came through it, `Σ_j s_j |τ'_j − τ_j| ≤ temporal_tolerance`;
-//! new records take random streams numbered after all earlier frames'
-//! ([`SurfaceTracer::reuse`]).
-//! Not implemented: Křivánek's adaptive caching for HMDIC,
-//! glossy materials (the renderer has Lambert surfaces only), visibility retests of the
-//! path (indirect) sources in the equivalent-source model (light sources are retested).
+//! Creating a surface record (ARIC, MDIC, HMDIC): its hemisphere paths, light samples,
+//! equivalent sources and zone.
 
-use crate::cache::surface_record::{
-    LightShares, SMOKE_PROBES, ShapeParams, SurfaceCache, SurfaceRecord, SurfaceSource,
-};
-use crate::cache::surface_zone::{SECTORS, sector};
+use super::surface::{CachedSurfaces, SmokeSegments, frame, leave_origin};
+use super::surface_record::{LightShares, ShapeParams, SurfaceRecord, SurfaceSource};
+use super::surface_zone::{SECTORS, sector};
 use crate::sampling::{Rng, basis, cosine_hemisphere};
-use crate::scene::{CacheSettings, SurfaceMethod};
-use crate::scene::{Light, LightSample, Scene};
-use crate::surface::{Hit, luminance};
-use crate::transport::{PathTracer, Prior, surface_epsilon};
+use crate::scene::{Light, LightSample, SurfaceMethod};
+use crate::surface::luminance;
+use crate::transport::Prior;
 use glam::Vec3;
-use rayon::prelude::*;
 use std::f32::consts::PI;
-use std::time::Instant;
-
-/// The smoke's light along a ray segment (see [`SmokeSegments`]).
-#[derive(Clone, Copy, Debug)]
-pub struct SegmentSmoke {
-    /// `∫ T (σ_s L_s + ε) dt`: the light the smoke sends along the ray.
-    pub light: Vec3,
-    /// Transmittance across the segment.
-    pub transmittance: Vec3,
-    /// Where that light comes from: the mean of t weighted by the integrand's luminance
-    /// (0 when it is 0).
-    pub centroid: f32,
-}
-
-/// The smoke's part of a ray segment from another method's representation of it (the
-/// volume irradiance cache) over `o + t d`, `t ∈ (0, t_max)`, or `None` where that
-/// representation does not hold the segment (the path tracer then tracks it).
-pub trait SmokeSegments: Sync {
-    fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<SegmentSmoke>;
-}
-
-/// Figures about the surface cache.
-#[derive(Clone, Debug, Default, serde::Serialize)]
-pub struct SurfaceStats {
-    pub records: usize,
-    pub fill_rays: usize,
-    pub fill_seconds: f64,
-    /// Temporal reuse: records carried from the previous frame, records it had that the
-    /// smoke test dropped, and records this frame's fill created.
-    pub kept: usize,
-    pub dropped_smoke: usize,
-    /// Records of the previous frame dropped because geometry, lights or settings changed.
-    pub dropped_scene: usize,
-    pub new_records: usize,
-}
-
-/// What a surface cache hands to the next frame of a sequence (temporal reuse; the
-/// caller checks that the geometry, lights and settings are unchanged).
-#[derive(Clone, Debug, Default)]
-pub struct SurfaceFrame {
-    pub records: Vec<SurfaceRecord>,
-    /// Per record: optical depth along each probe in the frame that created it.
-    depths: Vec<[f32; SMOKE_PROBES]>,
-    /// First record stream index free for the next frame.
-    next_index: u64,
-}
-
-impl SurfaceFrame {
-    pub fn len(&self) -> usize {
-        self.records.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.records.is_empty()
-    }
-}
-
-/// Shading frame of a hit seen along `d`: position, geometric and shading normals facing
-/// the ray, and the offset origin for rays leaving the surface, [`leave_origin`].
-pub fn frame(h: &Hit, d: Vec3) -> (Vec3, Vec3, Vec3, Vec3) {
-    let (ng, ns) = h.facing_normals(d);
-    let x = h.position;
-    (x, ng, ns, leave_origin(x, ng, d))
-}
-
-/// The origin of rays leaving x (geometric normal `ng`, reached along `d`):
-/// `x + ε n_g − ε d`, ε = [`surface_epsilon`]. The step back along `d` keeps the origin on
-/// the side the point was seen from: a hit on the edge of a concave corner (the floor
-/// against a wall: the hit lies on the wall's plane) otherwise starts its rays on the
-/// wall's plane, and they leave through the wall (a record there saw the sun behind the
-/// wall and spread it along the corner, +200 % in the Cornell box's corner pixels).
-pub fn leave_origin(x: Vec3, ng: Vec3, d: Vec3) -> Vec3 {
-    let eps = surface_epsilon(x);
-    x + ng * eps - d * eps
-}
 
 /// One light sample's irradiance contribution at x.
-struct DirectSample {
+pub(super) struct DirectSample {
     /// `L T cos/(p_sel p)`, the contribution without the surface visibility V.
-    e: Vec3,
+    pub(super) e: Vec3,
     /// V: no surface between x and the sampled point.
-    visible: bool,
-    wi: Vec3,
-    dist: f32,
-    cos: f32,
-    delta: bool,
+    pub(super) visible: bool,
+    pub(super) wi: Vec3,
+    pub(super) dist: f32,
+    pub(super) cos: f32,
+    pub(super) delta: bool,
 }
 
-/// The surface cache over a scene.
-pub struct SurfaceTracer<'a> {
-    scene: &'a Scene,
-    path: PathTracer<'a>,
-    pub method: SurfaceMethod,
-    pub cache: SurfaceCache,
-    settings: CacheSettings,
-    min_r: f32,
-    max_r: f32,
-    /// Reuse the cache inside record paths (ARIC, `surface_reuse`, no media).
-    reuse: bool,
-    pub stats: SurfaceStats,
-    /// Temporal reuse: stream index of this frame's first new record (after earlier
-    /// frames' records), and the creation-frame probe depths of the kept records (a
-    /// prefix of `cache`).
-    index_base: u64,
-    kept_depths: Vec<[f32; SMOKE_PROBES]>,
-}
-
-impl<'a> SurfaceTracer<'a> {
-    /// Builds the cache with its fill pass (`None` for `surfaces = "path"`).
-    pub fn fill(scene: &'a Scene, progress: bool) -> Option<Self> {
-        Self::fill_with(scene, progress, None, None)
-    }
-
-    /// [`fill`](Self::fill) with the records' hemisphere rays taking the smoke of their
-    /// first segment from `smoke` (the volume cache) where it holds it: in-scattered light
-    /// integrated along the segment and a transmittance weight, instead of delta-tracked
-    /// collisions (a thin plume is rarely collided with, and each collision carries all
-    /// its light); cache reuse then applies in smoke too. With `previous` (temporal reuse
-    /// in a sequence, same geometry, lights and settings) the fill starts from its records
-    /// that pass the smoke test ([`reuse`](Self::reuse)).
-    pub fn fill_with(
-        scene: &'a Scene,
-        progress: bool,
-        smoke: Option<&dyn SmokeSegments>,
-        previous: Option<SurfaceFrame>,
-    ) -> Option<Self> {
-        let settings = scene.settings.cache.clone();
-        if settings.surfaces == SurfaceMethod::Path {
-            return None;
-        }
-        let start = Instant::now();
-        let diag = scene
-            .surfaces
-            .bounds()
-            .map_or(1.0, |(lo, hi)| (hi - lo).length().max(1e-6));
-        let mut t = SurfaceTracer {
-            scene,
-            path: PathTracer::new(scene),
-            method: settings.surfaces,
-            cache: SurfaceCache::default(),
-            // Reuse needs records holding all the light leaving a surface: not with
-            // `surface_pixel_direct` (indirect-only records).
-            reuse: settings.surface_reuse
-                && settings.surfaces == SurfaceMethod::Aric
-                && !settings.surface_pixel_direct
-                && (scene.media.is_empty() || smoke.is_some()),
-            min_r: settings.surface_min_radius * diag,
-            max_r: settings.surface_max_radius * diag,
-            settings,
-            stats: SurfaceStats::default(),
-            index_base: 0,
-            kept_depths: Vec::new(),
-        };
-        if let Some(prev) = previous {
-            t.reuse(prev);
-        }
-        t.run_fill(progress, smoke);
-        t.stats.records = t.cache.records.len();
-        t.stats.new_records = t.stats.records - t.stats.kept;
-        t.stats.fill_seconds = start.elapsed().as_secs_f64();
-        Some(t)
-    }
-
+impl<'a> CachedSurfaces<'a> {
     /// One light sample (light chosen by the scene's light selection) of the irradiance at
     /// x; `None` when the sample cannot contribute whatever the occluders (behind the
     /// surface, zero pdf). An occluded sample is returned with `visible = false` and its
@@ -242,7 +31,7 @@ impl<'a> SurfaceTracer<'a> {
     /// record, so that the shortening test sees the light reaching the record's lit
     /// neighbours (a record in a shadow with only its visible samples as sources would
     /// predict the shadow's level across the shadow edge).
-    fn direct_sample(
+    pub(super) fn direct_sample(
         &self,
         x: Vec3,
         origin: Vec3,
@@ -259,7 +48,7 @@ impl<'a> SurfaceTracer<'a> {
 
     /// The contribution `L T cos/(sel · pdf)` of light sample `s` at x, with its visibility.
     #[allow(clippy::too_many_arguments)]
-    fn weigh_light_sample(
+    pub(super) fn weigh_light_sample(
         &self,
         x: Vec3,
         origin: Vec3,
@@ -300,7 +89,7 @@ impl<'a> SurfaceTracer<'a> {
     /// emissive surfaces' uniforms are stratified (jittered ⌈√m_l⌉² grid on the triangle
     /// coordinates, the emitter choice stratified in 1D and shuffled):
     /// `E_d = Σ_l (1/m_l) Σ_j L cos/pdf`.
-    fn record_light_samples(
+    pub(super) fn record_light_samples(
         &self,
         x: Vec3,
         origin: Vec3,
@@ -692,225 +481,6 @@ impl<'a> SurfaceTracer<'a> {
         let mut r = SurfaceRecord::shape(x, ns, e, e_at, lengths, &params);
         r.light_shares = LightShares::new(strata, direct_lum, toward);
         r
-    }
-
-    /// Radiance leaving the camera ray's hit `h` toward the camera from the cache, or
-    /// `None` when the hit is not diffuse or no record covers it.
-    pub fn shade(&self, h: &Hit, d: Vec3, rng: &mut Rng) -> Option<Vec3> {
-        let surfaces = &self.scene.surfaces;
-        let albedo = surfaces.albedo_at(h);
-        if albedo == Vec3::ZERO {
-            return None;
-        }
-        let (x, ng, ns, origin) = frame(h, d);
-        let mut e = self.cache.interpolate(x, ns)?;
-        if (self.method != SurfaceMethod::Aric || self.settings.surface_pixel_direct)
-            && let Some(ds) = self.direct_sample(x, origin, ns, ng, rng)
-            && ds.visible
-        {
-            e += ds.e;
-        }
-        let mat = &surfaces.materials()[h.material as usize];
-        let mut l = albedo * e / PI;
-        if (mat.double_sided || h.front_face) && mat.is_emissive() {
-            l += surfaces.emission_at(h);
-        }
-        Some(l)
-    }
-
-    /// Optical depth (luminance) of the media along `o + t d`, `t ∈ (0, t_max)` clipped
-    /// to the media's box: every medium's midpoint rule at `steps_per_voxel` points per
-    /// voxel (`Medium::optical_depth`); 0 without media.
-    fn media_depth(&self, o: Vec3, d: Vec3, t_max: f32, steps_per_voxel: f32) -> f32 {
-        let Some((lo, hi)) = self.path.media_box() else {
-            return 0.0;
-        };
-        let (t0, t1) = crate::ray::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
-        if t1 <= t0 {
-            return 0.0;
-        }
-        self.scene
-            .media
-            .iter()
-            .map(|m| luminance(m.optical_depth(o, d, t0, t1, steps_per_voxel)))
-            .sum()
-    }
-
-    /// [`media_depth`](Self::media_depth) on 3-voxel steps: the smoke's shadow between a
-    /// shape test's point and a light sample (smooth at that scale; hundreds per record).
-    fn smoke_depth(&self, o: Vec3, d: Vec3, t_max: f32) -> f32 {
-        self.media_depth(o, d, t_max, 1.0 / 3.0)
-    }
-
-    /// Optical depth `τ_j = ∫ σ_t dt` (luminance, every medium's midpoint rule on voxel
-    /// steps, `Medium::optical_depth`) along each of the record's [`SMOKE_PROBES`] probe
-    /// rays, from the record to the first surface or out of the media's box (all 0
-    /// without media; the light probe 0 for a record without direct light).
-    pub fn probe_depths(&self, r: &SurfaceRecord) -> [f32; SMOKE_PROBES] {
-        if self.scene.media.is_empty() {
-            return [0.0; SMOKE_PROBES];
-        }
-        let origin = r.position + r.normal * surface_epsilon(r.position);
-        std::array::from_fn(|j| {
-            let d = if j < 16 {
-                // Centre of cosine-weighted stratum (j mod 4, j div 4), Malley's method
-                // as in `sampling::cosine_hemisphere`: r = √u, φ = 2πv on the tangent
-                // disc, lifted to the hemisphere.
-                let (u, v) = ((j % 4) as f32 * 0.25 + 0.125, (j / 4) as f32 * 0.25 + 0.125);
-                let (rad, phi) = (u.sqrt(), 2.0 * PI * v);
-                (r.tangent * (rad * phi.cos())
-                    + r.bitangent * (rad * phi.sin())
-                    + r.normal * (1.0 - u).max(0.0).sqrt())
-                .normalize()
-            } else if r.light_shares.shares[16] > 0.0 {
-                r.light_shares.light_direction
-            } else {
-                return 0.0;
-            };
-            let t_hit = self
-                .scene
-                .surfaces
-                .closest_hit(origin, d, 0.0, f32::INFINITY)
-                .map_or(f32::INFINITY, |h| h.t);
-            self.media_depth(origin, d, t_hit, 1.0)
-        })
-    }
-
-    /// The validation pass of temporal reuse: keeps a record of `prev` while the light
-    /// reaching it through the smoke has changed by at most `temporal_tolerance`, to
-    /// first order `Σ_j s_j |τ'_j − τ_j| ≤ temporal_tolerance`: `s_j` the share of its
-    /// irradiance that came through probe j's stratum or from its lights
-    /// ([`LightShares`]), `τ_j` the probe's optical depth in the frame that created it
-    /// (so slow drift cannot accumulate). A change Δτ along a probe scales the light
-    /// attenuated along it by `e^{−Δτ} ≈ 1 − Δτ` and changes the light the smoke
-    /// scatters into it by about as much, relative to the stratum's share. (Light that
-    /// reaches the record after another bounce off a surface the smoke now shadows is
-    /// second order and not tested.) A record is kept whether or not it is in view: it
-    /// still serves the reuse in other records' paths, and the geometry bounds how many
-    /// there can be.
-    fn reuse(&mut self, prev: SurfaceFrame) {
-        self.index_base = prev.next_index;
-        let tol = self.settings.temporal_tolerance;
-        let verdict: Vec<Option<[f32; SMOKE_PROBES]>> = prev
-            .records
-            .par_iter()
-            .zip(prev.depths.par_iter())
-            .map(|(r, old)| {
-                let new = self.probe_depths(r);
-                let change: f32 = (new.iter().zip(old))
-                    .zip(&r.light_shares.shares)
-                    .map(|((a, b), s)| s * (a - b).abs())
-                    .sum();
-                (change <= tol).then_some(*old)
-            })
-            .collect();
-        let mut kept = Vec::new();
-        for (r, v) in prev.records.into_iter().zip(verdict) {
-            match v {
-                Some(d) => {
-                    kept.push(r);
-                    self.kept_depths.push(d);
-                }
-                None => self.stats.dropped_smoke += 1,
-            }
-        }
-        self.stats.kept = kept.len();
-        self.cache.extend(kept);
-    }
-
-    /// The random stream index of the next record created: after all earlier frames'
-    /// records and this frame's new ones (kept records keep their own).
-    fn next_stream_index(&self) -> u64 {
-        self.index_base + (self.cache.records.len() - self.stats.kept) as u64
-    }
-
-    /// The records for the next frame: the kept ones with their creation-frame probe
-    /// depths, the new ones with this frame's.
-    pub fn into_frame(self) -> SurfaceFrame {
-        let fresh: Vec<[f32; SMOKE_PROBES]> = self.cache.records[self.kept_depths.len()..]
-            .par_iter()
-            .map(|r| self.probe_depths(r))
-            .collect();
-        let next_index = self.next_stream_index();
-        let mut depths = self.kept_depths;
-        depths.extend(fresh);
-        SurfaceFrame {
-            next_index,
-            depths,
-            records: self.cache.records,
-        }
-    }
-
-    fn run_fill(&mut self, progress: bool, smoke: Option<&dyn SmokeSegments>) {
-        use super::cached::coarse_to_fine_levels;
-        let cam = &self.scene.camera;
-        let (w, h) = (cam.width, cam.height);
-        let levels = coarse_to_fine_levels(w, h);
-        let bar = if progress {
-            let total: usize = levels.iter().map(Vec::len).sum();
-            indicatif::ProgressBar::new(total as u64)
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
-        let seed = self.scene.settings.seed;
-        for level in levels {
-            for chunk in level.chunks(512) {
-                self.fill_chunk(chunk, seed, smoke);
-                bar.inc(chunk.len() as u64);
-                self.stats.fill_rays += chunk.len();
-            }
-        }
-        bar.finish_and_clear();
-    }
-
-    fn fill_chunk(&mut self, chunk: &[(u32, u32)], seed: u64, smoke: Option<&dyn SmokeSegments>) {
-        let cam = &self.scene.camera;
-        let surfaces = &self.scene.surfaces;
-        // (pixel, x, ng, ns, view direction, albedo) of diffuse first hits.
-        type Cand = ((u32, u32), Vec3, Vec3, Vec3, Vec3, Vec3);
-        let cands: Vec<Cand> = chunk
-            .par_iter()
-            .filter_map(|&(i, j)| {
-                let d = cam.direction(i as f32 + 0.5, j as f32 + 0.5);
-                let h = surfaces.closest_hit(cam.position, d, 0.0, f32::INFINITY)?;
-                let albedo = surfaces.albedo_at(&h);
-                if albedo == Vec3::ZERO {
-                    return None;
-                }
-                let (x, ng, ns, _) = frame(&h, d);
-                Some(((i, j), x, ng, ns, d, albedo))
-            })
-            .collect();
-        const GAP: u32 = 3;
-        for _round in 0..8 {
-            let uncovered: Vec<&Cand> = cands
-                .par_iter()
-                .filter(|c| self.cache.interpolate(c.1, c.3).is_none())
-                .collect();
-            if uncovered.is_empty() {
-                break;
-            }
-            let mut chosen: Vec<&Cand> = Vec::new();
-            for c in uncovered {
-                let far = chosen
-                    .iter()
-                    .all(|o| o.0.0.abs_diff(c.0.0) >= GAP || o.0.1.abs_diff(c.0.1) >= GAP);
-                if far {
-                    chosen.push(c);
-                }
-            }
-            let base = self.next_stream_index();
-            let new: Vec<SurfaceRecord> = chosen
-                .par_iter()
-                .enumerate()
-                .map(|(k, c)| {
-                    let index = base + k as u64;
-                    self.create_record_with(c.1, c.2, c.3, c.4, c.5, seed, index, smoke)
-                })
-                .collect();
-            self.cache
-                .extend_clamped(new, self.method == SurfaceMethod::Hmdic);
-        }
     }
 }
 

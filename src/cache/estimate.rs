@@ -1,0 +1,263 @@
+//! The integral along a ray from the volume records (the render pass).
+//!
+//! **Render pass**: per sample, `L = ∫ T (σ_s E/4π + ε) dx + T(x_e, x_s) L_behind`, with
+//! E interpolated from the records (0 where no zone covers the point, as the thesis),
+//! integrated at voxel resolution (default) or by the trapezoid rule on control points
+//! (entry, middle, exit of each covered interval). The surface behind is shaded by the
+//! path tracer's estimator (correct, slower) until the surface cache exists.
+
+use super::coverage;
+use super::surface::{SegmentSmoke, SmokeSegments};
+use super::volume::CachedVolume;
+use crate::sampling::Rng;
+use crate::scene::Integration;
+use crate::surface::luminance;
+use glam::Vec3;
+use std::f32::consts::PI;
+
+/// One step of a ray's voxel-step profile, coefficients held at the step's midpoint.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct ProfilePoint {
+    /// Midpoint of the step.
+    pub(super) x: Vec3,
+    pub(super) t: f32,
+    pub(super) dt: f32,
+    /// `∫_step T(x_e, x) dx` per channel, exact for constant coefficients:
+    /// `T(x_e, step start) · (1 − e^{−σ_t dt})/σ_t` (→ `T·dt` as σ_t → 0).
+    pub(super) tr: Vec3,
+    pub(super) sigma_s: Vec3,
+    pub(super) emission: Vec3,
+}
+
+impl<'a> CachedVolume<'a> {
+    /// The render pass over the part `[t_e, t_s]` of a camera ray inside the media:
+    /// `L = ∫ T (σ_s E/4π + ε) dx` with E from the records ([`lookup`](Self::lookup)),
+    /// integrated at voxel resolution (`[cache] integration = "voxel"`) or by the
+    /// trapezoid rule on the entry, middle and exit of each covered interval
+    /// (`"trapezoid"`), and the transmittance `T(x_e, x_s)` across the span.
+    pub fn camera_segment(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        (te, ts): (f32, f32),
+        rng: &mut Rng,
+    ) -> (Vec3, Vec3) {
+        let mut l = Vec3::ZERO;
+        let (pts, tr) = self.profile(o, d, te, ts, rng.uniform());
+        for p in &pts {
+            l += p.tr * p.emission;
+        }
+        match self.settings.integration {
+            Integration::Voxel => {
+                for p in &pts {
+                    if p.sigma_s != Vec3::ZERO {
+                        l += p.tr * p.sigma_s * self.lookup(p.x, rng) / (4.0 * PI);
+                    }
+                }
+            }
+            Integration::Trapezoid => {
+                let covered = self.cache.covered(o, d, te, ts, self.settings.bisections);
+                for (a, b) in covered {
+                    let ctrl: Vec<(f32, Vec3)> = [a, 0.5 * (a + b), b]
+                        .iter()
+                        .map(|&t| {
+                            let x = o + d * t;
+                            let (tau, _) = self.tau_between(o, d, te, t);
+                            let ss: Vec3 = self
+                                .scene
+                                .media
+                                .iter()
+                                .map(|m| m.coefficients(x).sigma_s)
+                                .sum();
+                            (t, (-tau).exp() * ss * self.lookup(x, rng) / (4.0 * PI))
+                        })
+                        .collect();
+                    l += coverage::trapezoid(&ctrl);
+                }
+            }
+        }
+        (l, tr)
+    }
+
+    /// Optical depth of all media along `[0, t]` (t clipped to the media box), by the
+    /// midpoint rule at one point per voxel.
+    pub(super) fn tau(&self, o: Vec3, d: Vec3, t: f32) -> (f32, f32) {
+        let Some((a, b)) = self.medium_span(o, d, t) else {
+            return (0.0, t.min(1e30));
+        };
+        let mut tau = 0.0;
+        for m in &self.scene.media {
+            tau += luminance(m.optical_depth(o, d, a, b, 1.0));
+        }
+        (tau, if t.is_finite() { t } else { b })
+    }
+
+    /// Optical depth (RGB) over `[t0, t1]` of the ray, one point per voxel.
+    pub(super) fn tau_between(&self, o: Vec3, d: Vec3, t0: f32, t1: f32) -> (Vec3, f32) {
+        let mut tau = Vec3::ZERO;
+        if t1 > t0 {
+            for m in &self.scene.media {
+                tau += m.optical_depth(o, d, t0, t1, 1.0);
+            }
+        }
+        (tau, t1 - t0)
+    }
+
+    /// Voxel-step profile of `[t_e, t_s]` starting at offset `u` ∈ [0, 1) of a step, and
+    /// the transmittance through the whole span.
+    pub(super) fn profile(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        te: f32,
+        ts: f32,
+        u: f32,
+    ) -> (Vec<ProfilePoint>, Vec3) {
+        let mut pts = Vec::with_capacity(((ts - te) / self.step) as usize + 2);
+        let tr = self.profile_each(o, d, (te, ts), u, self.step, |p| pts.push(p));
+        (pts, tr)
+    }
+
+    /// [`profile`](Self::profile)'s steps (of length `h`) handed to `f` in order instead of
+    /// collected; returns the span's transmittance.
+    pub(super) fn profile_each(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        (te, ts): (f32, f32),
+        u: f32,
+        h: f32,
+        mut f: impl FnMut(ProfilePoint),
+    ) -> Vec3 {
+        let mut tr = Vec3::ONE;
+        let mut t0 = te;
+        let mut t1 = (te + u * h).min(ts);
+        if t1 <= t0 {
+            t1 = (te + h).min(ts);
+        }
+        loop {
+            let dt = t1 - t0;
+            if dt > 0.0 {
+                let t = 0.5 * (t0 + t1);
+                let x = o + d * t;
+                let (mut st, mut ss, mut em) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
+                for m in &self.scene.media {
+                    let c = m.coefficients(x);
+                    st += c.sigma_a + c.sigma_s;
+                    ss += c.sigma_s;
+                    em += c.emission;
+                }
+                // Grey extinction (smoke usually is): one exponential, not three.
+                let step_tr = if st.x == st.y && st.y == st.z {
+                    Vec3::splat((-st.x * dt).exp())
+                } else {
+                    (-st * dt).exp()
+                };
+                let integral = Vec3::select(
+                    st.cmpgt(Vec3::splat(1e-6)),
+                    (Vec3::ONE - step_tr) / st,
+                    Vec3::splat(dt),
+                );
+                f(ProfilePoint {
+                    x,
+                    t,
+                    dt,
+                    tr: tr * integral,
+                    sigma_s: ss,
+                    emission: em,
+                });
+                tr *= step_tr;
+            }
+            if t1 >= ts {
+                break;
+            }
+            t0 = t1;
+            t1 = (t1 + h).min(ts);
+        }
+        tr
+    }
+
+    /// `∫ T σ_s E/(4π)` over a profile, from each point's interpolation sums
+    /// `(Σ w_R, Σ w_R E_R)` (0 where no zone covers the point).
+    pub(super) fn estimate(pts: &[ProfilePoint], sums: &[(f32, Vec3)]) -> Vec3 {
+        pts.iter()
+            .zip(sums)
+            .filter(|(p, s)| p.sigma_s != Vec3::ZERO && s.0 > 0.0)
+            .map(|(p, s)| p.tr * p.sigma_s * (s.1 / s.0) / (4.0 * PI))
+            .sum()
+    }
+
+    /// Extends a profile's interpolation sums with the records of `chords` (records new
+    /// since the sums were last extended): a record adds terms only at the points of its
+    /// chord through its bounding sphere and box, which hold its whole zone on the ray.
+    pub(super) fn extend_sums(
+        &self,
+        pts: &[ProfilePoint],
+        sums: &mut [(f32, Vec3)],
+        chords: &[(u32, f32, f32)],
+    ) {
+        for &(i, a, b) in chords {
+            let start = pts.partition_point(|p| p.t < a);
+            for (p, s) in pts[start..].iter().zip(&mut sums[start..]) {
+                if p.t > b {
+                    break;
+                }
+                if p.sigma_s != Vec3::ZERO {
+                    self.cache.accumulate(i as usize, p.x, s);
+                }
+            }
+        }
+    }
+}
+
+/// Share of a segment's `∫ T σ_s` that may lie outside the records' zones for the volume
+/// cache to take the segment (the uncovered part counts no in-scattered light).
+const SEGMENT_UNCOVERED_SHARE: f32 = 0.05;
+
+/// Profile step of a surface record's segment, in voxels: each record averages thousands
+/// of rays, so 3-voxel steps (random offset per ray) lose nothing measurable. Corridor
+/// room, 128×96, 4096 + 2048 samples at 1024 spp against the 2 × 65536-spp reference:
+/// 2.14 % net at 1 voxel (25.7–31.4 s), 2.09 % at 2, 2.14 % at 3 (20.7–21.1 s); mean ratio
+/// 1.0006 / 1.0002 / 1.0003.
+const RECORD_SEGMENT_STEP_VOXELS: f32 = 3.0;
+
+impl SmokeSegments for CachedVolume<'_> {
+    /// The render pass's integral on a surface record's ray: a profile of
+    /// [`RECORD_SEGMENT_STEP_VOXELS`]-voxel steps,
+    /// `Σ_steps ∫T (σ_s E/4π + ε)` with E from the records (through the lattice) and the
+    /// span's transmittance; `None` when more than [`SEGMENT_UNCOVERED_SHARE`] of the
+    /// segment's `∫ T σ_s` (luminance) is outside every zone.
+    fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<SegmentSmoke> {
+        let Some((te, ts)) = self.medium_span(o, d, t_max) else {
+            return Some(SegmentSmoke {
+                light: Vec3::ZERO,
+                transmittance: Vec3::ONE,
+                centroid: 0.0,
+            });
+        };
+        let (mut l, mut all, mut missing) = (Vec3::ZERO, 0.0f32, 0.0f32);
+        let (mut t_sum, mut w_sum) = (0.0f32, 0.0f32);
+        let u = rng.uniform();
+        let h = self.step * RECORD_SEGMENT_STEP_VOXELS;
+        let tr = self.profile_each(o, d, (te, ts), u, h, |p| {
+            let mut step = p.tr * p.emission;
+            if p.sigma_s != Vec3::ZERO {
+                let w = luminance(p.tr * p.sigma_s);
+                all += w;
+                match self.lookup_covered(p.x, rng) {
+                    Some(e) => step += p.tr * p.sigma_s * e / (4.0 * PI),
+                    None => missing += w,
+                }
+            }
+            l += step;
+            let ws = luminance(step);
+            t_sum += ws * p.t;
+            w_sum += ws;
+        });
+        (missing <= SEGMENT_UNCOVERED_SHARE * all).then_some(SegmentSmoke {
+            light: l,
+            transmittance: tr,
+            centroid: if w_sum > 0.0 { t_sum / w_sum } else { 0.0 },
+        })
+    }
+}

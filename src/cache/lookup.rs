@@ -1,0 +1,164 @@
+//! Reading the volume records: E_4π at a point, through the render lattice and the
+//! records' memo, plus the exact direct light of the delta lights when the records hold
+//! indirect light only (`[cache] direct = "exact"`).
+
+use super::lattice::{CornerValue, LatticeSample, POINT_LIGHTS};
+use super::volume::CachedVolume;
+use crate::sampling::Rng;
+use crate::scene::{DirectLight, Light};
+use glam::{Vec2, Vec3};
+use std::sync::atomic::Ordering;
+
+impl<'a> CachedVolume<'a> {
+    /// The records' interpolated E_4π at x (through the memo of a sequence frame,
+    /// `cache::memo`); `None` where no zone covers x.
+    pub(super) fn records_at(&self, x: Vec3) -> Option<Vec3> {
+        match &self.memo {
+            Some(m) => m
+                .interpolate(x, &self.cache)
+                .unwrap_or_else(|()| self.cache.interpolate(x)),
+            None => self.cache.interpolate(x),
+        }
+    }
+
+    /// Interpolated E_4π at x, counting lookups (0 where uncovered).
+    pub(super) fn irradiance_at(&self, x: Vec3) -> Vec3 {
+        self.lookups.fetch_add(1, Ordering::Relaxed);
+        match self.records_at(x) {
+            Some(e) => e,
+            None => {
+                self.uncovered.fetch_add(1, Ordering::Relaxed);
+                Vec3::ZERO
+            }
+        }
+    }
+
+    /// Irradiance E_4π at `p` from the point, spot and delta-sun lights, with exact
+    /// (voxel-step quadrature) transmittance and surface occlusion.
+    pub(super) fn direct(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
+        self.direct_from(p, rng, |_| true)
+    }
+
+    /// [`direct`](Self::direct) from the delta lights `which` accepts.
+    pub(super) fn direct_from(
+        &self,
+        p: Vec3,
+        rng: &mut Rng,
+        which: impl Fn(&Light) -> bool,
+    ) -> Vec3 {
+        (self.scene.lights.lights.iter())
+            .filter(|l| l.is_delta() && which(l))
+            .map(|l| self.direct_of(l, p, rng))
+            .sum()
+    }
+
+    /// One delta light's direct E at `p`: `L/pdf · e^{−τ}` (0 when a surface occludes it).
+    pub(super) fn direct_of(&self, light: &Light, p: Vec3, rng: &mut Rng) -> Vec3 {
+        let scene = self.scene;
+        let Some(ls) = light.sample(p, &scene.surfaces, rng) else {
+            return Vec3::ZERO;
+        };
+        let t_occ = if ls.dist.is_finite() {
+            ls.dist * (1.0 - 1e-4)
+        } else {
+            f32::INFINITY
+        };
+        if scene.surfaces.occluded(p, ls.wi, 0.0, t_occ) {
+            return Vec3::ZERO;
+        }
+        let (tau, _) = self.tau(p, ls.wi, ls.dist);
+        ls.li * ((-tau).exp() / ls.pdf)
+    }
+
+    /// E_4π at `p`: interpolated from the records, plus the exact direct light when the
+    /// records hold indirect light only. Through the lattice, point and spot lights give
+    /// `Σ_l L_l(p)/pdf · V̄_l e^{−κ̄_l r}`: their exact falloff and distance r at `p`
+    /// (`Light::sample`) with the trilinear blends of the corners' visibility V and mean
+    /// extinction κ toward them.
+    pub(super) fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
+        if let Some(lattice) = &self.lattice
+            && let Some(s) = lattice.sample(p, &|x, index| self.corner_value(x, index))
+        {
+            return self.lattice_value(&s, p, rng);
+        }
+        let e = self.irradiance_at(p);
+        if self.settings.direct == DirectLight::Exact {
+            e + self.direct(p, rng)
+        } else {
+            e
+        }
+    }
+
+    /// [`lookup`](Self::lookup)'s value at `p` from its lattice blend `s`.
+    pub(super) fn lattice_value(&self, s: &LatticeSample, p: Vec3, rng: &mut Rng) -> Vec3 {
+        let mut near = Vec3::ZERO;
+        if self.settings.direct == DirectLight::Exact {
+            let points = (self.scene.lights.lights.iter()).filter(|l| l.position().is_some());
+            for (k, light) in points.enumerate() {
+                if k >= POINT_LIGHTS {
+                    near += self.direct_of(light, p, rng);
+                } else if s.points[k].x > 0.0
+                    && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
+                {
+                    let [visibility, kappa] = s.points[k].to_array();
+                    near += ls.li * (visibility * (-kappa * ls.dist).exp() / ls.pdf);
+                }
+            }
+        }
+        s.direct + s.indirect.unwrap_or(Vec3::ZERO) + near
+    }
+
+    /// [`lookup`](Self::lookup) where records cover `p` (some lattice corner around it
+    /// covered, or a zone holding it without the lattice); `None` elsewhere.
+    pub(super) fn lookup_covered(&self, p: Vec3, rng: &mut Rng) -> Option<Vec3> {
+        if let Some(lattice) = &self.lattice {
+            let s = lattice.sample(p, &|x, index| self.corner_value(x, index))?;
+            s.indirect?;
+            return Some(self.lattice_value(&s, p, rng));
+        }
+        self.records_at(p)?;
+        Some(self.lookup(p, rng))
+    }
+
+    /// A lattice corner's value (`cache::lattice`): the records' indirect E_4π (counted as
+    /// a lookup) and, with `direct = "exact"`, the exact direct light of the delta suns
+    /// and, toward the first point and spot lights, the visibility and the mean
+    /// extinction `κ = τ/r` (σ_t at the light itself); r and 1/r² are applied per sample.
+    pub(super) fn corner_value(&self, x: Vec3, index: u64) -> CornerValue {
+        self.lookups.fetch_add(1, Ordering::Relaxed);
+        let indirect = self.records_at(x);
+        if indirect.is_none() {
+            self.uncovered.fetch_add(1, Ordering::Relaxed);
+        }
+        let mut points = [Vec2::ZERO; POINT_LIGHTS];
+        let direct = if self.settings.direct == DirectLight::Exact {
+            let scene = self.scene;
+            let point_lights = (scene.lights.lights.iter())
+                .filter_map(Light::position)
+                .take(POINT_LIGHTS);
+            for (slot, c) in points.iter_mut().zip(point_lights) {
+                let v = c - x;
+                let dist = v.length();
+                let kappa = if dist > 1e-6 * self.step {
+                    let wi = v / dist;
+                    if scene.surfaces.occluded(x, wi, 0.0, dist * (1.0 - 1e-4)) {
+                        continue;
+                    }
+                    self.tau(x, wi, dist).0 / dist
+                } else {
+                    self.sigma_t(x)
+                };
+                *slot = Vec2::new(1.0, kappa);
+            }
+            let mut rng = Rng::for_sample(self.scene.settings.seed ^ 0x1A77_1CE5, index, 0);
+            self.direct_from(x, &mut rng, |l| matches!(l, Light::Sun { .. }))
+        } else {
+            Vec3::ZERO
+        };
+        CornerValue {
+            direct,
+            indirect,
+            points,
+        }
+    }
+}

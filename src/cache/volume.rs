@@ -1,0 +1,215 @@
+//! `method = "cached"` over one scene: the thesis' volume irradiance cache (METHOD.md §3),
+//! built by its fill pass ([`CachedVolume::fill_from`]) and read by the render pass.
+//! Where each part of the method lives: the fill (Algorithm 1) in `fill`, record
+//! creation in `create`, lookups in `lookup`, the integral along a ray in `estimate`,
+//! temporal reuse in `temporal`; the surface cache in `surface`.
+//!
+//! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
+//! is refused with a message (use `method = "path"`).
+
+use super::lattice::Lattice;
+use super::memo::RecordMemo;
+use super::surface::{CachedSurfaces, SmokeSegments};
+use super::temporal::{FrameCache, scene_signature};
+use super::{VolumeCache, zone};
+use crate::sampling::Rng;
+use crate::scene::{CacheSettings, Scene};
+use crate::surface::{Hit, luminance};
+use crate::transport::{PathTracer, surface_epsilon};
+use glam::Vec3;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Figures about the cache.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct CacheStats {
+    pub records: usize,
+    /// Proposals dropped because `max_records` was reached.
+    pub rejected: usize,
+    pub fill_rays: usize,
+    pub fill_seconds: f64,
+    pub lookups: u64,
+    /// Lookups that no zone covered (integrated as 0).
+    pub uncovered_lookups: u64,
+    /// The surface cache's figures (`[cache] surfaces` other than "path").
+    pub surface: Option<super::SurfaceStats>,
+    /// Temporal reuse: records kept from the previous frame.
+    pub kept: usize,
+    /// Temporal reuse: previous records dropped because the smoke around them changed.
+    pub dropped_smoke: usize,
+    /// Temporal reuse: previous records dropped because they left the view.
+    pub dropped_view: usize,
+    /// Temporal reuse: previous records dropped because geometry, lights or settings changed.
+    pub dropped_scene: usize,
+    /// Records created in this frame's fill.
+    pub new_records: usize,
+    /// Finest-level fill rays skipped because their neighbours ended fully covered.
+    pub fill_rays_skipped: usize,
+    /// Temporal reuse: irradiance-lattice values carried from the previous frame.
+    pub lattice_carried: usize,
+    /// Temporal reuse: irradiance-lattice values computed in this frame (and still valid
+    /// at its end).
+    pub lattice_computed: usize,
+}
+
+/// The cached method's volume part over one scene, after its fill pass: the records,
+/// their lattice and memo, and the surface cache (`[cache] surfaces`).
+pub struct CachedVolume<'a> {
+    pub(super) scene: &'a Scene,
+    pub(super) path: PathTracer<'a>,
+    pub cache: VolumeCache,
+    pub settings: CacheSettings,
+    pub(super) bounds: Option<(Vec3, Vec3)>,
+    /// World step of the voxel-resolution marches.
+    pub(super) step: f32,
+    pub(super) lookups: AtomicU64,
+    pub(super) uncovered: AtomicU64,
+    pub stats: CacheStats,
+    /// The surface cache (`[cache] surfaces`), if any.
+    pub surface: Option<CachedSurfaces<'a>>,
+    /// Temporal reuse: stream index of record 0 (after earlier frames' records).
+    pub(super) index_base: u64,
+    /// Temporal reuse: creation-frame axis depths of the kept records (a prefix of `cache`).
+    pub(super) kept_depths: Vec<[f32; zone::AXES]>,
+    /// The render pass's lattice of E values (`[cache] lattice`), built after the fill.
+    pub(super) lattice: Option<Lattice>,
+    /// Temporal reuse: the records' irradiance memoised at voxel centres and carried
+    /// from frame to frame (`cache::memo`, `[cache] temporal_lattice`).
+    pub(super) memo: Option<RecordMemo>,
+    /// Temporal reuse: bounding spheres of the previous frame's dropped records.
+    pub(super) dropped_spheres: Vec<(Vec3, f32)>,
+    /// Fill pass: per pixel, whether its ray ended fully covered (or crossed no smoke).
+    pub(super) complete: Vec<bool>,
+}
+
+impl<'a> CachedVolume<'a> {
+    /// Builds the tracer and runs the fill pass.
+    pub fn fill(scene: &'a Scene, progress: bool) -> Self {
+        Self::fill_from(scene, progress, None)
+    }
+
+    /// Builds the tracer, keeps the still-valid records of `previous` (temporal reuse,
+    /// when `[cache] temporal`), then runs the fill pass over them.
+    pub fn fill_from(scene: &'a Scene, progress: bool, previous: Option<FrameCache>) -> Self {
+        let start = Instant::now();
+        let path = PathTracer::new(scene);
+        let bounds = path.media_box();
+        let step = scene
+            .media
+            .iter()
+            .map(|m| m.density.transform().voxel_size().min_element() as f32)
+            .fold(f32::INFINITY, f32::min);
+        let mut t = CachedVolume {
+            scene,
+            path,
+            cache: VolumeCache::default(),
+            settings: scene.settings.cache.clone(),
+            bounds,
+            step: if step.is_finite() { step } else { 1.0 },
+            lookups: AtomicU64::new(0),
+            uncovered: AtomicU64::new(0),
+            stats: CacheStats::default(),
+            surface: None,
+            index_base: 0,
+            kept_depths: Vec::new(),
+            lattice: None,
+            memo: None,
+            dropped_spheres: Vec::new(),
+            complete: Vec::new(),
+        };
+        let mut prev_memo = None;
+        let mut prev_surface = None;
+        let mut surface_dropped_scene = 0;
+        let sequence = previous.is_some() && t.settings.temporal;
+        if let Some(mut prev) = previous
+            && t.settings.temporal
+        {
+            prev_memo = prev.memo.take();
+            let same_scene = prev.signature == scene_signature(scene);
+            match prev.surface.take() {
+                Some(sf) if same_scene => prev_surface = Some(sf),
+                Some(sf) => surface_dropped_scene = sf.len(),
+                None => {}
+            }
+            t.reuse(prev, same_scene);
+        }
+        if bounds.is_some() {
+            t.run_fill(progress);
+        }
+        if sequence && t.settings.temporal_lattice {
+            t.build_memo(prev_memo);
+        }
+        if t.settings.lattice
+            && let Some((lo, hi)) = bounds
+        {
+            t.lattice = Lattice::new(lo, hi, t.step);
+        }
+        let surface = CachedSurfaces::fill_with(
+            scene,
+            progress,
+            (t.settings.surface_smoke && bounds.is_some()).then_some(&t as &dyn SmokeSegments),
+            prev_surface,
+        );
+        t.surface = surface;
+        if let Some(s) = &mut t.surface {
+            s.stats.dropped_scene = surface_dropped_scene;
+        }
+        t.stats.surface = t.surface.as_ref().map(|s| s.stats.clone());
+        t.stats.records = t.cache.records.len();
+        t.stats.new_records = t.stats.records - t.stats.kept;
+        t.stats.fill_seconds = start.elapsed().as_secs_f64();
+        t
+    }
+
+    /// `[t_e, t_s]`: the part of `(0, t_max)` inside the media's bounding box.
+    pub fn medium_span(&self, o: Vec3, d: Vec3, t_max: f32) -> Option<(f32, f32)> {
+        let (lo, hi) = self.bounds?;
+        let (t0, t1) = crate::ray::box_span(o, Vec3::ONE / d, lo, hi, 0.0, t_max);
+        (t0 < t1).then_some((t0, t1))
+    }
+
+    /// Length of the media box along `o + t d` from `o` (0 when outside).
+    pub(super) fn exit_distance(&self, o: Vec3, d: Vec3) -> f32 {
+        self.medium_span(o, d, f32::INFINITY)
+            .map_or(0.0, |(_, b)| b)
+    }
+
+    /// σ_t (luminance, all media) at `x`.
+    pub(super) fn sigma_t(&self, x: Vec3) -> f32 {
+        self.scene
+            .media
+            .iter()
+            .map(|m| {
+                let c = m.coefficients(x);
+                luminance(c.sigma_a + c.sigma_s)
+            })
+            .sum()
+    }
+
+    /// Final figures (lookups counted during the render).
+    pub fn finish_stats(&self) -> CacheStats {
+        let mut s = self.stats.clone();
+        s.lookups = self.lookups.load(Ordering::Relaxed);
+        s.uncovered_lookups = self.uncovered.load(Ordering::Relaxed);
+        if let Some(m) = &self.memo {
+            s.lattice_computed = m.computed() - s.lattice_carried;
+        }
+        s
+    }
+
+    /// Radiance leaving the camera ray's surface hit `h` toward the camera: from the
+    /// surface cache where its records cover the hit, else one path of the reference
+    /// path tracer.
+    pub fn shade_surface(&self, h: &Hit, d: Vec3, rng: &mut Rng) -> Vec3 {
+        let cached = self.surface.as_ref().and_then(|s| s.shade(h, d, rng));
+        cached.unwrap_or_else(|| {
+            let start = h.position - d * surface_epsilon(h.position);
+            self.path.radiance(start, d, rng, false).0
+        })
+    }
+
+    /// The scene the cache was filled over.
+    pub fn scene(&self) -> &'a Scene {
+        self.scene
+    }
+}
