@@ -6,8 +6,8 @@
 mod common;
 
 use common::{write_box, write_scene};
-use fumee::cache::CachedVolume;
 use fumee::cache::CachedSurfaces;
+use fumee::cache::CachedVolume;
 use fumee::scene::Scene;
 use fumee::surface::luminance;
 use glam::Vec3;
@@ -88,8 +88,7 @@ fn surface_records_take_the_smoke_from_the_volume_cache() {
     let clear = CachedSurfaces::fill(&clear_scene, false).unwrap();
     let (x, z, albedo) = (Vec3::new(0.1, 0.05, 0.0), Vec3::Z, Vec3::splat(0.5));
     let e = |t: &CachedSurfaces, seed: u64, smoke: bool| {
-        let oracle: Option<&dyn fumee::cache::SmokeSegments> =
-            smoke.then_some(&volume);
+        let oracle: Option<&dyn fumee::cache::SmokeSegments> = smoke.then_some(&volume);
         luminance(
             t.create_record_with(x, z, z, -z, albedo, seed, 0, oracle)
                 .irradiance,

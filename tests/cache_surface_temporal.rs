@@ -6,10 +6,10 @@
 mod common;
 
 use common::{fumee, stderr, stdout, write_box, write_scene};
-use fumee::film::{Image, compare};
 use fumee::cache::FrameCache;
+use fumee::cache::{CachedSurfaces, SurfaceStats};
+use fumee::film::{Image, compare};
 use fumee::integrator::render_with_cache;
-use fumee::cache::{SurfaceStats, CachedSurfaces};
 use fumee::scene::Scene;
 use std::path::Path;
 

@@ -2,8 +2,8 @@
 //! Bounds are set from measured behaviour, noted at each assertion.
 
 use fumee::film::{Image, compare};
-use fumee::{cache::FrameCache, integrator::render_with_cache};
 use fumee::scene::{Camera, Light, Method, Scene};
+use fumee::{cache::FrameCache, integrator::render_with_cache};
 use std::path::PathBuf;
 
 fn volume(name: &str) -> PathBuf {
@@ -47,10 +47,7 @@ fn smoke(img: &Image) -> Vec<bool> {
     }
 }
 
-fn run(
-    s: &Scene,
-    prev: Option<FrameCache>,
-) -> (Image, fumee::cache::CacheStats, FrameCache) {
+fn run(s: &Scene, prev: Option<FrameCache>) -> (Image, fumee::cache::CacheStats, FrameCache) {
     let (img, stats, next) = render_with_cache(s, false, prev);
     (img, stats.cache.unwrap(), next.unwrap())
 }

@@ -11,8 +11,11 @@
 use super::sources::{Source, SourceSet};
 use super::volume::CachedVolume;
 use super::{VolumeRecord, zone};
+use crate::medium::Walk;
+use crate::medium::march::{Steps, march};
 use crate::sampling::{Rng, uniform_sphere};
 use crate::scene::{DirectLight, Gradients, SourceExtinction};
+use crate::surface::luminance;
 use crate::transport::Prior;
 use glam::Vec3;
 use std::f32::consts::PI;
@@ -172,18 +175,17 @@ impl<'a> CachedVolume<'a> {
     /// quarter voxel.
     pub(super) fn optical_reach(&self, x: Vec3, d: Vec3, tau_max: f32, cap: f32) -> f32 {
         let h = 0.25 * self.step;
-        let mut tau = 0.0;
-        let mut t = 0.0;
-        while t < cap {
-            let dt = h.min(cap - t);
-            let st = self.sigma_t(x + d * (t + 0.5 * dt));
-            if tau + st * dt >= tau_max {
-                let reach = t + (tau_max - tau) / st.max(1e-12);
-                return reach.max(h);
+        let (mut tau, mut reach) = (0.0, cap);
+        let steps = Steps::Offset { h, u: 1.0 };
+        march(&self.scene.media, x, d, (0.0, cap), steps, |s| {
+            let st = luminance(s.sigma_t);
+            if tau + st * s.dt >= tau_max {
+                reach = (s.start + (tau_max - tau) / st.max(1e-12)).max(h);
+                return Walk::Stop;
             }
-            tau += st * dt;
-            t += dt;
-        }
-        cap
+            tau += st * s.dt;
+            Walk::Continue
+        });
+        reach
     }
 }

@@ -9,6 +9,8 @@
 use super::coverage;
 use super::surface::{SegmentSmoke, SmokeSegments};
 use super::volume::CachedVolume;
+use crate::medium::Walk;
+use crate::medium::march::{Steps, march};
 use crate::sampling::Rng;
 use crate::scene::Integration;
 use crate::surface::luminance;
@@ -130,50 +132,31 @@ impl<'a> CachedVolume<'a> {
         mut f: impl FnMut(ProfilePoint),
     ) -> Vec3 {
         let mut tr = Vec3::ONE;
-        let mut t0 = te;
-        let mut t1 = (te + u * h).min(ts);
-        if t1 <= t0 {
-            t1 = (te + h).min(ts);
-        }
-        loop {
-            let dt = t1 - t0;
-            if dt > 0.0 {
-                let t = 0.5 * (t0 + t1);
-                let x = o + d * t;
-                let (mut st, mut ss, mut em) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
-                for m in &self.scene.media {
-                    let c = m.coefficients(x);
-                    st += c.sigma_a + c.sigma_s;
-                    ss += c.sigma_s;
-                    em += c.emission;
-                }
-                // Grey extinction (smoke usually is): one exponential, not three.
-                let step_tr = if st.x == st.y && st.y == st.z {
-                    Vec3::splat((-st.x * dt).exp())
-                } else {
-                    (-st * dt).exp()
-                };
-                let integral = Vec3::select(
-                    st.cmpgt(Vec3::splat(1e-6)),
-                    (Vec3::ONE - step_tr) / st,
-                    Vec3::splat(dt),
-                );
-                f(ProfilePoint {
-                    x,
-                    t,
-                    dt,
-                    tr: tr * integral,
-                    sigma_s: ss,
-                    emission: em,
-                });
-                tr *= step_tr;
-            }
-            if t1 >= ts {
-                break;
-            }
-            t0 = t1;
-            t1 = (t1 + h).min(ts);
-        }
+        let media = &self.scene.media;
+        march(media, o, d, (te, ts), Steps::Offset { h, u }, |s| {
+            let (st, dt) = (s.sigma_t, s.dt);
+            // Grey extinction (smoke usually is): one exponential, not three.
+            let step_tr = if st.x == st.y && st.y == st.z {
+                Vec3::splat((-st.x * dt).exp())
+            } else {
+                (-st * dt).exp()
+            };
+            let integral = Vec3::select(
+                st.cmpgt(Vec3::splat(1e-6)),
+                (Vec3::ONE - step_tr) / st,
+                Vec3::splat(dt),
+            );
+            f(ProfilePoint {
+                x: s.x,
+                t: s.t,
+                dt,
+                tr: tr * integral,
+                sigma_s: s.sigma_s,
+                emission: s.emission,
+            });
+            tr *= step_tr;
+            Walk::Continue
+        });
         tr
     }
 

@@ -176,14 +176,7 @@ impl<'a> CachedVolume<'a> {
 
     /// σ_t (luminance, all media) at `x`.
     pub(super) fn sigma_t(&self, x: Vec3) -> f32 {
-        self.scene
-            .media
-            .iter()
-            .map(|m| {
-                let c = m.coefficients(x);
-                luminance(c.sigma_a + c.sigma_s)
-            })
-            .sum()
+        luminance(crate::medium::march::coefficients_at(&self.scene.media, x).0)
     }
 
     /// Final figures (lookups counted during the render).

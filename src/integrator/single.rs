@@ -53,7 +53,8 @@
 //! - The transmittance AOV is the channel mean of the camera `T` at the surface (or
 //!   the end of the media).
 
-use crate::medium::{Medium, Walk, phase};
+use crate::medium::march::{grid_points, support_intervals};
+use crate::medium::{Medium, phase};
 use crate::sampling::Rng;
 use crate::scene::Scene;
 use crate::transport::FirstHit;
@@ -83,43 +84,6 @@ fn stratum_weight(sigma_t: Vec3, h: f32) -> Vec3 {
         }
     };
     Vec3::new(f(sigma_t.x), f(sigma_t.y), f(sigma_t.z))
-}
-
-/// The σ̄ > 0 intervals of `m` along `o + t d` within `[t0, t1]`, appended to `out`
-/// (contiguous cells merged).
-fn active_intervals(m: &Medium, o: Vec3, d: Vec3, t0: f32, t1: f32, out: &mut Vec<(f32, f32)>) {
-    m.walk_majorants(o, d, t0, t1, |a, b, sigma| {
-        if sigma > 0.0 {
-            match out.last_mut() {
-                Some(last) if a <= last.1 => last.1 = last.1.max(b),
-                _ => out.push((a, b)),
-            }
-        }
-        Walk::Continue
-    });
-}
-
-/// Calls `f(t)` at every `t = t_a + (k + u)·h` (integer `k ≥ 0`, `t_a` the first
-/// interval's start) that lies in one of the sorted, disjoint `intervals`, in order,
-/// until `f` returns false.
-fn march(intervals: &[(f32, f32)], h: f32, u: f32, mut f: impl FnMut(f32) -> bool) {
-    let Some(&(t_a, _)) = intervals.first() else {
-        return;
-    };
-    let (t_a, h, u) = (t_a as f64, h as f64, u as f64);
-    for &(a, b) in intervals {
-        let mut k = ((a as f64 - t_a) / h - u).ceil().max(0.0);
-        loop {
-            let t = (t_a + (k + u) * h) as f32;
-            if t >= b {
-                break;
-            }
-            if t >= a && !f(t) {
-                return;
-            }
-            k += 1.0;
-        }
-    }
 }
 
 /// The single-scattering preview over one scene.
@@ -160,7 +124,7 @@ impl<'a> SingleTracer<'a> {
         let mut iv = Vec::new();
         for (m, &h) in self.scene.media.iter().zip(&self.shadow_steps) {
             iv.clear();
-            active_intervals(m, o, d, 0.0, t_max, &mut iv);
+            support_intervals(m, o, d, 0.0, t_max, &mut iv);
             if iv.is_empty() {
                 continue;
             }
@@ -172,7 +136,7 @@ impl<'a> SingleTracer<'a> {
                 grid.transform().world_to_index_vector(d),
             );
             let k = m.sigma_t_scale * h;
-            march(&iv, h, u, |t| {
+            grid_points(&iv, h, u, |t| {
                 tau += k * grid.trilinear_index(io + id * t).max(0.0);
                 tau.min_element() < TAU_CUTOFF
             });
@@ -243,7 +207,7 @@ impl super::Integrator for SingleTracer<'_> {
         // Support intervals of all media, sorted and merged.
         let mut iv = Vec::new();
         for m in &scene.media {
-            active_intervals(m, o, d, 0.0, t_max, &mut iv);
+            support_intervals(m, o, d, 0.0, t_max, &mut iv);
         }
         if scene.media.len() > 1 {
             iv.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -263,7 +227,7 @@ impl super::Integrator for SingleTracer<'_> {
         let u = rng.uniform();
         // (σ_s, g) of each medium at the current point.
         let mut scatterers: Vec<(Vec3, f32)> = Vec::with_capacity(scene.media.len());
-        march(&iv, h, u, |t| {
+        grid_points(&iv, h, u, |t| {
             let x = o + d * t;
             let mut sigma_t = Vec3::ZERO;
             let mut source = Vec3::ZERO;
@@ -328,20 +292,6 @@ impl super::Integrator for SingleTracer<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn march_visits_the_jittered_grid_inside_the_intervals() {
-        let mut ts = Vec::new();
-        march(&[(1.0, 2.0), (3.0, 3.6)], 0.25, 0.5, |t| {
-            ts.push(t);
-            true
-        });
-        let want = [1.125, 1.375, 1.625, 1.875, 3.125, 3.375];
-        assert_eq!(ts.len(), want.len(), "{ts:?}");
-        for (a, b) in ts.iter().zip(want) {
-            assert!((a - b).abs() < 1e-6, "{ts:?}");
-        }
-    }
 
     #[test]
     fn stratum_weight_is_the_exact_integral() {

@@ -13,6 +13,7 @@
 //! and transmittance (ratio tracking) are both built on [`Medium::sample_tentative`],
 //! which calls back at each tentative collision.
 
+pub mod march;
 pub mod phase;
 
 use crate::sampling::Rng;
@@ -397,18 +398,11 @@ impl Medium {
         tr
     }
 
-    /// The exact optical depth `∫σ_t dt` along `[t0, t1]` by quadrature at
-    /// `steps_per_voxel` points per voxel (midpoint rule), for tests and references.
+    /// The optical depth `∫σ_t dt` along `[t0, t1]` by the midpoint rule at
+    /// `steps_per_voxel` points per voxel ([`march::optical_depth`]).
     pub fn optical_depth(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, steps_per_voxel: f32) -> Vec3 {
         let voxel = self.density.transform().voxel_size().min_element() as f32;
-        let dt = voxel / steps_per_voxel / d.length();
-        let n = ((t1 - t0) / dt).ceil().max(1.0) as usize;
-        let h = (t1 - t0) / n as f32;
-        let mut tau = Vec3::ZERO;
-        for i in 0..n {
-            let c = self.coefficients(o + d * (t0 + (i as f32 + 0.5) * h));
-            tau += (c.sigma_a + c.sigma_s) * h;
-        }
-        tau
+        let h = voxel / steps_per_voxel / d.length();
+        march::optical_depth(std::slice::from_ref(self), o, d, t0, t1, h)
     }
 }
