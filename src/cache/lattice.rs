@@ -1,5 +1,19 @@
-//! A lazily evaluated lattice of in-scattering values for the cached render pass.
+//! The sparse lattice of the cached method: values at the points of a regular 3D grid,
+//! each computed once on first use and blended trilinearly ([`SparseLattice`]), used by
+//! the render pass (E at voxel-spaced corners, this module's [`Lattice`]) and by the
+//! records' memo of temporal reuse (`memo`, the records' E at the density grid's voxel
+//! centres, carried from frame to frame).
 //!
+//! A lattice point `i` (integer coordinates) sits at world `M i` for an affine map `M`
+//! (axis-aligned spacing `h` from an origin for the render lattice, the density grid's
+//! index-to-world map shifted to voxel centres for the memo). Storage is bricks of 8³
+//! points in a dense table over the bricks' bounding box, each allocated on first use;
+//! a lattice may restrict which bricks exist (the memo: those near the grid's active
+//! voxels), and a point of a brick that may not exist has no value. Values are pure
+//! functions of the point (their random stream is derived from its index), so the
+//! result does not depend on which thread computed a point first.
+//!
+//! **The render lattice.**//!
 //! The render pass needs `E_4π(x)` (records' indirect light plus the exact direct light)
 //! at every voxel step of every camera sample: with many samples per pixel the same
 //! neighbourhood is evaluated again and again. The lattice evaluates E once per corner
@@ -19,6 +33,303 @@
 
 use glam::{IVec3, Vec2, Vec3};
 use std::sync::OnceLock;
+
+/// Points per brick edge (log2).
+const BRICK_LOG2: i32 = 3;
+const BRICK: usize = 1 << BRICK_LOG2;
+const BRICK_POINTS: usize = BRICK * BRICK * BRICK;
+
+type Brick<T> = Box<[OnceLock<T>]>;
+
+/// World position of lattice point `i`, and lattice coordinates of world points.
+#[derive(Clone, Copy, Debug)]
+enum PointMap {
+    /// `origin + i h`.
+    Spacing { origin: Vec3, spacing: f32 },
+    /// `M i`, with its inverse.
+    Affine {
+        to_world: glam::Affine3A,
+        to_lattice: glam::Affine3A,
+    },
+}
+
+impl PointMap {
+    #[inline]
+    fn world(&self, i: IVec3) -> Vec3 {
+        match self {
+            PointMap::Spacing { origin, spacing } => *origin + i.as_vec3() * *spacing,
+            PointMap::Affine { to_world, .. } => to_world.transform_point3(i.as_vec3()),
+        }
+    }
+
+    #[inline]
+    fn lattice(&self, x: Vec3) -> Vec3 {
+        match self {
+            PointMap::Spacing { origin, spacing } => (x - *origin) / *spacing,
+            PointMap::Affine { to_lattice, .. } => to_lattice.transform_point3(x),
+        }
+    }
+}
+
+/// A lazily filled sparse lattice of values `T` (module doc).
+#[derive(Debug)]
+pub struct SparseLattice<T> {
+    map: PointMap,
+    /// Points per axis, `[0, dims)`, when the lattice is bounded (the render lattice).
+    dims: Option<IVec3>,
+    /// Brick coordinates of the table's first cell, and the table's size in bricks.
+    table_min: IVec3,
+    table_dims: IVec3,
+    /// Per table cell: whether the brick may exist (`None`: every brick may).
+    allowed: Option<Vec<bool>>,
+    bricks: Vec<OnceLock<Brick<T>>>,
+}
+
+impl<T: Clone> Clone for SparseLattice<T> {
+    fn clone(&self) -> Self {
+        SparseLattice {
+            map: self.map,
+            dims: self.dims,
+            table_min: self.table_min,
+            table_dims: self.table_dims,
+            allowed: self.allowed.clone(),
+            bricks: self.bricks.clone(),
+        }
+    }
+}
+
+impl<T: Copy> SparseLattice<T> {
+    /// Largest number of bricks a lattice's table may hold.
+    pub const MAX_TABLE: usize = 1 << 22;
+
+    /// The bounded lattice of points `origin + i h`, `i ∈ [0, dims)`; `None` beyond
+    /// [`Self::MAX_TABLE`] bricks.
+    pub fn with_spacing(origin: Vec3, spacing: f32, dims: IVec3) -> Option<Self> {
+        let table_dims = (dims + IVec3::splat(BRICK as i32 - 1)) >> BRICK_LOG2;
+        let count = table_dims.as_i64vec3();
+        let count = count.x * count.y * count.z;
+        if count <= 0 || count > Self::MAX_TABLE as i64 {
+            return None;
+        }
+        Some(SparseLattice {
+            map: PointMap::Spacing { origin, spacing },
+            dims: Some(dims),
+            table_min: IVec3::ZERO,
+            table_dims,
+            allowed: None,
+            bricks: (0..count).map(|_| OnceLock::new()).collect(),
+        })
+    }
+
+    /// The unbounded lattice of points `to_world(i)` whose bricks are `bricks` (brick
+    /// coordinates, `i >> 3`); `None` when empty or beyond [`Self::MAX_TABLE`].
+    pub fn with_bricks(to_world: glam::Affine3A, bricks: &[IVec3]) -> Option<Self> {
+        let first = *bricks.first()?;
+        let lo = bricks.iter().fold(first, |a, &k| a.min(k));
+        let hi = bricks.iter().fold(first, |a, &k| a.max(k));
+        let table_dims = hi - lo + IVec3::ONE;
+        let n = table_dims.as_i64vec3();
+        if n.x * n.y * n.z > Self::MAX_TABLE as i64 {
+            return None;
+        }
+        let count = (n.x * n.y * n.z) as usize;
+        let mut allowed = vec![false; count];
+        let mut lattice = SparseLattice {
+            map: PointMap::Affine {
+                to_world,
+                to_lattice: to_world.inverse(),
+            },
+            dims: None,
+            table_min: lo,
+            table_dims,
+            allowed: None,
+            bricks: (0..count).map(|_| OnceLock::new()).collect(),
+        };
+        for &b in bricks {
+            if let Some(c) = lattice.table_cell(b) {
+                allowed[c] = true;
+            }
+        }
+        lattice.allowed = Some(allowed);
+        Some(lattice)
+    }
+
+    /// World position of point `i`.
+    #[inline]
+    pub fn point(&self, i: IVec3) -> Vec3 {
+        self.map.world(i)
+    }
+
+    /// Linear index of point `i` of a bounded lattice (the seed of its random stream).
+    #[inline]
+    pub fn point_index(&self, i: IVec3) -> u64 {
+        let d = self.dims.unwrap_or(self.table_dims << BRICK_LOG2);
+        (i.z as u64 * d.y as u64 + i.y as u64) * d.x as u64 + i.x as u64
+    }
+
+    /// Whether `other` has the same points (same map to the world).
+    pub fn same_points(&self, other: &SparseLattice<T>) -> bool {
+        let close = |a: &[f32], b: &[f32]| {
+            a.iter()
+                .zip(b)
+                .all(|(a, b)| (a - b).abs() <= 1e-6 * a.abs().max(1.0))
+        };
+        match (self.map, other.map) {
+            (PointMap::Affine { to_world: a, .. }, PointMap::Affine { to_world: b, .. }) => {
+                close(&a.to_cols_array(), &b.to_cols_array())
+            }
+            (
+                PointMap::Spacing {
+                    origin: a,
+                    spacing: h,
+                },
+                PointMap::Spacing {
+                    origin: b,
+                    spacing: k,
+                },
+            ) => close(&[a.x, a.y, a.z, h], &[b.x, b.y, b.z, k]),
+            _ => false,
+        }
+    }
+
+    /// The table cell of brick `b`, if the table holds it and the brick may exist.
+    #[inline]
+    fn table_cell(&self, b: IVec3) -> Option<usize> {
+        let r = b - self.table_min;
+        let d = self.table_dims;
+        if r.cmplt(IVec3::ZERO).any() || r.cmpge(d).any() {
+            return None;
+        }
+        let c = ((r.z * d.y + r.y) * d.x + r.x) as usize;
+        match &self.allowed {
+            Some(a) if !a[c] => None,
+            _ => Some(c),
+        }
+    }
+
+    /// The slot of point `i` (its brick allocated on first use), `None` when `i` is
+    /// outside the lattice.
+    #[inline]
+    fn slot(&self, i: IVec3) -> Option<&OnceLock<T>> {
+        if let Some(d) = self.dims
+            && (i.cmplt(IVec3::ZERO).any() || i.cmpge(d).any())
+        {
+            return None;
+        }
+        let c = self.table_cell(i >> BRICK_LOG2)?;
+        let brick =
+            self.bricks[c].get_or_init(|| (0..BRICK_POINTS).map(|_| OnceLock::new()).collect());
+        let l = i & IVec3::splat(BRICK as i32 - 1);
+        Some(&brick[(l.z as usize * BRICK + l.y as usize) * BRICK + l.x as usize])
+    }
+
+    /// The value at point `i`, computed by `eval(position, index)` on first use; `None`
+    /// outside the lattice.
+    #[inline]
+    pub fn value(&self, i: IVec3, eval: &impl Fn(Vec3, u64) -> T) -> Option<T> {
+        let s = self.slot(i)?;
+        Some(*s.get_or_init(|| eval(self.point(i), self.point_index(i))))
+    }
+
+    /// Visits the eight points around world `x` with their trilinear weights
+    /// `w = Π_axis (1 − |u − i|)` (`u` the lattice coordinates of `x`), in a fixed
+    /// order, skipping those of weight 0: `f(w, value)`. `None` (after visiting some)
+    /// when a point of non-zero weight is outside the lattice.
+    #[inline]
+    pub fn blend(
+        &self,
+        x: Vec3,
+        eval: &impl Fn(Vec3, u64) -> T,
+        mut f: impl FnMut(f32, T),
+    ) -> Option<()> {
+        let u = self.map.lattice(x);
+        let base = u.floor();
+        let frac = u - base;
+        let b = base.as_ivec3();
+        if let Some(d) = self.dims
+            && (b.cmplt(IVec3::ZERO).any() || (b + IVec3::ONE).cmpge(d).any())
+        {
+            return None;
+        }
+        for corner in 0..8 {
+            let o = IVec3::new(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
+            let w = (if o.x == 1 { frac.x } else { 1.0 - frac.x })
+                * (if o.y == 1 { frac.y } else { 1.0 - frac.y })
+                * (if o.z == 1 { frac.z } else { 1.0 - frac.z });
+            if w <= 0.0 {
+                continue;
+            }
+            f(w, self.value(b + o, eval)?);
+        }
+        Some(())
+    }
+
+    /// Forgets the computed values within the world spheres `spheres` (centre, radius).
+    pub fn invalidate(&mut self, spheres: &[(Vec3, f32)]) {
+        for &(c, r) in spheres {
+            let a = self.map.lattice(c - Vec3::splat(r));
+            let b = self.map.lattice(c + Vec3::splat(r));
+            let (lo, hi) = (a.min(b).floor().as_ivec3(), a.max(b).ceil().as_ivec3());
+            let r2 = r * r;
+            for z in lo.z..=hi.z {
+                for y in lo.y..=hi.y {
+                    for x in lo.x..=hi.x {
+                        let i = IVec3::new(x, y, z);
+                        if (self.point(i) - c).length_squared() > r2 {
+                            continue;
+                        }
+                        if let Some(t) = self.table_cell(i >> BRICK_LOG2)
+                            && let Some(brick) = self.bricks[t].get_mut()
+                        {
+                            let l = i & IVec3::splat(BRICK as i32 - 1);
+                            let k = (l.z as usize * BRICK + l.y as usize) * BRICK + l.x as usize;
+                            brick[k].take();
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Moves the computed values of `previous` (same points) into this lattice, except
+    /// within the world spheres `changed` ([`invalidate`](Self::invalidate)); returns
+    /// the number of values carried.
+    pub fn carry(&mut self, mut previous: SparseLattice<T>, changed: &[(Vec3, f32)]) -> usize {
+        if !self.same_points(&previous) {
+            return 0;
+        }
+        previous.invalidate(changed);
+        let mut carried = 0;
+        let brick_of_cell = |l: &SparseLattice<T>, c: usize| {
+            let d = l.table_dims;
+            let c = c as i32;
+            l.table_min + IVec3::new(c % d.x, (c / d.x) % d.y, c / (d.x * d.y))
+        };
+        for c in 0..previous.bricks.len() {
+            let Some(old) = previous.bricks[c].take() else {
+                continue;
+            };
+            let Some(t) = self.table_cell(brick_of_cell(&previous, c)) else {
+                continue;
+            };
+            carried += old.iter().filter(|s| s.get().is_some()).count();
+            self.bricks[t] = OnceLock::from(old);
+        }
+        carried
+    }
+
+    /// Number of computed values.
+    pub fn computed(&self) -> usize {
+        (self.bricks.iter().filter_map(OnceLock::get))
+            .map(|b| b.iter().filter(|s| s.get().is_some()).count())
+            .sum()
+    }
+
+    /// Bricks allocated so far (memory: 8³ values each).
+    pub fn bricks_used(&self) -> usize {
+        self.bricks.iter().filter(|b| b.get().is_some()).count()
+    }
+}
 
 /// Point and spot lights whose transmittance a corner holds (the first ones of a scene;
 /// any further ones are computed per sample by the caller).
@@ -48,30 +359,14 @@ pub struct LatticeSample {
     pub points: [Vec2; POINT_LIGHTS],
 }
 
-const BRICK_LOG2: i32 = 3;
-const BRICK: usize = 1 << BRICK_LOG2;
-const BRICK_CORNERS: usize = BRICK * BRICK * BRICK;
-
-type Brick = Box<[OnceLock<CornerValue>]>;
-
-/// The lattice over a box.
+/// The render pass's lattice of E values over a box (module doc).
 pub struct Lattice {
-    origin: Vec3,
-    spacing: f32,
-    /// Corners per axis.
-    dims: IVec3,
-    /// Bricks per axis.
-    bricks_dims: IVec3,
-    bricks: Vec<OnceLock<Brick>>,
+    points: SparseLattice<CornerValue>,
 }
 
 impl Lattice {
-    /// Largest brick count a lattice may index (≈ 2 · 10⁹ corners); beyond it the
-    /// caller evaluates E directly.
-    pub const MAX_BRICKS: usize = 1 << 22;
-
     /// A lattice of spacing `spacing` covering `[lo, hi]`, or `None` when the box is
-    /// degenerate or needs more than [`Self::MAX_BRICKS`] bricks.
+    /// degenerate or too large (the caller then evaluates E directly).
     pub fn new(lo: Vec3, hi: Vec3, spacing: f32) -> Option<Lattice> {
         if spacing.is_nan()
             || spacing <= 0.0
@@ -86,52 +381,12 @@ impl Lattice {
             return None;
         }
         let dims = cells.as_ivec3() + IVec3::splat(2);
-        let bricks_dims = (dims + IVec3::splat(BRICK as i32 - 1)) / BRICK as i32;
-        let count = bricks_dims.x as usize * bricks_dims.y as usize * bricks_dims.z as usize;
-        if count > Self::MAX_BRICKS {
-            return None;
-        }
-        Some(Lattice {
-            origin: lo,
-            spacing,
-            dims,
-            bricks_dims,
-            bricks: (0..count).map(|_| OnceLock::new()).collect(),
-        })
-    }
-
-    /// World position of corner `c`.
-    #[inline]
-    pub fn corner_position(&self, c: IVec3) -> Vec3 {
-        self.origin + c.as_vec3() * self.spacing
-    }
-
-    /// Linear index of corner `c` (the seed of its random stream).
-    #[inline]
-    pub fn corner_index(&self, c: IVec3) -> u64 {
-        (c.z as u64 * self.dims.y as u64 + c.y as u64) * self.dims.x as u64 + c.x as u64
+        SparseLattice::with_spacing(lo, spacing, dims).map(|points| Lattice { points })
     }
 
     /// Bricks allocated so far (memory: 8³ corners each).
     pub fn bricks_used(&self) -> usize {
-        self.bricks.iter().filter(|b| b.get().is_some()).count()
-    }
-
-    /// The value at corner `c`, evaluated by `eval(position, index)` on first use.
-    fn corner(&self, c: IVec3, eval: &impl Fn(Vec3, u64) -> CornerValue) -> CornerValue {
-        let b = c >> BRICK_LOG2;
-        let bi = (b.z as usize * self.bricks_dims.y as usize + b.y as usize)
-            * self.bricks_dims.x as usize
-            + b.x as usize;
-        let brick = self.bricks[bi].get_or_init(|| {
-            (0..BRICK_CORNERS)
-                .map(|_| OnceLock::new())
-                .collect::<Vec<_>>()
-                .into_boxed_slice()
-        });
-        let l = c & IVec3::splat(BRICK as i32 - 1);
-        let li = (l.z as usize * BRICK + l.y as usize) * BRICK + l.x as usize;
-        *brick[li].get_or_init(|| eval(self.corner_position(c), self.corner_index(c)))
+        self.points.bricks_used()
     }
 
     /// `(D(x), I(x))` by the blends of the module doc; `None` when `x` is outside the
@@ -141,25 +396,10 @@ impl Lattice {
         x: Vec3,
         eval: &impl Fn(Vec3, u64) -> CornerValue,
     ) -> Option<LatticeSample> {
-        let u = (x - self.origin) / self.spacing;
-        let base = u.floor();
-        let f = u - base;
-        let b = base.as_ivec3();
-        if b.cmplt(IVec3::ZERO).any() || (b + IVec3::ONE).cmpge(self.dims).any() {
-            return None;
-        }
         let mut direct = Vec3::ZERO;
         let mut points = [Vec2::ZERO; POINT_LIGHTS];
         let (mut indirect, mut covered_weight) = (Vec3::ZERO, 0.0f32);
-        for corner in 0..8 {
-            let o = IVec3::new(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
-            let w = (if o.x == 1 { f.x } else { 1.0 - f.x })
-                * (if o.y == 1 { f.y } else { 1.0 - f.y })
-                * (if o.z == 1 { f.z } else { 1.0 - f.z });
-            if w <= 0.0 {
-                continue;
-            }
-            let v = self.corner(b + o, eval);
+        self.points.blend(x, eval, |w, v| {
             direct += w * v.direct;
             for (p, t) in points.iter_mut().zip(&v.points) {
                 *p += w * *t;
@@ -168,7 +408,7 @@ impl Lattice {
                 indirect += w * i;
                 covered_weight += w;
             }
-        }
+        })?;
         let indirect = (covered_weight > 0.0).then(|| indirect / covered_weight);
         Some(LatticeSample {
             direct,
