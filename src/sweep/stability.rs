@@ -180,7 +180,7 @@ pub fn write_scenes(
 }
 
 /// The error bound (relative RMSE against the full reference) of a method, set from the
-/// measured behaviour (README "Stability suite"; 16×16 test images, path 64 spp,
+/// measured behaviour (docs/METHODS.md, "Stability suite"; 16×16 test images, path 64 spp,
 /// reference 2 × 512 spp):
 ///
 /// - `path`: unbiased, so its error is its own noise plus the reference's. At 64 spp the
