@@ -11,7 +11,8 @@
 //!   ([`tree`]) and [`VolumeCache`] (records + tree, interpolation);
 //! - the integral along a ray, voxel or trapezoid (`estimate.rs`), the lookups through
 //!   the render lattice ([`lattice`]) and the records' memo ([`memo`]) (`lookup.rs`);
-//! - temporal reuse in sequences: [`temporal`] (volume), `surface_temporal.rs`;
+//! - temporal reuse in sequences: `temporal.rs` (volume records, what a frame hands to
+//!   the next in `frame.rs`), `surface_temporal.rs`;
 //! - the surface cache (ARIC, MDIC, HMDIC): [`surface`], records created in
 //!   `surface_create.rs`, zones in [`surface_zone`] and [`surface_record`].
 //!
@@ -21,6 +22,7 @@ pub mod coverage;
 mod create;
 mod estimate;
 pub mod fill;
+mod frame;
 pub mod lattice;
 mod lookup;
 pub mod memo;
@@ -31,15 +33,15 @@ mod surface_create;
 pub mod surface_record;
 mod surface_temporal;
 pub mod surface_zone;
-pub mod temporal;
+mod temporal;
 pub mod tree;
 mod volume;
 pub mod zone;
 
+pub use frame::FrameCache;
 pub use record::VolumeRecord;
 pub use surface::{CachedSurfaces, SegmentSmoke, SmokeSegments, SurfaceFrame, SurfaceStats};
 pub use surface_create::shadow_subsets;
-pub use temporal::FrameCache;
 pub use volume::{CacheStats, CachedVolume};
 
 use glam::Vec3;

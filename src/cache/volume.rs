@@ -7,10 +7,10 @@
 //! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
 //! is refused with a message (use `method = "path"`).
 
+use super::frame::{FrameCache, scene_signature};
 use super::lattice::Lattice;
 use super::memo::RecordMemo;
 use super::surface::{CachedSurfaces, SmokeSegments};
-use super::temporal::{FrameCache, scene_signature};
 use super::{VolumeCache, zone};
 use crate::sampling::Rng;
 use crate::scene::{CacheSettings, Scene};
