@@ -60,9 +60,6 @@ use crate::scene::Scene;
 use glam::Vec3;
 use std::f32::consts::PI;
 
-/// Default march step along camera rays, in voxels.
-pub const DEFAULT_STEP_VOXELS: f32 = 1.0;
-
 /// Optical depth at which marching stops (`e^{−16} ≈ 1.1e-7`).
 const TAU_CUTOFF: f32 = 16.0;
 

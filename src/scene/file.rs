@@ -82,8 +82,8 @@ pub struct SceneFile {
     /// `[cache]`: settings of `method = "cached"` (see `cache::CacheSettings`).
     pub cache: Option<crate::cache::CacheSettings>,
     /// `[sequence]`: frames, time mapping, camera and light keyframes (`fumee sequence`;
-    /// ignored by `fumee render`). See `crate::sequence`.
-    pub sequence: Option<crate::sequence::SequenceSpec>,
+    /// ignored by `fumee render`). See [`super::sequence_spec`].
+    pub sequence: Option<super::sequence_spec::SequenceSpec>,
 }
 
 /// Pixel filter: `box` (uniform jitter over the pixel, Cycles' BOX) or `point` (pixel centres).

@@ -14,6 +14,7 @@ pub mod auto;
 pub mod camera;
 pub mod file;
 pub mod light;
+pub mod sequence_spec;
 
 pub use camera::Camera;
 pub use file::{Method, PixelFilter, SceneFile};
@@ -65,7 +66,7 @@ pub struct RenderSettings {
     pub method: Method,
     pub spp: u32,
     /// Samples in pixels that straddle a geometric edge (0 = `spp` everywhere):
-    /// [`crate::integrator::is_edge_pixel`].
+    /// `integrator::is_edge_pixel`.
     pub edge_spp: u32,
     pub seed: u64,
     /// Cycles-style limits: a limit of N allows N+1 scattering vertices of that kind.
@@ -241,6 +242,9 @@ fn format_scale(k: f32) -> String {
 const DEFAULT_ALBEDO: f32 = 0.8;
 /// Largest accepted σ_t·voxel: beyond it a voxel is opaque to 4000 orders of magnitude.
 const MAX_OPTICAL_DEPTH_PER_VOXEL: f32 = 1e4;
+
+/// Default march step of `method = "single"` along camera rays, in voxels.
+pub const DEFAULT_STEP_VOXELS: f32 = 1.0;
 
 /// Smallest march step of `method = "single"`, in voxels: ten samples per voxel already
 /// resolve the trilinear density; finer steps only cost time.
@@ -683,7 +687,7 @@ impl Scene {
         }
         let step_voxels = r
             .step_voxels
-            .unwrap_or(crate::integrator::single::DEFAULT_STEP_VOXELS);
+            .unwrap_or(DEFAULT_STEP_VOXELS);
         let shadow_step_voxels = r.shadow_step_voxels.unwrap_or(step_voxels);
         for (key, v) in [
             ("render.step_voxels", step_voxels),
