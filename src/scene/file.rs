@@ -5,6 +5,7 @@
 //! Units: metres, W/m² for sun irradiance, W for light power, W/sr for intensity,
 //! W/(m²·sr) for radiance, 1/m for σ per unit grid value. World: Z up, right-handed.
 
+use super::settings::Method;
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -113,20 +114,6 @@ pub struct CameraSpec {
     pub pixel_filter: Option<PixelFilter>,
 }
 
-/// Rendering method.
-#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// Unbiased volumetric path tracing (the reference).
-    #[default]
-    Path,
-    /// Single-scattering preview by ray marching (no multiple scattering), see
-    /// `integrator::single`.
-    Single,
-    /// The thesis' volume irradiance cache (`integrator::cached`, settings in `[cache]`).
-    Cached,
-}
-
 /// `[render]`.
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -204,7 +191,7 @@ pub struct VolumeSpec {
     /// The `.vdb` file (relative to the scene file). Required.
     pub file: PathBuf,
     /// Density grid name (default "density"; without one, the file's density-like grid,
-    /// see `density_like_grid` in `scene/mod.rs`).
+    /// see `density_like_grid` in `scene/media.rs`).
     pub grid: Option<String>,
     /// σ_t per unit grid value, 1/m. Grey unless sigma_s/sigma_a are given. Default:
     /// chosen from the grid so the median optical depth through the smoke is 1

@@ -1,0 +1,441 @@
+//! Building a [`Scene`] from a scene file, or from a bare `.vdb` with every default:
+//! volumes, surfaces, lights, render and output settings, then the camera.
+
+use super::file::{self, LightSpec, Rgb, SceneFile, VolumeSpec};
+use super::media::build_medium;
+use super::transform::object_transform;
+use super::validate::{
+    check_camera_outside_solids, check_dir, check_input_file, check_point, check_rgb,
+};
+use super::{
+    AovKind, Camera, DEFAULT_STEP_VOXELS, Light, Lights, MIN_STEP_VOXELS, Method, OutputSettings,
+    RenderSettings, Scene, SceneError, auto, camera, check_threads, invalid, threads_warning,
+};
+use crate::surface::{Material, Surfaces, quad};
+use glam::{Affine3A, DAffine3, Vec3};
+use std::path::{Path, PathBuf};
+
+impl Scene {
+    /// Loads a scene: a `.toml` scene file, or a `.vdb` rendered with every default.
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        Self::build(read_scene_file(path)?, path)
+    }
+
+    /// Builds a scene from a parsed file; relative paths are relative to `source`'s folder.
+    pub fn build(spec: SceneFile, source: &Path) -> Result<Scene, SceneError> {
+        let base = source.parent().map(Path::to_path_buf).unwrap_or_default();
+        let resolve = |p: &Path| {
+            if p.is_absolute() {
+                p.to_path_buf()
+            } else {
+                base.join(p)
+            }
+        };
+        let mut warnings = Vec::new();
+        let mut notes = Vec::new();
+        let mut inputs = vec![source.to_path_buf()];
+
+        // Volumes.
+        let mut media = Vec::new();
+        for (n, v) in spec.volumes.iter().enumerate() {
+            let what = format!("volume[{n}]");
+            check_input_file(&format!("{what}.file"), &v.file, &resolve(&v.file))
+                .map_err(|m| invalid(source, m))?;
+            inputs.push(resolve(&v.file));
+            media.push(build_medium(
+                source,
+                &what,
+                v,
+                &resolve(&v.file),
+                &mut warnings,
+                &mut notes,
+            )?);
+        }
+
+        // Surfaces: glTF files and quads.
+        let mut parts = Vec::new();
+        for (n, s) in spec.surfaces.iter().enumerate() {
+            let what = format!("surface[{n}]");
+            let mut m = object_transform(source, &what, s.transform.as_ref())?;
+            if s.up_axis.unwrap_or_default() == file::UpAxis::Z {
+                // The loader turns glTF's Y-up into Z-up (`gltf_to_world`); a Z-up file
+                // must stay as it is, so that rotation is undone first.
+                let g = crate::surface::gltf_to_world();
+                m *= DAffine3::from_mat3(g.matrix3.as_dmat3()).inverse();
+            }
+            let file = resolve(&s.file);
+            check_input_file(&format!("{what}.file"), &s.file, &file)
+                .map_err(|m| invalid(source, m))?;
+            inputs.push(file.clone());
+            inputs.extend(crate::surface::referenced_files(&file));
+            parts.push((
+                Surfaces::load(&file)?,
+                Affine3A::from_mat3_translation(m.matrix3.as_mat3(), m.translation.as_vec3()),
+            ));
+        }
+        if !spec.quads.is_empty() {
+            let mut tris = Vec::new();
+            let mut mats = Vec::new();
+            for (n, q) in spec.quads.iter().enumerate() {
+                let what = format!("quad[{n}]");
+                let albedo = q.albedo.map(Rgb::vec3).unwrap_or(Vec3::splat(0.8));
+                let emission = q.emission.map(Rgb::vec3).unwrap_or(Vec3::ZERO);
+                Material::check_values(albedo.to_array(), emission.to_array()).map_err(
+                    |(field, reason)| invalid(source, format!("{what}.{field} {reason}")),
+                )?;
+                let corner = check_point(source, &format!("{what}.corner"), q.corner)?;
+                let edge_u = check_point(source, &format!("{what}.edge_u"), q.edge_u)?;
+                let edge_v = check_point(source, &format!("{what}.edge_v"), q.edge_v)?;
+                if edge_u.cross(edge_v).length() <= 1e-12 {
+                    return Err(invalid(
+                        source,
+                        format!(
+                            "{what} is degenerate: edge_u and edge_v must be non-zero and not parallel (got {:?} and {:?})",
+                            q.edge_u, q.edge_v
+                        ),
+                    ));
+                }
+                let mut mat = Material::diffuse(what.clone(), albedo.to_array());
+                mat.emission = emission.to_array();
+                mat.double_sided = true;
+                mats.push(mat);
+                tris.extend(quad(corner, edge_u, edge_v, n as u32));
+            }
+            let quads = Surfaces::from_triangles(tris, mats)
+                .map_err(|e| invalid(source, format!("quads: {e}")))?;
+            parts.push((quads, Affine3A::IDENTITY));
+        }
+        let surfaces = if parts.is_empty() {
+            Surfaces::empty()
+        } else {
+            Surfaces::merge(parts)?
+        };
+        warnings.extend(surfaces.warnings().iter().cloned());
+
+        // Lights.
+        let mut lights = Lights::default();
+        match &spec.lights {
+            None => {
+                lights.lights.push(Light::Sun {
+                    to_sun: Vec3::new(0.3, -0.4, 0.866).normalize(),
+                    irradiance: Vec3::splat(3.0),
+                    cos_half: 1.0,
+                });
+                lights.lights.push(Light::Environment {
+                    radiance: Vec3::splat(0.03),
+                });
+            }
+            Some(list) => {
+                for (n, l) in list.iter().enumerate() {
+                    lights
+                        .lights
+                        .push(build_light(source, &format!("light[{n}]"), l)?);
+                }
+            }
+        }
+        if !surfaces.emitters().is_empty() {
+            lights.lights.push(Light::EmissiveSurfaces);
+        }
+        lights.finalize(&surfaces);
+
+        // Render and output settings.
+        let r = spec.render.clone().unwrap_or_default();
+        let spp = r.spp.unwrap_or(64);
+        if spp == 0 || spp > 1_000_000 {
+            return Err(invalid(
+                source,
+                format!("render.spp must be in [1, 1000000] (got {spp})"),
+            ));
+        }
+        let edge_spp = r.edge_spp.unwrap_or(0);
+        if edge_spp > 1_000_000 {
+            return Err(invalid(
+                source,
+                format!("render.edge_spp must be in [0, 1000000] (got {edge_spp})"),
+            ));
+        }
+        if let Some(t) = r.threads {
+            check_threads("render.threads", t).map_err(|m| invalid(source, m))?;
+            warnings.extend(threads_warning("render.threads", t));
+        }
+        let step_voxels = r.step_voxels.unwrap_or(DEFAULT_STEP_VOXELS);
+        let shadow_step_voxels = r.shadow_step_voxels.unwrap_or(step_voxels);
+        for (key, v) in [
+            ("render.step_voxels", step_voxels),
+            ("render.shadow_step_voxels", shadow_step_voxels),
+        ] {
+            if !v.is_finite() || !(MIN_STEP_VOXELS..=64.0).contains(&v) {
+                return Err(invalid(
+                    source,
+                    format!("{key} must be within [{MIN_STEP_VOXELS}, 64] voxels (got {v})"),
+                ));
+            }
+        }
+        let settings = RenderSettings {
+            method: r.method.unwrap_or_default(),
+            spp,
+            edge_spp,
+            seed: r.seed.unwrap_or(1),
+            max_bounces: r.max_bounces.unwrap_or(1024),
+            volume_bounces: r.volume_bounces.unwrap_or(1024),
+            surface_bounces: r.surface_bounces.unwrap_or(1024),
+            threads: r.threads,
+            cache: {
+                let c = spec.cache.clone().unwrap_or_default();
+                c.validate()
+                    .map_err(|m| invalid(source, format!("cache.{m}")))?;
+                c
+            },
+            step_voxels,
+            shadow_step_voxels,
+        };
+        let stem = source
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "render".into());
+        let mut aovs = Vec::new();
+        for a in r
+            .aovs
+            .clone()
+            .unwrap_or_else(|| vec!["depth".into(), "transmittance".into()])
+        {
+            let kind = match a.as_str() {
+                "depth" => AovKind::Depth,
+                "transmittance" => AovKind::Transmittance,
+                "albedo" => AovKind::Albedo,
+                "normal" => AovKind::Normal,
+                other => {
+                    return Err(invalid(
+                        source,
+                        format!(
+                            "render.aovs: unknown AOV '{other}' (known: depth, transmittance, albedo, normal)"
+                        ),
+                    ));
+                }
+            };
+            if aovs.contains(&kind) {
+                return Err(invalid(
+                    source,
+                    format!("render.aovs: '{a}' is listed twice; list each AOV once"),
+                ));
+            }
+            aovs.push(kind);
+        }
+        let exposure = r.exposure.unwrap_or(0.0);
+        if !exposure.is_finite() || exposure.abs() > 64.0 {
+            return Err(invalid(
+                source,
+                format!("render.exposure must be within ±64 stops (got {exposure})"),
+            ));
+        }
+        let mut output = OutputSettings {
+            exr: PathBuf::from(format!("{stem}.exr")),
+            png: r.png.unwrap_or(true),
+            exposure,
+            false_colour: r.false_colour.unwrap_or(false),
+            aovs,
+        };
+        if let Some(o) = &r.output {
+            if o.as_os_str().is_empty() {
+                return Err(invalid(
+                    source,
+                    "render.output is empty: give a file path such as render.exr",
+                ));
+            }
+            output
+                .set_path(o)
+                .map_err(|m| invalid(source, format!("render.output: {m}")))?;
+        }
+
+        // Camera.
+        let c = spec.camera.clone().unwrap_or_default();
+        let [w, h] = c.resolution.unwrap_or([512, 384]);
+        let fov = c.fov.unwrap_or(40.0);
+        let filter = c.pixel_filter.unwrap_or_default();
+        let cam_err = |e: camera::CameraError| invalid(source, e.to_string());
+        let camera = match (c.position, c.look_at) {
+            (Some(p), Some(l)) => Camera::new(
+                check_point(source, "camera.position", p)?,
+                check_point(source, "camera.look_at", l)?,
+                Vec3::from_array(c.up.unwrap_or([0.0, 0.0, 1.0])),
+                fov,
+                w,
+                h,
+                filter,
+            )
+            .map_err(cam_err)?,
+            (None, None) => {
+                let mut points: Vec<Vec3> = media
+                    .iter()
+                    .flat_map(|m| auto::visible_points(&m.density))
+                    .collect();
+                if points.is_empty() {
+                    let (lo, hi) = surfaces
+                        .bounds()
+                        .unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
+                    points = camera::box_corners(lo, hi).to_vec();
+                }
+                Camera::framing_points(&points, auto::three_quarter_view(), fov, w, h, filter)
+                    .map_err(cam_err)?
+            }
+            _ => {
+                return Err(invalid(
+                    source,
+                    "camera: give both position and look_at, or neither (to frame the volumes)",
+                ));
+            }
+        };
+        check_camera_outside_solids(source, &camera, &surfaces)?;
+
+        let scene = Scene {
+            camera,
+            media,
+            lights,
+            surfaces,
+            settings,
+            output,
+            inputs,
+            warnings,
+            notes,
+        };
+        scene.check_memory().map_err(|m| invalid(source, m))?;
+        if scene.settings.method == Method::Cached {
+            crate::integrator::cached::CachedTracer::check(&scene)
+                .map_err(|m| invalid(source, m))?;
+        }
+        Ok(scene)
+    }
+}
+
+/// The light of `[[light]]` table `l`; `what` names the table in messages, which name
+/// `source` (the scene file).
+fn build_light(source: &Path, what: &str, l: &LightSpec) -> Result<Light, SceneError> {
+    let intensity = |power: Option<Rgb>, intensity: Option<Rgb>| -> Result<Vec3, SceneError> {
+        match (power, intensity) {
+            (Some(p), None) => {
+                Ok(
+                    check_rgb(source, &format!("{what}.power"), p.vec3(), 0.0, 1e12)?
+                        / (4.0 * std::f32::consts::PI),
+                )
+            }
+            (None, Some(i)) => check_rgb(source, &format!("{what}.intensity"), i.vec3(), 0.0, 1e12),
+            _ => Err(invalid(
+                source,
+                format!("{what}: give exactly one of power (W) or intensity (W/sr)"),
+            )),
+        }
+    };
+    let radius = |r: Option<f32>| -> Result<f32, SceneError> {
+        let r = r.unwrap_or(0.0);
+        if !r.is_finite() || !(0.0..=1e4).contains(&r) {
+            return Err(invalid(
+                source,
+                format!("{what}.radius must be within [0, 1e4] m (got {r})"),
+            ));
+        }
+        Ok(r)
+    };
+    Ok(match l {
+        LightSpec::Sun(s) => {
+            let angle = s.angle_deg.unwrap_or(0.0);
+            if !angle.is_finite() || !(0.0..=90.0).contains(&angle) {
+                return Err(invalid(
+                    source,
+                    format!("{what}.angle_deg must be within [0, 90] (got {angle})"),
+                ));
+            }
+            Light::Sun {
+                to_sun: check_dir(
+                    source,
+                    &format!("{what}.direction_to_sun"),
+                    s.direction_to_sun,
+                )?,
+                irradiance: check_rgb(
+                    source,
+                    &format!("{what}.irradiance"),
+                    s.irradiance.vec3(),
+                    0.0,
+                    1e9,
+                )?,
+                cos_half: if angle > 0.0 {
+                    (angle.to_radians() / 2.0).cos()
+                } else {
+                    1.0
+                },
+            }
+        }
+        LightSpec::Point(p) => Light::Point {
+            position: check_point(source, &format!("{what}.position"), p.position)?,
+            intensity: intensity(p.power, p.intensity)?,
+            radius: radius(p.radius)?,
+        },
+        LightSpec::Spot(s) => {
+            let cone = s.cone_deg.unwrap_or(45.0);
+            if !cone.is_finite() || cone <= 0.0 || cone > 180.0 {
+                return Err(invalid(
+                    source,
+                    format!("{what}.cone_deg must be in (0, 180] (got {cone})"),
+                ));
+            }
+            let blend = s.blend.unwrap_or(0.15);
+            if !blend.is_finite() || !(0.0..=1.0).contains(&blend) {
+                return Err(invalid(
+                    source,
+                    format!("{what}.blend must be in [0, 1] (got {blend})"),
+                ));
+            }
+            let cos_outer = (cone.to_radians() / 2.0).cos();
+            Light::Spot {
+                position: check_point(source, &format!("{what}.position"), s.position)?,
+                axis: check_dir(source, &format!("{what}.direction"), s.direction)?,
+                intensity: intensity(s.power, s.intensity)?,
+                radius: radius(s.radius)?,
+                cos_outer,
+                smooth: (1.0 - cos_outer) * blend,
+            }
+        }
+        LightSpec::Environment(e) => Light::Environment {
+            radiance: check_rgb(
+                source,
+                &format!("{what}.radiance"),
+                e.radiance.vec3(),
+                0.0,
+                1e9,
+            )?,
+        },
+    })
+}
+
+/// Parses a scene file: a `.toml`, or a bare `.vdb` standing for a scene with only that
+/// volume and every default.
+pub fn read_scene_file(path: &Path) -> Result<SceneFile, SceneError> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vdb"))
+    {
+        return Ok(SceneFile {
+            volumes: vec![VolumeSpec {
+                file: path.file_name().map(PathBuf::from).unwrap_or_default(),
+                grid: None,
+                density_scale: None,
+                albedo: None,
+                sigma_s: None,
+                sigma_a: None,
+                anisotropy: None,
+                voxel_centre: None,
+                transform: None,
+                emission: None,
+                sanitize: None,
+            }],
+            ..Default::default()
+        });
+    }
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
+    toml::from_str(&text).map_err(|e| SceneError::Parse {
+        path: path.display().to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })
+}
