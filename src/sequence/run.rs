@@ -1,0 +1,254 @@
+//! The render loop of `fumee sequence`: checks, then every frame of this run rendered
+//! (or skipped when done) and written atomically, with temporal reuse of the cached
+//! method's records between consecutive frames.
+
+use super::video::assemble_video;
+use super::{
+    EXIT_BAD_INPUT, EXIT_OK, SequenceArgs, build_frame, ffmpeg_available, frame_done,
+    frame_outputs, plan, remove_stale_temps, sequence_inputs, signal,
+};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Totals of a run.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Summary {
+    pub rendered: usize,
+    pub skipped: usize,
+    pub failed: usize,
+    pub seconds: f64,
+}
+
+/// `fumee sequence`: returns the exit code (0, or 2 for bad input / failed frames).
+pub fn run(args: &SequenceArgs) -> u8 {
+    let fail = |m: String| {
+        eprintln!("error: {m}");
+        EXIT_BAD_INPUT
+    };
+    if args.spp.is_some_and(|n| n == 0 || n > 1_000_000) {
+        return fail(format!(
+            "--spp must be in [1, 1000000] (got {})",
+            args.spp.unwrap()
+        ));
+    }
+    if let Some(t) = args.threads {
+        if let Err(m) = crate::scene::check_threads("--threads", t) {
+            return fail(m);
+        }
+        if let Some(w) = crate::scene::threads_warning("--threads", t) {
+            eprintln!("warning: {w}");
+        }
+    }
+    if let Some((w, h)) = args.resolution
+        && (w == 0 || h == 0 || w > 65536 || h > 65536)
+    {
+        return fail(format!(
+            "--resolution must be within 1x1 and 65536x65536 (got {w}x{h})"
+        ));
+    }
+    let plan = match plan(args) {
+        Ok(p) => p,
+        Err(e) => return fail(e),
+    };
+    if let Some((w, h)) = args.resolution {
+        let names = plan.spec.render.as_ref().and_then(|r| r.aovs.as_deref());
+        let aovs = crate::scene::named_aovs(names);
+        if let Err(m) = crate::scene::check_render_memory(w, h, &aovs) {
+            return fail(format!("--resolution {w}x{h}: {m}"));
+        }
+    }
+    if args.video.is_some() && !ffmpeg_available() {
+        return fail(
+            "--video needs ffmpeg, which is not installed (Debian: apt-get install ffmpeg); drop --video to render the frames only"
+                .into(),
+        );
+    }
+    if args.video.is_some()
+        && !plan
+            .spec
+            .render
+            .as_ref()
+            .and_then(|r| r.png)
+            .unwrap_or(true)
+    {
+        return fail("--video assembles the PNG frames: set render.png = true".into());
+    }
+    let total = plan.frames.len();
+    for n in &plan.notes {
+        eprintln!("note: {n}");
+    }
+    eprintln!(
+        "sequence {}: {} frame(s) of {} in this run ({}), output {}",
+        plan.scene_path.display(),
+        total,
+        plan.all_frames.len(),
+        args.shard
+            .as_deref()
+            .map_or("no shard".to_string(), |s| format!("shard {s}")),
+        plan.output_text
+    );
+    if args.dry_run {
+        for fs in &plan.frames {
+            let step = match fs.b {
+                None => format!("step {}", fs.a),
+                Some((b, w)) => format!("{:.3}·step {} + {w:.3}·step {b}", 1.0 - w, fs.a),
+            };
+            crate::outln!(
+                "frame {} {} -> {}",
+                fs.frame,
+                step,
+                plan.output.path_for(fs.frame).unwrap().display()
+            );
+        }
+        return EXIT_OK;
+    }
+    if plan.frames.is_empty() && args.video.is_none() {
+        eprintln!("no frame falls in this run: nothing to do");
+        return EXIT_OK;
+    }
+    let outputs: Vec<Vec<PathBuf>> = plan
+        .frames
+        .iter()
+        .map(|fs| frame_outputs(&plan, fs.frame))
+        .collect();
+    for p in remove_stale_temps(&outputs.concat()) {
+        eprintln!(
+            "removed a temp file left by an interrupted run: {}",
+            p.display()
+        );
+    }
+    let folder = outputs
+        .first()
+        .and_then(|o| o[0].parent())
+        .filter(|d| !d.as_os_str().is_empty())
+        .map(Path::to_path_buf);
+    let created = folder.as_ref().filter(|d| !d.exists()).cloned();
+    if let Some(dir) = &folder
+        && let Err(e) = std::fs::create_dir_all(dir)
+    {
+        return fail(format!(
+            "cannot create the output folder {}: {e}",
+            dir.display()
+        ));
+    }
+    let mut keyed: Vec<(String, PathBuf)> = outputs
+        .iter()
+        .flatten()
+        .map(|p| ("sequence.output".to_string(), p.clone()))
+        .collect();
+    if let Some(v) = &args.video {
+        keyed.push(("--video".to_string(), v.clone()));
+    }
+    if let Err(e) = crate::film::check_outputs(&keyed, &sequence_inputs(&plan)) {
+        if let Some(dir) = created {
+            let _ = std::fs::remove_dir(dir);
+        }
+        return fail(e.to_string());
+    }
+    signal::install();
+    let start = Instant::now();
+    let mut sum = Summary::default();
+    // Temporal reuse (method = "cached"): the previous frame's records and irradiance
+    // lattice, if it was rendered in this run; the first frame, and the one after a
+    // skipped or failed frame, start a fresh cache (`FrameCache::start`).
+    use crate::integrator::cached::FrameCache;
+    let mut carry: Option<FrameCache> = Some(FrameCache::start());
+    for (k, (fs, outs)) in plan.frames.iter().zip(&outputs).enumerate() {
+        let tag = format!("frame {}/{total} (#{})", k + 1, fs.frame);
+        if !args.force && frame_done(outs) {
+            sum.skipped += 1;
+            carry = Some(FrameCache::start());
+            eprintln!("{tag}: skipped, already done ({})", outs[0].display());
+            continue;
+        }
+        let t0 = Instant::now();
+        let scene = match build_frame(&plan, args, fs) {
+            Ok(s) => s,
+            Err(e) => {
+                sum.failed += 1;
+                carry = Some(FrameCache::start());
+                eprintln!("{tag}: FAILED: {e}");
+                continue;
+            }
+        };
+        if let Err(e) = scene.check_outputs("sequence.output") {
+            sum.failed += 1;
+            carry = Some(FrameCache::start());
+            eprintln!("{tag}: FAILED: {e}");
+            continue;
+        }
+        for w in &scene.warnings {
+            eprintln!("{tag}: warning: {w}");
+        }
+        let (image, stats, next) =
+            crate::integrator::render_with_cache(&scene, false, carry.take());
+        carry = next;
+        let reuse = stats.cache.as_ref().map_or(String::new(), |c| {
+            let surface = c.surface.as_ref().map_or(String::new(), |s| {
+                format!(
+                    "; surface records {} kept {} new {} dropped {}",
+                    s.records,
+                    s.kept,
+                    s.new_records,
+                    s.dropped_smoke + s.dropped_scene
+                )
+            });
+            format!(
+                ", records {} kept {} new {} dropped {}{surface}",
+                c.records,
+                c.kept,
+                c.new_records,
+                c.dropped_smoke + c.dropped_view + c.dropped_scene
+            )
+        });
+        let (res, sig) =
+            signal::writing(|| crate::integrator::write_outputs(&scene, &image, &stats));
+        match res {
+            Ok(_) => {
+                sum.rendered += 1;
+                let step = match fs.b {
+                    None => format!("step {}", fs.a),
+                    Some((b, w)) => format!("steps {}+{b} w={w:.3}", fs.a),
+                };
+                eprintln!(
+                    "{tag}: {step}, rendered in {:.2} s{reuse} -> {}",
+                    t0.elapsed().as_secs_f64(),
+                    outs[0].display()
+                );
+            }
+            Err(e) => {
+                sum.failed += 1;
+                eprintln!("{tag}: FAILED to write: {e}");
+            }
+        }
+        if let Some(sig) = sig {
+            sum.seconds = start.elapsed().as_secs_f64();
+            eprintln!(
+                "interrupted by signal {sig} after a complete frame; rerun to resume. {}",
+                summary_line(&sum)
+            );
+            return (128 + sig) as u8;
+        }
+    }
+    sum.seconds = start.elapsed().as_secs_f64();
+    eprintln!("{}", summary_line(&sum));
+    if let Some(video) = &args.video {
+        match assemble_video(&plan, video) {
+            Ok(n) => eprintln!("wrote {} ({n} frames at {} fps)", video.display(), plan.fps),
+            Err(e) => return fail(e),
+        }
+    }
+    if sum.failed > 0 {
+        EXIT_BAD_INPUT
+    } else {
+        EXIT_OK
+    }
+}
+
+/// The one-line totals of a run.
+fn summary_line(s: &Summary) -> String {
+    format!(
+        "summary: {} rendered, {} skipped, {} failed, {:.2} s",
+        s.rendered, s.skipped, s.failed, s.seconds
+    )
+}
