@@ -1,6 +1,7 @@
 //! The TOML scene file. Every table and key is optional except where noted; an
 //! unknown key is an error naming the key and its line (serde `deny_unknown_fields`).
-//! See `examples/*.toml` for commented examples.
+//! See `examples/*.toml` for commented examples and `docs/SCENE.md` for every key with its
+//! default, unit and meaning.
 //!
 //! Units: metres, W/m² for sun irradiance, W for light power, W/sr for intensity,
 //! W/(m²·sr) for radiance, 1/m for σ per unit grid value. World: Z up, right-handed.

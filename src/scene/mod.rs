@@ -1,5 +1,5 @@
 //! A renderable scene: camera, media, lights and surfaces, built from a TOML
-//! scene file (see [`file`]) or from a bare `.vdb` with defaults.
+//! scene file (see [`file`](mod@file)) or from a bare `.vdb` with defaults.
 //!
 //! Defaults ("model no more than a scene needs"): the camera frames the volumes'
 //! bounds from a three-quarter view ([`auto::three_quarter_view`]) so that they fill the

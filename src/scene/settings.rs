@@ -88,7 +88,7 @@ pub fn threads_warning(key: &str, threads: usize) -> Option<String> {
     })
 }
 
-/// The AOVs a `[render] aovs` list names (unknown names left out: [`Scene::build`]
+/// The AOVs a `[render] aovs` list names (unknown names left out: [`super::Scene::build`]
 /// refuses them), or the default depth and transmittance when there is no list.
 pub fn named_aovs(names: Option<&[String]>) -> Vec<AovKind> {
     let Some(names) = names else {

@@ -47,7 +47,7 @@ pub(super) fn fix_density_scales(
 }
 
 /// Fixes the default camera of a sequence with no camera position and no camera path:
-/// the framing of the first step on disk of every series ([`Camera::framing_points`]),
+/// the framing of the first step on disk of every series ([`crate::scene::Camera::framing_points`]),
 /// written into `spec`, so the view does not jump as the smoke grows. Returns the note.
 pub(super) fn fix_default_camera(
     spec: &mut SceneFile,
