@@ -1,10 +1,12 @@
 //! The TOML scene file. Every table and key is optional except where noted; an
 //! unknown key is an error naming the key and its line (serde `deny_unknown_fields`).
-//! See `examples/*.toml` for commented examples.
+//! See `examples/*.toml` for commented examples and `docs/SCENE.md` for every key with its
+//! default, unit and meaning.
 //!
 //! Units: metres, W/m² for sun irradiance, W for light power, W/sr for intensity,
 //! W/(m²·sr) for radiance, 1/m for σ per unit grid value. World: Z up, right-handed.
 
+use super::settings::Method;
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -82,8 +84,8 @@ pub struct SceneFile {
     /// `[cache]`: settings of `method = "cached"` (see `cache::CacheSettings`).
     pub cache: Option<crate::scene::CacheSettings>,
     /// `[sequence]`: frames, time mapping, camera and light keyframes (`fumee sequence`;
-    /// ignored by `fumee render`). See `crate::sequence`.
-    pub sequence: Option<crate::sequence::SequenceSpec>,
+    /// ignored by `fumee render`). See [`super::sequence_spec`].
+    pub sequence: Option<super::sequence_spec::SequenceSpec>,
 }
 
 /// Pixel filter: `box` (uniform jitter over the pixel, Cycles' BOX) or `point` (pixel centres).
@@ -111,20 +113,6 @@ pub struct CameraSpec {
     #[serde(default, deserialize_with = "exact::option")]
     pub resolution: Option<[u32; 2]>,
     pub pixel_filter: Option<PixelFilter>,
-}
-
-/// Rendering method.
-#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// Unbiased volumetric path tracing (the reference).
-    #[default]
-    Path,
-    /// Single-scattering preview by ray marching (no multiple scattering), see
-    /// `integrator::single`.
-    Single,
-    /// The thesis' volume irradiance cache (`cache::CachedVolume`, settings in `[cache]`).
-    Cached,
 }
 
 /// `[render]`.
@@ -204,7 +192,7 @@ pub struct VolumeSpec {
     /// The `.vdb` file (relative to the scene file). Required.
     pub file: PathBuf,
     /// Density grid name (default "density"; without one, the file's density-like grid,
-    /// see `density_like_grid` in `scene/mod.rs`).
+    /// see `density_like_grid` in `scene/media.rs`).
     pub grid: Option<String>,
     /// σ_t per unit grid value, 1/m. Grey unless sigma_s/sigma_a are given. Default:
     /// chosen from the grid so the median optical depth through the smoke is 1
