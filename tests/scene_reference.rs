@@ -9,11 +9,11 @@
 mod common;
 
 use fumee::scene::CacheSettings;
+use fumee::scene::file::{CameraKeySpec, LightKeySpec, SequenceSpec, TimeMap};
 use fumee::scene::file::{
     CameraSpec, EmissionSpec, EnvironmentSpec, PointSpec, QuadSpec, RenderSpec, SceneFile,
     SpotSpec, SunSpec, SurfaceSpec, TransformSpec, UpAxis, VolumeSpec, VoxelCentreSpec,
 };
-use fumee::scene::sequence_spec::{CameraKeySpec, LightKeySpec, SequenceSpec, TimeMap};
 use fumee::scene::{Light, Scene};
 use serde::Deserialize;
 use serde::de::{self, Deserializer, Visitor};

@@ -18,7 +18,6 @@ pub mod light;
 mod load;
 mod media;
 mod output;
-pub mod sequence_spec;
 mod settings;
 mod transform;
 mod validate;

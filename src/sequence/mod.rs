@@ -24,7 +24,7 @@ pub mod shard;
 pub mod signal;
 mod video;
 
-pub use crate::scene::sequence_spec::{CameraKeySpec, LightKeySpec, SequenceSpec, TimeMap};
+pub use crate::scene::file::{CameraKeySpec, LightKeySpec, SequenceSpec, TimeMap};
 pub use files::{frame_done, frame_outputs, remove_stale_temps, sequence_inputs};
 pub use frame::build_frame;
 pub use plan::{FrameSteps, Plan, plan, steps_for};
