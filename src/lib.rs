@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod cache;
+pub mod cli;
 pub mod cycles;
 pub mod film;
 pub mod info;

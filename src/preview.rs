@@ -11,17 +11,22 @@ use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// What `fumee preview` does.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, clap::Args)]
 pub struct PreviewOptions {
-    /// The `.vdb` files, in sheet order.
+    /// The .vdb files.
+    #[arg(required = true)]
     pub files: Vec<PathBuf>,
-    /// The contact sheet (`.png`).
+    /// The contact sheet (.png).
+    #[arg(short, long, default_value = "sheet.png")]
     pub output: PathBuf,
-    /// Thumbnail size in pixels.
-    pub thumbnail: (u32, u32),
+    /// Thumbnail size WxH.
+    #[arg(long, default_value = "192x144", value_parser = crate::cli::resolution_arg)]
+    pub size: (u32, u32),
     /// Samples per pixel of each thumbnail.
+    #[arg(long, default_value_t = 4)]
     pub spp: u32,
     /// Worker threads (default: all cores).
+    #[arg(long)]
     pub threads: Option<usize>,
 }
 
@@ -48,6 +53,15 @@ const CAPTION_HEIGHT: usize = 34;
 /// Gap between tiles, pixels.
 const GAP: usize = 6;
 
+/// `fumee preview`: [`run`], then its lines on stderr and the sheet written on stdout.
+pub fn command(opts: &PreviewOptions) -> Result<(), String> {
+    for l in run(opts)? {
+        eprintln!("{l}");
+    }
+    crate::outln!("wrote {}", opts.output.display());
+    Ok(())
+}
+
 /// The grids of `vdb` a thumbnail is made of: scalar (float or double) grids that are not
 /// level sets and have at least one active voxel, by their unique names.
 pub fn density_like_grids(vdb: &VdbFile) -> Vec<String> {
@@ -67,7 +81,7 @@ pub fn density_like_grids(vdb: &VdbFile) -> Vec<String> {
 /// no positive value (e.g. Blender's constant −1 `shadow` grid): nothing to see.
 fn thumbnail(file: &Path, grid: &str, opts: &PreviewOptions) -> Result<Option<Thumbnail>, String> {
     let quote = |s: &str| serde_json::to_string(s).expect("a string serialises");
-    let (w, h) = opts.thumbnail;
+    let (w, h) = opts.size;
     let text = format!(
         "[camera]\nresolution = [{w}, {h}]\n[render]\nmethod = \"single\"\nspp = {}\naovs = []\nstep_voxels = {PREVIEW_STEP_VOXELS}\nshadow_step_voxels = {PREVIEW_SHADOW_STEP_VOXELS}\n[[volume]]\nfile = {}\ngrid = {}\n",
         opts.spp,
@@ -166,6 +180,9 @@ pub fn compose(thumbs: &[Thumbnail]) -> Result<(Image8, Option<String>), String>
 /// and writes the sheet atomically. Returns the lines to print (one per thumbnail, and
 /// the files with no density-like grid).
 pub fn run(opts: &PreviewOptions) -> Result<Vec<String>, String> {
+    if opts.threads == Some(0) {
+        return Err("--threads must be at least 1".into());
+    }
     let is_png = opts
         .output
         .extension()
@@ -176,7 +193,7 @@ pub fn run(opts: &PreviewOptions) -> Result<Vec<String>, String> {
             opts.output.display()
         ));
     }
-    let (w, h) = opts.thumbnail;
+    let (w, h) = opts.size;
     if !(16..=1024).contains(&w) || !(16..=1024).contains(&h) {
         return Err(format!(
             "--size must be within 16x16 and 1024x1024 (got {w}x{h})"

@@ -1,5 +1,5 @@
-//! `fumee render`: defaults on a bare .vdb, and bad scene input (clear error, exit 2,
-//! nothing written).
+//! `fumee render`: defaults on a bare .vdb, bad scene input (clear error, exit 2,
+//! nothing written), and the command line's overrides of the scene's settings.
 
 mod common;
 
@@ -178,5 +178,112 @@ fn bad_scenes_are_refused_with_clear_errors() {
             "[[volume]]\nfile = \"nan.vdb\"\nsanitize = true\n",
             &["nan.vdb", "1e30", "absurd"],
         );
+    }
+}
+
+/// A dense smoke box (optical depth 16 across) in `dir`, and its scene file with `extra`
+/// lines in `[render]` and `[[volume]]` keys `volume`.
+fn smoke_scene(dir: &Path, extra: &str, volume: &str) -> std::path::PathBuf {
+    write_box(dir, "box.vdb", 0.1, [0.0; 3], [0, 0, 0], [7, 7, 7], 1.0);
+    write_scene(
+        dir,
+        &format!(
+            "[render]\nspp = 4\n{extra}[camera]\nresolution = [32, 24]\n[[volume]]\nfile = \"box.vdb\"\ndensity_scale = 20\n{volume}"
+        ),
+    )
+}
+
+/// Renders `scene` in `dir` with `args` into `out` and reads the EXR back.
+fn render_to(dir: &Path, scene: &Path, out: &str, args: &[&str]) -> fumee::film::Image {
+    let mut all = vec!["render", scene.to_str().unwrap(), "-o", out];
+    all.extend_from_slice(args);
+    let o = fumee_in(dir, &all);
+    assert!(o.status.success(), "{}", stderr(&o));
+    fumee::film::read_exr(dir.join(out)).unwrap()
+}
+
+#[test]
+fn method_flag_overrides_the_scene_method() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = smoke_scene(d, "", "");
+    let path = render_to(d, &scene, "path.exr", &[]);
+    let single = render_to(d, &scene, "single.exr", &["--method", "single"]);
+    assert_ne!(
+        path.pixels, single.pixels,
+        "single scattering is not the path tracer"
+    );
+    // `--method path` on a scene that says "single" is the scene without a method.
+    let single_scene = smoke_scene(d, "method = \"single\"\n", "");
+    let again = render_to(d, &single_scene, "again.exr", &["--method", "path"]);
+    assert_eq!(path.pixels, again.pixels);
+    let meta = fumee::film::read_exr_metadata(d.join("single.exr")).unwrap();
+    assert!(
+        meta.iter()
+            .any(|(k, v)| k == "fumee.method" && v == "single"),
+        "the EXR records the method used: {meta:?}"
+    );
+}
+
+#[test]
+fn method_cached_on_anisotropic_smoke_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = smoke_scene(d, "", "anisotropy = 0.4\n");
+    let before = files_in(d);
+    let out = fumee_in(
+        d,
+        &["render", scene.to_str().unwrap(), "--method", "cached"],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let err = stderr(&out);
+    for n in ["--method cached", "isotropic", "anisotropy = 0", "0.4"] {
+        assert!(err.contains(n), "'{n}' missing from: {err}");
+    }
+    assert_eq!(files_in(d), before, "nothing is written");
+    // The same smoke renders with the path tracer.
+    render_to(d, &scene, "path.exr", &["--method", "path"]);
+}
+
+#[test]
+fn bounce_and_exposure_overrides() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = smoke_scene(d, "", "");
+    let full = render_to(d, &scene, "full.exr", &[]);
+    let once = render_to(d, &scene, "once.exr", &["--max-bounces", "0"]);
+    assert!(
+        once.mean()[1] < full.mean()[1],
+        "fewer bounces, less light: {:?} vs {:?}",
+        once.mean(),
+        full.mean()
+    );
+    let bright = render_to(d, &scene, "bright.exr", &["--exposure", "-1.5"]);
+    assert_eq!(full.pixels, bright.pixels, "exposure is the PNG's only");
+    let png = |n: &str| std::fs::read(d.join(n)).unwrap();
+    assert_ne!(png("full.png"), png("bright.png"));
+    let out = fumee_in(d, &["render", scene.to_str().unwrap(), "--exposure", "80"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("--exposure must be within"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn help_lists_the_overrides() {
+    let out = common::fumee(&["render", "--help"]);
+    assert!(out.status.success());
+    let help = common::stdout(&out);
+    for n in [
+        "--method <METHOD>",
+        "[possible values: path, single, cached]",
+        "--max-bounces <N>",
+        "--exposure <STOPS>",
+        "--spp <SPP>",
+        "--resolution <RESOLUTION>",
+    ] {
+        assert!(help.contains(n), "'{n}' missing from: {help}");
     }
 }

@@ -31,26 +31,32 @@
 //! machine.
 
 use super::BenchError;
+use super::room::write_scene;
 use crate::film::{Image, compare};
 use crate::scene::{Method, Scene};
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Options of `fumee bench surface`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, clap::Args)]
 pub struct SurfaceBench {
-    /// "cornell", "corridor" or both.
+    /// Scenes, comma-separated: cornell, corridor (the Mantaflow frame in a glTF room).
+    #[arg(long, value_delimiter = ',', default_value = "cornell,corridor")]
     pub scenes: Vec<String>,
-    /// Image size override (default: 64×64 cornell, 64×48 corridor).
+    /// Image size WxH (default: 64x64 cornell, 64x48 corridor).
+    #[arg(long, value_parser = crate::cli::resolution_arg)]
     pub resolution: Option<(u32, u32)>,
-    /// Samples per pixel of the reference (two halves of half as many).
+    /// Samples per pixel of the path-traced reference (two halves).
+    #[arg(long, default_value_t = 2048)]
     pub reference_spp: u32,
-    /// Errors at which the methods are compared (besides ARIC's best).
+    /// Mean relative differences at which the methods are compared, comma-separated.
+    #[arg(value_parser = crate::cli::finite_f64, long, value_delimiter = ',', default_value = "0.05,0.02,0.01")]
     pub targets: Vec<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
     pub threads: Option<usize>,
-    /// Keep the generated scenes and write every image (`reference.exr`,
-    /// `{method}_{rung}.exr`, per scene) into this folder instead of a temporary one.
+    /// Keep the scenes and write every image (EXR) into this folder.
+    #[arg(long, value_name = "DIR")]
     pub keep: Option<PathBuf>,
 }
 
@@ -65,234 +71,6 @@ impl Default for SurfaceBench {
             keep: None,
         }
     }
-}
-
-/// One quad of a generated room: corner, edges (world, z up) and material index; its
-/// front face is `edge_u × edge_v`.
-type Quad = ([f32; 3], [f32; 3], [f32; 3], usize);
-
-/// A glTF material of a generated room.
-struct Mat {
-    name: &'static str,
-    albedo: [f32; 3],
-    /// Emitted radiance W/(m²·sr) from the front face.
-    emission: f32,
-}
-
-/// Writes `dir/name.gltf` (+ `name.bin`) with one mesh per material holding `quads`
-/// (world z up mapped to glTF's y up: glTF = (x, z, −y), a rotation, so the windings and
-/// front faces are kept). Emissive materials are one-sided.
-fn write_gltf(dir: &Path, name: &str, quads: &[Quad], mats: &[Mat]) -> Result<PathBuf, BenchError> {
-    let io = |e: std::io::Error| BenchError::Input(format!("{}: {e}", dir.display()));
-    let mut bin: Vec<u8> = Vec::new();
-    let (mut views, mut accessors, mut prims) = (Vec::new(), Vec::new(), Vec::new());
-    for (m, _) in mats.iter().enumerate() {
-        let mut pos: Vec<[f32; 3]> = Vec::new();
-        let mut idx: Vec<u32> = Vec::new();
-        for &(c, u, v, mi) in quads.iter().filter(|q| q.3 == m) {
-            let _ = mi;
-            let base = pos.len() as u32;
-            for (s, t) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
-                let w: [f32; 3] = std::array::from_fn(|k| c[k] + s * u[k] + t * v[k]);
-                pos.push([w[0], w[2], -w[1]]);
-            }
-            idx.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
-        }
-        if pos.is_empty() {
-            continue;
-        }
-        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-        for p in &pos {
-            for k in 0..3 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
-        let off = bin.len();
-        for p in &pos {
-            for k in p {
-                bin.extend_from_slice(&k.to_le_bytes());
-            }
-        }
-        views.push(format!(
-            r#"{{"buffer":0,"byteOffset":{off},"byteLength":{}}}"#,
-            pos.len() * 12
-        ));
-        accessors.push(format!(
-            r#"{{"bufferView":{},"componentType":5126,"count":{},"type":"VEC3","min":{lo:?},"max":{hi:?}}}"#,
-            views.len() - 1,
-            pos.len()
-        ));
-        let off = bin.len();
-        for i in &idx {
-            bin.extend_from_slice(&i.to_le_bytes());
-        }
-        views.push(format!(
-            r#"{{"buffer":0,"byteOffset":{off},"byteLength":{}}}"#,
-            idx.len() * 4
-        ));
-        accessors.push(format!(
-            r#"{{"bufferView":{},"componentType":5125,"count":{},"type":"SCALAR"}}"#,
-            views.len() - 1,
-            idx.len()
-        ));
-        prims.push(format!(
-            r#"{{"attributes":{{"POSITION":{}}},"indices":{},"material":{m}}}"#,
-            accessors.len() - 2,
-            accessors.len() - 1
-        ));
-    }
-    let materials: Vec<String> = mats
-        .iter()
-        .map(|m| {
-            let a = m.albedo;
-            let mut s = format!(
-                r#"{{"name":"{}","pbrMetallicRoughness":{{"baseColorFactor":[{},{},{},1.0],"metallicFactor":0.0,"roughnessFactor":1.0}}"#,
-                m.name, a[0], a[1], a[2]
-            );
-            if m.emission > 0.0 {
-                let _ = write!(
-                    s,
-                    r#","emissiveFactor":[1.0,1.0,1.0],"extensions":{{"KHR_materials_emissive_strength":{{"emissiveStrength":{}}}}}"#,
-                    m.emission
-                );
-            }
-            s + "}"
-        })
-        .collect();
-    let json = format!(
-        r#"{{"asset":{{"version":"2.0"}},"extensionsUsed":["KHR_materials_emissive_strength"],"buffers":[{{"byteLength":{},"uri":"{name}.bin"}}],"bufferViews":[{}],"accessors":[{}],"materials":[{}],"meshes":[{{"name":"{name}","primitives":[{}]}}],"nodes":[{{"mesh":0}}],"scenes":[{{"nodes":[0]}}],"scene":0}}"#,
-        bin.len(),
-        views.join(","),
-        accessors.join(","),
-        materials.join(","),
-        prims.join(",")
-    );
-    std::fs::write(dir.join(format!("{name}.bin")), &bin).map_err(io)?;
-    let path = dir.join(format!("{name}.gltf"));
-    std::fs::write(&path, json).map_err(io)?;
-    Ok(path)
-}
-
-/// An axis-aligned room `[x0, x1] × [y0, y1] × [0, h]` open toward −y (floor, ceiling,
-/// back, left and right walls, faces toward the inside) with a one-sided ceiling panel
-/// of side `panel` centred at (cx, cy), facing down, 1 mm below the ceiling.
-fn room(x: (f32, f32), y: (f32, f32), h: f32, panel: (f32, f32, f32)) -> Vec<Quad> {
-    let (x0, x1, y0, y1) = (x.0, x.1, y.0, y.1);
-    let (w, d) = (x1 - x0, y1 - y0);
-    let (cx, cy, s) = panel;
-    vec![
-        ([x0, y0, 0.0], [w, 0.0, 0.0], [0.0, d, 0.0], 0),
-        ([x0, y0, h], [0.0, d, 0.0], [w, 0.0, 0.0], 0),
-        ([x0, y1, 0.0], [w, 0.0, 0.0], [0.0, 0.0, h], 0),
-        ([x0, y0, 0.0], [0.0, 0.0, h], [0.0, d, 0.0], 1),
-        ([x1, y0, 0.0], [0.0, d, 0.0], [0.0, 0.0, h], 2),
-        (
-            [cx - 0.5 * s, cy - 0.5 * s, h - 1e-3],
-            [0.0, s, 0.0],
-            [s, 0.0, 0.0],
-            3,
-        ),
-    ]
-}
-
-/// The box `[x0, x1] × [y0, y1] × [0, h]` (5 faces, outward), material 0.
-fn short_box(x: (f32, f32), y: (f32, f32), h: f32) -> Vec<Quad> {
-    let (x0, x1, y0, y1) = (x.0, x.1, y.0, y.1);
-    let (w, d) = (x1 - x0, y1 - y0);
-    vec![
-        ([x0, y0, h], [w, 0.0, 0.0], [0.0, d, 0.0], 0),
-        ([x0, y0, 0.0], [w, 0.0, 0.0], [0.0, 0.0, h], 0),
-        ([x0, y1, 0.0], [0.0, 0.0, h], [w, 0.0, 0.0], 0),
-        ([x0, y0, 0.0], [0.0, 0.0, h], [0.0, d, 0.0], 0),
-        ([x1, y0, 0.0], [0.0, d, 0.0], [0.0, 0.0, h], 0),
-    ]
-}
-
-fn materials(panel_radiance: f32) -> [Mat; 4] {
-    [
-        Mat {
-            name: "White",
-            albedo: [0.73, 0.73, 0.73],
-            emission: 0.0,
-        },
-        Mat {
-            name: "Red",
-            albedo: [0.63, 0.065, 0.05],
-            emission: 0.0,
-        },
-        Mat {
-            name: "Green",
-            albedo: [0.14, 0.45, 0.09],
-            emission: 0.0,
-        },
-        Mat {
-            name: "Panel",
-            albedo: [0.0, 0.0, 0.0],
-            emission: panel_radiance,
-        },
-    ]
-}
-
-/// Writes the scene `which` into `dir`; returns the scene file and whether to mask by
-/// transmittance.
-fn write_scene(dir: &Path, which: &str, res: (u32, u32)) -> Result<(PathBuf, bool), BenchError> {
-    let (w, h) = res;
-    let (text, masked) = match which {
-        "cornell" => {
-            let mut quads = room((0.0, 1.0), (0.0, 1.0), 1.0, (0.5, 0.5, 0.3));
-            quads.extend(short_box((0.2, 0.5), (0.45, 0.75), 0.45));
-            let g = write_gltf(dir, "cornell", &quads, &materials(12.0))?;
-            (
-                format!(
-                    "light = []\n[camera]\nposition = [0.5, -1.3, 0.5]\nlook_at = [0.5, 0.5, 0.5]\nfov = 40\nresolution = [{w}, {h}]\n\
-                     [[surface]]\nfile = {:?}\n",
-                    g.to_string_lossy()
-                ),
-                false,
-            )
-        }
-        "corridor" => (
-            corridor_room_text(dir, res, &super::locate("volumes/fluid_data_0040.vdb"), "")?,
-            true,
-        ),
-        other => {
-            return Err(BenchError::Input(format!(
-                "unknown scene '{other}' (cornell, corridor)"
-            )));
-        }
-    };
-    let p = dir.join(format!("{which}.toml"));
-    std::fs::write(&p, text).map_err(|e| BenchError::Input(format!("{}: {e}", p.display())))?;
-    Ok((p, masked))
-}
-
-/// The corridor room's scene text (its glTF written into `dir`): the smoke `vdb` in a
-/// room lit by a one-sided ceiling panel, the volume cache at its tight rung (0.25 mean
-/// free path, 4 voxels) and `surface_smoke`; `cache` adds `[cache]` keys.
-pub(super) fn corridor_room_text(
-    dir: &Path,
-    (w, h): (u32, u32),
-    vdb: &Path,
-    cache: &str,
-) -> Result<String, BenchError> {
-    let quads = room((-0.5, 2.5), (0.0, 3.5), 3.2, (1.0, 1.5, 1.0));
-    let g = write_gltf(dir, "corridor_room", &quads, &materials(8.0))?;
-    // Absolute: the scene file is written in another folder, against which a relative
-    // path would resolve.
-    let vdb = std::fs::canonicalize(vdb).map_err(|e| {
-        BenchError::Input(format!(
-            "{}: {e} (the corridor scene needs it)",
-            vdb.display()
-        ))
-    })?;
-    Ok(format!(
-        "light = []\n[camera]\nposition = [1.0, -2.6, 1.6]\nlook_at = [1.0, 1.5, 1.3]\nfov = 60\nresolution = [{w}, {h}]\n\
-         [cache]\nmax_optical_radius = 0.25\nmax_radius_voxels = 4\nsurface_smoke = true\n{cache}\
-         [[surface]]\nfile = {:?}\n[[volume]]\nfile = {:?}\ndensity_scale = 10\n",
-        g.to_string_lossy(),
-        vdb.to_string_lossy()
-    ))
 }
 
 /// One measured render.
@@ -646,6 +424,14 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
 
 /// `fumee bench surface`: see the module documentation.
 pub fn surface(opts: &SurfaceBench) -> Result<(), BenchError> {
+    if opts.threads == Some(0)
+        || opts.reference_spp < 64
+        || opts.targets.iter().any(|t| !(t.is_finite() && *t > 0.0))
+    {
+        return Err(BenchError::Input(
+            "--threads must be at least 1, --reference-spp at least 64, --targets positive".into(),
+        ));
+    }
     let dir = opts.keep.clone().unwrap_or_else(|| {
         std::env::temp_dir().join(format!("fumee-bench-surface-{}", std::process::id()))
     });

@@ -9,29 +9,40 @@ use crate::scene::{Camera, Method, Scene};
 use std::path::PathBuf;
 
 /// Options of `fumee bench temporal`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, clap::Args)]
 pub struct TemporalBench {
-    /// Folder of `fluid_data_####.vdb` steps (default ../shared/data/mantaflow_corridor).
+    /// Folder of .vdb steps (default: ../shared/data/mantaflow_corridor).
+    #[arg(long)]
     pub dir: Option<PathBuf>,
-    /// Frames, from step `first` of the folder (in sorted order, 1 = the first file).
+    /// Number of frames.
+    #[arg(long, default_value_t = 10)]
     pub frames: usize,
+    /// First step (1 = the folder's first .vdb in sorted order).
+    #[arg(long, default_value_t = 1)]
     pub first: usize,
-    /// Render step `first` for every frame (static smoke, the camera still moves).
+    /// Render the first step in every frame (static smoke; the camera still moves).
+    #[arg(long)]
     pub static_smoke: bool,
-    pub width: u32,
-    pub height: u32,
-    pub spp: u32,
-    /// Camera orbit per frame, degrees (about the vertical through the first frame's target).
-    pub orbit_degrees: f32,
-    /// `[cache] temporal_tolerance` of the reuse run.
-    pub tolerance: f32,
-    /// Also run independent frames that each build their own irradiance lattice
-    /// (`FrameCache::start()`), to separate the lattice's own speed-up from reuse.
+    /// Also time independent frames that each build their own irradiance lattice.
+    #[arg(long)]
     pub lattice_baseline: bool,
-    /// Put the smoke in the surface bench's corridor room (glTF, lit by its ceiling
-    /// panel) with ARIC surface records (2048 paths + 512 light samples, ρ 0.02, R 0.03),
-    /// so that surface records are carried too; its camera orbits instead.
+    /// Put the smoke in the surface bench's corridor room with ARIC surface records
+    /// (so surface records are carried too).
+    #[arg(long)]
     pub room: bool,
+    /// Image size WxH.
+    #[arg(long, default_value = "96x72", value_parser = crate::cli::resolution_arg)]
+    pub resolution: (u32, u32),
+    #[arg(long, default_value_t = 2)]
+    pub spp: u32,
+    /// Camera orbit per frame, degrees.
+    #[arg(value_parser = crate::cli::finite_f32, long, default_value_t = 1.0)]
+    pub orbit: f32,
+    /// temporal_tolerance of the reuse run.
+    #[arg(value_parser = crate::cli::finite_f32, long, default_value_t = 0.05)]
+    pub tolerance: f32,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
     pub threads: Option<usize>,
 }
 
@@ -105,7 +116,7 @@ fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
         let Some(d) = &room_dir else {
             return super::load_bench_scene(f);
         };
-        let text = super::surface::corridor_room_text(d, (opts.width, opts.height), f, ROOM_CACHE)?;
+        let text = super::room::corridor_room_text(d, opts.resolution, f, ROOM_CACHE)?;
         let p = d.join(format!("frame_{k:04}.toml"));
         std::fs::write(&p, text).map_err(|e| BenchError::Input(format!("{}: {e}", p.display())))?;
         Ok(Scene::load(&p)?)
@@ -119,7 +130,7 @@ fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
     let c0 = scenes[0].camera.clone();
     let lights = scenes[0].lights.clone();
     for (k, s) in scenes.iter_mut().enumerate() {
-        let a = (opts.orbit_degrees * k as f32).to_radians();
+        let a = (opts.orbit * k as f32).to_radians();
         let v = c0.position - c0.look_at;
         let v = glam::Vec3::new(
             v.x * a.cos() - v.y * a.sin(),
@@ -131,8 +142,8 @@ fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
             c0.look_at,
             c0.up,
             c0.fov.to_degrees(),
-            opts.width,
-            opts.height,
+            opts.resolution.0,
+            opts.resolution.1,
             c0.filter,
         )
         .map_err(|e| BenchError::Input(e.to_string()))?;
@@ -164,6 +175,17 @@ fn frame(run: &mut Run, s: &Scene, previous: Option<FrameCache>) -> Option<Frame
 /// flicker (`fumee flicker`'s metric) of both runs over the whole image and over the
 /// pixels that show smoke (transmittance < 0.9) in every independent frame.
 pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
+    if opts.threads == Some(0)
+        || opts.frames < 2
+        || opts.spp == 0
+        || !opts.orbit.is_finite()
+        || opts.tolerance.is_nan()
+        || opts.tolerance < 0.0
+    {
+        return Err(BenchError::Input(
+            "--threads must be at least 1, --frames at least 2, --spp at least 1".into(),
+        ));
+    }
     let (scenes, dir) = scenes(opts)?;
     crate::integrator::cached::CachedTracer::check(&scenes[0]).map_err(BenchError::Input)?;
     crate::outln!(
@@ -181,10 +203,10 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         } else {
             ""
         },
-        opts.width,
-        opts.height,
+        opts.resolution.0,
+        opts.resolution.1,
         opts.spp,
-        opts.orbit_degrees,
+        opts.orbit,
         opts.tolerance
     );
     crate::outln!(

@@ -1,8 +1,9 @@
-//! The `fumee cycles` and `fumee compare` commands (called from `main.rs`); they return
+//! The `fumee cycles` and `fumee compare` commands, their options and bodies; they return
 //! the process exit code: 0 success, 1 the Cycles render failed, 2 bad input.
 
 use super::compare::{CompareOptions, Selection, compare_files, format_report, parse_roi};
 use super::{CyclesError, Runner, ScriptOptions, find_runner, generate, run, voxel_centre_note};
+use crate::cli::finite_f32;
 use std::path::PathBuf;
 
 /// Exit code for bad input.
@@ -11,15 +12,30 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 pub const EXIT_RENDER_FAILED: u8 = 1;
 
 /// Arguments of `fumee cycles`.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct CyclesArgs {
+    /// Scene file (.toml) or a .vdb file.
     pub scene: PathBuf,
+    /// The script to write (default <stem>_cycles.py).
+    #[arg(short = 'o', long = "script")]
     pub script: Option<PathBuf>,
+    /// Run the script (with `blender` on PATH, else python3 with bpy).
+    #[arg(long)]
     pub run: bool,
+    /// Blender executable to run the script with.
+    #[arg(long, value_name = "PATH")]
     pub blender: Option<PathBuf>,
+    /// Run with python3 and the bpy module instead of a Blender executable.
+    #[arg(long)]
     pub bpy: bool,
+    /// Samples per pixel (overrides the scene).
+    #[arg(long)]
     pub spp: Option<u32>,
+    /// Cycles seed (overrides the scene's).
+    #[arg(long)]
     pub seed: Option<u64>,
+    /// The EXR Cycles writes (default <stem>_cycles.exr).
+    #[arg(long)]
     pub output: Option<PathBuf>,
 }
 
@@ -134,18 +150,38 @@ pub fn cycles_command(a: &CyclesArgs) -> u8 {
 }
 
 /// Arguments of `fumee compare`.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct CompareArgs {
+    /// Test image.
     pub a: PathBuf,
+    /// Reference image.
     pub b: PathBuf,
+    /// Only the smoke pixels: transmittance AOV (of B, else A) below T.
+    #[arg(value_parser = finite_f32, long, value_name = "T", conflicts_with_all = ["roi", "mask_transmittance_above"])]
     pub mask_transmittance_below: Option<f32>,
+    /// Only the pixels seen past little smoke: transmittance AOV (of B, else A) at least T.
+    #[arg(value_parser = finite_f32, long, value_name = "T", conflicts_with = "roi")]
     pub mask_transmittance_above: Option<f32>,
+    /// Only the region x,y,w,h (row 0 at the top).
+    #[arg(long, value_name = "X,Y,W,H")]
     pub roi: Option<String>,
+    /// Print JSON.
+    #[arg(long)]
     pub json: bool,
+    /// Write a false-colour relative-difference PNG with a legend.
+    #[arg(long, value_name = "PNG")]
     pub diff: Option<PathBuf>,
+    /// Write an A | B | difference PNG.
+    #[arg(long, value_name = "PNG")]
     pub side_by_side: Option<PathBuf>,
+    /// Relative difference (%) at the top of the colour scale.
+    #[arg(value_parser = finite_f32, long, default_value_t = 8.0)]
     pub max_pct: f32,
+    /// Exposure (stops) of A and B in the side-by-side PNG.
+    #[arg(value_parser = finite_f32, long, default_value_t = 0.0)]
     pub exposure: f32,
+    /// Leave out the pixels that are NaN or infinite in A or B (counted) instead of refusing.
+    #[arg(long)]
     pub skip_non_finite: bool,
 }
 

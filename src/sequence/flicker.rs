@@ -18,6 +18,53 @@ pub enum Region {
     Roi(usize, usize, usize, usize),
 }
 
+/// Options of `fumee flicker`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct FlickerArgs {
+    /// Frame pattern, e.g. 'frames/frame_####.exr' (or %04d, or a glob).
+    pub pattern: String,
+    /// A reference frame set (e.g. independently converged frames), same region.
+    #[arg(long, value_name = "PATTERN")]
+    pub reference: Option<String>,
+    /// Static region: pixels whose transmittance AOV stays >= T in every frame.
+    #[arg(value_parser = crate::cli::finite_f32, long, value_name = "T", default_value_t = 0.99, conflicts_with = "roi")]
+    pub mask_transmittance_above: f32,
+    /// Static region: x,y,w,h (row 0 at the top).
+    #[arg(long, value_name = "X,Y,W,H")]
+    pub roi: Option<String>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Leave out the pixels that are NaN or infinite in some frame (counted) instead of refusing.
+    #[arg(long)]
+    pub skip_non_finite: bool,
+}
+
+impl FlickerArgs {
+    /// The static region asked for: `--roi`, else the transmittance threshold (within
+    /// [0, 1]); the message of a malformed one otherwise.
+    pub fn region(&self) -> Result<Region, String> {
+        match &self.roi {
+            Some(r) => {
+                let v: Vec<Option<usize>> = r.split(',').map(|x| x.trim().parse().ok()).collect();
+                match v.as_slice() {
+                    [Some(x), Some(y), Some(w), Some(h)] => Ok(Region::Roi(*x, *y, *w, *h)),
+                    _ => Err(format!("--roi must look like x,y,w,h (got '{r}')")),
+                }
+            }
+            None => {
+                let t = self.mask_transmittance_above;
+                if !t.is_finite() || !(0.0..=1.0).contains(&t) {
+                    return Err(format!(
+                        "--mask-transmittance-above must be within [0, 1] (got {t})"
+                    ));
+                }
+                Ok(Region::TransmittanceAbove(t))
+            }
+        }
+    }
+}
+
 /// The metric of one sequence.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Flicker {
@@ -178,16 +225,14 @@ pub fn flicker(frames: &[Image], mask: &[bool], label: &str) -> Result<Flicker, 
     })
 }
 
-/// `fumee flicker`: the metric of `pattern` and, if given, of `reference` (same mask).
-/// Pixels with a non-finite value in some frame fail the run, or with `skip_non_finite`
-/// are left out of the region (and counted).
-pub fn run(
-    pattern: &str,
-    reference: Option<&str>,
-    region: Region,
-    json: bool,
-    skip_non_finite: bool,
-) -> Result<(), String> {
+/// `fumee flicker`: the metric of `args.pattern` and, if given, of `args.reference`
+/// (same mask, [`FlickerArgs::region`]), printed as text or JSON. Pixels with a
+/// non-finite value in some frame fail the run, or with `args.skip_non_finite` are left
+/// out of the region (and counted).
+pub fn run(args: &FlickerArgs) -> Result<(), String> {
+    let region = args.region()?;
+    let (pattern, reference) = (args.pattern.as_str(), args.reference.as_deref());
+    let (json, skip_non_finite) = (args.json, args.skip_non_finite);
     let a = read_frames(&frame_files(pattern)?)?;
     let b = match reference {
         Some(r) => Some(read_frames(&frame_files(r)?)?),

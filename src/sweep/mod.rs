@@ -16,11 +16,13 @@
 //! [`stability`] is the suite of scenes built to break methods (`--suite stability`).
 
 pub mod chart;
+mod cli;
 pub mod methods;
 pub mod stability;
 
 use crate::film::{Image, Metrics, compare};
 use crate::scene::{Camera, Scene};
+pub use cli::{SweepArgs, command};
 pub use methods::{LadderOptions, RenderContext, Rendered, Setting, SweepMethod, registry};
 use std::io::Write;
 use std::path::{Path, PathBuf};

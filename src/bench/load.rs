@@ -1,0 +1,376 @@
+//! `fumee bench load`: time to load every grid of every file with fumee against OpenVDB's
+//! own read of the same files (`vdb_print -l`, which reads every tree), measured in the
+//! same run; memory of each grid against its sparse content; peak RSS.
+
+use super::{BenchError, locate, which};
+use crate::vdb::VdbFile;
+use crate::volume::{self, NonFinitePolicy, VoxelCentre};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+/// Bytes of bookkeeping OpenVDB needs per leaf besides its values: the 512-bit
+/// value mask (64 B) and the origin (12 B).
+pub const BRICK_OVERHEAD: usize = 64 + 12;
+
+/// Options of `fumee bench load`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct LoadBench {
+    /// .vdb files (default: every frame of ../shared/data/mantaflow_corridor).
+    pub files: Vec<PathBuf>,
+    /// Timed passes; the minimum is reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+}
+
+/// The default files of `bench load`: every `.vdb` of `../shared/data/mantaflow_corridor`.
+pub fn default_load_files() -> Result<Vec<PathBuf>, BenchError> {
+    let dir = locate("../shared/data/mantaflow_corridor");
+    let rd = std::fs::read_dir(&dir).map_err(|e| {
+        BenchError::Input(format!(
+            "{}: cannot list the default frames ({e}); pass .vdb files",
+            dir.display()
+        ))
+    })?;
+    let mut files: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "vdb"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(BenchError::Input(format!(
+            "{}: no .vdb files",
+            dir.display()
+        )));
+    }
+    Ok(files)
+}
+
+/// Peak resident set size (VmHWM) of this process in bytes, from /proc/self/status.
+pub fn peak_rss_bytes() -> Option<u64> {
+    proc_status_kib("VmHWM:").map(|k| k * 1024)
+}
+
+/// Current resident set size (VmRSS) in bytes.
+pub fn rss_bytes() -> Option<u64> {
+    proc_status_kib("VmRSS:").map(|k| k * 1024)
+}
+
+fn proc_status_kib(key: &str) -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with(key))?;
+    line[key.len()..]
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()
+}
+
+fn mib(b: f64) -> f64 {
+    b / (1024.0 * 1024.0)
+}
+
+/// A loaded grid's memory figures.
+struct GridMemory {
+    file: String,
+    name: String,
+    active: u64,
+    /// Active voxels in leaves (not in tiles).
+    leaf_active: u64,
+    bricks: usize,
+    tiles: usize,
+    value_size: usize,
+    memory: usize,
+}
+
+enum Loaded {
+    Scalar(volume::ScalarGrid),
+    Vec3(volume::Vec3Grid),
+}
+
+/// Opens `file` and loads every scalar and vec3 grid (values kept as stored,
+/// NaN scan skipped, like OpenVDB's read).
+fn load_file(file: &Path) -> Result<Vec<(String, Loaded)>, BenchError> {
+    let vdb = VdbFile::open(file).map_err(volume::LoadError::from)?;
+    let mut out = Vec::new();
+    for d in vdb.grids() {
+        let g = if d.value_type.is_scalar() {
+            Loaded::Scalar(volume::load_scalar(
+                &vdb,
+                &d.unique_name,
+                VoxelCentre::OpenVdb,
+                NonFinitePolicy::Keep,
+            )?)
+        } else if d.value_type.is_vec3() {
+            Loaded::Vec3(volume::load_vec3(
+                &vdb,
+                &d.unique_name,
+                VoxelCentre::OpenVdb,
+                NonFinitePolicy::Keep,
+            )?)
+        } else {
+            continue;
+        };
+        out.push((d.unique_name.clone(), g));
+    }
+    Ok(out)
+}
+
+/// Voxels covered by active tiles.
+fn tile_voxels<T>(tiles: &[volume::Tile<T>]) -> u64 {
+    tiles.iter().map(|t| (t.size as u64).pow(3)).sum()
+}
+
+/// Wall time of one run of `cmd`, or an error message.
+fn time_command(cmd: &mut Command) -> Result<f64, String> {
+    let t = Instant::now();
+    let o = cmd.output().map_err(|e| format!("cannot run: {e}"))?;
+    let s = t.elapsed().as_secs_f64();
+    if !o.status.success() {
+        return Err(format!(
+            "failed ({}): {}",
+            o.status,
+            String::from_utf8_lossy(&o.stderr).trim()
+        ));
+    }
+    Ok(s)
+}
+
+/// `fumee bench load`: prints load times (fumee vs `vdb_print -l`), per-grid memory
+/// ratios and peak RSS of `opts.files` ([`default_load_files`] when empty).
+/// `opts.repeat` timed passes; the minimum is reported.
+pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
+    let defaults;
+    let files: &[PathBuf] = if opts.files.is_empty() {
+        defaults = default_load_files()?;
+        &defaults
+    } else {
+        &opts.files
+    };
+    for f in files {
+        if !f.is_file() {
+            return Err(BenchError::Input(format!("{}: no such file", f.display())));
+        }
+    }
+    let repeat = opts.repeat.max(1);
+    // Warm the page cache so both readers measure decoding, not the disk.
+    let mut bytes = 0u64;
+    for f in files {
+        bytes += std::fs::read(f)
+            .map_err(|e| BenchError::Input(format!("{}: {e}", f.display())))?
+            .len() as u64;
+    }
+    crate::outln!(
+        "bench load: {} files, {:.2} MiB on disk, {repeat} timed passes (minimum reported)",
+        files.len(),
+        mib(bytes as f64)
+    );
+
+    // First pass: keep everything loaded to measure memory.
+    let hwm_before = peak_rss_bytes();
+    let rss_before = rss_bytes();
+    let t = Instant::now();
+    let mut kept = Vec::new();
+    for f in files {
+        kept.push((f.clone(), load_file(f)?));
+    }
+    let first_pass = t.elapsed().as_secs_f64();
+    let hwm_after = peak_rss_bytes();
+    let rss_after = rss_bytes();
+    let mut mems = Vec::new();
+    for (f, grids) in &kept {
+        let file = f
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        for (name, g) in grids {
+            let (active, in_tiles, tiles, bricks, value_size, memory) = match g {
+                Loaded::Scalar(g) => (
+                    g.active_voxels(),
+                    tile_voxels(g.tiles()),
+                    g.tiles().len(),
+                    g.brick_count(),
+                    4,
+                    g.memory_bytes(),
+                ),
+                Loaded::Vec3(g) => (
+                    g.active_voxels(),
+                    tile_voxels(g.tiles()),
+                    g.tiles().len(),
+                    g.brick_count(),
+                    12,
+                    g.memory_bytes(),
+                ),
+            };
+            mems.push(GridMemory {
+                file: file.clone(),
+                name: name.clone(),
+                active,
+                leaf_active: active - in_tiles,
+                bricks,
+                tiles,
+                value_size,
+                memory,
+            });
+        }
+    }
+    let n_grids = mems.len();
+    drop(kept);
+
+    // Timed passes: fumee, then OpenVDB.
+    let mut fumee_best = first_pass;
+    for _ in 1..repeat {
+        let t = Instant::now();
+        for f in files {
+            let g = load_file(f)?;
+            std::hint::black_box(&g);
+        }
+        fumee_best = fumee_best.min(t.elapsed().as_secs_f64());
+    }
+    let vdb_print = which("vdb_print");
+    let mut openvdb: Option<(f64, f64)> = None;
+    if let Some(vp) = &vdb_print {
+        let mut best = f64::INFINITY;
+        let mut startup = f64::INFINITY;
+        let mut failed = None;
+        for _ in 0..repeat {
+            match time_command(Command::new(vp).arg("-version")) {
+                Ok(s) => startup = startup.min(s),
+                Err(e) => failed = Some(e),
+            }
+            let mut total = 0.0;
+            for f in files {
+                match time_command(Command::new(vp).arg(f).arg("-l")) {
+                    Ok(s) => total += s,
+                    Err(e) => failed = Some(format!("vdb_print -l {}: {e}", f.display())),
+                }
+            }
+            best = best.min(total);
+        }
+        match failed {
+            Some(e) => eprintln!("warning: {e}"),
+            None => openvdb = Some((best, startup)),
+        }
+    } else {
+        eprintln!("warning: vdb_print not found (Debian: libopenvdb-tools); no OpenVDB figure");
+    }
+
+    crate::outln!();
+    crate::outln!("load time (every grid of every file, {n_grids} grids)");
+    crate::outln!(
+        "  fumee (VdbFile::open + load_scalar/load_vec3)   {:8.3} s   {:7.2} ms/file",
+        fumee_best,
+        1e3 * fumee_best / files.len() as f64
+    );
+    if let Some((ov, startup)) = openvdb {
+        let n = files.len() as f64;
+        let ov_read = (ov - n * startup).max(1e-9);
+        crate::outln!(
+            "  OpenVDB (vdb_print -l, one process per file)     {:8.3} s   {:7.2} ms/file",
+            ov,
+            1e3 * ov / n
+        );
+        crate::outln!(
+            "  OpenVDB minus process start-up ({:.2} ms × {})   {:8.3} s",
+            1e3 * startup,
+            files.len(),
+            ov_read
+        );
+        crate::outln!(
+            "  ratio fumee / OpenVDB: {:.2}x (whole processes), {:.2}x (start-up subtracted); target ≤ 1.5x",
+            fumee_best / ov,
+            fumee_best / ov_read
+        );
+    }
+
+    crate::outln!();
+    crate::outln!(
+        "memory per grid: fumee memory_bytes() against the sparse content = active leaf voxels × value size + bricks × {BRICK_OVERHEAD} B (mask + origin) + tiles × (16 B + value size)"
+    );
+    // The file with the most memory is listed in full.
+    let mut per_file: std::collections::BTreeMap<&str, usize> = Default::default();
+    for m in &mems {
+        *per_file.entry(m.file.as_str()).or_default() += m.memory;
+    }
+    let largest = per_file
+        .iter()
+        .max_by_key(|(_, v)| **v)
+        .map(|(k, _)| k.to_string())
+        .unwrap_or_default();
+    crate::outln!(
+        "  {:<22} {:<12} {:>9} {:>7} {:>11} {:>11} {:>7}",
+        "file",
+        "grid",
+        "active",
+        "bricks",
+        "fumee",
+        "content",
+        "ratio"
+    );
+    let (mut sum_mem, mut sum_content) = (0usize, 0usize);
+    let mut worst: Option<(f64, String)> = None;
+    let show_all = files.len() <= 2;
+    for m in &mems {
+        let content = m.leaf_active as usize * m.value_size
+            + m.bricks * BRICK_OVERHEAD
+            + m.tiles * (16 + m.value_size);
+        sum_mem += m.memory;
+        sum_content += content;
+        let ratio = m.memory as f64 / content.max(1) as f64;
+        if content > 0 && worst.as_ref().is_none_or(|w| ratio > w.0) {
+            worst = Some((ratio, format!("{} {}", m.file, m.name)));
+        }
+        if show_all || m.file == largest {
+            crate::outln!(
+                "  {:<22} {:<12} {:>9} {:>7} {:>9.1}Ki {:>9.1}Ki {:>7.2}",
+                m.file,
+                m.name,
+                m.active,
+                m.bricks,
+                m.memory as f64 / 1024.0,
+                content as f64 / 1024.0,
+                ratio
+            );
+        }
+    }
+    if !show_all {
+        crate::outln!(
+            "  (the file with the most memory shown; {} more files)",
+            files.len() - 1
+        );
+    }
+    crate::outln!(
+        "  all {n_grids} grids: fumee {:.2} MiB, content {:.2} MiB, ratio {:.2}",
+        mib(sum_mem as f64),
+        mib(sum_content as f64),
+        sum_mem as f64 / sum_content.max(1) as f64
+    );
+    if let Some((r, w)) = worst {
+        crate::outln!(
+            "  largest ratio: {r:.2} ({w}; a grid of few active voxels in one brick or tile)"
+        );
+    }
+    crate::outln!();
+    match (hwm_before, hwm_after, rss_before, rss_after) {
+        (Some(hb), Some(ha), Some(rb), Some(ra)) => {
+            crate::outln!(
+                "peak RSS (VmHWM) before loading {:.1} MiB, after loading all {} files (kept in memory) {:.1} MiB",
+                mib(hb as f64),
+                files.len(),
+                mib(ha as f64)
+            );
+            crate::outln!(
+                "  growth of VmHWM {:.1} MiB = {:.2} × Σ memory_bytes ({:.1} MiB); growth of VmRSS {:.1} MiB = {:.2} ×",
+                mib((ha - hb) as f64),
+                (ha - hb) as f64 / sum_mem.max(1) as f64,
+                mib(sum_mem as f64),
+                mib(ra as f64 - rb as f64),
+                (ra as f64 - rb as f64) / sum_mem.max(1) as f64
+            );
+            crate::outln!("  peak RSS after / before: {:.2}", ha as f64 / hb as f64);
+        }
+        _ => crate::outln!("peak RSS: /proc/self/status is not readable here"),
+    }
+    Ok(())
+}

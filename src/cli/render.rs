@@ -1,0 +1,175 @@
+//! `fumee render`: one scene rendered with the command line's overrides of its settings.
+
+use super::{finite_f32, resolution_arg};
+use crate::scene::{Method, Scene};
+use std::path::PathBuf;
+
+/// `--method`: the rendering method, as [`Method`] (`[render] method` of a scene file).
+/// The variants carry no doc comment, so that `--help` lists the values on one line
+/// as `-h` does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    // Unbiased volumetric path tracing (the reference).
+    Path,
+    // Single-scattering preview by ray marching.
+    Single,
+    // The volume irradiance cache (settings in `[cache]`).
+    Cached,
+}
+
+impl From<MethodArg> for Method {
+    /// The scene method named by `m`.
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Path => Method::Path,
+            MethodArg::Single => Method::Single,
+            MethodArg::Cached => Method::Cached,
+        }
+    }
+}
+
+/// Options of `fumee render`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct RenderArgs {
+    /// Scene file (.toml) or a .vdb file.
+    pub scene: PathBuf,
+    /// Samples per pixel (overrides the scene).
+    #[arg(long)]
+    pub spp: Option<u32>,
+    /// Random seed: the same seed gives the same image at any thread count.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output EXR (a PNG is written beside it).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Image size WxH (overrides the scene), e.g. 256x256.
+    #[arg(long, value_parser = resolution_arg)]
+    pub resolution: Option<(u32, u32)>,
+    /// Method (overrides the scene's): path (the reference), single (single-scattering
+    /// preview), cached (irradiance cache; isotropic smoke only).
+    #[arg(long, value_enum)]
+    pub method: Option<MethodArg>,
+    /// Bounce limit (overrides the scene's): N allows N+1 scattering vertices; 0 is single
+    /// scattering.
+    #[arg(long, value_name = "N")]
+    pub max_bounces: Option<u32>,
+    /// Exposure of the PNG, stops (overrides the scene's).
+    #[arg(long, value_name = "STOPS", value_parser = finite_f32, allow_negative_numbers = true)]
+    pub exposure: Option<f32>,
+    /// Print the render statistics as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl RenderArgs {
+    /// Applies the overrides to `scene`, checking each as the scene file's key would be;
+    /// returns where the output path comes from (`-o` or `render.output`), or the message
+    /// of the first override refused.
+    pub fn apply(&self, scene: &mut Scene) -> Result<&'static str, String> {
+        if let Some(n) = self.spp {
+            if n == 0 || n > 1_000_000 {
+                return Err(format!("--spp must be in [1, 1000000] (got {n})"));
+            }
+            scene.settings.spp = n;
+        }
+        if let Some(s) = self.seed {
+            scene.settings.seed = s;
+        }
+        if let Some(t) = self.threads {
+            crate::scene::check_threads("--threads", t)?;
+            scene
+                .warnings
+                .extend(crate::scene::threads_warning("--threads", t));
+            scene.settings.threads = Some(t);
+        }
+        if let Some(m) = self.method {
+            scene.settings.method = m.into();
+            if scene.settings.method == Method::Cached {
+                crate::integrator::cached::CachedTracer::check(scene)
+                    .map_err(|m| format!("--method cached: {m}"))?;
+            }
+        }
+        if let Some(n) = self.max_bounces {
+            scene.settings.max_bounces = n;
+        }
+        if let Some(e) = self.exposure {
+            if e.abs() > 64.0 {
+                return Err(format!("--exposure must be within ±64 stops (got {e})"));
+            }
+            scene.output.exposure = e;
+        }
+        let output_key = if self.output.is_some() {
+            "-o"
+        } else {
+            "render.output"
+        };
+        if let Some(o) = &self.output {
+            if o.as_os_str().is_empty() {
+                return Err("-o is empty: give a file path such as render.exr".into());
+            }
+            scene.output.set_path(o).map_err(|m| format!("-o {m}"))?;
+        }
+        if let Some((w, h)) = self.resolution {
+            scene.camera = scene
+                .camera
+                .with_resolution(w, h)
+                .map_err(|e| e.to_string())?;
+            scene
+                .check_memory()
+                .map_err(|m| format!("--resolution {w}x{h}: {m}"))?;
+        }
+        Ok(output_key)
+    }
+}
+
+/// `fumee render`: loads the scene, applies the overrides, renders it, writes its outputs
+/// and prints what was written (or the statistics as JSON); the error message of bad
+/// input otherwise.
+pub fn render(a: &RenderArgs) -> Result<(), String> {
+    let mut scene = Scene::load(&a.scene).map_err(|e| e.to_string())?;
+    let output_key = a.apply(&mut scene)?;
+    scene.check_outputs(output_key).map_err(|e| e.to_string())?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    for n in &scene.notes {
+        eprintln!("note: {n}");
+    }
+    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let (image, stats) = crate::integrator::render(&scene, progress);
+    let written =
+        crate::integrator::write_outputs(&scene, &image, &stats).map_err(|e| e.to_string())?;
+    if a.json {
+        crate::outln!(
+            "{}",
+            serde_json::to_string_pretty(&stats).expect("stats serialise")
+        );
+    } else {
+        let mean = image.mean();
+        eprintln!(
+            "rendered {}x{} at {} spp in {:.2} s ({:.0} samples/s, {} threads); mean RGB ({:.4}, {:.4}, {:.4})",
+            scene.camera.width,
+            scene.camera.height,
+            scene.settings.spp,
+            stats.seconds,
+            stats.samples_per_second(),
+            stats.threads,
+            mean[0],
+            mean[1],
+            mean[2]
+        );
+        if stats.invalid_samples > 0 {
+            eprintln!(
+                "warning: {} samples were not finite and were dropped",
+                stats.invalid_samples
+            );
+        }
+        for p in written {
+            crate::outln!("wrote {}", p.display());
+        }
+    }
+    Ok(())
+}
