@@ -840,7 +840,11 @@ pub fn run(args: &SequenceArgs) -> u8 {
         }
         return fail(e.to_string());
     }
-    signal::install();
+    if let Err(e) = signal::install() {
+        eprintln!(
+            "warning: {e}; an interrupted frame may leave a temp file (the next run removes it)"
+        );
+    }
     let start = Instant::now();
     let mut sum = Summary::default();
     // Temporal reuse (method = "cached"): the previous frame's records and irradiance

@@ -3,48 +3,59 @@
 //! So an interrupted run (Ctrl-C, Slurm's SIGTERM at the time limit) never leaves a
 //! temp file behind. SIGKILL cannot be caught: a temp file it leaves is removed by the
 //! next run (see `remove_stale_temps`).
+//!
+//! The handlers are signal-hook's: for each signal, a conditional `_exit(128 + signal)`
+//! armed while no frame is being written, then the recording of the signal's number
+//! (which only matters while the exit is disarmed).
 
-use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use signal_hook::consts::{SIGINT, SIGTERM};
+use signal_hook::flag;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, OnceLock};
 
-static WRITING: AtomicBool = AtomicBool::new(false);
-static STOP: AtomicI32 = AtomicI32::new(0);
-
-#[cfg(unix)]
-mod sys {
-    unsafe extern "C" {
-        pub fn signal(signum: i32, handler: extern "C" fn(i32)) -> usize;
-        pub fn _exit(code: i32) -> !;
-    }
-    pub const SIGINT: i32 = 2;
-    pub const SIGTERM: i32 = 15;
+/// The state the handlers share with [`writing`].
+struct Handlers {
+    /// No frame is being written: a signal exits at once.
+    idle: Arc<AtomicBool>,
+    /// The last signal that arrived while a frame was being written (0: none).
+    stop: Arc<AtomicUsize>,
 }
 
-#[cfg(unix)]
-extern "C" fn on_signal(sig: i32) {
-    if WRITING.load(Ordering::SeqCst) {
-        STOP.store(sig, Ordering::SeqCst);
-    } else {
-        // SAFETY: _exit is async-signal-safe.
-        unsafe { sys::_exit(128 + sig) }
+static HANDLERS: OnceLock<Result<Handlers, String>> = OnceLock::new();
+
+/// Registers the SIGINT and SIGTERM actions (once per process: later calls return the
+/// first one's outcome), or returns why a registration failed.
+pub fn install() -> Result<(), String> {
+    match HANDLERS.get_or_init(register) {
+        Ok(_) => Ok(()),
+        Err(e) => Err(e.clone()),
     }
 }
 
-/// Installs the handlers (once per process).
-pub fn install() {
-    #[cfg(unix)]
-    // SAFETY: the handler only touches atomics and calls _exit.
-    unsafe {
-        sys::signal(sys::SIGINT, on_signal);
-        sys::signal(sys::SIGTERM, on_signal);
+/// The registration behind [`install`].
+fn register() -> Result<Handlers, String> {
+    let h = Handlers {
+        idle: Arc::new(AtomicBool::new(true)),
+        stop: Arc::new(AtomicUsize::new(0)),
+    };
+    for sig in [SIGINT, SIGTERM] {
+        // The exit is registered first, so it runs before the signal is recorded.
+        flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&h.idle))
+            .and_then(|_| flag::register_usize(sig, Arc::clone(&h.stop), sig as usize))
+            .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
     }
+    Ok(h)
 }
 
 /// Runs `f` (a frame's writes) with signals deferred; returns the signal that arrived
 /// meanwhile, if any (the caller then stops).
 pub fn writing<R>(f: impl FnOnce() -> R) -> (R, Option<i32>) {
-    WRITING.store(true, Ordering::SeqCst);
+    let Some(Ok(h)) = HANDLERS.get() else {
+        return (f(), None);
+    };
+    h.idle.store(false, Ordering::SeqCst);
     let r = f();
-    WRITING.store(false, Ordering::SeqCst);
-    let sig = STOP.swap(0, Ordering::SeqCst);
-    (r, (sig != 0).then_some(sig))
+    h.idle.store(true, Ordering::SeqCst);
+    let sig = h.stop.swap(0, Ordering::SeqCst);
+    (r, (sig != 0).then_some(sig as i32))
 }
