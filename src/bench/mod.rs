@@ -1,18 +1,18 @@
 //! `fumee bench`: benchmarks that print figures.
 //!
-//! - [`load`]: time to load every grid of every file with fumee against OpenVDB's
+//! - [`load()`]: time to load every grid of every file with fumee against OpenVDB's
 //!   own read of the same files (`vdb_print -l`, which reads every tree), measured
 //!   in the same run; memory of each grid against its sparse content; peak RSS
 //!   (`bench/load.rs`).
-//! - [`render`]: path-tracer throughput and time to a relative RMSE against a
+//! - [`render()`]: path-tracer throughput and time to a relative RMSE against a
 //!   high-spp reference rendered in the same run (with a 1/√spp fit); the
 //!   single-scattering preview against OpenVDB's `vdb_render` on the same grid,
 //!   view and step (`bench/render.rs`).
-//! - [`cache`]: the volume cache against the path tracer at equal error, adaptive
+//! - [`cache()`]: the volume cache against the path tracer at equal error, adaptive
 //!   against spherical zones (`bench/cache.rs`).
-//! - [`surface`]: the surface cache (ARIC, MDIC, HMDIC) against the path tracer at equal
+//! - [`surface()`]: the surface cache (ARIC, MDIC, HMDIC) against the path tracer at equal
 //!   error, the thesis' table 2.1 (`bench/surface.rs`, its scenes in `bench/room.rs`).
-//! - [`temporal`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`).
+//! - [`temporal()`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`).
 
 mod cache;
 mod load;
