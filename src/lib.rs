@@ -4,8 +4,10 @@
 //! (optical coefficients, majorants, tracking) and `scene` (camera, lights,
 //! `surface`s from glTF) → `integrator` (path tracer) → `film` (images, EXR/PNG,
 //! metrics).
+pub mod args;
 pub mod bench;
 pub mod cache;
+pub mod cli;
 pub mod cycles;
 pub mod film;
 pub mod info;

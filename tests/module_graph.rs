@@ -22,8 +22,14 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 /// Module path of a file under `src/` (`src/cache/fill.rs` → `["cache", "fill"]`).
 fn module_of(src: &Path, file: &Path) -> Vec<String> {
     let rel = file.strip_prefix(src).unwrap().with_extension("");
-    let mut parts: Vec<String> = rel.iter().map(|c| c.to_string_lossy().into_owned()).collect();
-    if parts.last().is_some_and(|l| l == "mod" || l == "lib" || l == "main") {
+    let mut parts: Vec<String> = rel
+        .iter()
+        .map(|c| c.to_string_lossy().into_owned())
+        .collect();
+    if parts
+        .last()
+        .is_some_and(|l| l == "mod" || l == "lib" || l == "main")
+    {
         parts.pop();
     }
     parts
@@ -99,7 +105,12 @@ fn no_import_circle_between_modules_or_files() {
     rust_files(&src, &mut files);
     let modules: BTreeMap<Vec<String>, String> = files
         .iter()
-        .map(|f| (module_of(&src, f), f.strip_prefix(&src).unwrap().display().to_string()))
+        .map(|f| {
+            (
+                module_of(&src, f),
+                f.strip_prefix(&src).unwrap().display().to_string(),
+            )
+        })
         .collect();
     let mut file_edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     let mut module_edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
@@ -130,7 +141,10 @@ fn no_import_circle_between_modules_or_files() {
                     .find_map(|k| modules.get(&target[..k]).filter(|_| k > 0).cloned());
                 let Some(to) = resolved else { continue };
                 if &to != name {
-                    file_edges.entry(name.clone()).or_default().insert(to.clone());
+                    file_edges
+                        .entry(name.clone())
+                        .or_default()
+                        .insert(to.clone());
                 }
                 let (a, b) = (me.first().cloned(), target.first().cloned());
                 if let (Some(a), Some(b)) = (a, b)
