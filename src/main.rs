@@ -39,7 +39,7 @@ enum Command {
     /// Write a Blender Python script that renders the same scene in Cycles (and run it).
     Cycles(fumee::cycles::cli::CyclesArgs),
     /// Render a frame sequence (time-step grids, camera path): resumable and shardable.
-    Sequence(fumee::cli::SequenceCommand),
+    Sequence(fumee::sequence::SequenceArgs),
     /// Temporal flicker of frames: mean frame-to-frame relative difference over a static region.
     Flicker(fumee::sequence::flicker::FlickerArgs),
     /// Speed against accuracy: every method over a ladder of settings, CSV and chart.
@@ -84,7 +84,7 @@ fn main() -> ExitCode {
             EXIT_BAD_INPUT,
         ),
         Command::Cycles(a) => ExitCode::from(fumee::cycles::cli::cycles_command(&a)),
-        Command::Sequence(a) => ExitCode::from(fumee::sequence::run(&a.into())),
+        Command::Sequence(a) => ExitCode::from(fumee::sequence::run(&a)),
         Command::Flicker(a) => exit(fumee::sequence::flicker::run(&a), EXIT_BAD_INPUT),
         Command::Compare(a) => ExitCode::from(fumee::cycles::cli::compare_command(&a)),
     }

@@ -33,21 +33,52 @@ pub use video::ffmpeg_available;
 
 use std::path::PathBuf;
 
-/// Command-line options of `fumee sequence`.
-#[derive(Clone, Debug, Default)]
+/// How `--shard` splits the frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum ShardMode {
+    /// Positions k with k mod n == i: shards spread over the film.
+    #[default]
+    RoundRobin,
+    /// Contiguous blocks of positions: keeps the cached method's temporal reuse within
+    /// each shard ([`shard`]).
+    Blocks,
+}
+
+/// Options of `fumee sequence`.
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct SequenceArgs {
+    /// Scene file (.toml) whose [[volume]] file is a pattern (####, %04d, glob).
     pub scene: PathBuf,
+    /// Only frames a-b (inclusive) of the sequence, or one frame a.
+    #[arg(long, value_name = "A-B")]
     pub frames: Option<String>,
+    /// Shard i of n (0 <= i < n): the frames at positions k with k mod n == i.
+    #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
-    /// `--shard-mode blocks`: contiguous blocks instead of round-robin ([`shard`]).
-    pub shard_blocks: bool,
+    /// How --shard splits the frames: round-robin (spread over the film) or blocks
+    /// (contiguous: keeps the cached method's temporal reuse within each shard).
+    #[arg(long, value_name = "MODE", default_value = "round-robin", value_enum)]
+    pub shard_mode: ShardMode,
+    /// Re-render frames that are already done.
+    #[arg(long)]
     pub force: bool,
+    /// Samples per pixel (overrides the scene).
+    #[arg(long)]
     pub spp: Option<u32>,
+    /// Image size WxH (overrides the scene).
+    #[arg(long, value_parser = crate::args::resolution_arg)]
     pub resolution: Option<(u32, u32)>,
+    /// Random seed (overrides the scene).
+    #[arg(long)]
     pub seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
     pub threads: Option<usize>,
+    /// Assemble every frame's PNG into a video with ffmpeg (after rendering).
+    #[arg(long, value_name = "OUT.mp4")]
     pub video: Option<PathBuf>,
-    /// Print the plan (frames, steps, files) and render nothing.
+    /// Print the frames, steps and outputs of this run; render nothing.
+    #[arg(long)]
     pub dry_run: bool,
 }
 

@@ -131,7 +131,7 @@ pub fn plan(args: &SequenceArgs) -> Result<Plan, String> {
         Some(s) => Shard::parse(s)?,
         None => Shard::ALL,
     };
-    let mine = if args.shard_blocks {
+    let mine = if args.shard_mode == super::ShardMode::Blocks {
         shard.select_blocks(&all)
     } else {
         shard.select(&all)
