@@ -113,10 +113,7 @@ impl RenderArgs {
             scene.output.set_path(o).map_err(|m| format!("-o {m}"))?;
         }
         if let Some((w, h)) = self.resolution {
-            scene.camera = scene
-                .camera
-                .with_resolution(w, h)
-                .map_err(|e| e.to_string())?;
+            scene.set_resolution(w, h).map_err(|e| e.to_string())?;
             scene
                 .check_memory()
                 .map_err(|m| format!("--resolution {w}x{h}: {m}"))?;

@@ -140,3 +140,80 @@ pub fn visible_points(grid: &ScalarGrid) -> Vec<Vec3> {
     });
     points
 }
+
+/// The default image's pixel count (512 × 384, as a 4:3 image).
+pub const DEFAULT_PIXELS: u32 = 512 * 384;
+
+/// The image shapes a default camera chooses from (width : height).
+const DEFAULT_SHAPES: [(u32, u32); 5] = [(16, 9), (4, 3), (1, 1), (3, 4), (9, 16)];
+
+/// Width over height of `points` seen from the direction `from` (world, towards the
+/// camera), orthographically: the extents of their projections on the camera's right
+/// and up axes (the basis [`super::Camera::framing_points`] uses). 1 for a degenerate set.
+pub fn projected_aspect(points: &[Vec3], from: Vec3) -> f32 {
+    let forward = -from.normalize();
+    let right = forward.cross(Vec3::Z).try_normalize().unwrap_or(Vec3::X);
+    let up = right.cross(forward);
+    let (mut lo, mut hi) = (
+        glam::Vec2::splat(f32::INFINITY),
+        glam::Vec2::splat(f32::NEG_INFINITY),
+    );
+    for p in points {
+        let q = glam::Vec2::new(p.dot(right), p.dot(up));
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    let e = hi - lo;
+    if e.x > 0.0 && e.y > 0.0 && e.is_finite() {
+        e.x / e.y
+    } else {
+        1.0
+    }
+}
+
+/// The default image size for smoke whose projection has width/height `aspect`: of the
+/// shapes 16:9, 4:3, 1:1, 3:4 and 9:16, the one nearest to `aspect` (in log ratio), at
+/// about [`DEFAULT_PIXELS`] pixels, sides rounded to multiples of 16. A tall plume gets a
+/// portrait image and a flat layer a wide one, so that the framed smoke fills the frame
+/// (a 1:3 plume in a 4:3 image covers a quarter of it at most).
+pub fn default_resolution(aspect: f32) -> (u32, u32) {
+    let (sw, sh) = DEFAULT_SHAPES
+        .into_iter()
+        .min_by(|a, b| {
+            let d = |s: (u32, u32)| ((s.0 as f32 / s.1 as f32) / aspect).ln().abs();
+            d(*a).total_cmp(&d(*b))
+        })
+        .expect("shapes");
+    let unit = (DEFAULT_PIXELS as f32 / (sw * sh) as f32).sqrt();
+    let round = |v: f32| ((v / 16.0).round() as u32).max(1) * 16;
+    (round(sw as f32 * unit), round(sh as f32 * unit))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 4:3 smoke keeps the 512 × 384 default; a tall plume gets a portrait image, a flat
+    /// layer a wide one, at about the same pixel count.
+    #[test]
+    fn the_default_image_follows_the_smoke_shape() {
+        assert_eq!(default_resolution(4.0 / 3.0), (512, 384));
+        assert_eq!(default_resolution(1.25), (512, 384));
+        assert_eq!(default_resolution(0.3), (336, 592));
+        assert_eq!(default_resolution(0.75), (384, 512));
+        assert_eq!(default_resolution(1.0), (448, 448));
+        assert_eq!(default_resolution(5.0), (592, 336));
+        for a in [0.1, 0.5, 1.0, 2.0, 10.0] {
+            let (w, h) = default_resolution(a);
+            let n = (w * h) as f32 / DEFAULT_PIXELS as f32;
+            assert!((0.9..1.1).contains(&n), "{a}: {w}x{h}");
+        }
+        // A box twice as tall as it is wide, seen from the side.
+        let pts = [
+            Vec3::ZERO,
+            Vec3::new(1.0, 0.0, 2.0),
+            Vec3::new(1.0, 0.0, 0.0),
+        ];
+        assert!((projected_aspect(&pts, -Vec3::Y) - 0.5).abs() < 1e-6);
+    }
+}

@@ -171,14 +171,18 @@ impl Camera {
     }
 
     /// A camera that frames the world points `points` from the direction `from` (world,
-    /// e.g. [`super::auto::three_quarter_view`]). With the camera basis (right `r`, up `u`,
-    /// forward `f = −from`), the look-at point is the box's centre shifted so that the
-    /// points' extents across `r` and `u` are centred, and the distance `D` is the
-    /// smallest at which every point fits the image up to a margin of [`FRAMING_MARGIN`]:
-    /// a point at `p − centre = x r + y u + z f` is inside when `|x| ≤ t_x (D + z)` and
-    /// `|y| ≤ t_y (D + z)`, with `t = tan(fov/2) · (1 − margin)` per axis, so
-    /// `D = max over points of max(|x|/t_x − z, |y|/t_y − z)`, and a little more than the
-    /// nearest point so the camera stays outside them. Fails on an empty slice.
+    /// e.g. [`super::auto::three_quarter_view`]), as close as the image allows. With the
+    /// camera basis (right `r`, up `u`, forward `f = −from`) and each point at
+    /// `x r + y u + z f` (from the points' centre), a camera at `c_x r + c_y u − D f`
+    /// sees the point inside the image up to a margin of [`FRAMING_MARGIN`] when
+    /// `|x − c_x| ≤ t_x (z + D)` and `|y − c_y| ≤ t_y (z + D)`, with
+    /// `t = tan(fov/2) · (1 − margin)` per axis. Per axis, with `A = max(x − t z)` and
+    /// `B = min(x + t z)`, this holds for every point iff `A − t D ≤ c_x ≤ B + t D`: the
+    /// smallest distance is `D = (A − B)/(2t)`; within that range, `c_x` is the offset that
+    /// centres the points' perspective extent (not just their box), so the nearer and
+    /// farther ends of a layer seen from above get equal margins. `D` is the larger of the two axes' and a
+    /// little more than the nearest point's depth, so the camera stays outside the points.
+    /// Fails on an empty slice.
     pub fn framing_points(
         points: &[Vec3],
         from: Vec3,
@@ -205,19 +209,44 @@ impl Camera {
             return Err(CameraError::Degenerate);
         }
         let mid = (lo + hi) * 0.5;
-        let centre = right * mid.x + up * mid.y + forward * mid.z;
         let radius = ((hi - lo) * 0.5).length().max(1e-3);
         let vfov = fov_deg.to_radians();
         let t_y = (vfov / 2.0).tan() * (1.0 - FRAMING_MARGIN);
         let t_x = (vfov / 2.0).tan() * width as f32 / height as f32 * (1.0 - FRAMING_MARGIN);
-        let mut dist = 0.0f32;
+        // Per axis: (A, B) = (max(x − t z), min(x + t z)) over the points.
+        let mut ax = (f32::NEG_INFINITY, f32::INFINITY);
+        let mut ay = (f32::NEG_INFINITY, f32::INFINITY);
+        let mut z_min = f32::INFINITY;
         for &q in &coords {
             let Vec3 { x, y, z } = q - mid;
-            dist = dist
-                .max(x.abs() / t_x - z)
-                .max(y.abs() / t_y - z)
-                .max(-z + 0.05 * radius);
+            ax = (ax.0.max(x - t_x * z), ax.1.min(x + t_x * z));
+            ay = (ay.0.max(y - t_y * z), ay.1.min(y + t_y * z));
+            z_min = z_min.min(z);
         }
+        let dist = ((ax.0 - ax.1) / (2.0 * t_x))
+            .max((ay.0 - ay.1) / (2.0 * t_y))
+            .max(-z_min + 0.05 * radius);
+        // Within the feasible range of each offset, the one that centres the points'
+        // perspective extent: `max (x − c)/(z + D) = −min (x − c)/(z + D)`, found by
+        // bisection (the sum of the two is decreasing in c).
+        let centred = |(a, b): (f32, f32), t: f32, coord: fn(Vec3) -> f32| {
+            let (mut lo, mut hi) = (a - t * dist, b + t * dist);
+            for _ in 0..40 {
+                let c = 0.5 * (lo + hi);
+                let (mut smin, mut smax) = (f32::INFINITY, f32::NEG_INFINITY);
+                for &q in &coords {
+                    let v = q - mid;
+                    let s = (coord(v) - c) / (v.z + dist);
+                    smin = smin.min(s);
+                    smax = smax.max(s);
+                }
+                if smin + smax > 0.0 { lo = c } else { hi = c }
+            }
+            0.5 * (lo + hi)
+        };
+        let cx = centred(ax, t_x, |v| v.x);
+        let cy = centred(ay, t_y, |v| v.y);
+        let centre = right * (mid.x + cx) + up * (mid.y + cy) + forward * mid.z;
         Camera::new(
             centre + back * dist,
             centre,

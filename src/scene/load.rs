@@ -253,6 +253,7 @@ impl Scene {
         let fov = c.fov.unwrap_or(40.0);
         let filter = c.pixel_filter.unwrap_or_default();
         let cam_err = |e: camera::CameraError| invalid(source, e.to_string());
+        let mut framing = None;
         let camera = match (c.position, c.look_at) {
             (Some(p), Some(l)) => Camera::new(
                 check_point(source, "camera.position", p)?,
@@ -275,8 +276,25 @@ impl Scene {
                         .unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
                     points = camera::box_corners(lo, hi).to_vec();
                 }
-                Camera::framing_points(&points, auto::three_quarter_view(), fov, w, h, filter)
-                    .map_err(cam_err)?
+                let from = auto::three_quarter_view();
+                let (w, h) = match c.resolution {
+                    Some(_) => (w, h),
+                    None => {
+                        let (w, h) =
+                            auto::default_resolution(auto::projected_aspect(&points, from));
+                        if (w, h) != (512, 384) {
+                            notes.push(format!(
+                                "{}{w}x{h} chosen to fit the smoke's shape; set [camera] resolution (or --resolution) to override",
+                                super::SHAPE_NOTE
+                            ));
+                        }
+                        (w, h)
+                    }
+                };
+                let cam =
+                    Camera::framing_points(&points, from, fov, w, h, filter).map_err(cam_err)?;
+                framing = Some((points, from));
+                cam
             }
             _ => {
                 return Err(invalid(
@@ -297,6 +315,7 @@ impl Scene {
             inputs,
             warnings,
             notes,
+            framing,
         };
         scene.check_memory().map_err(|m| invalid(source, m))?;
         if scene.settings.method == Method::Cached {

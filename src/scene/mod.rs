@@ -3,7 +3,8 @@
 //!
 //! Defaults ("model no more than a scene needs"): the camera frames the volumes'
 //! bounds from a three-quarter view ([`auto::three_quarter_view`]) so that they fill the
-//! image up to a small margin ([`Camera::framing`]), vertical fov 40°, 512×384 pixels,
+//! image up to a small margin ([`Camera::framing`]), vertical fov 40°, about 512×384 pixels
+//! in the shape nearest the smoke's ([`auto::default_resolution`]),
 //! box filter; lights are a sun of 3 W/m² from (0.3, −0.4, 0.87) and a dim sky of
 //! radiance 0.03 W/(m²·sr); smoke has the σ_t per unit density that gives a median
 //! optical depth of 1 through it ([`auto::auto_density_scale`]; 10 /m for a grid with
@@ -80,6 +81,29 @@ pub struct Scene {
     /// Choices made for the user, with the reason (each volume's extinction scale and
     /// where it came from); printed in the log and recorded in the EXR metadata.
     pub notes: Vec<String>,
+    /// The camera was framed automatically on these points, seen from this direction
+    /// (no `[camera] position`): [`Scene::set_resolution`] frames them again.
+    pub framing: Option<(Vec<glam::Vec3>, glam::Vec3)>,
+}
+
+/// The start of the note saying the image size was chosen from the smoke's shape.
+pub(crate) const SHAPE_NOTE: &str = "camera: image ";
+
+impl Scene {
+    /// Sets the image size: an automatically framed camera is framed again for the new
+    /// shape ([`Camera::framing_points`]), a given camera keeps its position, look-at
+    /// point and vertical field of view.
+    pub fn set_resolution(&mut self, width: u32, height: u32) -> Result<(), camera::CameraError> {
+        let c = &self.camera;
+        self.camera = match &self.framing {
+            Some((points, from)) => {
+                Camera::framing_points(points, *from, c.fov.to_degrees(), width, height, c.filter)?
+            }
+            None => c.with_resolution(width, height)?,
+        };
+        self.notes.retain(|n| !n.starts_with(SHAPE_NOTE));
+        Ok(())
+    }
 }
 
 /// A [`SceneError::Invalid`] for scene file `path` with `message`.

@@ -75,6 +75,8 @@ pub(super) fn fix_default_camera(
     let cam = spec.camera.get_or_insert_with(Default::default);
     cam.position = Some(c.position.to_array());
     cam.look_at = Some(c.look_at.to_array());
+    // The framing was fitted to this image shape (chosen from the smoke's when unset).
+    cam.resolution.get_or_insert([c.width, c.height]);
     Ok(vec![format!(
         "camera framed once, on the first step of the sequence, for every frame: position {:?} look_at {:?} (set [camera] position and look_at to choose)",
         c.position.to_array(),
