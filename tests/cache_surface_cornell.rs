@@ -244,11 +244,13 @@ fn hmdic_radii_obey_neighbour_clamping() {
             let cam = scene.camera.position;
             let view = (r.position - cam).normalize();
             t.create_record(
-                r.position,
-                r.normal,
-                r.normal,
-                view,
-                Vec3::splat(0.73),
+                fumee::cache::RecordSite {
+                    x: r.position,
+                    ng: r.normal,
+                    ns: r.normal,
+                    view,
+                    albedo: Vec3::splat(0.73),
+                },
                 1,
                 0,
             )

@@ -5,7 +5,7 @@
 mod common;
 
 use common::write_scene;
-use fumee::cache::CachedSurfaces;
+use fumee::cache::{CachedSurfaces, RecordSite};
 use fumee::scene::Scene;
 use fumee::surface::luminance;
 use glam::Vec3;
@@ -44,15 +44,48 @@ fn shadowed_record_does_not_extend_into_the_light() {
     let hi = CachedSurfaces::fill(&hi_scene, false).unwrap();
     let albedo = Vec3::splat(0.5);
     let (z, x_shadow) = (Vec3::Z, Vec3::new(-0.06, 0.0, 0.0));
-    let rec = t.create_record(x_shadow, z, z, -z, albedo, 1, 0);
+    let rec = t.create_record(
+        RecordSite {
+            x: x_shadow,
+            ng: z,
+            ns: z,
+            view: -z,
+            albedo,
+        },
+        1,
+        0,
+    );
     let e_shadow = luminance(
-        hi.create_record(x_shadow, z, z, -z, albedo, 2, 0)
-            .irradiance,
+        hi.create_record(
+            RecordSite {
+                x: x_shadow,
+                ng: z,
+                ns: z,
+                view: -z,
+                albedo,
+            },
+            2,
+            0,
+        )
+        .irradiance,
     );
     let mut tested = 0;
     for x in [0.03f32, 0.06, 0.1, 0.15, 0.2] {
         let p = Vec3::new(x, 0.0, 0.0);
-        let truth = luminance(hi.create_record(p, z, z, -z, albedo, 3, 0).irradiance);
+        let truth = luminance(
+            hi.create_record(
+                RecordSite {
+                    x: p,
+                    ng: z,
+                    ns: z,
+                    view: -z,
+                    albedo,
+                },
+                3,
+                0,
+            )
+            .irradiance,
+        );
         // The lit floor is far brighter than the shadow: the test means something.
         assert!(
             truth > 4.0 * e_shadow,
@@ -103,15 +136,38 @@ fn record_in_a_concave_corner_does_not_see_through_the_wall() {
     let x = Vec3::new(1.0, 0.5, 0.0);
     let view = (x - scene.camera.position).normalize();
     let leaking = luminance(
-        t.create_record(x, z, z, Vec3::ZERO, albedo, 1, 0)
-            .irradiance,
+        t.create_record(
+            RecordSite {
+                x,
+                ng: z,
+                ns: z,
+                view: Vec3::ZERO,
+                albedo,
+            },
+            1,
+            0,
+        )
+        .irradiance,
     );
     // The degenerate case is real: without the step back the sun leaks in.
     assert!(
         leaking > 0.1 * 3.0 * 0.5f32.sqrt(),
         "leaking record {leaking}"
     );
-    let e = luminance(t.create_record(x, z, z, view, albedo, 1, 0).irradiance);
+    let e = luminance(
+        t.create_record(
+            RecordSite {
+                x,
+                ng: z,
+                ns: z,
+                view,
+                albedo,
+            },
+            1,
+            0,
+        )
+        .irradiance,
+    );
     println!("corner record: E {e} (leaking {leaking})");
     // Only the wall's unlit face and the unlit floor around: E = 0 up to round-off.
     assert!(e < 1e-3 * leaking, "corner record E {e}");
@@ -143,8 +199,18 @@ fn record_light_samples_are_not_starved_by_an_occluded_sun() {
     let e: Vec<f32> = (0..8)
         .map(|seed| {
             luminance(
-                t.create_record(x, z, z, -z, albedo, 100 + seed, 0)
-                    .irradiance,
+                t.create_record(
+                    RecordSite {
+                        x,
+                        ng: z,
+                        ns: z,
+                        view: -z,
+                        albedo,
+                    },
+                    100 + seed,
+                    0,
+                )
+                .irradiance,
             )
         })
         .collect();

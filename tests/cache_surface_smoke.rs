@@ -6,8 +6,8 @@
 mod common;
 
 use common::{write_box, write_scene};
-use fumee::cache::CachedSurfaces;
 use fumee::cache::CachedVolume;
+use fumee::cache::{CachedSurfaces, RecordSite};
 use fumee::scene::Scene;
 use fumee::surface::luminance;
 use glam::Vec3;
@@ -90,8 +90,19 @@ fn surface_records_take_the_smoke_from_the_volume_cache() {
     let e = |t: &CachedSurfaces, seed: u64, smoke: bool| {
         let oracle: Option<&dyn fumee::cache::SmokeSegments> = smoke.then_some(&volume);
         luminance(
-            t.create_record_with(x, z, z, -z, albedo, seed, 0, oracle)
-                .irradiance,
+            t.create_record_with(
+                RecordSite {
+                    x,
+                    ng: z,
+                    ns: z,
+                    view: -z,
+                    albedo,
+                },
+                seed,
+                0,
+                oracle,
+            )
+            .irradiance,
         )
     };
     let truth = e(&hi, 100, false);

@@ -5,7 +5,7 @@ mod common;
 
 use common::write_scene;
 use fumee::cache::surface_record::SurfaceSource;
-use fumee::cache::{CachedSurfaces, shadow_subsets};
+use fumee::cache::{CachedSurfaces, RecordSite, shadow_subsets};
 use fumee::scene::Scene;
 use fumee::surface::luminance;
 use glam::Vec3;
@@ -133,12 +133,48 @@ fn a_record_below_a_ceiling_panel_sees_the_light_rise() {
     let at = |z: f32| Vec3::new(0.585, 1.0, z);
     let view = |p: Vec3| (p - cam).normalize();
     let x = at(0.9905);
-    let rec = t.create_record(x, n, n, view(x), albedo, 1, 0);
-    let top = luminance(hi.create_record(x, n, n, view(x), albedo, 2, 0).irradiance);
+    let rec = t.create_record(
+        RecordSite {
+            x,
+            ng: n,
+            ns: n,
+            view: view(x),
+            albedo,
+        },
+        1,
+        0,
+    );
+    let top = luminance(
+        hi.create_record(
+            RecordSite {
+                x,
+                ng: n,
+                ns: n,
+                view: view(x),
+                albedo,
+            },
+            2,
+            0,
+        )
+        .irradiance,
+    );
     let mut inside = 0;
     for z in [0.98f32, 0.96, 0.94, 0.92, 0.9] {
         let p = at(z);
-        let truth = luminance(hi.create_record(p, n, n, view(p), albedo, 3, 0).irradiance);
+        let truth = luminance(
+            hi.create_record(
+                RecordSite {
+                    x: p,
+                    ng: n,
+                    ns: n,
+                    view: view(p),
+                    albedo,
+                },
+                3,
+                0,
+            )
+            .irradiance,
+        );
         let Some((_, e)) = rec.lookup(p, n) else {
             continue;
         };
@@ -152,8 +188,18 @@ fn a_record_below_a_ceiling_panel_sees_the_light_rise() {
     }
     // The light does rise, and the zone does reach down: the test means something.
     let low = luminance(
-        hi.create_record(at(0.92), n, n, view(at(0.92)), albedo, 4, 0)
-            .irradiance,
+        hi.create_record(
+            RecordSite {
+                x: at(0.92),
+                ng: n,
+                ns: n,
+                view: view(at(0.92)),
+                albedo,
+            },
+            4,
+            0,
+        )
+        .irradiance,
     );
     assert!(low > 1.8 * top, "{low} vs {top}");
     assert!(

@@ -20,12 +20,12 @@
 //! records are created in parallel (each with its own random stream) and appended in
 //! pixel order, then the tree is rebuilt.
 
-use super::VolumeRecord;
 use super::coverage;
 use super::estimate::ProfilePoint;
 use super::surface::{CachedSurfaces, SmokeSegments, frame};
 use super::surface_record::SurfaceRecord;
 use super::volume::CachedVolume;
+use super::{RecordSite, VolumeRecord};
 use crate::sampling::Rng;
 use crate::scene::SurfaceMethod;
 use crate::surface::luminance;
@@ -395,7 +395,14 @@ impl CachedSurfaces<'_> {
                 .enumerate()
                 .map(|(k, c)| {
                     let index = base + k as u64;
-                    self.create_record_with(c.1, c.2, c.3, c.4, c.5, seed, index, smoke)
+                    let site = RecordSite {
+                        x: c.1,
+                        ng: c.2,
+                        ns: c.3,
+                        view: c.4,
+                        albedo: c.5,
+                    };
+                    self.create_record_with(site, seed, index, smoke)
                 })
                 .collect();
             self.cache

@@ -38,7 +38,7 @@ pub mod zone;
 
 pub use record::VolumeRecord;
 pub use surface::{CachedSurfaces, SegmentSmoke, SmokeSegments, SurfaceFrame, SurfaceStats};
-pub use surface_create::shadow_subsets;
+pub use surface_create::{RecordSite, shadow_subsets};
 pub use temporal::FrameCache;
 pub use volume::{CacheStats, CachedVolume};
 
