@@ -1,6 +1,7 @@
 //! The volume cache's geometry, each against brute force.
 
 use fumee::cache::coverage::{complement, contains, dichotomic_interval, insert, trapezoid, union};
+use fumee::cache::record::ZoneParams;
 use fumee::cache::sources::{eval_fit, fit};
 use fumee::cache::tree::SphereTree;
 use fumee::cache::zone::{AXES, AXIS_DIRECTIONS, BorderPlanes, all_triangles, border, weight};
@@ -245,9 +246,11 @@ fn second_order_fit_is_exact_for_quadratics() {
         field,
         None,
         [1.0; AXES],
-        0.01,
-        4,
-        ZoneShape::Adaptive,
+        &ZoneParams {
+            threshold: 0.01,
+            max_halvings: 4,
+            shape: ZoneShape::Adaptive,
+        },
     );
     assert!(rec.lengths.iter().all(|&l| l == 1.0));
     for (k, a) in AXIS_DIRECTIONS.iter().enumerate() {
@@ -267,9 +270,11 @@ fn second_order_fit_is_exact_for_quadratics() {
         step,
         None,
         [1.0; AXES],
-        0.05,
-        4,
-        ZoneShape::Adaptive,
+        &ZoneParams {
+            threshold: 0.05,
+            max_halvings: 4,
+            shape: ZoneShape::Adaptive,
+        },
     );
     assert!(rec.lengths[0] <= 0.3, "+x axis {}", rec.lengths[0]);
     assert_eq!(rec.lengths[4], 1.0, "-x axis keeps its length");
@@ -279,9 +284,11 @@ fn second_order_fit_is_exact_for_quadratics() {
         step,
         None,
         [1.0; AXES],
-        0.05,
-        4,
-        ZoneShape::Spherical,
+        &ZoneParams {
+            threshold: 0.05,
+            max_halvings: 4,
+            shape: ZoneShape::Spherical,
+        },
     );
     assert!(sph.lengths.iter().all(|&l| l == sph.lengths[0] && l <= 0.3));
 }
@@ -352,9 +359,11 @@ fn analytic_source_gradients_match_finite_differences() {
         field,
         Some(&grad),
         [1.0; AXES],
-        0.01,
-        4,
-        ZoneShape::Adaptive,
+        &ZoneParams {
+            threshold: 0.01,
+            max_halvings: 4,
+            shape: ZoneShape::Adaptive,
+        },
     );
     assert!(rec.lengths.iter().all(|&l| l == 1.0));
     for a in AXIS_DIRECTIONS {

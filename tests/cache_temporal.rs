@@ -168,9 +168,11 @@ fn grid_records(
                     field,
                     None,
                     [len; 18],
-                    0.05,
-                    4,
-                    fumee::scene::ZoneShape::Adaptive,
+                    &fumee::cache::record::ZoneParams {
+                        threshold: 0.05,
+                        max_halvings: 4,
+                        shape: fumee::scene::ZoneShape::Adaptive,
+                    },
                 ));
             }
         }

@@ -8,6 +8,7 @@
 //! the distance to surfaces along them (capped at `max_radius_voxels`) and are halved
 //! by the interpolation-error test.
 
+use super::record::ZoneParams;
 use super::sources::{Source, SourceSet};
 use super::volume::CachedVolume;
 use super::{VolumeRecord, zone};
@@ -81,16 +82,12 @@ impl<'a> CachedVolume<'a> {
             Gradients::Analytic if !near_light => Some(&analytic),
             _ => None,
         };
-        VolumeRecord::shape(
-            x,
-            e,
-            e_at,
-            gradient,
-            initial,
-            s.threshold,
-            s.max_halvings,
-            s.zone,
-        )
+        let params = ZoneParams {
+            threshold: s.threshold,
+            max_halvings: s.max_halvings,
+            shape: s.zone,
+        };
+        VolumeRecord::shape(x, e, e_at, gradient, initial, &params)
     }
 
     /// `[cache] source_extinction = "local"`: mean σ_t over `x + t d`, t within half a

@@ -26,12 +26,23 @@ fn rel_err(fit: Vec3, truth: Vec3) -> f32 {
     (f - t).abs() / t.max(1e-12)
 }
 
+/// How a volume record's zone is shaped ([`VolumeRecord::shape`]).
+#[derive(Clone, Copy, Debug)]
+pub struct ZoneParams {
+    /// The interpolation-error test's threshold (relative, luminance).
+    pub threshold: f32,
+    /// At most this many halvings of an axis.
+    pub max_halvings: u32,
+    /// Adaptive (one length per axis) or spherical (one length for all).
+    pub shape: ZoneShape,
+}
+
 impl VolumeRecord {
     /// Shapes a record from its sources: axis k starts at `initial[k]` and is halved
-    /// (at most `max_halvings` times) while the second-order fit from d/2 and d misses
-    /// the equivalent-source value at d/4 or 3d/4 by more than `threshold` (relative,
-    /// luminance). Spherical zones use one length for all axes, min of `initial`, shortened
-    /// until every axis passes.
+    /// (at most `p.max_halvings` times) while the second-order fit from d/2 and d misses
+    /// the equivalent-source value at d/4 or 3d/4 by more than `p.threshold` (relative,
+    /// luminance). Spherical zones use one length for all axes, min of `initial`,
+    /// shortened until every axis passes.
     /// `e_at(p)` re-estimates E at p (equivalent sources, and exact transmittance for
     /// delta lights).
     ///
@@ -40,17 +51,19 @@ impl VolumeRecord {
     /// inside follow the first-order `E_R + g(k) Δ` with the sources' analytic gradient at
     /// the centre (`sources::gradient_along`) instead of the second-order fit: the fit
     /// through d/2 and d carries the model's convexity away from the centre.
-    #[allow(clippy::too_many_arguments)]
     pub fn shape(
         position: Vec3,
         irradiance: Vec3,
         e_at: impl Fn(Vec3) -> Vec3,
         gradient: Option<&dyn Fn(usize) -> Vec3>,
         initial: [f32; AXES],
-        threshold: f32,
-        max_halvings: u32,
-        shape: ZoneShape,
+        p: &ZoneParams,
     ) -> VolumeRecord {
+        let ZoneParams {
+            threshold,
+            max_halvings,
+            shape,
+        } = *p;
         let e_at = |k: usize, d: f32| e_at(position + AXIS_DIRECTIONS[k] * d);
         let axis_ok = |k: usize, d: f32| -> (bool, Vec3, Vec3) {
             let (ea, eb) = (e_at(k, 0.5 * d), e_at(k, d));
