@@ -492,7 +492,7 @@ fn incremental_coverage_is_the_union_of_every_records_interval() {
         // The first 250 records, then the rest added on top of their coverage.
         let known = first.covered(o, d, t0, t1, 5);
         assert_eq!(
-            all.covered_from(o, d, t0, t1, 5, 250, known),
+            all.cover_chords(o, d, 5, &all.chords_from(o, d, t0, t1, 250), known),
             brute,
             "incremental"
         );

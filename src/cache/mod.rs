@@ -132,31 +132,12 @@ impl VolumeCache {
 
     /// Sorted disjoint intervals of `[t0, t1]` (ray `o + t d`, unit d) covered by zones:
     /// for each record whose bounds the ray crosses, the dichotomic zone interval on the
-    /// chord through its bounding sphere and box.
+    /// chord through its bounding sphere and box
+    /// ([`chords_from`](Self::chords_from) from record 0, then
+    /// [`cover_chords`](Self::cover_chords)).
     pub fn covered(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, bisections: u32) -> Vec<(f32, f32)> {
-        self.covered_from(o, d, t0, t1, bisections, 0, Vec::new())
-    }
-
-    /// [`covered`](Self::covered) by the records from index `first` on, joined to
-    /// `known` (the coverage by the earlier records): the fill adds records between
-    /// its iterations and only tests the new ones. A record whose sphere chord already
-    /// lies inside the union is skipped without its dichotomic search: its zone
-    /// interval is part of the chord, so it cannot change the union (the result is
-    /// the same union, cheaper where zones overlap). Candidates are searched longest
-    /// chord first, which lets the most later ones be skipped.
-    #[allow(clippy::too_many_arguments)]
-    pub fn covered_from(
-        &self,
-        o: Vec3,
-        d: Vec3,
-        t0: f32,
-        t1: f32,
-        bisections: u32,
-        first: usize,
-        known: Vec<(f32, f32)>,
-    ) -> Vec<(f32, f32)> {
-        let chords = self.chords_from(o, d, t0, t1, first);
-        self.cover_chords(o, d, bisections, &chords, known)
+        let chords = self.chords_from(o, d, t0, t1, 0);
+        self.cover_chords(o, d, bisections, &chords, Vec::new())
     }
 
     /// The chords `(record, a, b)` of `[t0, t1]` through the bounding sphere and box of
@@ -183,7 +164,13 @@ impl VolumeCache {
     }
 
     /// The union of `known` and the zone intervals of `chords` (longest first, from
-    /// [`chords_from`](Self::chords_from)), skipping chords inside the union so far.
+    /// [`chords_from`](Self::chords_from)). With `known` the coverage by the records
+    /// before index `first` and `chords` those of the records from `first` on, this is
+    /// [`covered`](Self::covered) by all of them: the fill adds records between its
+    /// iterations and only tests the new ones. A chord already inside the union is
+    /// skipped without its dichotomic search: its zone interval is part of the chord, so
+    /// it cannot change the union (the result is the same union, cheaper where zones
+    /// overlap); longest chords first lets the most later ones be skipped.
     pub fn cover_chords(
         &self,
         o: Vec3,
