@@ -67,9 +67,8 @@ impl<'a> CachedSurfaces<'a> {
 
     /// [`create_record`](Self::create_record), the hemisphere rays' first segments taking
     /// their smoke from `smoke` where it holds it ([`fill_with`](Self::fill_with)): the
-    /// hemisphere paths ([`gather_paths`](Self::gather_paths)), then MDIC's and HMDIC's
-    /// circular record ([`circular_record`](Self::circular_record)) or ARIC's light
-    /// samples and shaped zone ([`aric_record`](Self::aric_record)).
+    /// hemisphere paths (`gather_paths`), then MDIC's and HMDIC's circular record
+    /// (`circular_record`) or ARIC's light samples and shaped zone (`aric_record`).
     pub fn create_record_with(
         &self,
         site: RecordSite,

@@ -12,7 +12,7 @@ pub struct Triangle {
     pub normals: Option<[Vec3; 3]>,
     /// Per-vertex texture coordinates (glTF convention: (0, 0) is the image's top-left).
     pub uvs: Option<[Vec2; 3]>,
-    /// Index into [`Surfaces::materials`].
+    /// Index into [`Surfaces::materials`](super::Surfaces::materials).
     pub material: u32,
 }
 
