@@ -14,16 +14,14 @@ fn hg(cos: f64, g: f64) -> f64 {
 }
 
 /// Camera ray direction of pixel centre (i, j), from CYCLES.md's formula (independent of fumee).
-#[allow(clippy::too_many_arguments)] // a camera is 8 numbers; a struct would hide the formula
+/// `(w, h)` is the image size, `(i, j)` the pixel.
 fn ray_dir(
     pos: [f64; 3],
     look: [f64; 3],
     up: [f64; 3],
     vfov_deg: f64,
-    w: u32,
-    h: u32,
-    i: u32,
-    j: u32,
+    (w, h): (u32, u32),
+    (i, j): (u32, u32),
 ) -> [f64; 3] {
     let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     let cross = |a: [f64; 3], b: [f64; 3]| {
@@ -181,10 +179,8 @@ radiance = 2.0
                 [0.0; 3],
                 [0.0, 1.0, 0.0],
                 8.0,
-                12,
-                12,
-                i,
-                j,
+                (12, 12),
+                (i, j),
             );
             let expected = 2.0 * (-k * 0.25 / d[2].abs()).exp();
             ratios.push(lum(img.get(i as usize, j as usize)) / expected);
@@ -655,10 +651,8 @@ albedo = 0.8
                 [0.0; 3],
                 [0.0, 0.0, 1.0],
                 30.0,
-                24,
-                18,
-                i,
-                j,
+                (24, 18),
+                (i, j),
             );
             let t = -3.0 / d[2];
             let x = [0.3 + t * d[0], -4.0 + t * d[1], 0.0];
@@ -753,7 +747,7 @@ fn point_light_in_smoke_single_scattering_matches_quadrature() {
     let mut ratios = Vec::new();
     for j in 0..hh {
         for i in 0..w {
-            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, w, hh, i, j);
+            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, (w, hh), (i, j));
             // The ray meets the smoke on t ∈ [2.45, 3.55].
             let entry = at(cam, d, 2.45);
             let l = integrate_toward(cam, d, light, (2.45, 3.55), 4000, |_, x| {
@@ -808,7 +802,7 @@ fn emissive_quad_in_smoke_single_scattering_matches_quadrature() {
     let mut ratios = Vec::new();
     for j in 0..hh {
         for i in 0..w {
-            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, w, hh, i, j);
+            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, (w, hh), (i, j));
             let entry = at(cam, d, 2.45);
             let l = integrate_toward(cam, d, centre, (2.45, 3.55), 1000, |_, x| {
                 let t_cam = (-cube.depth(entry, x, 200)).exp();
