@@ -63,7 +63,7 @@ fn centre_transmittance_and_coverage(exr: &Path) -> (f64, f64) {
 
 /// Zero-config renders of every shared VDB: each one either renders with its centre
 /// region's transmittance within [0.05, 0.9] (neither opaque nor invisible) and the smoke
-/// filling the frame (at least a third of the pixels; a quarter for a flat layer), or is refused with exit 2 and a message naming the
+/// filling the frame (at least a third of the pixels), or is refused with exit 2 and a message naming the
 /// file (no renderable density: no grids, only level sets or points, NaN voxels, empty
 /// grids, coordinates beyond float precision). The centre figure averages the
 /// transmittance AOV over 2 samples in each of ~22 000 pixels: its noise is far below the
@@ -115,19 +115,9 @@ fn every_shared_vdb_renders_as_smoke_or_is_refused_clearly() {
             ));
         }
         // The default camera fits the smoke's visible voxels in perspective, in an image
-        // whose shape follows the smoke's (16:9 to 9:16): the smoke then covers 40–74 % of
-        // the frame (default size, 2 spp). A flat layer is the exception: seen from the
-        // default 20° elevation its silhouette is a thin rhombus, half of its bounding
-        // box (the 3.2 × 3.2 × 0.05 m slab: 29 %), so a layer (smallest extent under a
-        // tenth of the largest) must cover a quarter.
-        let layer = fumee::scene::Scene::load(f)
-            .ok()
-            .and_then(|s| s.media.first().and_then(|m| m.world_bounds()))
-            .is_some_and(|(lo, hi)| {
-                let e = hi - lo;
-                e.min_element() < 0.1 * e.max_element()
-            });
-        let need = if layer { 0.25 } else { 1.0 / 3.0 };
+        // whose shape follows the smoke's (16:9 to 9:16), from above for a flat layer: the
+        // smoke then covers 40–74 % of the frame (default size, 2 spp).
+        let need = 1.0 / 3.0;
         if cover < need {
             failures.push(format!(
                 "{}: the smoke covers only {:.0} % of the frame (at least {:.0} % expected)",

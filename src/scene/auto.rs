@@ -8,8 +8,36 @@ use glam::Vec3;
 /// three-quarter view (40° round from the front, −Y, towards +X; 20° above the horizon),
 /// which shows the smoke's depth as well as its width.
 pub fn three_quarter_view() -> Vec3 {
-    let (az, el) = (40f32.to_radians(), 20f32.to_radians());
+    view_from(20.0)
+}
+
+/// The direction towards a camera 40° round from the front (−Y, towards +X) and
+/// `elevation_deg` above the horizon.
+fn view_from(elevation_deg: f32) -> Vec3 {
+    let (az, el) = (40f32.to_radians(), elevation_deg.to_radians());
     Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin())
+}
+
+/// Vertical extent below which smoke counts as a horizontal layer, relative to its
+/// larger horizontal extent ([`default_view`]).
+pub const LAYER_RATIO: f32 = 0.1;
+
+/// The default camera direction for smoke at `points`: the [`three_quarter_view`], or,
+/// for a horizontal layer (vertical extent under [`LAYER_RATIO`] of the horizontal one,
+/// e.g. smoke spread under a ceiling), the same azimuth from 45° above: from 20° a layer
+/// shows as a thin sliver, from 45° as a rhombus that fills the frame.
+pub fn default_view(points: &[Vec3]) -> Vec3 {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for &p in points {
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    let e = hi - lo;
+    if e.is_finite() && e.z < LAYER_RATIO * e.x.max(e.y) {
+        view_from(45.0)
+    } else {
+        three_quarter_view()
+    }
 }
 
 /// The median optical depth the automatic extinction scale aims at along the probe rays
@@ -33,7 +61,7 @@ pub struct AutoScale {
 
 /// Chooses the extinction scale `k` (1/m per unit grid value) so that the median optical
 /// depth `k · ∫ max(ρ, 0) ds` along parallel probe rays through the middle of the smoke,
-/// in the direction opposite [`three_quarter_view`], equals
+/// in the direction opposite the [`default_view`], equals
 /// [`TARGET_MEDIAN_OPTICAL_DEPTH`]. "The middle": the central third, across and up, of
 /// the extent of the [`visible_points`] seen from that direction — the centre of what the
 /// default camera frames, whatever camera the scene uses, so the choice depends on the
@@ -49,14 +77,15 @@ pub fn auto_density_scale(grid: &ScalarGrid) -> Option<AutoScale> {
     if !(radius.is_finite() && radius > 0.0) {
         return None;
     }
-    let d = -three_quarter_view();
+    let visible = visible_points(grid);
+    let d = -default_view(&visible);
     let right = d.cross(Vec3::Z).normalize();
     let up = right.cross(d);
     let (mut a, mut b) = (
         glam::Vec2::splat(f32::INFINITY),
         glam::Vec2::splat(f32::NEG_INFINITY),
     );
-    for p in visible_points(grid) {
+    for p in visible {
         let q = glam::Vec2::new((p - centre).dot(right), (p - centre).dot(up));
         a = a.min(q);
         b = b.max(q);
@@ -208,6 +237,11 @@ mod tests {
             let n = (w * h) as f32 / DEFAULT_PIXELS as f32;
             assert!((0.9..1.1).contains(&n), "{a}: {w}x{h}");
         }
+        // A layer is seen from 45° above, anything else from 20°.
+        let layer = [Vec3::ZERO, Vec3::new(3.0, 3.0, 0.05)];
+        assert!((default_view(&layer).z - 45f32.to_radians().sin()).abs() < 1e-6);
+        let puff = [Vec3::ZERO, Vec3::new(3.0, 3.0, 0.5)];
+        assert_eq!(default_view(&puff), three_quarter_view());
         // A box twice as tall as it is wide, seen from the side.
         let pts = [
             Vec3::ZERO,

@@ -276,7 +276,7 @@ impl Scene {
                         .unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
                     points = camera::box_corners(lo, hi).to_vec();
                 }
-                let from = auto::three_quarter_view();
+                let from = auto::default_view(&points);
                 let (w, h) = match c.resolution {
                     Some(_) => (w, h),
                     None => {
