@@ -56,12 +56,14 @@ radiance = 0.7
         );
         let (img, stats) = render(&scene);
         let m = mean(&img);
+        eprintln!("{integration}: furnace mean {m} (0.7 expected)");
         // Each record's paths return L unless Russian roulette ends them (then 0, survivors
         // L/q): E = 4πL in expectation with ~1 % noise per record at 128 directions, and
         // the voxel rule integrates exactly per step (measured 0.2–1.6 % off with 32–128
-        // directions). The trapezoid rule on 3 control points per interval, with nothing
-        // where zones leave gaps, undershoots: measured 8.6 % low.
-        let tol = if integration == "voxel" { 0.02 } else { 0.12 };
+        // directions). The trapezoid rule (control points at every crossed zone's entry,
+        // middle and exit, gaps bridged) is exact for the furnace's constant E between
+        // its points: measured 0.04 % (voxel) and 0.15 % (trapezoid) off at 24x24, 2 spp.
+        let tol = 0.02;
         assert!(
             (m / 0.7 - 1.0).abs() < tol,
             "{integration}: furnace mean {m}"
@@ -125,8 +127,8 @@ fn mantaflow_frame_agrees_with_the_path_tracer() {
         "image mean relative difference {}",
         all.mean_relative_difference
     );
-    // Trapezoid integration between sparse control points fails in heterogeneous smoke:
-    // it must not beat the voxel-resolution variant.
+    // The thesis' trapezoid rule on the same frame, held to the same bounds: measured
+    // smoke-pixel relative RMSE 3.6 % (voxel 3.0 %), mean ratio 0.995.
     let (trap, _) = render(&mantaflow_scene(
         dir.path(),
         "cached",
@@ -136,10 +138,14 @@ fn mantaflow_frame_agrees_with_the_path_tracer() {
     let t = compare(&trap, &reference, Some(&mask)).unwrap();
     eprintln!("trapezoid: {t:?}");
     assert!(
-        t.relative_rmse >= m.relative_rmse,
-        "trapezoid {} vs voxel {}",
-        t.relative_rmse,
-        m.relative_rmse
+        (t.mean_ratio - 1.0).abs() < 0.05,
+        "trapezoid smoke mean ratio {}",
+        t.mean_ratio
+    );
+    assert!(
+        t.relative_rmse < 0.12,
+        "trapezoid smoke relative RMSE {}",
+        t.relative_rmse
     );
 }
 

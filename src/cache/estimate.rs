@@ -3,7 +3,8 @@
 //! **Render pass**: per sample, `L = ∫ T (σ_s E/4π + ε) dx + T(x_e, x_s) L_behind`, with
 //! E interpolated from the records (0 where no zone covers the point, as the thesis),
 //! integrated at voxel resolution (default) or by the trapezoid rule on control points
-//! (entry, middle, exit of each covered interval). The surface behind is shaded by the
+//! (entry, middle, exit of every zone the ray crosses, with trapezoids across the gaps
+//! between zones, as the thesis draws them). The surface behind is shaded by the
 //! path tracer's estimator (correct, slower) until the surface cache exists.
 
 use super::coverage;
@@ -35,8 +36,9 @@ impl<'a> CachedVolume<'a> {
     /// The render pass over the part `[t_e, t_s]` of a camera ray inside the media:
     /// `L = ∫ T (σ_s E/4π + ε) dx` with E from the records ([`lookup`](Self::lookup)),
     /// integrated at voxel resolution (`[cache] integration = "voxel"`) or by the
-    /// trapezoid rule on the entry, middle and exit of each covered interval
-    /// (`"trapezoid"`), and the transmittance `T(x_e, x_s)` across the span.
+    /// thesis' trapezoid rule on the entry, middle and exit of every zone the ray crosses,
+    /// gaps between zones bridged (`"trapezoid"`), and the transmittance `T(x_e, x_s)`
+    /// across the span.
     pub fn camera_segment(
         &self,
         o: Vec3,
@@ -58,24 +60,29 @@ impl<'a> CachedVolume<'a> {
                 }
             }
             Integration::Trapezoid => {
-                let covered = self.cache.covered(o, d, te, ts, self.settings.bisections);
-                for (a, b) in covered {
-                    let ctrl: Vec<(f32, Vec3)> = [a, 0.5 * (a + b), b]
-                        .iter()
-                        .map(|&t| {
-                            let x = o + d * t;
-                            let (tau, _) = self.tau_between(o, d, te, t);
-                            let ss: Vec3 = self
-                                .scene
-                                .media
-                                .iter()
-                                .map(|m| m.coefficients(x).sigma_s)
-                                .sum();
-                            (t, (-tau).exp() * ss * self.lookup(x, rng) / (4.0 * PI))
-                        })
-                        .collect();
-                    l += coverage::trapezoid(&ctrl);
+                // The thesis' rule: control points at the entry, middle and exit of every
+                // zone the ray crosses, one trapezoid between each pair of neighbours (so
+                // across the gaps between zones too), T accumulated from one point to the
+                // next.
+                let mut at: Vec<f32> = Vec::new();
+                let zones = (self.cache).zone_intervals(o, d, te, ts, self.settings.bisections);
+                for (a, b) in zones {
+                    at.extend([a, 0.5 * (a + b), b]);
                 }
+                at.sort_by(f32::total_cmp);
+                at.dedup();
+                let (mut tau, mut prev) = (Vec3::ZERO, te);
+                let ctrl: Vec<(f32, Vec3)> = at
+                    .into_iter()
+                    .map(|t| {
+                        tau += self.tau_between(o, d, prev, t).0;
+                        prev = t;
+                        let x = o + d * t;
+                        let ss = crate::medium::march::coefficients_at(&self.scene.media, x).1;
+                        (t, (-tau).exp() * ss * self.lookup(x, rng) / (4.0 * PI))
+                    })
+                    .collect();
+                l += coverage::trapezoid(&ctrl);
             }
         }
         (l, tr)

@@ -142,6 +142,28 @@ impl VolumeCache {
         self.cover_chords(o, d, bisections, &chords, Vec::new())
     }
 
+    /// Each zone's own interval on `[t0, t1]` of the ray (unit d), found by the
+    /// dichotomic search on its record's chord ([`chords_from`](Self::chords_from)), in the
+    /// chords' order: the intervals the thesis' trapezoid rule takes its control points
+    /// from (entry, middle and exit of every record crossed).
+    pub fn zone_intervals(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t0: f32,
+        t1: f32,
+        bisections: u32,
+    ) -> Vec<(f32, f32)> {
+        self.chords_from(o, d, t0, t1, 0)
+            .into_iter()
+            .filter_map(|(i, a, b)| {
+                coverage::dichotomic_interval(a, b, bisections, |t| {
+                    self.zone_contains(i as usize, o + d * t)
+                })
+            })
+            .collect()
+    }
+
     /// The chords `(record, a, b)` of `[t0, t1]` through the bounding sphere and box of
     /// each record from index `first` on (via the tree), longest first (ties by index).
     pub fn chords_from(

@@ -47,10 +47,12 @@ pub enum Gradients {
 #[serde(rename_all = "lowercase")]
 pub enum Integration {
     /// Interpolate only L_i from the records; integrate T σ_s at voxel resolution (default:
-    /// heterogeneous smoke varies at voxel scale, where sparse control points fail).
+    /// heterogeneous smoke varies at voxel scale: on the Mantaflow frame 3.0 % smoke-pixel
+    /// relative RMSE against the trapezoid rule's 3.6 %, `tests/cache_accuracy.rs`).
     #[default]
     Voxel,
-    /// The thesis' trapezoid rule on T σ_s L_i at the entry, middle and exit of each covered interval.
+    /// The thesis' trapezoid rule on T σ_s L_i over control points at the entry, middle and
+    /// exit of every zone the ray crosses, with trapezoids across the gaps between zones.
     Trapezoid,
 }
 
