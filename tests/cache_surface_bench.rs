@@ -28,13 +28,15 @@ fn bench_surface_prints_the_equal_error_table() {
     let out = stdout(&o);
     println!("{out}");
     assert!(out.contains("at equal error"), "{out}");
-    // Every ladder rung of every method is a row: path 3, ARIC 9, the other caches 4.
+    // Every ladder rung of every method is a row: path 3, and every cache method the same
+    // budget of 9 rungs (paths, radii and samples), so that no method is compared on a
+    // shorter ladder than another.
     for (method, rows) in [
         ("path", 3),
         ("aric", 9),
-        ("mdic", 4),
-        ("hmdic", 4),
-        ("aric-pd", 4),
+        ("mdic", 9),
+        ("hmdic", 9),
+        ("aric-pd", 9),
     ] {
         let lines: Vec<&str> = out
             .lines()

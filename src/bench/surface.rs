@@ -131,39 +131,51 @@ struct LadderRung {
 /// The ladder of one cache method. The finer rungs shorten the longest axis (0.1 → 0.03
 /// of the diagonal: measured on the 128×128 box, the indirect part's equivalent sources,
 /// V = 1, drift by ~10 % over 0.1 m near the walls, which the shortening test cannot see)
-/// and render more pixel samples (edge anti-aliasing: the render pass of ARIC costs one
-/// camera ray and one interpolation per sample). ARIC's last three rungs also lower ρ to
-/// 0.01 and the shortest axis to 0.002 of the diagonal (default 0.005, 2.8 cm in the
+/// and render more pixel samples (edge anti-aliasing: the render pass of a cache costs one
+/// camera ray and one interpolation per sample). Every cache method climbs the same nine
+/// rungs of paths, radii and samples; ARIC's also lower ρ to 0.01 on the last three. The
+/// last three rungs lower the shortest axis to 0.002 of the diagonal (default 0.005, 2.8 cm in the
 /// corridor room): near concave edges and under the panel the shortening wants shorter
 /// axes than 0.005 allows (corridor room, 16384 + 8192 samples, seed 7: 1.14 % → 1.02 %
 /// with the shorter axis alone, 0.99 % with ρ 0.01 too, at equal time).
 fn ladder(method: &str) -> Vec<LadderRung> {
     const MIN_R: f32 = 0.005;
-    let rungs: &[(usize, usize, f32, f32, f32, u32)] = match method {
-        "aric" => &[
-            (256, 128, 0.05, 0.1, MIN_R, 16),
-            (1024, 256, 0.03, 0.05, MIN_R, 16),
-            (2048, 512, 0.02, 0.03, MIN_R, 64),
-            (2048, 512, 0.02, 0.03, MIN_R, 256),
-            (4096, 2048, 0.02, 0.03, MIN_R, 256),
-            (4096, 2048, 0.02, 0.03, MIN_R, 1024),
-            (8192, 4096, 0.01, 0.03, 0.002, 1024),
-            (16384, 8192, 0.01, 0.03, 0.002, 1024),
-            (32768, 16384, 0.01, 0.03, 0.002, 1024),
-        ],
-        "aric-pd" => &[
-            (256, 0, 0.05, 0.1, MIN_R, 16),
-            (1024, 0, 0.03, 0.05, MIN_R, 64),
-            (2048, 0, 0.02, 0.03, MIN_R, 128),
-            (4096, 0, 0.02, 0.03, MIN_R, 256),
-        ],
-        _ => &[
-            (256, 0, 0.05, 0.1, MIN_R, 16),
-            (1024, 0, 0.05, 0.1, MIN_R, 64),
-            (2048, 0, 0.05, 0.1, MIN_R, 128),
-            (4096, 0, 0.05, 0.1, MIN_R, 256),
-        ],
-    };
+    // One budget for every cache method: the same nine rungs of hemisphere paths per
+    // record, largest radius, smallest radius and camera samples. ARIC adds its light
+    // samples and its threshold ρ (the other methods have no such parameter: MDIC's and
+    // HMDIC's radius is the distance to the surfaces; ARIC-pd samples direct light per
+    // pixel as they do).
+    const BUDGET: [(usize, f32, f32, u32); 9] = [
+        (256, 0.1, MIN_R, 16),
+        (1024, 0.05, MIN_R, 16),
+        (2048, 0.03, MIN_R, 64),
+        (2048, 0.03, MIN_R, 256),
+        (4096, 0.03, MIN_R, 256),
+        (4096, 0.03, MIN_R, 1024),
+        (8192, 0.03, 0.002, 1024),
+        (16384, 0.03, 0.002, 1024),
+        (32768, 0.03, 0.002, 1024),
+    ];
+    const ARIC_LIGHT: [(usize, f32); 9] = [
+        (128, 0.05),
+        (256, 0.03),
+        (512, 0.02),
+        (512, 0.02),
+        (2048, 0.02),
+        (2048, 0.02),
+        (4096, 0.01),
+        (8192, 0.01),
+        (16384, 0.01),
+    ];
+    let rungs: Vec<(usize, usize, f32, f32, f32, u32)> = BUDGET
+        .iter()
+        .zip(ARIC_LIGHT)
+        .map(|(&(d, r, r_min, spp), (l, t))| match method {
+            "aric" => (d, l, t, r, r_min, spp),
+            "aric-pd" => (d, 0, t, r, r_min, spp),
+            _ => (d, 0, 0.05, r, r_min, spp),
+        })
+        .collect();
     rungs
         .iter()
         .map(|&(d, l, t, r, r_min, spp)| {
@@ -175,9 +187,9 @@ fn ladder(method: &str) -> Vec<LadderRung> {
             let label = if method == "aric" {
                 format!("{d}+{l} light, ρ {t}, R {r}{short}, {spp} spp")
             } else if method == "aric-pd" {
-                format!("{d} paths, ρ {t}, R {r}, {spp} spp")
+                format!("{d} paths, ρ {t}, R {r}{short}, {spp} spp")
             } else {
-                format!("{d} paths, {spp} spp")
+                format!("{d} paths, R {r}{short}, {spp} spp")
             };
             LadderRung {
                 label,
