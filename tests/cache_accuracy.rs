@@ -200,6 +200,7 @@ fn homogeneous_corridor_with_five_lights() {
         })
         .collect();
     let make = |method: &str, spp: u32| corridor_scene(dir.path(), method, spp, &lights, "");
+    let make_with = |extra: &str| corridor_scene(dir.path(), "cached", 4, &lights, extra);
     let (reference, _) = render(&make("path", 1024));
     let (cached, stats) = render(&make("cached", 4));
     let mask = smoke_mask(&reference, 0.999);
@@ -227,6 +228,23 @@ fn homogeneous_corridor_with_five_lights() {
         m.mean_relative_difference < 0.25,
         "corridor mean relative difference {}",
         m.mean_relative_difference
+    );
+    // The thesis' records store the delta lights' direct light with the rest
+    // (`direct = "records"`), held to the same bounds. Measured (48x24, 4 spp): mean ratio
+    // 1.003 and 7.3 % mean relative difference per pixel, against 0.998 and 6.6 % with the
+    // exact direct light of the default.
+    let (stored, _) = render(&make_with("[cache]\ndirect = \"records\"\n"));
+    let r = compare(&stored, &reference, Some(&mask)).unwrap();
+    eprintln!("corridor, direct light in the records: {r:?}");
+    assert!(
+        (r.mean_ratio - 1.0).abs() < 0.03,
+        "corridor, direct light in the records: mean ratio {}",
+        r.mean_ratio
+    );
+    assert!(
+        r.mean_relative_difference < 0.25,
+        "corridor, direct light in the records: mean relative difference {}",
+        r.mean_relative_difference
     );
 }
 
