@@ -14,6 +14,7 @@ pub mod info;
 pub mod integrator;
 pub mod medium;
 pub mod preview;
+pub mod progress;
 pub mod ray;
 pub mod samples;
 pub mod sampling;

@@ -44,31 +44,15 @@ fn shadowed_record_does_not_extend_into_the_light() {
     let hi = CachedSurfaces::fill(&hi_scene, false).unwrap();
     let albedo = Vec3::splat(0.5);
     let (z, x_shadow) = (Vec3::Z, Vec3::new(-0.06, 0.0, 0.0));
-    let rec = t.create_record(
-        RecordSite {
-            x: x_shadow,
-            ng: z,
-            ns: z,
-            view: -z,
-            albedo,
-        },
-        1,
-        0,
-    );
-    let e_shadow = luminance(
-        hi.create_record(
-            RecordSite {
-                x: x_shadow,
-                ng: z,
-                ns: z,
-                view: -z,
-                albedo,
-            },
-            2,
-            0,
-        )
-        .irradiance,
-    );
+    let shadow_site = RecordSite {
+        x: x_shadow,
+        ng: z,
+        ns: z,
+        view: -z,
+        albedo,
+    };
+    let rec = t.create_record(shadow_site, 1, 0);
+    let e_shadow = luminance(hi.create_record(shadow_site, 2, 0).irradiance);
     let mut tested = 0;
     for x in [0.03f32, 0.06, 0.1, 0.15, 0.2] {
         let p = Vec3::new(x, 0.0, 0.0);

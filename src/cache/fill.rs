@@ -57,17 +57,11 @@ impl<'a> CachedVolume<'a> {
         let (w, h) = (cam.width, cam.height);
         let levels = coarse_to_fine_levels(w, h);
         let total: usize = levels.iter().map(Vec::len).sum();
-        let bar = if progress {
-            let b = indicatif::ProgressBar::new(total as u64);
-            b.set_style(
-                indicatif::ProgressStyle::with_template("{spinner} filling cache [{bar:40}] {percent:>3}% rays {pos}/{len} · {msg} · ETA {eta}")
-                    .expect("valid template")
-                    .progress_chars("=> "),
-            );
-            b
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
+        let bar = crate::progress::bar(
+            progress,
+            total as u64,
+            "{spinner} filling cache [{bar:40}] {percent:>3}% rays {pos}/{len} · {msg} · ETA {eta}",
+        );
         let seed = self.scene.settings.seed;
         self.complete = vec![false; w as usize * h as usize];
         let last = levels.len() - 1;
@@ -331,12 +325,12 @@ impl CachedSurfaces<'_> {
         let cam = &self.scene.camera;
         let (w, h) = (cam.width, cam.height);
         let levels = coarse_to_fine_levels(w, h);
-        let bar = if progress {
-            let total: usize = levels.iter().map(Vec::len).sum();
-            indicatif::ProgressBar::new(total as u64)
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
+        let total: usize = levels.iter().map(Vec::len).sum();
+        let bar = crate::progress::bar(
+            progress,
+            total as u64,
+            "{spinner} filling surface cache [{bar:40}] {percent:>3}% rays {pos}/{len} · ETA {eta}",
+        );
         let seed = self.scene.settings.seed;
         for level in levels {
             for chunk in level.chunks(512) {

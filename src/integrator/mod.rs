@@ -176,17 +176,11 @@ fn render_in_pool(
             tiles.push((x0, y0, TILE.min(w - x0), TILE.min(h - y0)));
         }
     }
-    let bar = if progress {
-        let b = indicatif::ProgressBar::new(tiles.len() as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} rendering [{bar:40}] {percent:>3}% tiles {pos}/{len} · {elapsed} elapsed · ETA {eta}")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let bar = crate::progress::bar(
+        progress,
+        tiles.len() as u64,
+        "{spinner} rendering [{bar:40}] {percent:>3}% tiles {pos}/{len} · {elapsed} elapsed · ETA {eta}",
+    );
     let want_tr = scene.output.aovs.contains(&AovKind::Transmittance);
     let spp = scene.settings.spp;
     let edge_spp = scene.settings.edge_spp;

@@ -78,9 +78,7 @@ pub fn auto_density_scale(grid: &ScalarGrid) -> Option<AutoScale> {
         return None;
     }
     let visible = visible_points(grid);
-    let d = -default_view(&visible);
-    let right = d.cross(Vec3::Z).normalize();
-    let up = right.cross(d);
+    let (right, up, d) = super::camera::view_basis(default_view(&visible));
     let (mut a, mut b) = (
         glam::Vec2::splat(f32::INFINITY),
         glam::Vec2::splat(f32::NEG_INFINITY),
@@ -180,9 +178,7 @@ const DEFAULT_SHAPES: [(u32, u32); 5] = [(16, 9), (4, 3), (1, 1), (3, 4), (9, 16
 /// camera), orthographically: the extents of their projections on the camera's right
 /// and up axes (the basis [`super::Camera::framing_points`] uses). 1 for a degenerate set.
 pub fn projected_aspect(points: &[Vec3], from: Vec3) -> f32 {
-    let forward = -from.normalize();
-    let right = forward.cross(Vec3::Z).try_normalize().unwrap_or(Vec3::X);
-    let up = right.cross(forward);
+    let (right, up, _) = super::camera::view_basis(from);
     let (mut lo, mut hi) = (
         glam::Vec2::splat(f32::INFINITY),
         glam::Vec2::splat(f32::NEG_INFINITY),

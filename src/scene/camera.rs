@@ -192,9 +192,7 @@ impl Camera {
         filter: PixelFilter,
     ) -> Result<Self, CameraError> {
         let back = from.normalize();
-        let forward = -back;
-        let right = forward.cross(Vec3::Z).try_normalize().unwrap_or(Vec3::X);
-        let up = right.cross(forward);
+        let (right, up, forward) = view_basis(from);
         // Each point in camera-basis coordinates (x along r, y along u, z along f).
         let coords: Vec<Vec3> = points
             .iter()
@@ -257,4 +255,12 @@ impl Camera {
             filter,
         )
     }
+}
+
+/// The basis of a camera looking along `−from` with Z up: right `r = f × Z` (X when
+/// looking straight up or down), up `u = r × f`, forward `f = −from/|from|`.
+pub fn view_basis(from: Vec3) -> (Vec3, Vec3, Vec3) {
+    let forward = -from.normalize();
+    let right = forward.cross(Vec3::Z).try_normalize().unwrap_or(Vec3::X);
+    (right, right.cross(forward), forward)
 }
