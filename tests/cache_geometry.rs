@@ -114,6 +114,7 @@ fn dichotomic_entry_and_exit_are_within_the_bisection_bound() {
         max_length: l.iter().copied().fold(0.0, f32::max),
         g1: [Vec3::ZERO; AXES],
         g2: [Vec3::ZERO; AXES],
+        sphere: false,
     };
     let mut tested = 0;
     for _ in 0..2000 {
@@ -402,6 +403,7 @@ fn record_in_box(rng: &mut Rng, l: [f32; AXES]) -> VolumeRecord {
         max_length: l.iter().copied().fold(0.0, f32::max),
         g1: [Vec3::ZERO; AXES],
         g2: [Vec3::ZERO; AXES],
+        sphere: false,
     }
 }
 
@@ -600,4 +602,46 @@ fn the_border_plane_test_agrees_with_the_border_distance() {
         inside > tested / 10 && inside < tested * 9 / 10,
         "{inside} of {tested}"
     );
+}
+
+#[test]
+fn a_spherical_zone_is_the_ball_of_its_radius_with_weight_r_over_distance_minus_one() {
+    let mut rng = Rng::new(21);
+    let r = 0.7;
+    let rec = VolumeRecord {
+        sphere: true,
+        ..record_in_box(&mut rng, [r; AXES])
+    };
+    let mut cache = VolumeCache::default();
+    cache.extend([rec.clone()]);
+    for _ in 0..5000 {
+        let w = uniform_sphere(rng.uniform(), rng.uniform());
+        let d = 1.2 * r * rng.uniform();
+        let p = rec.position + w * d;
+        // The distance as the record sees it (p − R rounds).
+        let d = (p - rec.position).length();
+        let inside = d < r;
+        assert_eq!(rec.contains(p), inside, "d = {d}");
+        assert_eq!(cache.zone_contains(0, p), inside, "d = {d}");
+        match rec.lookup(p) {
+            Some((wt, e)) => {
+                assert!(inside);
+                assert!((wt - (r / d - 1.0)).abs() <= 1e-4 * (r / d), "{wt} at {d}");
+                assert!((e - Vec3::ONE).abs().max_element() < 1e-6);
+            }
+            None => assert!(!inside),
+        }
+        let (lo, hi) = rec.bounding_box();
+        if inside {
+            assert!(p.cmpge(lo).all() && p.cmple(hi).all());
+        }
+    }
+    // Off the axes the ball reaches past the polyhedron of the axis ends.
+    let between = (AXIS_DIRECTIONS[0] + AXIS_DIRECTIONS[1] + AXIS_DIRECTIONS[10]).normalize();
+    let p = rec.position + between * (0.97 * r);
+    let polyhedron = VolumeRecord {
+        sphere: false,
+        ..rec.clone()
+    };
+    assert!(rec.contains(p) && !polyhedron.contains(p));
 }

@@ -5,8 +5,9 @@
 //! sphere directions, each one path of the reference path tracer (so multiple
 //! scattering, surfaces and non-delta lights are included): `E = Σ e_i`,
 //! `e_i = 4π L_i / N`. Each contribution becomes an equivalent source; axes start at
-//! the distance to surfaces along them (capped at `max_radius_voxels`) and are halved
-//! by the interpolation-error test.
+//! the distance to surfaces along them (`initial_axes = "axis"`: one ray per axis;
+//! `"samples"`: the nearest surface hit of the sample directions whose nearest axis it
+//! is), capped at `max_radius_voxels`, and are halved by the interpolation-error test.
 
 use super::record::ZoneParams;
 use super::sources::{Source, SourceSet};
@@ -15,7 +16,7 @@ use super::{VolumeRecord, zone};
 use crate::medium::Walk;
 use crate::medium::march::{Steps, march};
 use crate::sampling::{Rng, uniform_sphere};
-use crate::scene::{DirectLight, Gradients, SourceExtinction};
+use crate::scene::{DirectLight, Gradients, InitialAxes, SourceExtinction};
 use crate::surface::luminance;
 use crate::transport::Prior;
 use glam::Vec3;
@@ -43,7 +44,7 @@ impl<'a> CachedVolume<'a> {
             }
         };
         e += direct(x, &mut rng);
-        let (scattered, srcs) = self.incident(x, &mut rng, true);
+        let (scattered, srcs, directions) = self.incident(x, &mut rng, true);
         e += scattered;
         // Initial axes: distance to surfaces along each axis, capped by max_radius and by
         // half the distance to every point or spot light (a zone never reaches a light,
@@ -57,12 +58,27 @@ impl<'a> CachedVolume<'a> {
         // A light within two maximal radii is what shortened the cap.
         let near_light = cap < s.max_radius_voxels * self.step;
         let mut initial = [cap; zone::AXES];
-        for (k, len) in initial.iter_mut().enumerate() {
-            if let Some(h) = scene
+        let surface_distance = |w: Vec3| {
+            scene
                 .surfaces
-                .closest_hit(x, zone::AXIS_DIRECTIONS[k], 0.0, cap)
-            {
-                *len = h.t.max(0.25 * self.step).min(cap);
+                .closest_hit(x, w, 0.0, cap)
+                .map(|h| h.t.max(0.25 * self.step).min(cap))
+        };
+        match s.initial_axes {
+            InitialAxes::Axis => {
+                for (k, len) in initial.iter_mut().enumerate() {
+                    if let Some(t) = surface_distance(zone::AXIS_DIRECTIONS[k]) {
+                        *len = t;
+                    }
+                }
+            }
+            InitialAxes::Samples => {
+                for &w in &directions {
+                    if let Some(t) = surface_distance(w) {
+                        let k = zone::nearest_axis(w);
+                        initial[k] = initial[k].min(t);
+                    }
+                }
             }
         }
         if s.max_optical_radius.is_finite() {
@@ -102,8 +118,14 @@ impl<'a> CachedVolume<'a> {
 
     /// The Monte Carlo estimate of E_4π at `x` from `directions` stratified reference
     /// paths (all light but the delta lights' direct part when `direct = "exact"`), and,
-    /// with `sources`, each path's equivalent point source (METHOD.md §3).
-    pub(super) fn incident(&self, x: Vec3, rng: &mut Rng, sources: bool) -> (Vec3, Vec<Source>) {
+    /// with `sources`, each path's equivalent point source (METHOD.md §3); last, the
+    /// sampled directions.
+    pub(super) fn incident(
+        &self,
+        x: Vec3,
+        rng: &mut Rng,
+        sources: bool,
+    ) -> (Vec3, Vec<Source>, Vec<Vec3>) {
         let s = &self.settings;
         let mut e = Vec3::ZERO;
         let mut srcs: Vec<Source> = Vec::new();
@@ -114,6 +136,7 @@ impl<'a> CachedVolume<'a> {
         // last band may hold fewer); each sample weighs 4π/(rows·cells in its band), so
         // the weights sum to 4π and the estimate stays unbiased for any N.
         let n = s.directions.max(1);
+        let mut directions = Vec::with_capacity(n);
         let side = (n as f32).sqrt().ceil() as usize;
         let rows = n.div_ceil(side);
         for k in 0..n {
@@ -123,6 +146,7 @@ impl<'a> CachedVolume<'a> {
             let u1 = ((a as f32) + rng.uniform()) / cells as f32;
             let u2 = ((b as f32 + rng.uniform()) / rows as f32).min(0.999_999);
             let w = uniform_sphere(u1, u2);
+            directions.push(w);
             let (l, first, _) = self
                 .path
                 .radiance_ex(x, w, rng, false, true, Prior::VOLUME_VERTEX);
@@ -164,7 +188,7 @@ impl<'a> CachedVolume<'a> {
                 }
             }
         }
-        (e, srcs)
+        (e, srcs, directions)
     }
 
     /// Distance along `x + t d`, at most `cap`, at which the optical depth (luminance,

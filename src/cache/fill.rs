@@ -6,7 +6,9 @@
 //! [x_e, x_s]: collect the zones it crosses (bounding sphere and box + dichotomic
 //! search); if parts are uncovered, propose `n` new records there (`records_per_step`),
 //! placed with density ∝ `T(x_e, x) σ_s(x)` over the uncovered parts (METHOD.md's
-//! proposed importance: an interval's expected contribution to the pixel); repeat until
+//! proposed importance: an interval's expected contribution to the pixel; with
+//! `first_records = "uniform"`, a ray no zone crosses gets its first records uniformly
+//! on `[x_e, x_s]`, as the thesis writes it); repeat until
 //! the ray is covered, or its estimate `∫ T σ_s L_i` changes by at most `variability`
 //! (relative) while its uncovered parts hold at most `variability` of its `∫ T σ_s`.
 //! Proposals of a chunk are created in parallel, each record with its own random
@@ -27,7 +29,7 @@ use super::surface_record::SurfaceRecord;
 use super::volume::CachedVolume;
 use super::{RecordSite, VolumeRecord};
 use crate::sampling::Rng;
-use crate::scene::SurfaceMethod;
+use crate::scene::{FirstRecords, SurfaceMethod};
 use crate::surface::luminance;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -254,7 +256,13 @@ impl<'a> CachedVolume<'a> {
                     }
                     let mut rng = Rng::for_sample(seed ^ 0x000F_111C_AC4E, r.pixel, it as u64);
                     let mut out = Vec::with_capacity(s.records_per_step);
-                    for _ in 0..s.records_per_step {
+                    if covered.is_empty() && s.first_records == FirstRecords::Uniform {
+                        // The thesis' first records: uniform on [x_e, x_s].
+                        for _ in 0..s.records_per_step {
+                            out.push(r.o + r.d * (te + rng.uniform() * (ts - te)));
+                        }
+                    }
+                    while out.len() < s.records_per_step {
                         let mut u = rng.uniform() * total;
                         let mut idx = weights.len() - 1;
                         for (n, wgt) in weights.iter().enumerate() {

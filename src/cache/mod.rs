@@ -82,6 +82,9 @@ impl VolumeCache {
     #[inline]
     pub fn zone_contains(&self, i: usize, p: Vec3) -> bool {
         let r = &self.records[i];
+        if r.sphere {
+            return (p - r.position).length_squared() < r.max_length * r.max_length;
+        }
         self.planes[i].contains(r.max_length, p - r.position)
     }
 

@@ -17,6 +17,9 @@ pub struct VolumeRecord {
     pub max_length: f32,
     pub g1: [Vec3; AXES],
     pub g2: [Vec3; AXES],
+    /// A spherical zone of radius `max_length` (`zone = "spherical"`) instead of the
+    /// polyhedron of the 18 axis ends.
+    pub sphere: bool,
 }
 
 /// Relative difference of two RGB values by luminance.
@@ -140,17 +143,31 @@ impl VolumeRecord {
             max_length,
             g1,
             g2,
+            sphere: shape == ZoneShape::Spherical,
         }
     }
 
-    /// `Some((w, E))` when `p` is inside the zone: the weight `|RP'|/|RP| − 1` and the
-    /// barycentric blend of the three axes' fits, each evaluated at the same relative
+    /// `Some((w, E))` when `p` is inside the zone: the weight `|RP'|/|RP| − 1` (a
+    /// sphere's: `r/|RP| − 1`) and the barycentric blend of the three axes' fits, each evaluated at the same relative
     /// position `|RP|/|RP'|` of its own length.
     #[inline]
     pub fn lookup(&self, p: Vec3) -> Option<(f32, Vec3)> {
         let rp = p - self.position;
-        let (w, b) = zone::weight(&self.lengths, self.max_length, rp)?;
-        let rel = rp.length() / b.distance.max(1e-12);
+        let (w, b, rel) = if self.sphere {
+            // Sphere of radius r: weight r/|RP| − 1; the sub-triangle's barycentrics
+            // still blend the axes' fits.
+            let r = self.max_length;
+            let d = rp.length();
+            if d >= r {
+                return None;
+            }
+            let dir = if d < 1e-12 { Vec3::Z } else { rp / d };
+            let b = zone::border(&self.lengths, dir);
+            ((r / d.max(1e-12) - 1.0).min(1e12), b, d / r.max(1e-12))
+        } else {
+            let (w, b) = zone::weight(&self.lengths, self.max_length, rp)?;
+            (w, b, rp.length() / b.distance.max(1e-12))
+        };
         let mut e = Vec3::ZERO;
         for i in 0..3 {
             let k = b.axes[i];
@@ -171,6 +188,10 @@ impl VolumeRecord {
     /// 18 ends: `[R + min(0, min_k a_k d_k), R + max(0, max_k a_k d_k)]` per coordinate
     /// (much tighter than the sphere of the longest axis when one axis is long).
     pub fn bounding_box(&self) -> (Vec3, Vec3) {
+        if self.sphere {
+            let r = Vec3::splat(self.max_length);
+            return (self.position - r, self.position + r);
+        }
         let (mut lo, mut hi) = (Vec3::ZERO, Vec3::ZERO);
         for (dir, &l) in zone::AXIS_DIRECTIONS.iter().zip(&self.lengths) {
             lo = lo.min(*dir * l);
@@ -182,6 +203,9 @@ impl VolumeRecord {
     /// Whether `p` is inside the zone.
     #[inline]
     pub fn contains(&self, p: Vec3) -> bool {
+        if self.sphere {
+            return (p - self.position).length_squared() < self.max_length * self.max_length;
+        }
         zone::weight(&self.lengths, self.max_length, p - self.position).is_some()
     }
 }

@@ -101,6 +101,17 @@ pub fn all_triangles() -> Vec<[usize; 3]> {
     v
 }
 
+/// The axis closest in angle to the unit direction `w` (largest `a_k·w`).
+pub fn nearest_axis(w: Vec3) -> usize {
+    (0..AXES)
+        .max_by(|&a, &b| {
+            AXIS_DIRECTIONS[a]
+                .dot(w)
+                .total_cmp(&AXIS_DIRECTIONS[b].dot(w))
+        })
+        .unwrap_or(0)
+}
+
 /// Where the ray from the record centre in direction `v` crosses the zone border.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BorderHit {

@@ -1,6 +1,8 @@
 //! `[cache]`: the settings of `method = "cached"` (the volume and surface irradiance
 //! caches, `crate::cache`), with the defaults used when the section or a key is absent.
 
+use serde::Deserialize;
+
 /// The shape of a record's zone.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -8,8 +10,45 @@ pub enum ZoneShape {
     /// The thesis' 18 axes, each shortened on its own.
     #[default]
     Adaptive,
-    /// Classic baseline: a sphere of radius min_k d_k (minimum distance), shortened as one.
+    /// The classic baseline: a sphere of radius min_k d_k (the minimum distance),
+    /// shortened as one while any axis fails the interpolation-error test; weight
+    /// `r/|RP| − 1`, values the same per-axis fits as adaptive zones.
     Spherical,
+}
+
+/// `[cache] preset`: the values the keys absent from `[cache]` take.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CachePreset {
+    /// The measured best choices ([`CacheSettings::default`]).
+    #[default]
+    Default,
+    /// Every choice as the thesis describes it, with METHOD.md's readings where its text
+    /// is missing ([`CacheSettings::thesis`]).
+    Thesis,
+}
+
+/// Where the fill places a ray's first records (Algorithm 1's "if none").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FirstRecords {
+    /// With density ∝ `T(x_e, x) σ_s(x)`, like the later records (default).
+    #[default]
+    Importance,
+    /// At uniform random positions on `[x_e, x_s]`, as the thesis writes it.
+    Uniform,
+}
+
+/// How a volume record's axes get their starting lengths from the surfaces around it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InitialAxes {
+    /// One ray along each axis: its distance to the nearest surface (default).
+    #[default]
+    Axis,
+    /// The thesis' minimum distance to solid objects near each axis: the nearest surface
+    /// hit of the record's own sample directions, each assigned to its nearest axis.
+    Samples,
 }
 
 /// The extinction κ of a record's equivalent sources, in `E_i(p) ∝ e^{−κ·Δs}` where Δs
@@ -89,6 +128,8 @@ pub enum SurfaceMethod {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CacheSettings {
+    /// Which values the absent keys take: `default` or `thesis`.
+    pub preset: CachePreset,
     /// Records created per ray per fill iteration (the thesis' n; default 1). Measured on
     /// the Mantaflow frame (128×96, 16 spp, seeds 3–5): 1 and 2 give the same error with
     /// zones of 1 mean free path (3.14 % with 690 records, 3.11 % with 875), and with
@@ -124,6 +165,10 @@ pub struct CacheSettings {
     pub max_optical_radius: f32,
     /// Stop creating records beyond this count.
     pub max_records: usize,
+    /// Where a ray's first records go: `importance` (default) or `uniform`.
+    pub first_records: FirstRecords,
+    /// Starting axis lengths: `axis` (one ray per axis, default) or `samples`.
+    pub initial_axes: InitialAxes,
     pub zone: ZoneShape,
     /// How a record's E varies along its axes: `analytic` (default) or `fit`.
     pub gradients: Gradients,
@@ -174,6 +219,7 @@ pub struct CacheSettings {
 impl Default for CacheSettings {
     fn default() -> Self {
         Self {
+            preset: CachePreset::Default,
             records_per_step: 1,
             max_iterations: 4,
             variability: 0.05,
@@ -187,6 +233,8 @@ impl Default for CacheSettings {
             max_radius_voxels: 6.0,
             max_optical_radius: 1.0,
             max_records: 50_000,
+            first_records: FirstRecords::Importance,
+            initial_axes: InitialAxes::Axis,
             zone: ZoneShape::Adaptive,
             gradients: Gradients::Analytic,
             source_extinction: SourceExtinction::Local,
@@ -216,6 +264,72 @@ pub const MAX_DIRECTIONS: usize = 16_384;
 pub const MAX_SURFACE_SAMPLES: usize = 65_536;
 
 impl CacheSettings {
+    /// The thesis preset: every choice of [`CacheSettings::default`] that departs from
+    /// the thesis set back to the thesis' (docs/METHODS.md tabulates each with its
+    /// measured effect):
+    /// - records store the delta lights' direct light (`direct = "records"`);
+    /// - second-order fits through d/2 and d (`gradients = "fit"`);
+    /// - the sources' extinction is the path's average τ/d (`source_extinction = "path"`);
+    /// - camera rays integrate by trapezoids over the zones' control points
+    ///   (`integration = "trapezoid"`), records read at every point (`lattice = false`,
+    ///   `temporal_lattice = false`);
+    /// - no optical-depth cap on the axes (`max_optical_radius = inf`), axes starting
+    ///   at the nearest surface hit of the record's sample rays (`initial_axes = "samples"`);
+    /// - first records uniform on the ray (`first_records = "uniform"`), every pixel's
+    ///   ray filled (`fill_skip_covered = false`);
+    /// - surfaces by ARIC (`surfaces = "aric"`) with a shadow ray to every light sample
+    ///   when re-estimating E (`surface_shape_shadow_rays = 0`).
+    pub fn thesis() -> Self {
+        Self {
+            preset: CachePreset::Thesis,
+            direct: DirectLight::Records,
+            gradients: Gradients::Fit,
+            source_extinction: SourceExtinction::Path,
+            integration: Integration::Trapezoid,
+            lattice: false,
+            temporal_lattice: false,
+            max_optical_radius: f32::INFINITY,
+            initial_axes: InitialAxes::Samples,
+            first_records: FirstRecords::Uniform,
+            fill_skip_covered: false,
+            surfaces: SurfaceMethod::Aric,
+            surface_shape_shadow_rays: 0,
+            ..Self::default()
+        }
+    }
+
+    /// The settings of `preset`, every key at the preset's value.
+    pub fn of_preset(preset: CachePreset) -> Self {
+        match preset {
+            CachePreset::Default => Self::default(),
+            CachePreset::Thesis => Self::thesis(),
+        }
+    }
+
+    /// Reads a `[cache]` table: its `preset` (default `"default"`) gives the values of
+    /// the keys the table leaves out, the table's own keys override them; unknown keys
+    /// and wrong types are errors naming the key.
+    pub fn from_table(table: toml::Value) -> Result<Self, String> {
+        let toml::Value::Table(given) = table else {
+            return Err("[cache] must be a table".into());
+        };
+        let preset = match given.get("preset") {
+            None => CachePreset::Default,
+            Some(v) => CachePreset::deserialize(v.clone()).map_err(|e| {
+                format!(
+                    "preset: {} (expected \"default\" or \"thesis\")",
+                    e.message()
+                )
+            })?,
+        };
+        let base = toml::Value::try_from(Self::of_preset(preset)).map_err(|e| e.to_string())?;
+        let toml::Value::Table(mut merged) = base else {
+            unreachable!("settings serialise to a table")
+        };
+        merged.extend(given);
+        Self::deserialize(toml::Value::Table(merged)).map_err(|e| e.message().to_string())
+    }
+
     /// Checks ranges; the error names the key.
     pub fn validate(&self) -> Result<(), String> {
         let checks: [(&str, bool, String); 9] = [

@@ -81,11 +81,24 @@ pub struct SceneFile {
     pub surfaces: Vec<SurfaceSpec>,
     #[serde(default, rename = "quad")]
     pub quads: Vec<QuadSpec>,
-    /// `[cache]`: settings of `method = "cached"` (see `cache::CacheSettings`).
+    /// `[cache]`: settings of `method = "cached"` (see `cache::CacheSettings`); its
+    /// `preset` gives the values of the keys it leaves out.
+    #[serde(default, deserialize_with = "cache_table")]
     pub cache: Option<crate::scene::CacheSettings>,
     /// `[sequence]`: frames, time mapping, camera and light keyframes (`fumee sequence`;
     /// ignored by `fumee render`). See [`SequenceSpec`].
     pub sequence: Option<SequenceSpec>,
+}
+
+/// `[cache]` through [`CacheSettings::from_table`](crate::scene::CacheSettings::from_table):
+/// the preset's values under the table's own keys.
+fn cache_table<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Option<crate::scene::CacheSettings>, D::Error> {
+    let table = toml::Value::deserialize(d)?;
+    crate::scene::CacheSettings::from_table(table)
+        .map(Some)
+        .map_err(serde::de::Error::custom)
 }
 
 /// Pixel filter: `box` (uniform jitter over the pixel, Cycles' BOX) or `point` (pixel centres).
