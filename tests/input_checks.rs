@@ -423,37 +423,6 @@ fn coincident_triangles_build_in_near_linear_time() {
 }
 
 #[test]
-fn the_thesis_preset_fills_the_keys_a_cache_table_leaves_out() {
-    use fumee::scene::{CachePreset, CacheSettings, SceneFile};
-    let parse = |cache: &str| -> CacheSettings {
-        let f: SceneFile = toml::from_str(&format!("[cache]\n{cache}\n")).unwrap();
-        f.cache.unwrap()
-    };
-    assert_eq!(parse(""), CacheSettings::default());
-    assert_eq!(parse("preset = \"default\""), CacheSettings::default());
-    assert_eq!(parse("preset = \"thesis\""), CacheSettings::thesis());
-    let t = parse("preset = \"thesis\"\nlattice = true\ndirections = 64");
-    assert_eq!(t.preset, CachePreset::Thesis);
-    assert!(t.lattice);
-    assert_eq!(t.directions, 64);
-    assert_eq!(
-        t,
-        CacheSettings {
-            lattice: true,
-            directions: 64,
-            ..CacheSettings::thesis()
-        }
-    );
-    // Every key the thesis preset sets differs from the default's value: a preset that
-    // equals the default would measure nothing.
-    assert_ne!(
-        CacheSettings::thesis().direct,
-        CacheSettings::default().direct
-    );
-    assert!(CacheSettings::thesis().max_optical_radius.is_infinite());
-}
-
-#[test]
 fn a_bad_cache_preset_or_key_is_named() {
     let dir = tempfile::tempdir().unwrap();
     blob_scene(

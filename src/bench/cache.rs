@@ -1,7 +1,7 @@
 //! `fumee bench cache`: the volume cache against the path tracer at equal error, and
 //! adaptive against spherical zones at equal settings.
 
-use super::{BenchError, load_bench_scene, render_image, scene_or_bundled_frame};
+use super::{BenchError, load_bench_scene, median, render_image, scene_or_bundled_frame};
 use crate::film::{Image, compare};
 use crate::scene::Method;
 use crate::sweep::methods::CACHED_SPP;
@@ -22,19 +22,6 @@ pub struct CacheBench {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
-}
-
-/// The median of `v` (mean of the middle two for an even count).
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 /// Seeds of each cached rung in `fumee bench cache`.

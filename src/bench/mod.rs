@@ -10,12 +10,15 @@
 //!   view and step (`bench/render.rs`).
 //! - [`cache()`]: the volume cache against the path tracer at equal error, adaptive
 //!   against spherical zones (`bench/cache.rs`).
+//! - [`presets()`]: the cached method's default preset against the thesis preset, and
+//!   the effect of each choice on which they differ (`bench/presets.rs`).
 //! - [`surface()`]: the surface cache (ARIC, MDIC, HMDIC) against the path tracer at equal
 //!   error, the thesis' table 2.1 (`bench/surface.rs`, its scenes in `bench/room.rs`).
 //! - [`temporal()`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`).
 
 mod cache;
 mod load;
+mod presets;
 mod render;
 mod room;
 mod surface;
@@ -23,6 +26,7 @@ mod temporal;
 
 pub use cache::{CacheBench, cache};
 pub use load::{BRICK_OVERHEAD, LoadBench, default_load_files, load, peak_rss_bytes, rss_bytes};
+pub use presets::{PRESET_CHOICES, PresetChoice, PresetsBench, presets};
 pub use render::{RenderBench, render};
 pub use surface::{SurfaceBench, surface};
 pub use temporal::{TemporalBench, temporal};
@@ -42,6 +46,8 @@ pub enum BenchCommand {
     Render(RenderBench),
     /// Volume cache vs path tracer at equal error; adaptive vs spherical zones (records).
     Cache(CacheBench),
+    /// The cached method's default preset against the thesis', and each choice they differ on.
+    Presets(PresetsBench),
     /// Surface cache (ARIC, MDIC, HMDIC) vs path tracer at equal error: the thesis' table 2.1.
     Surface(SurfaceBench),
     /// Temporal reuse of the cached method: a Mantaflow sequence with a moving camera,
@@ -55,6 +61,7 @@ pub fn run(which: &BenchCommand) -> Result<(), BenchError> {
         BenchCommand::Load(o) => load(o),
         BenchCommand::Render(o) => render(o),
         BenchCommand::Cache(o) => cache(o),
+        BenchCommand::Presets(o) => presets(o),
         BenchCommand::Surface(o) => surface(o),
         BenchCommand::Temporal(o) => temporal(o),
     }
@@ -106,6 +113,19 @@ fn render_image(scene: &mut Scene, method: Method, spp: u32, seed: u64) -> (Imag
     scene.settings.seed = seed;
     let (img, stats) = crate::integrator::render(scene, false);
     (img, stats.seconds)
+}
+
+/// The median of `v` (mean of the middle two for an even count).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// σ_t per unit density with which the benchmarks render a bare `.vdb` (their tables were

@@ -34,6 +34,7 @@ use super::BenchError;
 use super::room::write_scene;
 use crate::film::{Image, compare};
 use crate::scene::{Method, Scene};
+use crate::sweep::average;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -103,16 +104,6 @@ fn at_error(rungs: &[Rung], target: f64) -> Option<(f64, f64)> {
         lerp(a.seconds, b.seconds),
         lerp(a.records as f64, b.records as f64),
     ))
-}
-
-fn average(a: &Image, b: &Image) -> Image {
-    let mut out = a.clone();
-    for (p, q) in out.pixels.iter_mut().zip(&b.pixels) {
-        for k in 0..3 {
-            p[k] = 0.5 * (p[k] + q[k]);
-        }
-    }
-    out
 }
 
 /// One rung of a cache method's ladder.
