@@ -13,8 +13,10 @@
 //! the room: every pixel), RMS over the seeds, with the reference's own noise removed in
 //! quadrature: the mean of two halves has half the variance of one, so its RMSE is
 //! `rmse(h1, h2)/2`, and `e_net = sqrt(max(0, e² − e_ref²))`. **Time**: wall-clock
-//! seconds of the whole render (fill included), median over the seeds, and its ratio to
-//! the default preset's, timed in the same run.
+//! seconds of the whole render (fill included), median over the seeds, and the median
+//! over the seeds of its ratio to its baseline's (the default preset, or `surfaces =
+//! "aric"` for the ARIC choice), the two rendered one after the other with the same seed
+//! so that both see the same machine load.
 //!
 //! Scenes (`--scenes`):
 //! - **smoke**: the bundled Mantaflow frame under the default sun and sky, open (the
@@ -151,6 +153,8 @@ pub const PRESET_CHOICES: [PresetChoice; 11] = [
 struct Measured {
     error: f64,
     seconds: f64,
+    /// Median over the seeds of its time over its baseline's (rendered just before).
+    time_ratio: f64,
     records: usize,
 }
 
@@ -242,34 +246,41 @@ fn bench_scene(
         100.0 * e_ref
     );
     let thesis = CacheSettings::thesis();
-    let measure = |scene: &mut Scene, settings: &CacheSettings| -> Measured {
-        scene.settings.cache = settings.clone();
-        let (mut e2, mut secs, mut records) = (0.0, Vec::new(), 0);
-        for &seed in &opts.seeds {
-            let (img, stats) = run(scene, Method::Cached, CACHED_SPP, seed);
-            let e = rel_rmse(&img, &reference);
-            e2 += e * e;
-            secs.push(stats.seconds);
-            if let Some(c) = &stats.cache {
-                records += c.records + c.surface.as_ref().map_or(0, |s| s.records);
+    // Each configuration's renders alternate with its baseline's, seed by seed, so that
+    // both see the same machine load: the time ratio is the median of the pairs' ratios.
+    let measure =
+        |scene: &mut Scene, settings: &CacheSettings, baseline: Option<&CacheSettings>| {
+            let (mut e2, mut secs, mut ratios, mut records) = (0.0, Vec::new(), Vec::new(), 0);
+            for &seed in &opts.seeds {
+                let base_seconds = baseline.map(|b| {
+                    scene.settings.cache = b.clone();
+                    run(scene, Method::Cached, CACHED_SPP, seed).1.seconds
+                });
+                scene.settings.cache = settings.clone();
+                let (img, stats) = run(scene, Method::Cached, CACHED_SPP, seed);
+                let e = rel_rmse(&img, &reference);
+                e2 += e * e;
+                secs.push(stats.seconds);
+                ratios.push(base_seconds.map_or(1.0, |b| stats.seconds / b.max(1e-9)));
+                if let Some(c) = &stats.cache {
+                    records += c.records + c.surface.as_ref().map_or(0, |s| s.records);
+                }
             }
-        }
-        let n = opts.seeds.len();
-        let e = (e2 / n as f64).sqrt();
-        Measured {
-            error: (e * e - e_ref * e_ref).max(0.0).sqrt(),
-            seconds: median(&mut secs),
-            records: records / n,
-        }
-    };
-    let default = CacheSettings::default();
-    let base = measure(scene, &default);
-    let row = |label: &str, m: &Measured, against: &Measured| {
+            let n = opts.seeds.len();
+            let e = (e2 / n as f64).sqrt();
+            Measured {
+                error: (e * e - e_ref * e_ref).max(0.0).sqrt(),
+                seconds: median(&mut secs),
+                time_ratio: median(&mut ratios),
+                records: records / n,
+            }
+        };
+    let row = |label: &str, m: &Measured| {
         crate::outln!(
             "  {label:<56} {:>8.2} % {:>9.2} s {:>7.2}x {:>8}",
             100.0 * m.error,
             m.seconds,
-            m.seconds / against.seconds.max(1e-9),
+            m.time_ratio,
             m.records
         );
     };
@@ -281,32 +292,31 @@ fn bench_scene(
         "time",
         "records"
     );
-    row("default preset", &base, &base);
-    let t = measure(scene, &thesis);
-    row("thesis preset", &t, &base);
+    let default = CacheSettings::default();
+    row("default preset", &measure(scene, &default, None));
+    row("thesis preset", &measure(scene, &thesis, Some(&default)));
     let aric = CacheSettings {
         surfaces: SurfaceMethod::Aric,
         ..default.clone()
     };
-    let aric_base = has_surfaces.then(|| measure(scene, &aric));
     for c in &PRESET_CHOICES {
         if c.surface && !has_surfaces {
             continue;
         }
         // Surface choices other than the method itself sit on top of ARIC.
-        let on_aric = c.surface && c.name != "surfaces";
-        let mut s = if on_aric {
-            aric.clone()
+        let base = if c.surface && c.name != "surfaces" {
+            &aric
         } else {
-            default.clone()
+            &default
         };
+        let mut s = base.clone();
         (c.apply)(&mut s, &thesis);
-        let m = measure(scene, &s);
-        let against = match (&aric_base, on_aric) {
-            (Some(a), true) => a,
-            _ => &base,
+        let label = if std::ptr::eq(base, &aric) {
+            format!("aric + {}", c.thesis)
+        } else {
+            format!("default + {}", c.thesis)
         };
-        row(&format!("default + {}", c.thesis), &m, against);
+        row(&label, &measure(scene, &s, Some(base)));
     }
     Ok(())
 }

@@ -103,8 +103,8 @@ pub enum DirectLight {
     Records,
     /// Computed exactly at every integration point (records hold indirect light only, as
     /// the MDIC/HMDIC surface baselines do): sharp smoke self-shadowing and point lights in
-    /// the smoke, at the cost of one shadow march per light per point. The default: on the
-    /// Mantaflow frame it halves the cache's error and needs half the records.
+    /// the smoke, at the cost of one shadow march per light per point. The default:
+    /// `fumee bench presets` measures both (docs/METHODS.md, "The thesis preset").
     #[default]
     Exact,
 }
@@ -130,10 +130,8 @@ pub enum SurfaceMethod {
 pub struct CacheSettings {
     /// Which values the absent keys take: `default` or `thesis`.
     pub preset: CachePreset,
-    /// Records created per ray per fill iteration (the thesis' n; default 1). Measured on
-    /// the Mantaflow frame (128×96, 16 spp, seeds 3–5): 1 and 2 give the same error with
-    /// zones of 1 mean free path (3.14 % with 690 records, 3.11 % with 875), and with
-    /// 0.25 mfp zones n = 1 reaches 2.13 % in 0.54 s where n = 2 needs 0.82 s for 1.99 %.
+    /// Records created per ray per fill iteration (the thesis' n, which it leaves open;
+    /// default 1).
     pub records_per_step: usize,
     /// Fill iterations per ray (Algorithm 1's loop), at most.
     pub max_iterations: usize,
@@ -160,8 +158,8 @@ pub struct CacheSettings {
     /// Longest axis in optical depth (σ_t along the axis, luminance; default 1 mean
     /// free path): in dense smoke, self-shadowing makes E vary at the scale of one mean
     /// free path, which the equivalent sources do not see. It sets the error floor on
-    /// heterogeneous smoke (Mantaflow frame, 16 spp: 1 → 3.05 %, 0.5 → 2.45 %,
-    /// 0.25 → 1.84 % with 4.5× the records). `inf` turns it off.
+    /// heterogeneous smoke (`fumee bench cache` climbs 1, 0.5, 0.35, 0.25). `inf` turns
+    /// it off.
     pub max_optical_radius: f32,
     /// Stop creating records beyond this count.
     pub max_records: usize,
@@ -198,9 +196,8 @@ pub struct CacheSettings {
     pub surface_min_radius: f32,
     pub surface_max_radius: f32,
     /// ARIC: record paths stop at surfaces already covered by records (in smoke only with
-    /// `surface_smoke`; not with `surface_pixel_direct`, whose records miss the direct part).
-    /// Default true: the 128×128 bench box reaches 1 % in 5.2 s instead of 5.7 s (5.7× the
-    /// path tracer instead of 4.1×), ARIC's best rung 0.87 % instead of 0.96 %.
+    /// `surface_smoke`; not with `surface_pixel_direct`, whose records miss the direct part):
+    /// the thesis' cache reuse while records are built (default true).
     pub surface_reuse: bool,
     /// Surface records' hemisphere rays take their first segment's smoke from the volume
     /// cache (in-scattered light integrated along it, transmittance as a weight) where the
