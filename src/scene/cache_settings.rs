@@ -320,11 +320,26 @@ impl CacheSettings {
             })?,
         };
         let base = toml::Value::try_from(Self::of_preset(preset)).map_err(|e| e.to_string())?;
-        let toml::Value::Table(mut merged) = base else {
+        let toml::Value::Table(base) = base else {
             unreachable!("settings serialise to a table")
         };
-        merged.extend(given);
-        Self::deserialize(toml::Value::Table(merged)).map_err(|e| e.message().to_string())
+        let with = |keys: &mut dyn Iterator<Item = (&String, &toml::Value)>| {
+            let mut merged = base.clone();
+            merged.extend(keys.map(|(k, v)| (k.clone(), v.clone())));
+            Self::deserialize(toml::Value::Table(merged))
+        };
+        with(&mut given.iter()).map_err(|e| {
+            // A value's error does not say whose it is: the first key that fails alone.
+            match given
+                .iter()
+                .find(|&(k, v)| with(&mut std::iter::once((k, v))).is_err())
+            {
+                Some((k, _)) if !e.message().contains(k.as_str()) => {
+                    format!("{k}: {}", e.message())
+                }
+                _ => e.message().to_string(),
+            }
+        })
     }
 
     /// Checks ranges; the error names the key.
