@@ -5,99 +5,12 @@
 
 mod common;
 
+use common::analytic::{
+    CubeSmoke, at, hg, integrate_toward, lambert_plane_point, lum, point_light_single_scatter,
+    ray_dir, single_scatter_reference, write_slab, write_unit_cube,
+};
 use common::{mean_and_se, render, write_box, write_scene};
 use std::f64::consts::PI;
-
-/// The Henyey–Greenstein phase function, written independently of fumee's.
-fn hg(cos: f64, g: f64) -> f64 {
-    (1.0 - g * g) / (4.0 * PI * (1.0 + g * g - 2.0 * g * cos).powf(1.5))
-}
-
-/// Camera ray direction of pixel centre (i, j), from CYCLES.md's formula (independent of fumee).
-/// `(w, h)` is the image size, `(i, j)` the pixel.
-fn ray_dir(
-    pos: [f64; 3],
-    look: [f64; 3],
-    up: [f64; 3],
-    vfov_deg: f64,
-    (w, h): (u32, u32),
-    (i, j): (u32, u32),
-) -> [f64; 3] {
-    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    let cross = |a: [f64; 3], b: [f64; 3]| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
-    let norm = |a: [f64; 3]| {
-        let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-        [a[0] / l, a[1] / l, a[2] / l]
-    };
-    let f = norm(sub(look, pos));
-    let r = norm(cross(f, up));
-    let u = cross(r, f);
-    let t = (vfov_deg.to_radians() / 2.0).tan();
-    let sx = (2.0 * (i as f64 + 0.5) / w as f64 - 1.0) * t * (w as f64 / h as f64);
-    let sy = (1.0 - 2.0 * (j as f64 + 0.5) / h as f64) * t;
-    norm([
-        f[0] + sx * r[0] + sy * u[0],
-        f[1] + sx * r[1] + sy * u[1],
-        f[2] + sx * r[2] + sy * u[2],
-    ])
-}
-
-fn lum(p: [f32; 3]) -> f64 {
-    (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0
-}
-
-/// `o + t d`.
-fn at(o: [f64; 3], d: [f64; 3], t: f64) -> [f64; 3] {
-    [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]]
-}
-
-/// The unit cube of `write_box` (voxels of `h`, density 1, centred on the origin) as the
-/// trilinear field fumee reads, scaled to σ_t = `k` per unit density.
-struct CubeSmoke {
-    h: f64,
-    k: f64,
-}
-
-impl CubeSmoke {
-    /// The trilinear box is the product of 1D ramps, 1 inside the outer voxel centres
-    /// (|s| ≤ 0.5 − h/2), 0 beyond |s| = 0.5 + h/2.
-    fn rho(&self, p: [f64; 3]) -> f64 {
-        let f = |s: f64| ((0.5 + self.h / 2.0 - s.abs()) / self.h).clamp(0.0, 1.0);
-        f(p[0]) * f(p[1]) * f(p[2])
-    }
-
-    /// Optical depth from `a` to `b`, midpoint rule on `n` steps.
-    fn depth(&self, a: [f64; 3], b: [f64; 3], n: usize) -> f64 {
-        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let mean = (0..n)
-            .map(|i| self.rho(at(a, d, (i as f64 + 0.5) / n as f64)))
-            .sum::<f64>()
-            / n as f64;
-        self.k * mean * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-    }
-}
-
-/// Writes `cube.vdb` in `dir`: density 1 on 32³ voxels of 1/32 m centred on the origin
-/// (the [`CubeSmoke`] field); returns the voxel size.
-fn write_unit_cube(dir: &std::path::Path) -> f64 {
-    let h = 1.0 / 32.0;
-    write_box(
-        dir,
-        "cube.vdb",
-        h,
-        [-0.5 + h / 2.0; 3],
-        [0, 0, 0],
-        [31, 31, 31],
-        1.0,
-    );
-    h
-}
 
 /// The single-scattering quadrature tests' scene: `lights` (TOML, placed first so a
 /// `light = []` line stays top-level), a `w × h` pinhole view from (0, −3, 0) at 0.6°
@@ -109,43 +22,10 @@ fn single_scatter_scene((w, h): (u32, u32), spp: u32, (k, a): (f64, f64), lights
     )
 }
 
-/// `∫_{ta}^{tb} f(t, o + t d) dt` for an integrand peaked near the point `c`, on `n`
-/// midpoints of θ with `t = Δ + h tan θ` (Δ, h: foot and distance of `c` from the line).
-fn integrate_toward(
-    o: [f64; 3],
-    d: [f64; 3],
-    c: [f64; 3],
-    (ta, tb): (f64, f64),
-    n: usize,
-    mut f: impl FnMut(f64, [f64; 3]) -> f64,
-) -> f64 {
-    let delta = (c[0] - o[0]) * d[0] + (c[1] - o[1]) * d[1] + (c[2] - o[2]) * d[2];
-    let foot = at(o, d, delta);
-    let h = ((c[0] - foot[0]).powi(2) + (c[1] - foot[1]).powi(2) + (c[2] - foot[2]).powi(2)).sqrt();
-    let (qa, qb) = (((ta - delta) / h).atan(), ((tb - delta) / h).atan());
-    (0..n)
-        .map(|s| {
-            let th = qa + (qb - qa) * (s as f64 + 0.5) / n as f64;
-            let t = delta + h * th.tan();
-            f(t, at(o, d, t)) * h / th.cos().powi(2) * (qb - qa) / n as f64
-        })
-        .sum()
-}
-
 #[test]
 fn transmittance_through_a_slab_is_exp_minus_sigma_t_d() {
     let dir = tempfile::tempdir().unwrap();
-    // 1 × 1 × 0.25 m slab of density 1 (voxel 1/32): ∫ density dz = 0.25 exactly for the
-    // trilinear tent field along any vertical line inside the constant region.
-    write_box(
-        dir.path(),
-        "slab.vdb",
-        1.0 / 32.0,
-        [-0.5 + 1.0 / 64.0, -0.5 + 1.0 / 64.0, 1.0 / 64.0],
-        [0, 0, 0],
-        [31, 31, 7],
-        1.0,
-    );
+    write_slab(dir.path());
     let k = 4.0; // σ_t per unit density → τ = 1 at normal incidence
     let scene = write_scene(
         dir.path(),
@@ -510,45 +390,10 @@ radiance = 1.0
     );
 }
 
-/// Single scattering from a sun in a slab whose density profile along z is `rho(z)`:
-/// `L = ∫ E σ_s(z) p e^{−τ_cam(z)} e^{−τ_sun(z)} dz`, integrated numerically (independent of fumee).
-fn single_scatter_reference(e: f64, k: f64, albedo: f64, g: f64, sun_deg: f64) -> f64 {
-    let h = 1.0 / 32.0;
-    // Tent profile of 8 voxels of 1 centred at z = (m + ½)h, m = 0..7.
-    let rho = |z: f64| -> f64 {
-        (0..8)
-            .map(|m| (1.0 - ((z - (m as f64 + 0.5) * h) / h).abs()).max(0.0))
-            .sum()
-    };
-    let n = 20_000;
-    let (z0, z1) = (-h, 9.0 * h);
-    let dz = (z1 - z0) / n as f64;
-    let cos_s = sun_deg.to_radians().cos();
-    let p = hg(-cos_s, g);
-    let mut tau_above = 0.0; // ∫ from z up to the top
-    let mut l = 0.0;
-    for i in (0..n).rev() {
-        let z = z0 + (i as f64 + 0.5) * dz;
-        let s = k * rho(z);
-        let tau_mid = tau_above + 0.5 * s * dz;
-        l += e * albedo * s * p * (-tau_mid).exp() * (-tau_mid / cos_s).exp() * dz;
-        tau_above += s * dz;
-    }
-    l
-}
-
 #[test]
 fn single_scattering_slab_matches_the_closed_form() {
     let dir = tempfile::tempdir().unwrap();
-    write_box(
-        dir.path(),
-        "slab.vdb",
-        1.0 / 32.0,
-        [-0.5 + 1.0 / 64.0, -0.5 + 1.0 / 64.0, 1.0 / 64.0],
-        [0, 0, 0],
-        [31, 31, 7],
-        1.0,
-    );
+    write_slab(dir.path());
     let (e, k, albedo) = (3.0, 4.0, 1.0);
     for (sun, g) in [(0.0, 0.0), (60.0, 0.0), (30.0, 0.5), (30.0, -0.5)] {
         let th = f64::to_radians(sun);
@@ -654,12 +499,7 @@ albedo = 0.8
                 (24, 18),
                 (i, j),
             );
-            let t = -3.0 / d[2];
-            let x = [0.3 + t * d[0], -4.0 + t * d[1], 0.0];
-            let v = [0.5 - x[0], 0.2 - x[1], 2.0];
-            let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-            let e = 100.0 / (4.0 * PI) * (2.0 / d2.sqrt()) / d2;
-            let expected = rho * e / PI;
+            let expected = lambert_plane_point([0.3, -4.0, 3.0], d, ([0.5, 0.2, 2.0], 100.0), rho);
             let got = lum(img.get(i as usize, j as usize));
             assert!(
                 (got - expected).abs() < 2e-5 * expected,
@@ -743,20 +583,19 @@ fn point_light_in_smoke_single_scattering_matches_quadrature() {
     );
     let (img, _) = render(&scene);
     let cube = CubeSmoke { h, k };
-    let intensity = power / (4.0 * PI);
     let mut ratios = Vec::new();
     for j in 0..hh {
         for i in 0..w {
             let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, (w, hh), (i, j));
             // The ray meets the smoke on t ∈ [2.45, 3.55].
-            let entry = at(cam, d, 2.45);
-            let l = integrate_toward(cam, d, light, (2.45, 3.55), 4000, |_, x| {
-                let r2 = (light[0] - x[0]).powi(2)
-                    + (light[1] - x[1]).powi(2)
-                    + (light[2] - x[2]).powi(2);
-                let tau = cube.depth(entry, x, 400) + cube.depth(x, light, 400);
-                k * albedo * cube.rho(x) * (-tau).exp() * intensity / (4.0 * PI * r2)
-            });
+            let l = point_light_single_scatter(
+                &cube,
+                albedo,
+                (light, power),
+                (cam, d),
+                (2.45, 3.55),
+                (4000, 400),
+            );
             ratios.push(lum(img.get(i as usize, j as usize)) / l);
         }
     }

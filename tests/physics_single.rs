@@ -4,9 +4,9 @@
 
 mod common;
 
+use common::analytic::hg;
 use fumee::film::{Image, luminance};
 use fumee::scene::Scene;
-use std::f32::consts::PI;
 use std::path::Path;
 
 /// Voxel edge of the test slab, metres.
@@ -41,11 +41,6 @@ fn load(dir: &Path, toml: &str) -> Scene {
 fn mean_luminance(img: &Image) -> f64 {
     let l = img.luminances();
     l.iter().map(|&v| v as f64).sum::<f64>() / l.len() as f64
-}
-
-fn hg(c: f32, g: f32) -> f32 {
-    let d = 1.0 + g * g - 2.0 * g * c;
-    (1.0 - g * g) / (4.0 * PI * d * d.sqrt())
 }
 
 /// A camera 2 m above the slab looking straight down with a 2° field of view.
@@ -106,7 +101,7 @@ fn slab_single_scattering_matches_the_closed_form() {
         assert_eq!(stats.invalid_samples, 0);
         let cos = sun.to_radians().cos();
         let k = SIGMA_T * (1.0 + 1.0 / cos);
-        let want = SIGMA_S * hg(-cos, g) * (1.0 - (-k * D).exp()) / k;
+        let want = SIGMA_S * hg(-cos as f64, g as f64) as f32 * (1.0 - (-k * D).exp()) / k;
         let got = mean_luminance(&img) as f32;
         let h = VOXEL as f32 * step;
         let tol = 2.0 * (SIGMA_T * h).powi(2) * (1.0 + 1.0 / cos) / 12.0 + 2e-3;

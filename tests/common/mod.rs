@@ -1,5 +1,8 @@
-//! Helpers shared by the integration tests: paths, the fumee binary, scratch folders.
+//! Helpers shared by the integration tests: paths, the fumee binary, scratch folders;
+//! the analytic scenes and their closed forms in [`analytic`].
 #![allow(dead_code)]
+
+pub mod analytic;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
