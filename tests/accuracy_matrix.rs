@@ -54,20 +54,17 @@
 //!
 //! | term | bound | applies to | justification |
 //! | --- | --- | --- | --- |
-//! | march (single) | (σ_t h)²/2 | `single` in smoke | jittered march: E[τ̂] = τ, Jensen's `e^{−τ}Var(τ̂)/2`; the slab's source decay within a stratum, σ_t²h²(1 + 1/cos θ)/12, is below it (integrator::single) |
-//! | march (cache) | σ_t h/12 + (σ_t h)²/2 | caches in smoke | the voxel profile's first step is `[t_e, t_e + u h]` at its own midpoint, not the jittered lattice's step `[t_e − (1 − u)h, t_e + u h]` (and the last step is clipped likewise): where a face of the media box meets the trilinear ramp (slope s = σ_t/h), τ̂ is biased by E[u h f(uh/2)] − E[h f((u − ½)h)] = s h²/24 = σ_t h/24 for f = s t; two faces, plus Jensen as above |
+//! | march | (σ_t h)²/2 | `single` and the caches in smoke | jittered march (every step's point uniform in it, `medium::march::Steps::Jittered` for the caches): E[τ̂] = τ, Jensen's `e^{−τ}Var(τ̂)/2`; the slab's source decay within a stratum, σ_t²h²(1 + 1/cos θ)/12, is below it (integrator::single) |
 //! | ρ volume | 0.05 | caches where the records carry light | `threshold` ρ: the zone axes are shortened until the interpolation error relative to the record stays below ρ (at most `max_halvings` = 4 halvings, so ρ is the design target more than a guarantee). Points no zone covers read E = 0; the fill's stopping rule keeps them few and no term is stated for them, so a coverage loss beyond the bound fails the cell. Records carry the environment's and emitters' light always, the sun's and point lights' only with `direct = "records"` (thesis); with `volume_bounces = 0` and exact direct light (default) they carry nothing |
 //! | trapezoid | (κℓ/2) coth(κℓ/2) − 1 | thesis (`integration = "trapezoid"`) where T σ_s E decays as e^{−κt} along the ray | relative error of the trapezoid rule on an exponential with control points ℓ apart; ℓ = `max_radius_voxels` · h = 6h (entry, middle and exit of a zone ≤ 6 voxels in radius). Furnace κ = σ_t = 4/m: 4.6 %; sun slab κ = σ_t(1 + 1/cos 60°) = 12/m: 39 %. No term for the point light's 1/r² peak (no exponential rate; only ρ is stated there) |
 //! | ρ surface | 0.05 | surface caches where their records carry light | `surface_threshold` ρ_min, the surface records' interpolation-error threshold. ARIC records carry direct and reflected light, MDIC and HMDIC records reflected light only: none on the lone Lambert plane |
 //!
 //! **Findings** (measured by this test):
-//! - The caches' camera-ray transmittance is biased low by that first step: the slab's
-//!   transmittance is 0.51 % low at τ = 1 for both presets (0.13 % at τ = 0.25, 1.0 % at
-//!   τ = 2: τ̂ is 0.52 % high at every τ, σ_t h/24 for the entry face), and the point
-//!   light in smoke is 0.34 % low for the default preset (entry face: 3h/24 = 0.39 %).
-//!   `path` and `single` have no such term (+0.07 % ± 0.26 % and 0.00 %). It is within
-//!   the stated march bound, but first order in the voxel size where an unbiased march
-//!   (the first step evaluated as the whole lattice step) would have none.
+//! - The caches' camera-ray march once took its first step `[t_e, t_e + u h]` at that
+//!   step's own midpoint, which is not uniform in it: where a face of the media box meets
+//!   the trilinear ramp, τ̂ came out σ_t h/24 high (slab transmittance 0.51 % low at
+//!   τ = 1, point light in smoke 0.34 % low). With every step's point uniform in its step
+//!   the bias is gone (−0.001 % and +0.04 %) and the caches share `single`'s bound.
 //! - Thesis preset on the sun-lit slab: the 5 cm view reads 1–5 records, and the
 //!   trapezoid rule over their few control points gives 0.78–1.35 of the closed form per
 //!   seed (mean +9 %, SE 6 %); the same records with `integration = "voxel"` give
@@ -425,7 +422,7 @@ fn bias_terms(row: Row, case: &Case) -> Vec<(&'static str, f64)> {
         }
         _ => {
             if sh > 0.0 {
-                terms.push(("march", sh / 12.0 + sh * sh / 2.0));
+                terms.push(("march", sh * sh / 2.0));
             }
             let records = match case.records {
                 RecordLight::Nothing => false,

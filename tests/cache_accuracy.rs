@@ -266,9 +266,12 @@ fn stressed_scenes_stay_finite_and_bounded() {
     let empty = fumee::vdb::FloatGridSpec::fog("density", 0.1, [0.0; 3]);
     fumee::vdb::write_float_grids(d.join("empty.vdb"), &[empty]).unwrap();
     let cases = [
-        // (name, volume table, lights, bound on |mean ratio − 1|)
-        // Bounds on |mean ratio − 1| from the measured values (3 %, 2 %, 2.5 %, 8–10 %, exact)
-        // with room for the 512-spp reference's noise, which is large near point lights.
+        // (name, volume table, lights, bound on |mean ratio − 1| of the mean over 4 seeds)
+        // Bounds from the measured values (6 %, 1 %, 4 %, 11 %, exact) with room for
+        // the 512-spp reference's noise, which is large near point lights. With a point
+        // light inside the smoke one seed's mean ratio spreads over 0.84–0.97 (32-direction
+        // records next to the light carry its 1/r² first scatterings): the seeds' mean is
+        // what the bound is on.
         (
             "tiny bright light",
             "file = \"blob.vdb\"\ndensity_scale = 6",
@@ -309,17 +312,27 @@ fn stressed_scenes_stay_finite_and_bounded() {
                 ),
             )
         };
-        let (cached, stats) = render(&make("cached", 2));
-        assert_eq!(stats.invalid_samples, 0, "{name}");
-        assert!(
-            cached
-                .pixels
-                .iter()
-                .all(|p| p.iter().all(|v| v.is_finite() && *v >= 0.0)),
-            "{name}: non-finite output"
-        );
+        let mut a = 0.0;
+        let mut stats = None;
+        for seed in 1..=4 {
+            let scene = make("cached", 2);
+            let mut sc = fumee::scene::Scene::load(&scene).unwrap();
+            sc.settings.seed = seed;
+            let (cached, st) = fumee::integrator::render(&sc, false);
+            assert_eq!(st.invalid_samples, 0, "{name}");
+            assert!(
+                cached
+                    .pixels
+                    .iter()
+                    .all(|p| p.iter().all(|v| v.is_finite() && *v >= 0.0)),
+                "{name}: non-finite output"
+            );
+            a += mean(&cached) / 4.0;
+            stats = Some(st);
+        }
+        let stats = stats.unwrap();
         let (reference, _) = render(&make("path", 512));
-        let (a, b) = (mean(&cached), mean(&reference));
+        let b = mean(&reference);
         eprintln!("{name}: cached mean {a}, path mean {b}, {:?}", stats.cache);
         if b > 0.0 {
             assert!((a / b - 1.0).abs() < bound, "{name}: mean ratio {}", a / b);

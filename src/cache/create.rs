@@ -197,7 +197,7 @@ impl<'a> CachedVolume<'a> {
     pub(super) fn optical_reach(&self, x: Vec3, d: Vec3, tau_max: f32, cap: f32) -> f32 {
         let h = 0.25 * self.step;
         let (mut tau, mut reach) = (0.0, cap);
-        let steps = Steps::Offset { h, u: 1.0 };
+        let steps = Steps::Jittered { h, u: 0.5 };
         march(&self.scene.media, x, d, (0.0, cap), steps, |s| {
             let st = luminance(s.sigma_t);
             if tau + st * s.dt >= tau_max {

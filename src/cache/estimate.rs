@@ -18,10 +18,10 @@ use crate::surface::luminance;
 use glam::Vec3;
 use std::f32::consts::PI;
 
-/// One step of a ray's voxel-step profile, coefficients held at the step's midpoint.
+/// One step of a ray's voxel-step profile, coefficients held at its sample point.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct ProfilePoint {
-    /// Midpoint of the step.
+    /// The step's sample point (at the fraction u of its length, `Steps::Jittered`).
     pub(super) x: Vec3,
     pub(super) t: f32,
     pub(super) dt: f32,
@@ -112,8 +112,9 @@ impl<'a> CachedVolume<'a> {
         (tau, t1 - t0)
     }
 
-    /// Voxel-step profile of `[t_e, t_s]` starting at offset `u` ∈ [0, 1) of a step, and
-    /// the transmittance through the whole span.
+    /// Voxel-step profile of `[t_e, t_s]`, each step's coefficients taken at the fraction
+    /// `u` ∈ [0, 1) of its length ([`Steps::Jittered`]), and the transmittance through
+    /// the whole span.
     pub(super) fn profile(
         &self,
         o: Vec3,
@@ -140,7 +141,7 @@ impl<'a> CachedVolume<'a> {
     ) -> Vec3 {
         let mut tr = Vec3::ONE;
         let media = &self.scene.media;
-        march(media, o, d, (te, ts), Steps::Offset { h, u }, |s| {
+        march(media, o, d, (te, ts), Steps::Jittered { h, u }, |s| {
             let (st, dt) = (s.sigma_t, s.dt);
             // Grey extinction (smoke usually is): one exponential, not three.
             let step_tr = if st.x == st.y && st.y == st.z {

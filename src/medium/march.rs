@@ -5,9 +5,10 @@
 //!
 //! Two ways to lay the steps on a ray:
 //! - over a span `[t0, t1]` ([`march`], [`Steps`]): `n = ⌈(t1 − t0)/h⌉` equal steps
-//!   (the midpoint rule, [`Steps::Even`]) or steps of `h` on a grid shifted by `u h`
-//!   from `t0` ([`Steps::Offset`], a jittered grid when u is random), each visited at
-//!   its midpoint with every medium's coefficients summed;
+//!   visited at their midpoints (the midpoint rule, [`Steps::Even`]), or steps of `h`
+//!   from `t0` each visited at the fraction `u` of its length ([`Steps::Jittered`]:
+//!   with u uniform, every step's point is uniform in it, so `Σ f(t_k) dt_k` is an
+//!   unbiased estimate of `∫ f`), with every medium's coefficients summed;
 //! - over the media's support ([`support_intervals`], [`grid_points`]): the points
 //!   `t_a + (k + u) h` that lie where some majorant cell is non-zero, skipping empty
 //!   space, for estimators that stratify the ray by steps of `h`.
@@ -20,9 +21,10 @@ use glam::Vec3;
 pub enum Steps {
     /// `n = ⌈(t1 − t0)/h⌉` equal steps of `(t1 − t0)/n` (at least one).
     Even(f32),
-    /// Steps of `h` whose boundaries are `t0 + (u + k) h`: the first step is `[t0, t0 + u h]`
-    /// (or `[t0, t0 + h]` when `u h` rounds to nothing), the last one clipped at `t1`.
-    Offset { h: f32, u: f32 },
+    /// Steps `[t0 + k h, t0 + (k + 1) h]`, the last one clipped at `t1`, each visited at
+    /// `start + u · dt` (stratified sampling with one jitter `u` ∈ [0, 1) shared by the
+    /// steps: unbiased for `∫ f` when u is uniform; `u = ½` is the midpoint rule).
+    Jittered { h: f32, u: f32 },
 }
 
 /// One step of a march: the media's summed coefficients at its midpoint.
@@ -64,12 +66,12 @@ pub fn march(
     steps: Steps,
     mut f: impl FnMut(&MarchStep) -> Walk,
 ) {
-    let mut visit = |a: f32, b: f32| {
+    let mut visit = |a: f32, b: f32, u: f32| {
         let dt = b - a;
         if dt <= 0.0 {
             return Walk::Continue;
         }
-        let t = 0.5 * (a + b);
+        let t = a + u * dt;
         let x = o + d * t;
         let (sigma_t, sigma_s, emission) = coefficients_at(media, x);
         f(&MarchStep {
@@ -105,18 +107,14 @@ pub fn march(
                 }
             }
         }
-        Steps::Offset { h, u } => {
+        Steps::Jittered { h, u } => {
             let mut a = t0;
-            let mut b = (t0 + u * h).min(t1);
-            if b <= a {
-                b = (t0 + h).min(t1);
-            }
             loop {
-                if visit(a, b) == Walk::Stop || b >= t1 {
+                let b = (a + h).min(t1);
+                if visit(a, b, u) == Walk::Stop || b >= t1 {
                     return;
                 }
                 a = b;
-                b = (b + h).min(t1);
             }
         }
     }
@@ -195,18 +193,20 @@ mod tests {
         }
     }
 
-    /// `Offset` lays the steps on the grid `t0 + (u + k) h`, clipped to the span; `Even`
-    /// cuts the span into equal steps; both cover it exactly, in order.
+    /// `Jittered` lays steps of `h` from `t0`, clipped to the span, each visited at the
+    /// fraction `u` of its length; `Even` cuts the span into equal steps; both cover it
+    /// exactly, in order.
     #[test]
     fn steps_cover_the_span_in_order() {
         let d = Vec3::X;
         let mut seen = Vec::new();
-        let steps = Steps::Offset { h: 0.5, u: 0.3 };
+        let steps = Steps::Jittered { h: 0.5, u: 0.3 };
         march(&[], Vec3::ZERO, d, (1.0, 2.4), steps, |s| {
             seen.push((s.start, s.start + s.dt));
+            assert!((s.t - (s.start + 0.3 * s.dt)).abs() < 1e-6);
             Walk::Continue
         });
-        let want = [(1.0, 1.15), (1.15, 1.65), (1.65, 2.15), (2.15, 2.4)];
+        let want = [(1.0, 1.5), (1.5, 2.0), (2.0, 2.4)];
         assert_eq!(seen.len(), want.len(), "{seen:?}");
         for (a, b) in seen.iter().zip(want) {
             assert!(
