@@ -5,7 +5,7 @@
 //! integrated at voxel resolution (default) or by the trapezoid rule on control points
 //! (entry, middle, exit of every zone the ray crosses, with trapezoids across the gaps
 //! between zones, as the thesis draws them). The surface behind is shaded by the
-//! path tracer's estimator (correct, slower) until the surface cache exists.
+//! path tracer's estimator unless `[cache] surfaces` names a surface cache.
 
 use super::coverage;
 use super::surface::{SegmentSmoke, SmokeSegments};
