@@ -1,5 +1,5 @@
-//! The surface cache (`[cache] surfaces = "aric" | "mdic" | "hmdic"`) on a Cornell-like
-//! box of `[[quad]]`s against the path tracer, and a small bright light case.
+//! The surface cache (`[cache] surfaces = "aric" | "mdic" | "hmdic" | "hessian"`) on a
+//! Cornell-like box of `[[quad]]`s against the path tracer, and a small bright light case.
 
 mod common;
 
@@ -130,6 +130,84 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
     // The baselines' records: fewer than the pixels, more than a handful.
     for (m, n, _) in &rows {
         assert!(*n > 10 && *n < 48 * 48, "{m}: {n} records");
+    }
+}
+
+/// The Hessian-spaced baseline (both bounds, default settings: 512 paths per record,
+/// ε = 0.05, 16 spp with one light sample per pixel sample) against a 2048-spp path-traced
+/// reference of the 48×48 box. The reference's own noise is about 0.034 (see
+/// `aric_matches_the_path_tracer_on_a_cornell_box`) and the 16 per-pixel light samples of
+/// the direct part add about 0.2 (pixel-direct ARIC's 0.22 there): the bound on the mean
+/// relative difference is 0.3, and the bias bound is on the mean ratio, ±3 %. Every record's
+/// semi-axes lie within `[surface_min_radius, surface_max_radius]` × the diagonal, and the
+/// radiometric bound's ellipses are not all circles. Measured: occlusion-aware 751
+/// records, 0.245 (ratio 1.001), 1 ellipse elongated by more than 1.5 (the sum of absolute
+/// patch Hessians is nearly isotropic); radiometric 239 records, 0.219 (ratio 1.002), 61
+/// elongated.
+#[test]
+fn hessian_records_match_the_path_tracer_on_a_cornell_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let (reference, _) = render(&write_scene(
+        dir.path(),
+        &cornell("[render]\nspp = 2048\n", 0.3, 12.0),
+    ));
+    for bound in ["occlusion", "radiometric"] {
+        let section = cache_section("hessian") + &format!("surface_hessian = \"{bound}\"\n");
+        let text = cornell(&section, 0.3, 12.0);
+        let t0 = Instant::now();
+        let (img, stats) = render(&write_scene(dir.path(), &text));
+        let secs = t0.elapsed().as_secs_f64();
+        let m = compare(&img, &reference, None).unwrap();
+        let s = stats.cache.unwrap().surface.unwrap();
+        println!(
+            "hessian ({bound}): {} records, fill {:.2} s, total {secs:.2} s, mean rel diff {:.4}, p95 {:.4}, mean ratio {:.4}",
+            s.records,
+            s.fill_seconds,
+            m.mean_relative_difference,
+            m.p95_relative_difference,
+            m.mean_ratio
+        );
+        assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+        assert!(
+            s.records > 10 && s.records < 48 * 48,
+            "{bound}: {} records",
+            s.records
+        );
+        assert!(
+            m.mean_relative_difference < 0.3,
+            "{bound}: mean relative difference {}",
+            m.mean_relative_difference
+        );
+        assert!(
+            (m.mean_ratio - 1.0).abs() < 0.03,
+            "{bound}: mean ratio {}",
+            m.mean_ratio
+        );
+        // The records' ellipses.
+        let scene = fumee::scene::Scene::load(&write_scene(dir.path(), &text)).unwrap();
+        let t = fumee::cache::CachedSurfaces::fill(&scene, false).unwrap();
+        let diag = 3f32.sqrt();
+        let (lo, hi) = (0.005 * diag, 0.1 * diag);
+        let mut elongated = 0;
+        for r in &t.cache.records {
+            let fumee::cache::surface_record::SurfaceShape::Elliptic { radii, .. } = r.shape else {
+                panic!("{bound}: not an elliptic record: {:?}", r.shape);
+            };
+            for a in radii {
+                assert!(a >= lo * 0.999 && a <= hi * 1.001, "{bound}: semi-axis {a}");
+            }
+            if radii[0].max(radii[1]) > 1.5 * radii[0].min(radii[1]) {
+                elongated += 1;
+            }
+        }
+        println!(
+            "  {elongated} of {} ellipses elongated by more than 1.5",
+            t.cache.records.len()
+        );
+        assert!(
+            bound == "occlusion" || elongated > 0,
+            "{bound}: only circles"
+        );
     }
 }
 

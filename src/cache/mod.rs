@@ -13,8 +13,9 @@
 //!   the render lattice ([`lattice`]) and the records' memo ([`memo`]) (`lookup.rs`);
 //! - temporal reuse in sequences: `temporal.rs` (volume records, what a frame hands to
 //!   the next in `frame.rs`), `surface_temporal.rs`;
-//! - the surface cache (ARIC, MDIC, HMDIC): [`surface`], records created in
-//!   `surface_create.rs`, zones in [`surface_zone`] and [`surface_record`].
+//! - the surface cache (ARIC, MDIC, HMDIC, Hessian): [`surface`], records created in
+//!   `surface_create.rs`, zones in [`surface_zone`] and [`surface_record`], the
+//!   Hessian baseline's ellipses in [`surface_hessian`].
 //!
 //! `integrator::cached` is the method as a rendering method (one camera sample).
 
@@ -30,6 +31,7 @@ pub mod record;
 pub mod sources;
 pub mod surface;
 mod surface_create;
+pub mod surface_hessian;
 pub mod surface_record;
 mod surface_temporal;
 pub mod surface_zone;

@@ -1,5 +1,5 @@
 //! The surface irradiance cache of `method = "cached"` (METHOD.md §2), selected by
-//! `[cache] surfaces = "aric" | "mdic" | "hmdic"`.
+//! `[cache] surfaces = "aric" | "mdic" | "hmdic" | "hessian"`.
 //!
 //! **Records** at a diffuse surface point x (normal facing the camera ray):
 //! - indirect part: `surface_directions` stratified cosine-weighted hemisphere paths of
@@ -21,7 +21,11 @@
 //! distance (a = 1), HMDIC's the harmonic mean (a = 0.4) with neighbour clamping
 //! (`R_i ≤ R_j + |x_i − x_j|`, [`crate::cache::surface_record::clamp_neighbours`]); both
 //! store indirect light only and the render adds one light sample of direct light per
-//! pixel sample.
+//! pixel sample. The Hessian baseline (Schwarzhaupt, Jensen, Jarosz 2012,
+//! `cache::surface_hessian`) stores indirect light only too, with its gradient, on an
+//! ellipse of semi-axes `R_i = sqrt(4 ε E/|λ_i|)` along the eigenvectors of the
+//! irradiance Hessian estimated from the record's hemisphere samples (each a flat patch;
+//! `surface_hessian = "occlusion"` or `"radiometric"`), clamped like the others.
 //!
 //! The fill pass is in `fill`, record creation in `surface_create`, temporal reuse
 //! in `surface_temporal`.

@@ -1,5 +1,6 @@
-//! Creating a surface record (ARIC, MDIC, HMDIC): its hemisphere paths, light samples
-//! (`lights`), equivalent sources and zone (ARIC's shape test: `shadow`).
+//! Creating a surface record (ARIC, MDIC, HMDIC, Hessian): its hemisphere paths, light
+//! samples (`lights`), equivalent sources and zone (ARIC's shape test: `shadow`; the
+//! Hessian's ellipse: `super::surface_hessian`).
 
 mod lights;
 mod shadow;
@@ -7,6 +8,7 @@ mod shadow;
 pub use shadow::shadow_subsets;
 
 use super::surface::{CachedSurfaces, SegmentSmoke, SmokeSegments, frame, leave_origin};
+use super::surface_hessian::{self, HemisphereSample};
 use super::surface_record::{LightShares, ShapeParams, SurfaceRecord, SurfaceSource};
 use super::surface_zone::{SECTORS, sector};
 use crate::sampling::{Rng, basis, cosine_hemisphere};
@@ -48,6 +50,12 @@ struct PathGather {
     strata: [f32; 16],
     /// N, the number of directions (⌈√surface_directions⌉²).
     n: usize,
+    /// The strata's samples (`i + side·j`, `None` below the geometric tangent plane):
+    /// direction, distance to the path's first vertex, its surface normal and the
+    /// path's contribution (the Hessian's patches).
+    samples: Vec<Option<HemisphereSample>>,
+    /// √N.
+    side: usize,
 }
 
 impl PathGather {
@@ -68,7 +76,8 @@ impl<'a> CachedSurfaces<'a> {
     /// [`create_record`](Self::create_record), the hemisphere rays' first segments taking
     /// their smoke from `smoke` where it holds it ([`fill_with`](Self::fill_with)): the
     /// hemisphere paths (`gather_paths`), then MDIC's and HMDIC's circular record
-    /// (`circular_record`) or ARIC's light samples and shaped zone (`aric_record`).
+    /// (`circular_record`), the Hessian-spaced ellipse (`hessian_record`) or ARIC's light
+    /// samples and shaped zone (`aric_record`).
     pub fn create_record_with(
         &self,
         site: RecordSite,
@@ -79,10 +88,13 @@ impl<'a> CachedSurfaces<'a> {
         let mut rng = Rng::for_sample(seed ^ 0x5EF_ACE5, u64::MAX - 11, index);
         let origin = leave_origin(site.x, site.ng, site.view);
         let paths = self.gather_paths(&site, origin, smoke, &mut rng);
-        match self.circular_record(&site, &paths) {
-            Some(r) => r,
-            None => self.aric_record(&site, origin, paths, &mut rng),
+        if let Some(r) = self.circular_record(&site, &paths) {
+            return r;
         }
+        if self.method == SurfaceMethod::Hessian {
+            return self.hessian_record(&site, &paths);
+        }
+        self.aric_record(&site, origin, paths, &mut rng)
     }
 
     /// A radius clamped to `[min_r, max_r]`.
@@ -120,6 +132,8 @@ impl<'a> CachedSurfaces<'a> {
             inv_sum: 0.0,
             strata: [0.0; 16],
             n,
+            samples: vec![None; n],
+            side,
         };
         for k in 0..n {
             let (i, j) = (k % side, k / side);
@@ -144,6 +158,22 @@ impl<'a> CachedSurfaces<'a> {
             let segment = smoke.and_then(|sm| sm.segment(origin, w, t_hit, rng));
             let (l, vertex) = self.path_radiance(origin, w, hit.as_ref(), segment.is_some(), rng);
             let stratum = (4 * i / side).min(3) + 4 * (4 * j / side).min(3);
+            let mut sample = HemisphereSample {
+                direction: w,
+                distance: t_hit,
+                normal: hit.as_ref().map(|h| h.geometric_normal),
+                e: Vec3::ZERO,
+            };
+            // A first vertex in the smoke before the hit: the patch is that vertex.
+            if let Some(v) = vertex
+                && hit
+                    .as_ref()
+                    .is_none_or(|h| (v - h.position).length() > 1e-3 * h.t.max(1e-3))
+            {
+                sample.distance = (v - origin).length();
+                sample.normal = None;
+            }
+            g.samples[k] = Some(sample);
             // The first segment's smoke: its light (an equivalent source of its own, at
             // the centroid of the in-scattered light along the ray: the shape tests see
             // the smoke's glow where it is, not on the surface behind it), and its
@@ -162,6 +192,9 @@ impl<'a> CachedSurfaces<'a> {
                 continue;
             }
             let ek = l * (PI / n as f32);
+            if let Some(sm) = &mut g.samples[k] {
+                sm.e = ek;
+            }
             g.add(
                 ek,
                 stratum,
@@ -247,6 +280,39 @@ impl<'a> CachedSurfaces<'a> {
         let mut r = SurfaceRecord::circular(site.x, site.ns, g.irradiance, radius, a);
         r.light_shares = LightShares::new(g.strata, 0.0, site.ns);
         Some(r)
+    }
+
+    /// The Hessian-spaced record from the paths (indirect light only): the gradient and
+    /// the Hessian of `[cache] surface_hessian` from the strata's samples
+    /// ([`surface_hessian::estimate`], patches closer than the smallest radius held
+    /// constant in the gradient, `ē = lum(E)/N`), and the ellipse
+    /// `R_i = sqrt(4 ε E/|λ_i|)` ([`surface_hessian::radii`], ε = `surface_threshold`, E
+    /// the record's luminance) clamped to `[min_r, max_r]`; normals up to
+    /// `surface_alpha_max`.
+    fn hessian_record(&self, site: &RecordSite, g: &PathGather) -> SurfaceRecord {
+        let s = &self.settings;
+        let e = luminance(g.irradiance).max(0.0);
+        let est = surface_hessian::estimate(
+            &g.samples,
+            g.side,
+            site.ns,
+            basis(site.ns),
+            s.surface_hessian,
+            e / g.n as f32,
+            self.min_r,
+        );
+        let axes =
+            surface_hessian::radii(est.hessian, e, s.surface_threshold, self.min_r, self.max_r);
+        let mut r = SurfaceRecord::elliptic(
+            site.x,
+            site.ns,
+            g.irradiance,
+            axes,
+            est.gradient,
+            s.surface_alpha_max.to_radians(),
+        );
+        r.light_shares = LightShares::new(g.strata, 0.0, site.ns);
+        r
     }
 
     /// ARIC's record: the paths' irradiance plus the visible light samples'

@@ -1,7 +1,9 @@
 //! Surface irradiance records (METHOD.md §2): ARIC's adaptive 8-sector records with
-//! second-order translation and rotation gradients, and the circular MDIC/HMDIC
-//! baselines with Ward's weight. The second-order fits are [`sources::fit`] and
-//! [`sources::eval_fit`], shared with the volume records; the tree is [`SphereTree`].
+//! second-order translation and rotation gradients, the circular MDIC/HMDIC baselines
+//! with Ward's weight, and the elliptical Hessian-spaced baseline
+//! ([`SurfaceShape::Elliptic`], its Hessian in [`super::surface_hessian`]). The
+//! second-order fits are [`sources::fit`] and [`sources::eval_fit`], shared with the
+//! volume records; the tree is [`SphereTree`].
 //!
 //! **Equivalent sources on surfaces.** Each contribution `e_i` of a record's estimate
 //! (a hemisphere path, or a light sample) whose first vertex is `x_i`, at distance `d_i`
@@ -151,6 +153,17 @@ pub enum SurfaceShape {
     /// MDIC/HMDIC: a disc of radius `lengths[0]`, constant E, Ward's weight
     /// `w = 1/(|Rp|/R + sqrt(1 − n·n_R))`, used when `w > 1/a`.
     Circular { a: f32 },
+    /// Hessian-based spacing (`cache::surface_hessian`): an ellipse of semi-axes
+    /// `radii` along `tangent` and `bitangent` (the Hessian's eigenvectors), first-order
+    /// extrapolation `E + gradient[0] x + gradient[1] y` (x, y the tangent offsets along
+    /// them, clamped at 0), and the error-controlled weight
+    /// `w = (1 − ε̂(p)/ε̂_border)(1 − α/α_max)`, where the predicted error
+    /// `ε̂(p) = ½ ΔᵀHΔ ∝ (x/R₁)² + (y/R₂)²` on the ellipse `R_i = sqrt(4 ε E/|λ_i|)`, so
+    /// `w = (1 − (x/R₁)² − (y/R₂)²)(1 − α/α_max)`, used when positive.
+    Elliptic {
+        radii: [f32; 2],
+        gradient: [Vec3; 2],
+    },
 }
 
 /// Probe rays of a surface record's smoke test (temporal reuse): the centres of a 4×4
@@ -208,7 +221,8 @@ pub struct SurfaceRecord {
     pub normal: Vec3,
     pub tangent: Vec3,
     pub bitangent: Vec3,
-    /// Irradiance (RGB), W/m²: direct + indirect (ARIC) or indirect only (MDIC/HMDIC).
+    /// Irradiance (RGB), W/m²: direct + indirect (ARIC) or indirect only (MDIC, HMDIC,
+    /// Hessian).
     pub irradiance: Vec3,
     pub lengths: [f32; SECTORS],
     /// Bounding radius: longest axis (adaptive) or a·R (circular).
@@ -349,6 +363,43 @@ impl SurfaceRecord {
         }
     }
 
+    /// A Hessian-spaced record (`SurfaceShape::Elliptic`): semi-axis `radii[0]` along the
+    /// tangent direction at angle `theta` in the frame `sampling::basis(normal)`,
+    /// `radii[1]` across it, `gradient` the irradiance gradient along that frame's t and b
+    /// (rotated into the ellipse's axes), normals accepted up to `alpha_max` radians.
+    pub fn elliptic(
+        position: Vec3,
+        normal: Vec3,
+        irradiance: Vec3,
+        (radii, theta): ([f32; 2], f32),
+        gradient: [Vec3; 2],
+        alpha_max: f32,
+    ) -> Self {
+        let (t, b) = crate::sampling::basis(normal);
+        let (s, c) = theta.sin_cos();
+        let tangent = t * c + b * s;
+        let bitangent = normal.cross(tangent).normalize();
+        // Components of ∇E along the new axes: ∂E/∂q = ∇E·q with q in the (t, b) frame.
+        let along = |q: Vec3| gradient[0] * q.dot(t) + gradient[1] * q.dot(b);
+        let gradient = [along(tangent), along(bitangent)];
+        SurfaceRecord {
+            position,
+            normal,
+            tangent,
+            bitangent,
+            irradiance,
+            lengths: [radii[0].max(radii[1]); SECTORS],
+            max_length: radii[0].max(radii[1]),
+            g1: [Vec3::ZERO; SECTORS],
+            g2: [Vec3::ZERO; SECTORS],
+            r1: [Vec3::ZERO; SECTORS],
+            r2: [Vec3::ZERO; SECTORS],
+            alpha_max,
+            shape: SurfaceShape::Elliptic { radii, gradient },
+            light_shares: LightShares::default(),
+        }
+    }
+
     /// Sets a circular record's radius R (`lengths`, `max_length = a·R`).
     fn set_radius(&mut self, radius: f32, a: f32) {
         self.lengths = [radius; SECTORS];
@@ -375,6 +426,17 @@ impl SurfaceRecord {
                 }
                 let w = 1.0 / (r2.sqrt() / self.lengths[0] + (1.0 - cos_a).max(0.0).sqrt());
                 (w > 1.0 / a).then_some((w.min(1e6), self.irradiance))
+            }
+            SurfaceShape::Elliptic { radii, gradient } => {
+                let alpha = cos_a.acos();
+                if alpha >= self.alpha_max {
+                    return None;
+                }
+                let (x, y) = (rp.dot(self.tangent), rp.dot(self.bitangent));
+                let d2 = (x / radii[0]).powi(2) + (y / radii[1]).powi(2);
+                let w = (1.0 - d2) * (1.0 - alpha / self.alpha_max);
+                let e = (self.irradiance + gradient[0] * x + gradient[1] * y).max(Vec3::ZERO);
+                (w > 0.0).then_some((w, e))
             }
             SurfaceShape::Adaptive => {
                 let alpha = cos_a.acos();

@@ -83,6 +83,24 @@ pub enum SurfaceMethod {
     Mdic,
     /// Circular records, harmonic mean distance, a = 0.4, indirect only.
     Hmdic,
+    /// Elliptical records spaced by the irradiance Hessian (Schwarzhaupt, Jensen, Jarosz
+    /// 2012): semi-axes `R_i = sqrt(4 ε E/|λ_i|)` along the Hessian's eigenvectors, ε =
+    /// `surface_threshold` (relative error), first-order extrapolation with the
+    /// irradiance gradient, indirect only (`cache::surface_hessian`).
+    Hessian,
+}
+
+/// Which Hessian bounds a `surfaces = "hessian"` record (`cache::surface_hessian`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HessianBound {
+    /// Occlusion-aware: every hemisphere sample with the record's mean share of E, at
+    /// the nearest hit distance of its stratum and the four next to it, matrix absolute
+    /// values summed (no cancellation; black occluders count).
+    #[default]
+    Occlusion,
+    /// The sum of the samples' patch Hessians, each with its own radiance (signed).
+    Radiometric,
 }
 
 /// `[cache]`: settings of `method = "cached"`, with the defaults used when absent.
@@ -139,13 +157,14 @@ pub struct CacheSettings {
     pub lattice: bool,
     /// Write an image of the record positions projected on the view (`*_records.png`).
     pub record_image: bool,
-    /// Surface shading: "path" (default), "aric", "mdic", "hmdic".
+    /// Surface shading: "path" (default), "aric", "mdic", "hmdic", "hessian".
     pub surfaces: SurfaceMethod,
     /// Stratified cosine-weighted hemisphere paths per surface record.
     pub surface_directions: usize,
     /// Light samples per ARIC surface record (its direct part).
     pub surface_light_samples: usize,
-    /// ρ_min of the surface axes' shortening (the automatic threshold raises it for dark records).
+    /// ρ_min of the surface axes' shortening (the automatic threshold raises it for dark
+    /// records); for `surfaces = "hessian"` the relative error ε of `R_i = sqrt(4 ε E/|λ_i|)`.
     pub surface_threshold: f32,
     /// α_max, degrees: largest normal difference a surface record accepts.
     pub surface_alpha_max: f32,
@@ -169,6 +188,9 @@ pub struct CacheSettings {
     /// subset's visible fraction scales the light's unoccluded irradiance (ratio
     /// estimator). 0 = a shadow ray to every light sample.
     pub surface_shape_shadow_rays: usize,
+    /// `surfaces = "hessian"`: the occlusion-aware bound (default) or the radiometric
+    /// Hessian.
+    pub surface_hessian: HessianBound,
 }
 
 impl Default for CacheSettings {
@@ -206,6 +228,7 @@ impl Default for CacheSettings {
             surface_smoke: false,
             surface_pixel_direct: false,
             surface_shape_shadow_rays: 32,
+            surface_hessian: HessianBound::Occlusion,
         }
     }
 }

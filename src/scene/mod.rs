@@ -24,8 +24,8 @@ mod transform;
 mod validate;
 
 pub use cache_settings::{
-    CacheSettings, DirectLight, Gradients, Integration, SourceExtinction, SurfaceMethod, ZoneShape,
-    check_cached_media,
+    CacheSettings, DirectLight, Gradients, HessianBound, Integration, SourceExtinction,
+    SurfaceMethod, ZoneShape, check_cached_media,
 };
 pub use camera::Camera;
 pub use file::{PixelFilter, SceneFile};
