@@ -28,15 +28,17 @@ fn bench_surface_prints_the_equal_error_table() {
     let out = stdout(&o);
     println!("{out}");
     assert!(out.contains("at equal error"), "{out}");
-    // Every ladder rung of every method is a row: path 3, and every cache method the same
-    // budget of 9 rungs (paths, radii and samples), so that no method is compared on a
-    // shorter ladder than another.
+    // Every ladder rung of every method is a row: path 3, and every cache method (the
+    // Hessian baseline with both bounds included) the same budget of 9 rungs (paths, radii
+    // and samples), so that no method is compared on a shorter ladder than another.
     for (method, rows) in [
         ("path", 3),
         ("aric", 9),
         ("mdic", 9),
         ("hmdic", 9),
         ("aric-pd", 9),
+        ("hessian", 9),
+        ("hessian-r", 9),
     ] {
         let lines: Vec<&str> = out
             .lines()
@@ -61,6 +63,24 @@ fn bench_surface_prints_the_equal_error_table() {
         .filter_map(|l| l.split_whitespace().rev().nth(3)?.parse().ok())
         .collect();
     assert!(aric_records.iter().all(|&n| n > 5), "{aric_records:?}");
+    // The same rungs of paths, radii and samples for ARIC and the Hessian baseline: their
+    // labels differ only in ARIC's light samples and the name of the threshold.
+    let labels = |m: &str| -> Vec<String> {
+        out.lines()
+            .filter(|l| l.trim_start().starts_with(&format!("{m} ")))
+            .map(|l| {
+                let l = l.trim_start().trim_start_matches(m).trim_start();
+                l[..l.find(" spp").unwrap()].to_string()
+            })
+            .collect()
+    };
+    let aric_pd: Vec<String> = labels("aric-pd")
+        .into_iter()
+        .map(|l| l.replace('ρ', "ε"))
+        .collect();
+    assert_eq!(labels("hessian"), aric_pd);
+    assert_eq!(labels("hessian-r"), aric_pd);
+    assert!(out.contains("Hessian (records)"), "{out}");
 }
 
 #[test]

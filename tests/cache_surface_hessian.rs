@@ -201,10 +201,13 @@ fn radii_follow_the_eigenvalues() {
 }
 
 /// The occlusion-aware bound sees a black occluder the radiometric Hessian cannot: a
-/// record under a black strip (no light, nearer) in front of a bright ceiling. Its
-/// patches carry no light, so the radiometric sum is the ceiling's alone; the
-/// occlusion-aware Hessian counts them with the record's mean share, at the strip's
-/// distance, and is at least as large along both axes (`H_occ − |H| ⪰ 0` here).
+/// record under a black strip (|x| < 0.1 at height 0.2, no light) in front of a bright
+/// ceiling (height 1, radiance 1). The strip's patches carry no light, so the
+/// radiometric sum sees only the ceiling with a strip-shaped hole; the occlusion-aware
+/// Hessian counts them with the record's mean share, at the strip's distance. Measured
+/// (64² samples, ε = 0.05): radiometric semi-axes 0.36 and 14.5, occlusion-aware 0.091
+/// and 0.095; asserted: both occlusion-aware semi-axes below the smaller radiometric one,
+/// and below the strip's distance.
 #[test]
 fn the_occlusion_bound_counts_black_occluders() {
     let n = Vec3::Z;

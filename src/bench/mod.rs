@@ -10,8 +10,9 @@
 //!   view and step (`bench/render.rs`).
 //! - [`cache()`]: the volume cache against the path tracer at equal error, adaptive
 //!   against spherical zones (`bench/cache.rs`).
-//! - [`surface()`]: the surface cache (ARIC, MDIC, HMDIC) against the path tracer at equal
-//!   error, the thesis' table 2.1 (`bench/surface.rs`, its scenes in `bench/room.rs`).
+//! - [`surface()`]: the surface cache (ARIC, MDIC, HMDIC, Hessian) against the path
+//!   tracer at equal error, the thesis' table 2.1 (`bench/surface.rs`, its scenes in
+//!   `bench/room.rs`).
 //! - [`temporal()`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`).
 
 mod cache;
@@ -42,7 +43,8 @@ pub enum BenchCommand {
     Render(RenderBench),
     /// Volume cache vs path tracer at equal error; adaptive vs spherical zones (records).
     Cache(CacheBench),
-    /// Surface cache (ARIC, MDIC, HMDIC) vs path tracer at equal error: the thesis' table 2.1.
+    /// Surface cache (ARIC, MDIC, HMDIC, Hessian) vs path tracer at equal error: the
+    /// thesis' table 2.1.
     Surface(SurfaceBench),
     /// Temporal reuse of the cached method: a Mantaflow sequence with a moving camera,
     /// independent frames vs reuse (time, records rebuilt, flicker).

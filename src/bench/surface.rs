@@ -1,5 +1,6 @@
-//! `fumee bench surface`: the thesis' table 2.1 for the surface cache (ARIC, MDIC, HMDIC)
-//! against the path tracer, at equal error, on two generated scenes:
+//! `fumee bench surface`: the thesis' table 2.1 for the surface cache (ARIC, MDIC, HMDIC,
+//! and Hessian-based spacing with its occlusion-aware bound, "hessian", and its
+//! radiometric one, "hessian-r") against the path tracer, at equal error, on two generated scenes:
 //!
 //! - **cornell**: a Cornell-like box written as glTF (white floor, ceiling and back wall,
 //!   red and green side walls, a white box, a one-sided emissive ceiling panel, open
@@ -133,7 +134,8 @@ struct LadderRung {
 /// V = 1, drift by ~10 % over 0.1 m near the walls, which the shortening test cannot see)
 /// and render more pixel samples (edge anti-aliasing: the render pass of a cache costs one
 /// camera ray and one interpolation per sample). Every cache method climbs the same nine
-/// rungs of paths, radii and samples; ARIC's also lower ρ to 0.01 on the last three. The
+/// rungs of paths, radii and samples; ARIC's also lower ρ to 0.01 on the last three, and
+/// the Hessian methods take the same column as their relative error ε. The
 /// last three rungs lower the shortest axis to 0.002 of the diagonal (default 0.005, 2.8 cm in the
 /// corridor room): near concave edges and under the panel the shortening wants shorter
 /// axes than 0.005 allows (corridor room, 16384 + 8192 samples, seed 7: 1.14 % → 1.02 %
@@ -173,6 +175,8 @@ fn ladder(method: &str) -> Vec<LadderRung> {
         .map(|(&(d, r, r_min, spp), (l, t))| match method {
             "aric" => (d, l, t, r, r_min, spp),
             "aric-pd" => (d, 0, t, r, r_min, spp),
+            // The Hessian's ε is a relative error threshold like ARIC's ρ: the same column.
+            "hessian" | "hessian-r" => (d, 0, t, r, r_min, spp),
             _ => (d, 0, 0.05, r, r_min, spp),
         })
         .collect();
@@ -188,6 +192,8 @@ fn ladder(method: &str) -> Vec<LadderRung> {
                 format!("{d}+{l} light, ρ {t}, R {r}{short}, {spp} spp")
             } else if method == "aric-pd" {
                 format!("{d} paths, ρ {t}, R {r}{short}, {spp} spp")
+            } else if method.starts_with("hessian") {
+                format!("{d} paths, ε {t}, R {r}{short}, {spp} spp")
             } else {
                 format!("{d} paths, R {r}{short}, {spp} spp")
             };
@@ -328,7 +334,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         sec_per_spp
     );
     crate::outln!(
-        "  {:<7} {:<48} {:>8} {:>9} {:>10}",
+        "  {:<9} {:<48} {:>8} {:>9} {:>10}",
         "method",
         "setting",
         "records",
@@ -337,7 +343,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
     );
     for r in &path_rungs {
         crate::outln!(
-            "  {:<7} {:<48} {:>8} {:>9.2} {:>9.2} %",
+            "  {:<9} {:<48} {:>8} {:>9.2} {:>9.2} %",
             "path",
             r.setting,
             "–",
@@ -346,7 +352,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         );
     }
     let mut all: Vec<(&str, Vec<Rung>)> = Vec::new();
-    for method in ["aric", "mdic", "hmdic", "aric-pd"] {
+    for method in ["aric", "mdic", "hmdic", "aric-pd", "hessian", "hessian-r"] {
         let mut rungs = Vec::new();
         for (rung, step) in ladder(method).into_iter().enumerate() {
             let spp = step.spp;
@@ -356,7 +362,13 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             c.surfaces = match method {
                 "aric" | "aric-pd" => crate::scene::SurfaceMethod::Aric,
                 "mdic" => crate::scene::SurfaceMethod::Mdic,
-                _ => crate::scene::SurfaceMethod::Hmdic,
+                "hmdic" => crate::scene::SurfaceMethod::Hmdic,
+                _ => crate::scene::SurfaceMethod::Hessian,
+            };
+            c.surface_hessian = if method == "hessian-r" {
+                crate::scene::HessianBound::Radiometric
+            } else {
+                crate::scene::HessianBound::Occlusion
             };
             c.surface_directions = step.directions;
             c.surface_light_samples = step.light_samples.max(1);
@@ -374,7 +386,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             save(&img, &format!("{method}_{rung}"));
             let e = net(mrd(&img, &reference));
             crate::outln!(
-                "  {method:<7} {:<48} {records:>8} {t:>9.2} {:>9.2} %",
+                "  {method:<9} {:<48} {records:>8} {t:>9.2} {:>9.2} %",
                 step.label,
                 100.0 * e
             );
@@ -399,13 +411,15 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         "  at equal error (table 2.1 style; path time from its fit, others interpolated):"
     );
     crate::outln!(
-        "  {:>9}  {:>12}  {:>22}  {:>22}  {:>22}  {:>22}  {:>12}  {:>16}",
+        "  {:>9}  {:>12}  {:>22}  {:>22}  {:>22}  {:>22}  {:>22}  {:>22}  {:>12}  {:>16}",
         "error",
         "path",
         "ARIC (records)",
         "MDIC (records)",
         "HMDIC (records)",
         "ARIC-pd (records)",
+        "Hessian (records)",
+        "Hessian-r (records)",
         "path / ARIC",
         "path / ARIC-pd"
     );
@@ -422,12 +436,14 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             format!("{:.2} %", 100.0 * e)
         };
         crate::outln!(
-            "  {label:>9}  {:>10.2} s  {:>22}  {:>22}  {:>22}  {:>22}  {speed:>12}  {speed_pd:>16}",
+            "  {label:>9}  {:>10.2} s  {:>22}  {:>22}  {:>22}  {:>22}  {:>22}  {:>22}  {speed:>12}  {speed_pd:>16}",
             path_time(e),
             format!("{} ({})", cells[0].0, cells[0].1),
             format!("{} ({})", cells[1].0, cells[1].1),
             format!("{} ({})", cells[2].0, cells[2].1),
             format!("{} ({})", cells[3].0, cells[3].1),
+            format!("{} ({})", cells[4].0, cells[4].1),
+            format!("{} ({})", cells[5].0, cells[5].1),
         );
     }
     crate::outln!("  (* ARIC's lowest error on its ladder)");

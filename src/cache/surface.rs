@@ -25,7 +25,7 @@
 //! `cache::surface_hessian`) stores indirect light only too, with its gradient, on an
 //! ellipse of semi-axes `R_i = sqrt(4 ε E/|λ_i|)` along the eigenvectors of the
 //! irradiance Hessian estimated from the record's hemisphere samples (each a flat patch;
-//! `surface_hessian = "occlusion"` or `"radiometric"`), clamped like the others.
+//! `surface_hessian = "radiometric"` or `"occlusion"`), clamped like the others.
 //!
 //! The fill pass is in `fill`, record creation in `surface_create`, temporal reuse
 //! in `surface_temporal`.

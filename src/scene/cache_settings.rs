@@ -94,13 +94,16 @@ pub enum SurfaceMethod {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum HessianBound {
+    /// The sum of the samples' patch Hessians, each with its own radiance (signed). The
+    /// default: on the bench's Cornell box (64×64, equal ladders) it reaches 2 % and 1 %
+    /// in 4.5 s and 11.7 s with about 1050 records, the occlusion-aware bound in 6.5 s and
+    /// 15.3 s with about 1690 (floors 0.64 % and 0.85 %).
+    #[default]
+    Radiometric,
     /// Occlusion-aware: every hemisphere sample with the record's mean share of E, at
     /// the nearest hit distance of its stratum and the four next to it, matrix absolute
     /// values summed (no cancellation; black occluders count).
-    #[default]
     Occlusion,
-    /// The sum of the samples' patch Hessians, each with its own radiance (signed).
-    Radiometric,
 }
 
 /// `[cache]`: settings of `method = "cached"`, with the defaults used when absent.
@@ -188,8 +191,8 @@ pub struct CacheSettings {
     /// subset's visible fraction scales the light's unoccluded irradiance (ratio
     /// estimator). 0 = a shadow ray to every light sample.
     pub surface_shape_shadow_rays: usize,
-    /// `surfaces = "hessian"`: the occlusion-aware bound (default) or the radiometric
-    /// Hessian.
+    /// `surfaces = "hessian"`: the radiometric Hessian (default) or the occlusion-aware
+    /// bound.
     pub surface_hessian: HessianBound,
 }
 
@@ -228,7 +231,7 @@ impl Default for CacheSettings {
             surface_smoke: false,
             surface_pixel_direct: false,
             surface_shape_shadow_rays: 32,
-            surface_hessian: HessianBound::Occlusion,
+            surface_hessian: HessianBound::Radiometric,
         }
     }
 }
