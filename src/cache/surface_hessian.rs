@@ -22,12 +22,13 @@
 //! `∂²_{uw} s = −k |v|^{−k−2} (u·w) + k (k + 2) |v|^{−k−4} (v·u)(v·w)` (a derivative with
 //! respect to Δ is minus the one with respect to v; the second derivative is the same).
 //!
-//! **Radiometric Hessian** (the sum of the patches' Hessians, luminance):
+//! **Radiometric Hessian** (`surface_hessian = "radiometric"`, the default; the sum of
+//! the patches' Hessians, luminance):
 //! `H = Σ_j lum(e_j) ∇²g(v_j)/g(v_j)`. It is an unbiased estimate of the Hessian of the
 //! irradiance from unoccluded surfaces: each term is the estimator of `∫ L ∇² (cos cos/d²) dA`
 //! for a cosine-distributed direction.
 //!
-//! **Occlusion-aware Hessian.** The radiometric sum ignores the occlusion changes a move
+//! **Occlusion-aware Hessian** (`surface_hessian = "occlusion"`). The radiometric sum ignores the occlusion changes a move
 //! brings (near geometry sliding over far geometry) and cancels between patches of
 //! different sign; a black occluder contributes nothing. The occlusion-aware bound takes
 //! every sample with the record's mean share `ē = lum(E)/N` (so a black occluder counts
