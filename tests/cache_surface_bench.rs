@@ -5,7 +5,8 @@ mod common;
 
 use common::{fumee, stderr, stdout};
 
-/// `fumee bench surface` on one scene at a tiny size (64-spp reference, 2 threads).
+/// `fumee bench surface` on one scene at a tiny size (64-spp reference, 2 threads, the
+/// first two rungs of every ladder: the full ladders take minutes even at 16×16).
 fn bench_surface(scene: &str, resolution: &str) -> std::process::Output {
     fumee(&[
         "bench",
@@ -18,7 +19,42 @@ fn bench_surface(scene: &str, resolution: &str) -> std::process::Output {
         "64",
         "--threads",
         "2",
+        "--rungs",
+        "2",
     ])
+}
+
+/// The budget part of a ladder label: hemisphere paths, largest and smallest radius and
+/// camera samples (what every method's rungs must share), without ARIC's light samples
+/// and the thresholds' names.
+fn budget(label: &str) -> String {
+    let paths = label.split([' ', '+']).next().unwrap().to_string();
+    let radii = label[label.find(", R ").unwrap()..].to_string();
+    format!("{paths}{radii}")
+}
+
+#[test]
+fn every_cache_method_climbs_the_same_ladder_of_paths_radii_and_samples() {
+    let methods = ["aric", "mdic", "hmdic", "aric-pd", "hessian", "hessian-r"];
+    let reference: Vec<String> = fumee::bench::surface_ladder("aric")
+        .iter()
+        .map(|l| budget(l))
+        .collect();
+    assert_eq!(reference.len(), 9);
+    for m in methods {
+        let b: Vec<String> = fumee::bench::surface_ladder(m)
+            .iter()
+            .map(|l| budget(l))
+            .collect();
+        assert_eq!(b, reference, "{m}");
+    }
+    // The Hessian's ε is ARIC-pd's ρ column.
+    let pd: Vec<String> = fumee::bench::surface_ladder("aric-pd")
+        .into_iter()
+        .map(|l| l.replace('ρ', "ε"))
+        .collect();
+    assert_eq!(fumee::bench::surface_ladder("hessian"), pd);
+    assert_eq!(fumee::bench::surface_ladder("hessian-r"), pd);
 }
 
 #[test]
@@ -28,15 +64,16 @@ fn bench_surface_prints_the_equal_error_table() {
     let out = stdout(&o);
     println!("{out}");
     assert!(out.contains("at equal error"), "{out}");
-    // Every ladder rung of every method is a row: path 3, and every cache method the same
-    // budget of 9 rungs (paths, radii and samples), so that no method is compared on a
-    // shorter ladder than another.
+    // Every climbed rung of every method is a row: path 3, and every cache method (the
+    // Hessian baseline with both bounds included) the same first 2 rungs.
     for (method, rows) in [
         ("path", 3),
-        ("aric", 9),
-        ("mdic", 9),
-        ("hmdic", 9),
-        ("aric-pd", 9),
+        ("aric", 2),
+        ("mdic", 2),
+        ("hmdic", 2),
+        ("aric-pd", 2),
+        ("hessian", 2),
+        ("hessian-r", 2),
     ] {
         let lines: Vec<&str> = out
             .lines()
@@ -61,6 +98,7 @@ fn bench_surface_prints_the_equal_error_table() {
         .filter_map(|l| l.split_whitespace().rev().nth(3)?.parse().ok())
         .collect();
     assert!(aric_records.iter().all(|&n| n > 5), "{aric_records:?}");
+    assert!(out.contains("Hessian (records)"), "{out}");
 }
 
 #[test]
@@ -78,6 +116,7 @@ fn bench_surface_refuses_bad_options() {
         ][..],
         &["bench", "surface", "--resolution", "big"][..],
         &["bench", "surface", "--reference-spp", "8"][..],
+        &["bench", "surface", "--rungs", "0"][..],
     ] {
         let o = fumee(args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));

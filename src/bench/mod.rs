@@ -12,8 +12,9 @@
 //!   against spherical zones (`bench/cache.rs`).
 //! - [`presets()`]: the cached method's default preset against the thesis preset, and
 //!   the effect of each choice on which they differ (`bench/presets.rs`).
-//! - [`surface()`]: the surface cache (ARIC, MDIC, HMDIC) against the path tracer at equal
-//!   error, the thesis' table 2.1 (`bench/surface.rs`, its scenes in `bench/room.rs`).
+//! - [`surface()`]: the surface cache (ARIC, MDIC, HMDIC, Hessian) against the path
+//!   tracer at equal error, the thesis' table 2.1 (`bench/surface.rs`, its scenes in
+//!   `bench/room.rs`).
 //! - [`temporal()`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`).
 
 mod cache;
@@ -28,7 +29,7 @@ pub use cache::{CacheBench, cache};
 pub use load::{BRICK_OVERHEAD, LoadBench, default_load_files, load, peak_rss_bytes, rss_bytes};
 pub use presets::{PRESET_CHOICES, PresetChoice, PresetsBench, presets};
 pub use render::{RenderBench, render};
-pub use surface::{SurfaceBench, surface};
+pub use surface::{SurfaceBench, surface, surface_ladder};
 pub use temporal::{TemporalBench, temporal};
 
 use crate::film::Image;
@@ -48,7 +49,8 @@ pub enum BenchCommand {
     Cache(CacheBench),
     /// The cached method's default preset against the thesis', and each choice they differ on.
     Presets(PresetsBench),
-    /// Surface cache (ARIC, MDIC, HMDIC) vs path tracer at equal error: the thesis' table 2.1.
+    /// Surface cache (ARIC, MDIC, HMDIC, Hessian) vs path tracer at equal error: the
+    /// thesis' table 2.1.
     Surface(SurfaceBench),
     /// Temporal reuse of the cached method: a Mantaflow sequence with a moving camera,
     /// independent frames vs reuse (time, records rebuilt, flicker).
