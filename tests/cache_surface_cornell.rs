@@ -8,6 +8,32 @@ use fumee::film::compare;
 use glam::Vec3;
 use std::time::Instant;
 
+/// Renders the box scene `text` with the surface cache and compares it with
+/// `reference`: prints the records, fill and total time and the metrics under `label`,
+/// checks every pixel is finite, and returns the record count and the metrics.
+fn cached_against(
+    dir: &std::path::Path,
+    text: &str,
+    reference: &fumee::film::Image,
+    label: &str,
+) -> (usize, fumee::film::Metrics) {
+    let t0 = Instant::now();
+    let (img, stats) = render(&write_scene(dir, text));
+    let secs = t0.elapsed().as_secs_f64();
+    let m = compare(&img, reference, None).unwrap();
+    let s = stats.cache.unwrap().surface.unwrap();
+    println!(
+        "{label}: {} records, fill {:.2} s, total {secs:.2} s, mean rel diff {:.4}, p95 {:.4}, mean ratio {:.4}",
+        s.records,
+        s.fill_seconds,
+        m.mean_relative_difference,
+        m.p95_relative_difference,
+        m.mean_ratio
+    );
+    assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+    (s.records, m)
+}
+
 /// A unit room (z up) open toward the camera: white floor, ceiling and back wall, red
 /// left and green right walls, an emissive ceiling quad (side `light`, radiance `le`) and
 /// a white box.
@@ -75,7 +101,6 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
     );
     let mut rows = Vec::new();
     for method in ["aric", "mdic", "hmdic", "aric-no-reuse", "aric-pd-reuse"] {
-        let t0 = Instant::now();
         let section = match method {
             "aric-no-reuse" => cache_section("aric") + "surface_reuse = false\n",
             "aric-pd-reuse" => {
@@ -83,20 +108,13 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
             }
             m => cache_section(m),
         };
-        let (img, stats) = render(&write_scene(dir.path(), &cornell(&section, 0.3, 12.0)));
-        let secs = t0.elapsed().as_secs_f64();
-        let m = compare(&img, &reference, None).unwrap();
-        let s = stats.cache.unwrap().surface.unwrap();
-        println!(
-            "{method}: {} records, fill {:.2} s, total {secs:.2} s, mean rel diff {:.4}, p95 {:.4}, mean ratio {:.4}",
-            s.records,
-            s.fill_seconds,
-            m.mean_relative_difference,
-            m.p95_relative_difference,
-            m.mean_ratio
+        let (records, m) = cached_against(
+            dir.path(),
+            &cornell(&section, 0.3, 12.0),
+            &reference,
+            method,
         );
-        assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
-        rows.push((method, s.records, m));
+        rows.push((method, records, m));
     }
     let aric = &rows[0].2;
     // Measured 0.078 (ratio 1.003) with the defaults (0.087, ratio 0.983, before occluded
@@ -154,24 +172,11 @@ fn hessian_records_match_the_path_tracer_on_a_cornell_box() {
     for bound in ["occlusion", "radiometric"] {
         let section = cache_section("hessian") + &format!("surface_hessian = \"{bound}\"\n");
         let text = cornell(&section, 0.3, 12.0);
-        let t0 = Instant::now();
-        let (img, stats) = render(&write_scene(dir.path(), &text));
-        let secs = t0.elapsed().as_secs_f64();
-        let m = compare(&img, &reference, None).unwrap();
-        let s = stats.cache.unwrap().surface.unwrap();
-        println!(
-            "hessian ({bound}): {} records, fill {:.2} s, total {secs:.2} s, mean rel diff {:.4}, p95 {:.4}, mean ratio {:.4}",
-            s.records,
-            s.fill_seconds,
-            m.mean_relative_difference,
-            m.p95_relative_difference,
-            m.mean_ratio
-        );
-        assert!(img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite())));
+        let (records, m) =
+            cached_against(dir.path(), &text, &reference, &format!("hessian ({bound})"));
         assert!(
-            s.records > 10 && s.records < 48 * 48,
-            "{bound}: {} records",
-            s.records
+            records > 10 && records < 48 * 48,
+            "{bound}: {records} records"
         );
         assert!(
             m.mean_relative_difference < 0.3,
