@@ -5,7 +5,8 @@
 //!
 //! **Rows**: `path`; `single`; `cached` with `[cache] preset = "default"` and with
 //! `preset = "thesis"` (which shades surfaces by ARIC); `cached` with
-//! `surfaces = "aric"`, `"mdic"`, `"hmdic"` (default preset otherwise) on the cases with
+//! `surfaces = "aric"`, `"mdic"`, `"hmdic"`, `"hessian"` (default preset otherwise; the
+//! Hessian's ε is `surface_threshold`, its records hold indirect light) on the cases with
 //! surfaces. Cache settings are the presets' own (128 directions per volume record,
 //! 512 paths per surface record), 4 spp; path 512–1024 spp, single 16 spp (every row 1
 //! spp on the Lambert plane). Not fewer directions: at 32 the furnace cube (σ_t = 8/m,
@@ -112,10 +113,11 @@ enum Row {
     Aric,
     Mdic,
     Hmdic,
+    Hessian,
 }
 
 impl Row {
-    const ALL: [Row; 7] = [
+    const ALL: [Row; 8] = [
         Row::Path,
         Row::Single,
         Row::Default,
@@ -123,6 +125,7 @@ impl Row {
         Row::Aric,
         Row::Mdic,
         Row::Hmdic,
+        Row::Hessian,
     ];
 
     fn name(self) -> &'static str {
@@ -134,6 +137,7 @@ impl Row {
             Row::Aric => "cached + aric",
             Row::Mdic => "cached + mdic",
             Row::Hmdic => "cached + hmdic",
+            Row::Hessian => "cached + hessian",
         }
     }
 
@@ -143,7 +147,7 @@ impl Row {
 
     /// Rows that exist only to shade surfaces.
     fn surface_row(self) -> bool {
-        matches!(self, Row::Aric | Row::Mdic | Row::Hmdic)
+        matches!(self, Row::Aric | Row::Mdic | Row::Hmdic | Row::Hessian)
     }
 
     /// Whether the row shades surfaces from a surface cache.
@@ -161,6 +165,7 @@ impl Row {
             Row::Aric => "method = \"cached\"\n[cache]\nsurfaces = \"aric\"\n",
             Row::Mdic => "method = \"cached\"\n[cache]\nsurfaces = \"mdic\"\n",
             Row::Hmdic => "method = \"cached\"\n[cache]\nsurfaces = \"hmdic\"\n",
+            Row::Hessian => "method = \"cached\"\n[cache]\nsurfaces = \"hessian\"\n",
         }
     }
 }
