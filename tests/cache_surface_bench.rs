@@ -95,7 +95,7 @@ fn bench_surface_prints_the_equal_error_table() {
     let aric_records: Vec<usize> = out
         .lines()
         .filter(|l| l.trim_start().starts_with("aric "))
-        .filter_map(|l| l.split_whitespace().rev().nth(3)?.parse().ok())
+        .filter_map(|l| l.split_whitespace().rev().nth(4)?.parse().ok())
         .collect();
     assert!(aric_records.iter().all(|&n| n > 5), "{aric_records:?}");
     assert!(out.contains("Hessian (records)"), "{out}");

@@ -27,9 +27,11 @@
 //! more pixel samples, which carry their per-pixel direct light); its time and records at
 //! an error e are interpolated log-log between the rungs that bracket e, "not reached"
 //! when no rung gets below e. "aric-pd" is ARIC with `surface_pixel_direct = true`
-//! (indirect-only records, direct light per pixel sample). Times are wall-clock seconds of the whole render in this
-//! process (fill included), so ratios between methods are what to read on a shared
-//! machine.
+//! (indirect-only records, direct light per pixel sample). Times are wall-clock seconds of
+//! the whole render in this process (fill included). On a shared machine the load moves
+//! during a run, so each cache rung is followed by a 64-spp path-traced render, and the
+//! rung's time is reported (and compared) in the path tracer's seconds per spp measured
+//! at the start: `t = t_raw · s_path / s_now` (the raw time is printed beside it).
 
 use super::BenchError;
 use super::room::write_scene;
@@ -212,6 +214,10 @@ pub fn surface_ladder(method: &str) -> Vec<String> {
     ladder(method).into_iter().map(|r| r.label).collect()
 }
 
+/// Samples per pixel of the path-traced render timed after every cache rung, which
+/// measures the machine's load at that moment.
+const LOAD_PROBE_SPP: u32 = 64;
+
 /// Samples in edge pixels (`[render] edge_spp`) for a cache rung of `spp`: 16 × spp,
 /// at most 8192. A cache method's render pass costs one camera ray and one lookup per
 /// sample, so its pixel error is the anti-aliasing of silhouettes, creases and the open
@@ -336,19 +342,21 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
         sec_per_spp
     );
     crate::outln!(
-        "  {:<9} {:<48} {:>8} {:>9} {:>10}",
+        "  {:<9} {:<48} {:>8} {:>9} {:>9} {:>10}",
         "method",
         "setting",
         "records",
         "seconds",
+        "(raw)",
         "error"
     );
     for r in &path_rungs {
         crate::outln!(
-            "  {:<9} {:<48} {:>8} {:>9.2} {:>9.2} %",
+            "  {:<9} {:<48} {:>8} {:>9.2} {:>9.2} {:>9.2} %",
             "path",
             r.setting,
             "–",
+            r.seconds,
             r.seconds,
             100.0 * r.error
         );
@@ -382,8 +390,12 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             c.surface_max_radius = step.max_radius;
             c.surface_min_radius = step.min_radius;
             scene.settings.edge_spp = edge_spp(spp);
-            let (img, stats, t) = run(&mut scene, Method::Cached, spp, 3);
+            let (img, stats, raw) = run(&mut scene, Method::Cached, spp, 3);
             scene.settings.edge_spp = 0;
+            // The path tracer timed right after, under the same load: the rung's time in
+            // the path tracer's reference seconds, `raw · sec_per_spp / per_spp_now`.
+            let (_, _, tp) = run(&mut scene, Method::Path, LOAD_PROBE_SPP, 100 + rung as u64);
+            let t = raw * sec_per_spp / (tp / LOAD_PROBE_SPP as f64).max(1e-12);
             let records = stats
                 .cache
                 .as_ref()
@@ -392,7 +404,7 @@ fn bench_scene(which: &str, dir: &Path, opts: &SurfaceBench) -> Result<(), Bench
             save(&img, &format!("{method}_{rung}"));
             let e = net(mrd(&img, &reference));
             crate::outln!(
-                "  {method:<9} {:<48} {records:>8} {t:>9.2} {:>9.2} %",
+                "  {method:<9} {:<48} {records:>8} {t:>9.2} {raw:>9.2} {:>9.2} %",
                 step.label,
                 100.0 * e
             );
