@@ -418,17 +418,13 @@ fn cases(dir: &Path) -> Vec<Case> {
 fn bias_terms(row: Row, case: &Case) -> Vec<(&'static str, f64)> {
     let sh = case.sigma_t * VOXEL;
     let mut terms = Vec::new();
+    // Every march (single and the caches' camera rays) has the jittered march's bound.
+    if row != Row::Path && sh > 0.0 {
+        terms.push(("march", sh * sh / 2.0));
+    }
     match row {
-        Row::Path => {}
-        Row::Single => {
-            if sh > 0.0 {
-                terms.push(("march", sh * sh / 2.0));
-            }
-        }
+        Row::Path | Row::Single => {}
         _ => {
-            if sh > 0.0 {
-                terms.push(("march", sh * sh / 2.0));
-            }
             let records = match case.records {
                 RecordLight::Nothing => false,
                 RecordLight::All => true,

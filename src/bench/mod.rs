@@ -27,7 +27,7 @@ mod temporal;
 
 pub use cache::{CacheBench, cache};
 pub use load::{BRICK_OVERHEAD, LoadBench, default_load_files, load, peak_rss_bytes, rss_bytes};
-pub use presets::{PRESET_CHOICES, PresetChoice, PresetsBench, presets};
+pub use presets::{ChoiceScope, PRESET_CHOICES, PresetChoice, PresetsBench, presets};
 pub use render::{RenderBench, render};
 pub use surface::{SurfaceBench, surface, surface_ladder};
 pub use temporal::{TemporalBench, temporal};

@@ -53,14 +53,25 @@ pub struct PresetsBench {
     pub threads: Option<usize>,
 }
 
+/// Where a [`PresetChoice`] is measured, and against which baseline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChoiceScope {
+    /// Every scene, against the default preset.
+    Volume,
+    /// Scenes with surfaces, against the default preset.
+    Surfaces,
+    /// Scenes with surfaces, on top of and against `surfaces = "aric"`.
+    Aric,
+}
+
 /// One choice on which the presets differ: its name, the default's and the thesis'
 /// values (`[cache]` keys, comma-separated), and how to set it to the thesis' value.
 pub struct PresetChoice {
     pub name: &'static str,
     pub default: &'static str,
     pub thesis: &'static str,
-    /// Whether the choice is about surfaces (measured on top of `surfaces = "aric"`).
-    pub surface: bool,
+    /// Where the choice is measured.
+    pub scope: ChoiceScope,
     pub apply: fn(&mut CacheSettings, &CacheSettings),
 }
 
@@ -71,35 +82,35 @@ pub const PRESET_CHOICES: [PresetChoice; 11] = [
         name: "direct light",
         default: "direct = \"exact\"",
         thesis: "direct = \"records\"",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| s.direct = t.direct,
     },
     PresetChoice {
         name: "gradients",
         default: "gradients = \"analytic\"",
         thesis: "gradients = \"fit\"",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| s.gradients = t.gradients,
     },
     PresetChoice {
         name: "sources' κ",
         default: "source_extinction = \"local\"",
         thesis: "source_extinction = \"path\"",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| s.source_extinction = t.source_extinction,
     },
     PresetChoice {
         name: "integration",
         default: "integration = \"voxel\"",
         thesis: "integration = \"trapezoid\"",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| s.integration = t.integration,
     },
     PresetChoice {
         name: "lattice",
         default: "lattice = true, temporal_lattice = true",
         thesis: "lattice = false, temporal_lattice = false",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| {
             s.lattice = t.lattice;
             s.temporal_lattice = t.temporal_lattice;
@@ -109,42 +120,42 @@ pub const PRESET_CHOICES: [PresetChoice; 11] = [
         name: "optical cap",
         default: "max_optical_radius = 1",
         thesis: "max_optical_radius = inf",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| s.max_optical_radius = t.max_optical_radius,
     },
     PresetChoice {
         name: "initial axes",
         default: "initial_axes = \"axis\"",
         thesis: "initial_axes = \"samples\"",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| s.initial_axes = t.initial_axes,
     },
     PresetChoice {
         name: "first records",
         default: "first_records = \"importance\"",
         thesis: "first_records = \"uniform\"",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| s.first_records = t.first_records,
     },
     PresetChoice {
         name: "fill skip",
         default: "fill_skip_covered = true",
         thesis: "fill_skip_covered = false",
-        surface: false,
+        scope: ChoiceScope::Volume,
         apply: |s, t| s.fill_skip_covered = t.fill_skip_covered,
     },
     PresetChoice {
         name: "surfaces",
         default: "surfaces = \"path\"",
         thesis: "surfaces = \"aric\"",
-        surface: true,
+        scope: ChoiceScope::Surfaces,
         apply: |s, t| s.surfaces = t.surfaces,
     },
     PresetChoice {
         name: "ARIC shape shadows",
         default: "surface_shape_shadow_rays = 32",
         thesis: "surface_shape_shadow_rays = 0",
-        surface: true,
+        scope: ChoiceScope::Aric,
         apply: |s, t| s.surface_shape_shadow_rays = t.surface_shape_shadow_rays,
     },
 ];
@@ -300,22 +311,15 @@ fn bench_scene(
         ..default.clone()
     };
     for c in &PRESET_CHOICES {
-        if c.surface && !has_surfaces {
-            continue;
-        }
-        // Surface choices other than the method itself sit on top of ARIC.
-        let base = if c.surface && c.name != "surfaces" {
-            &aric
-        } else {
-            &default
+        let (base, name) = match c.scope {
+            ChoiceScope::Volume => (&default, "default"),
+            _ if !has_surfaces => continue,
+            ChoiceScope::Surfaces => (&default, "default"),
+            ChoiceScope::Aric => (&aric, "aric"),
         };
         let mut s = base.clone();
         (c.apply)(&mut s, &thesis);
-        let label = if std::ptr::eq(base, &aric) {
-            format!("aric + {}", c.thesis)
-        } else {
-            format!("default + {}", c.thesis)
-        };
+        let label = format!("{name} + {}", c.thesis);
         row(&label, &measure(scene, &s, Some(base)));
     }
     Ok(())
