@@ -675,3 +675,121 @@ fn emissive_quad_in_smoke_single_scattering_matches_quadrature() {
     // time: not kept.)
     assert!(se < 0.02, "standard error {se}");
 }
+
+/// A Lambert plane lit by six lights of very different reach: four point lights at
+/// different distances and powers, one below the plane (it lights only the hidden
+/// side), a spot whose 40° cone covers part of the view, and a sun 80° from the zenith.
+/// Next-event estimation takes one light per sample, chosen by its importance at the
+/// hit point, so every pixel is noisy; each pixel's mean over 512 samples must still be
+/// `Σ ρ E_l/π` with `E = I cos θ / d²` (points, spot inside its cone) and `E cos θ`
+/// (sun): the ratios' mean within 4.5 SE of 1. A light picked too rarely or never
+/// where it contributes would bias the pixels it lights.
+#[test]
+fn lambert_plane_under_many_lights_matches_the_sum_of_their_irradiances() {
+    let dir = tempfile::tempdir().unwrap();
+    let rho = 0.8;
+    let points = [
+        ([0.5, 0.2, 2.0], 100.0),
+        ([-3.0, 2.0, 0.5], 20.0),
+        ([4.0, -1.0, 1.0], 300.0),
+        ([0.0, 0.0, -1.0], 500.0),
+    ];
+    let spot = ([0.0, 0.0, 3.0], 200.0, 20f64.to_radians());
+    let (sun_zenith, sun_e) = (80f64.to_radians(), 1.0);
+    let mut text = String::from(
+        "[camera]\nposition = [0.3, -4, 3]\nlook_at = [0, 0, 0]\nfov = 30\nresolution = [24, 18]\npixel_filter = \"point\"\n\
+         [render]\nspp = 512\nsurface_bounces = 0\n\
+         [[quad]]\ncorner = [-10, -10, 0]\nedge_u = [20, 0, 0]\nedge_v = [0, 20, 0]\nalbedo = 0.8\n",
+    );
+    for (p, w) in points {
+        text += &format!("[[light]]\ntype = \"point\"\nposition = {p:?}\npower = {w}\n");
+    }
+    text += &format!(
+        "[[light]]\ntype = \"spot\"\nposition = {:?}\ndirection = [0, 0, -1]\npower = {}\ncone_deg = 40\nblend = 0\n",
+        spot.0, spot.1
+    );
+    text += &format!(
+        "[[light]]\ntype = \"sun\"\ndirection_to_sun = [0, {}, {}]\nirradiance = {sun_e}\n",
+        sun_zenith.sin(),
+        sun_zenith.cos()
+    );
+    let (img, _) = render(&write_scene(dir.path(), &text));
+    let cam = [0.3, -4.0, 3.0];
+    let mut ratios = Vec::new();
+    for j in 0..18 {
+        for i in 0..24 {
+            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 30.0, (24, 18), (i, j));
+            let x = at(cam, d, -cam[2] / d[2]);
+            let mut expected = rho * sun_e * sun_zenith.cos() / PI;
+            for (p, w) in points.iter().copied().filter(|(p, _)| p[2] > 0.0) {
+                expected += lambert_plane_point(cam, d, (p, w), rho);
+            }
+            let v = [spot.0[0] - x[0], spot.0[1] - x[1], spot.0[2] - x[2]];
+            let dist = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            // Angle between the spot's axis (down) and the direction to x.
+            let cos_axis = v[2] / dist;
+            if cos_axis > spot.2.cos() {
+                expected += lambert_plane_point(cam, d, (spot.0, spot.1), rho);
+            }
+            ratios.push(lum(img.get(i as usize, j as usize)) / expected);
+        }
+    }
+    let (mean, se) = mean_and_se(&ratios);
+    assert!(
+        (mean - 1.0).abs() < 4.5 * se,
+        "mean ratio to Σ ρE/π: {mean} ± {se}"
+    );
+}
+
+/// Single scattering of three point lights of different powers at different distances
+/// from the camera rays, inside a cube of homogeneous smoke: one light per segment,
+/// chosen by intensity × ∫dt/r² along it, then an equiangular distance. Each pixel
+/// against the sum of the three lights' quadratures (as in the one-light test above).
+#[test]
+fn three_point_lights_in_smoke_single_scattering_match_the_sum_of_quadratures() {
+    let dir = tempfile::tempdir().unwrap();
+    let h = write_unit_cube(dir.path());
+    let (k, albedo) = (3.0f64, 0.9f64);
+    let lights = [
+        ([0.0, 0.1, 0.04], 10.0),
+        ([0.3, -0.2, -0.3], 40.0),
+        ([-0.45, 0.4, 0.2], 5.0),
+    ];
+    let (w, hh) = (6u32, 6u32);
+    let cam = [0.0, -3.0, 0.0];
+    let light_text: String = lights
+        .iter()
+        .map(|(p, w)| format!("[[light]]\ntype = \"point\"\nposition = {p:?}\npower = {w}\n"))
+        .collect();
+    let scene = write_scene(
+        dir.path(),
+        &single_scatter_scene((w, hh), 512, (k, albedo), &light_text),
+    );
+    let (img, _) = render(&scene);
+    let cube = CubeSmoke { h, k };
+    let mut ratios = Vec::new();
+    for j in 0..hh {
+        for i in 0..w {
+            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, (w, hh), (i, j));
+            let l: f64 = lights
+                .iter()
+                .map(|&light| {
+                    point_light_single_scatter(
+                        &cube,
+                        albedo,
+                        light,
+                        (cam, d),
+                        (2.45, 3.55),
+                        (4000, 400),
+                    )
+                })
+                .sum();
+            ratios.push(lum(img.get(i as usize, j as usize)) / l);
+        }
+    }
+    let (mean, se) = mean_and_se(&ratios);
+    assert!(
+        (mean - 1.0).abs() < 4.5 * se + 2e-3,
+        "mean ratio to the quadratures' sum {mean} ± {se}"
+    );
+}

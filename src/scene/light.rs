@@ -263,67 +263,227 @@ impl Light {
     }
 }
 
-/// The scene's lights, selected for next-event estimation with probability ∝ a rough
-/// measure of the irradiance each brings (sun: E; environment: 4πL; point and spot: I at
-/// 1 m; emissive surfaces: their power over 4π·(1 m)²), floored at 5 % of the mean so
-/// that no light is starved (selection only changes variance, never the expectation).
+/// Where next-event estimation chooses its light: the shading point and what it is.
+#[derive(Clone, Copy, Debug)]
+pub struct Receiver {
+    pub x: Vec3,
+    /// At a surface vertex, its geometric and shading normals on the side light must
+    /// arrive from; `None` at a medium vertex.
+    pub normals: Option<(Vec3, Vec3)>,
+    /// Point and spot lights left out: their light is estimated by equiangular sampling
+    /// along the segment instead.
+    pub skip_points: bool,
+}
+
+impl Receiver {
+    /// A scattering vertex in a medium.
+    pub fn medium(x: Vec3, skip_points: bool) -> Self {
+        Self {
+            x,
+            normals: None,
+            skip_points,
+        }
+    }
+
+    /// A surface vertex with geometric normal `ng` and shading normal `ns`, both facing
+    /// the side light arrives from.
+    pub fn surface(x: Vec3, ng: Vec3, ns: Vec3) -> Self {
+        Self {
+            x,
+            normals: Some((ng, ns)),
+            skip_points: false,
+        }
+    }
+
+    /// Upper bound of the cosine factor for light arriving from a cone of directions of
+    /// axis `dir` and half-angle α (`sin_a`, `cos_a`): `cos(max(θ − α, 0))` for each
+    /// normal, θ its angle to `dir`, the smaller of the two, at least 0. 1 in a medium.
+    /// When it is 0 no direction of the cone reaches the surface's lit side.
+    fn cos_bound(&self, dir: Vec3, sin_a: f32, cos_a: f32) -> f32 {
+        let Some((ng, ns)) = self.normals else {
+            return 1.0;
+        };
+        let bound = |n: Vec3| {
+            let c = n.dot(dir).clamp(-1.0, 1.0);
+            if c >= cos_a {
+                1.0
+            } else {
+                c * cos_a + (1.0 - c * c).sqrt() * sin_a
+            }
+        };
+        bound(ng).min(bound(ns)).max(0.0)
+    }
+}
+
+/// Share of the light choice spread uniformly over the lights of nonzero importance, so
+/// that a light whose importance is underestimated (it ignores occlusion) is still picked.
+const DEFENSIVE_SHARE: f32 = 0.1;
+
+/// Light selection from importances `w_i ≥ 0`: `p_i = (1 − δ) w_i/Σw + δ/n₊` for `w_i > 0`
+/// (n₊ lights of nonzero importance, δ = [`DEFENSIVE_SHARE`]), 0 otherwise.
+pub fn defensive_pdf(w: f32, total: f32, positive: u32) -> f32 {
+    if w > 0.0 && total > 0.0 {
+        (1.0 - DEFENSIVE_SHARE) * w / total + DEFENSIVE_SHARE / positive as f32
+    } else {
+        0.0
+    }
+}
+
+/// The scene's lights, and how next-event estimation picks one of them at a vertex.
+///
+/// Each light has an **importance** at the receiver `x`, an estimate of the irradiance
+/// (at a surface) or fluence (in a medium) it brings there, without occlusion:
+/// - sun: `E · c`; environment: `π L` at a surface, `4π L` in a medium;
+/// - point and spot: `I · spot(x) · c / (d² + r²)`, `d` the distance, `r` the radius;
+/// - emissive surfaces: `(Φ/4π) / (d_box² + A/4π)`, `Φ` their power, `A` their area,
+///   `d_box` the distance to their box (at the box, the exitance Φ/A);
+///
+/// with `c` the cosine bound of [`Receiver::cos_bound`] over the light's cone of
+/// directions (1 in a medium). The light is picked with [`defensive_pdf`] of these
+/// importances (luminances of the RGB values): exact per-vertex importance, so a vertex
+/// near one lamp of many takes its light mostly from that lamp, and a light that cannot
+/// reach the vertex (outside a spot's cone, below the surface) is never picked. The cost
+/// is linear in the number of lights at every vertex.
 #[derive(Clone, Debug, Default)]
 pub struct Lights {
     pub lights: Vec<Light>,
-    /// Selection probabilities, same order as `lights`; filled by [`Lights::finalize`].
-    probabilities: Vec<f32>,
+    /// Luminance of each light's strength (`E`, `L`, `I`, `Φ/4π`), same order as `lights`;
+    /// filled by [`Lights::finalize`].
+    strength: Vec<f32>,
+    /// The emissive surfaces' box and total area.
+    emitter_box: Option<(Vec3, Vec3)>,
+    emitter_area: f32,
 }
 
 impl Lights {
-    /// Computes the selection probabilities; call after the last light is added.
+    /// Computes the lights' strengths; call after the last light is added.
     pub fn finalize(&mut self, surfaces: &Surfaces) {
         let lum = |v: Vec3| (0.2126 * v.x + 0.7152 * v.y + 0.0722 * v.z).max(0.0);
-        let raw: Vec<f32> = self
+        self.strength = self
             .lights
             .iter()
             .map(|l| match l {
                 Light::Sun { irradiance, .. } => lum(*irradiance),
-                Light::Environment { radiance } => 4.0 * PI * lum(*radiance),
+                Light::Environment { radiance } => lum(*radiance),
                 Light::Point { intensity, .. } | Light::Spot { intensity, .. } => lum(*intensity),
                 Light::EmissiveSurfaces => surfaces.emitters().total_power() as f32 / (4.0 * PI),
             })
             .collect();
-        let n = raw.len().max(1) as f32;
-        let mean = raw.iter().sum::<f32>() / n;
-        let floored: Vec<f32> = raw
-            .iter()
-            .map(|&w| if mean > 0.0 { w.max(0.05 * mean) } else { 1.0 })
-            .collect();
-        let total: f32 = floored.iter().sum();
-        self.probabilities = floored.iter().map(|w| w / total).collect();
+        self.emitter_box = surfaces.emitters().bounds();
+        self.emitter_area = surfaces.emitters().total_area();
     }
 
-    /// Probability of selecting light `i`.
-    pub fn select_pdf(&self, i: usize) -> f32 {
-        if self.probabilities.len() == self.lights.len() {
-            self.probabilities[i]
-        } else if self.lights.is_empty() {
-            0.0
-        } else {
-            1.0 / self.lights.len() as f32
+    /// Luminance of light `i`'s strength (`E`, `L`, `I` or `Φ/4π`).
+    pub fn strength(&self, i: usize) -> f32 {
+        self.strength.get(i).copied().unwrap_or(1.0)
+    }
+
+    /// Importance of light `i` at the receiver `r` (see [`Lights`]).
+    pub fn importance(&self, i: usize, r: &Receiver) -> f32 {
+        let s = self.strength(i);
+        if s.is_nan() || s <= 0.0 {
+            return 0.0;
+        }
+        match self.lights[i] {
+            Light::Sun {
+                to_sun, cos_half, ..
+            } => {
+                let sin_half = (1.0 - cos_half * cos_half).max(0.0).sqrt();
+                s * r.cos_bound(to_sun, sin_half, cos_half)
+            }
+            Light::Environment { .. } => {
+                if r.normals.is_some() {
+                    PI * s
+                } else {
+                    4.0 * PI * s
+                }
+            }
+            Light::Point {
+                position, radius, ..
+            } => {
+                if r.skip_points {
+                    return 0.0;
+                }
+                Self::point_importance(s, position, radius, 1.0, r)
+            }
+            Light::Spot {
+                position,
+                axis,
+                radius,
+                cos_outer,
+                smooth,
+                ..
+            } => {
+                if r.skip_points {
+                    return 0.0;
+                }
+                let f = Light::spot_factor(
+                    axis,
+                    cos_outer,
+                    smooth,
+                    (r.x - position).normalize_or_zero(),
+                );
+                Self::point_importance(s, position, radius, f, r)
+            }
+            Light::EmissiveSurfaces => {
+                let Some((lo, hi)) = self.emitter_box else {
+                    return 0.0;
+                };
+                let d2 = (r.x.clamp(lo, hi) - r.x).length_squared();
+                s / (d2 + self.emitter_area / (4.0 * PI)).max(1e-12)
+            }
         }
     }
 
-    /// Picks a light by the selection probabilities: (index, light).
-    pub fn pick(&self, rng: &mut Rng) -> Option<(usize, &Light)> {
-        if self.lights.is_empty() {
+    /// `I · f · c / (d² + r²)` of a point or spot light at `position` seen from `r`.
+    fn point_importance(s: f32, position: Vec3, radius: f32, f: f32, r: &Receiver) -> f32 {
+        let v = position - r.x;
+        let d2 = v.length_squared();
+        if d2.is_nan() || d2 <= 0.0 || f <= 0.0 {
+            return 0.0;
+        }
+        let d = d2.sqrt();
+        let sin_a = (radius / d).min(1.0);
+        let cos_a = (1.0 - sin_a * sin_a).sqrt();
+        s * f * r.cos_bound(v / d, sin_a, cos_a) / (d2 + radius * radius)
+    }
+
+    /// Σ of the importances at `r` and the number of lights with nonzero importance.
+    fn importance_total(&self, r: &Receiver) -> (f32, u32) {
+        (0..self.lights.len()).fold((0.0, 0), |(t, n), i| {
+            let w = self.importance(i, r);
+            if w > 0.0 { (t + w, n + 1) } else { (t, n) }
+        })
+    }
+
+    /// Probability that [`Lights::pick`] chooses light `i` at `r`.
+    pub fn select_pdf(&self, i: usize, r: &Receiver) -> f32 {
+        let (total, positive) = self.importance_total(r);
+        defensive_pdf(self.importance(i, r), total, positive)
+    }
+
+    /// Picks a light for next-event estimation at `r`: (index, light, its probability);
+    /// `None` when no light can reach `r`.
+    pub fn pick(&self, r: &Receiver, rng: &mut Rng) -> Option<(usize, &Light, f32)> {
+        let (total, positive) = self.importance_total(r);
+        if !(total > 0.0 && total.is_finite()) {
             return None;
         }
         let mut u = rng.uniform();
+        let mut last = None;
         for i in 0..self.lights.len() {
-            let p = self.select_pdf(i);
+            let p = defensive_pdf(self.importance(i, r), total, positive);
+            if p <= 0.0 {
+                continue;
+            }
             if u < p {
-                return Some((i, &self.lights[i]));
+                return Some((i, &self.lights[i], p));
             }
             u -= p;
+            last = Some((i, p));
         }
-        let last = self.lights.len() - 1;
-        Some((last, &self.lights[last]))
+        // Rounding left u past the last interval: the last light of nonzero probability.
+        last.map(|(i, p)| (i, &self.lights[i], p))
     }
 
     /// Index of the emissive-surfaces light, if any.
@@ -331,5 +491,84 @@ impl Lights {
         self.lights
             .iter()
             .position(|l| matches!(l, Light::EmissiveSurfaces))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lights() -> Lights {
+        let mut l = Lights {
+            lights: vec![
+                Light::Point {
+                    position: Vec3::new(0.0, 0.0, 1.0),
+                    intensity: Vec3::splat(10.0),
+                    radius: 0.0,
+                },
+                Light::Point {
+                    position: Vec3::new(5.0, 0.0, 1.0),
+                    intensity: Vec3::splat(10.0),
+                    radius: 0.5,
+                },
+                // Below the plane z = 0 and tiny: cannot light its upper side.
+                Light::Point {
+                    position: Vec3::new(0.0, 0.0, -1.0),
+                    intensity: Vec3::splat(100.0),
+                    radius: 0.1,
+                },
+                // Points away from the origin: its cone does not contain it.
+                Light::Spot {
+                    position: Vec3::new(0.0, 0.0, 2.0),
+                    axis: Vec3::X,
+                    intensity: Vec3::splat(50.0),
+                    radius: 0.0,
+                    cos_outer: 0.9,
+                    smooth: 0.0,
+                },
+                Light::Sun {
+                    to_sun: Vec3::new(0.0, 0.6, 0.8),
+                    irradiance: Vec3::ONE,
+                    cos_half: 1.0,
+                },
+            ],
+            ..Default::default()
+        };
+        l.finalize(&Surfaces::empty());
+        l
+    }
+
+    /// The choice is a distribution (Σ p = 1), zero exactly for the lights that cannot
+    /// reach the receiver, and `pick` draws each light with its `select_pdf`.
+    #[test]
+    fn selection_sums_to_one_skips_unreachable_lights_and_picks_by_its_pdf() {
+        let l = lights();
+        let r = Receiver::surface(Vec3::ZERO, Vec3::Z, Vec3::Z);
+        let p: Vec<f32> = (0..5).map(|i| l.select_pdf(i, &r)).collect();
+        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5, "{p:?}");
+        assert_eq!(p[2], 0.0, "a light below the surface");
+        assert_eq!(p[3], 0.0, "a spot pointing away");
+        // The near lamp (d = 1) has 90× the far one's importance (d² + r² = 26.25, cos bound
+        // ≈ 0.29); the defensive share keeps the far one at ≥ δ/3.
+        assert!(p[0] > 10.0 * p[1], "{p:?}");
+        let mut rng = Rng::new(7);
+        let n = 200_000;
+        let mut counts = [0u32; 5];
+        for _ in 0..n {
+            let (i, _, pi) = l.pick(&r, &mut rng).unwrap();
+            assert_eq!(pi, p[i]);
+            counts[i] += 1;
+        }
+        for i in 0..5 {
+            let f = counts[i] as f32 / n as f32;
+            // Binomial SE ≤ √(0.25/n) = 0.0011: 5 SE.
+            assert!((f - p[i]).abs() < 0.0056, "light {i}: {f} vs {}", p[i]);
+        }
+        // In a medium every light reaches, the spot aside; with skip_points only the sun.
+        let m = Receiver::medium(Vec3::ZERO, false);
+        assert!(l.select_pdf(2, &m) > 0.0);
+        assert_eq!(l.select_pdf(3, &m), 0.0);
+        let m = Receiver::medium(Vec3::ZERO, true);
+        assert_eq!(l.select_pdf(4, &m), 1.0);
     }
 }

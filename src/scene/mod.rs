@@ -29,7 +29,7 @@ pub use cache_settings::{
 };
 pub use camera::Camera;
 pub use file::{PixelFilter, SceneFile};
-pub use light::{Light, LightSample, Lights};
+pub use light::{Light, LightSample, Lights, Receiver};
 pub use load::read_scene_file;
 pub use output::{OutputKind, OutputSettings};
 pub use settings::{

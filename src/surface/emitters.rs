@@ -147,6 +147,18 @@ impl EmitterTable {
         self.total_power
     }
 
+    /// The world box of every emissive triangle, if any.
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        let mut points = self.emitters.iter().flat_map(|e| e.positions);
+        let first = points.next()?;
+        Some(points.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
+    }
+
+    /// Total area of the emissive triangles, m².
+    pub fn total_area(&self) -> f32 {
+        self.emitters.iter().map(|e| e.area).sum()
+    }
+
     /// The probability that [`EmitterTable::sample`] selects `triangle` (0 if not emissive).
     pub fn selection_probability(&self, triangle: u32) -> f32 {
         match self.slot.get(triangle as usize) {

@@ -12,8 +12,10 @@
 //!   process; the earliest one across media is processed, then all restart there
 //!   (memoryless), which samples the summed process exactly.
 //! - Next-event estimation at every scattering vertex (medium or surface) for every
-//!   light kind, shadow rays through media by ratio tracking, MIS (power
-//!   heuristic) with phase/BSDF sampling for lights that rays can hit.
+//!   light kind, the light chosen by its importance at that vertex (distance, spot
+//!   cone, the surface's orientation: [`crate::scene::Lights`]), shadow rays through
+//!   media by ratio tracking, MIS (power heuristic) with phase/BSDF sampling for lights
+//!   that rays can hit, weighed with the light choice of the vertex the ray left.
 //! - Lambert surfaces (cosine sampling), HG phase (exact sampling).
 //! - Bounce limits counted like Cycles: a limit of N on a kind of vertex lets the
 //!   path continue after at most N vertices of that kind, so N+1 vertices get NEE.
@@ -22,7 +24,8 @@
 
 use crate::medium::{Medium, Walk, phase};
 use crate::sampling::{Rng, cosine_hemisphere, power_heuristic};
-use crate::scene::Scene;
+use crate::scene::light::defensive_pdf;
+use crate::scene::{Receiver, Scene};
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -109,8 +112,8 @@ pub fn surface_epsilon(p: Vec3) -> f32 {
 /// The path tracer over one scene.
 pub struct PathTracer<'a> {
     pub scene: &'a Scene,
-    /// Point and spot lights: (index into the scene's lights, position, selection
-    /// probability), for equiangular in-scattering.
+    /// Point and spot lights: (index into the scene's lights, position, luminance of the
+    /// intensity), for equiangular in-scattering.
     point_lights: Vec<(usize, Vec3, f32)>,
     /// The union of the media's boxes (σ_t = 0 outside), if any medium.
     media_box: Option<(Vec3, Vec3)>,
@@ -120,7 +123,7 @@ impl<'a> PathTracer<'a> {
     pub fn new(scene: &'a Scene) -> Self {
         let lights = &scene.lights;
         let point_lights = (lights.lights.iter().enumerate())
-            .filter_map(|(i, l)| Some((i, l.position()?, lights.select_pdf(i))))
+            .filter_map(|(i, l)| Some((i, l.position()?, lights.strength(i))))
             .filter(|&(_, _, power)| power > 0.0)
             .collect();
         let mut media_box: Option<(Vec3, Vec3)> = None;
@@ -143,7 +146,8 @@ impl<'a> PathTracer<'a> {
 
     /// Light of the point and spot lights scattered once along the segment `o + t d`,
     /// `t ∈ (0, t_max)`, toward `−d`: `∫ T(o, x) Σ_m σ_s,m p_m(d, ω_l) L_l(x) T(x, l) dt`,
-    /// estimated with one light (picked ∝ power × ∫dt/r² along the segment) and one **equiangular**
+    /// estimated with one light (picked ∝ intensity × ∫dt/r² along the segment, mixed with a
+    /// uniform choice as [`defensive_pdf`] says) and one **equiangular**
     /// distance sample (Kulla & Fajardo 2012) over the part of the segment inside the
     /// media: with `Δ = (c − o)·d` and `h` the light's distance to the ray line,
     /// `t = Δ + h tan θ`, θ uniform in `[θ_a, θ_b]`, `pdf(t) = h / ((θ_b − θ_a)(h² + (t − Δ)²))`,
@@ -159,9 +163,9 @@ impl<'a> PathTracer<'a> {
         if a.is_nan() || a >= b || !b.is_finite() {
             return Vec3::ZERO;
         }
-        // One light, picked ∝ its power times the unattenuated integral of 1/r² along
+        // One light, picked ∝ its intensity times the unattenuated integral of 1/r² along
         // the segment, `∫_a^b dt/(h² + (t − Δ)²) = (θ_b − θ_a)/h` (the lights the
-        // segment passes close to are picked most).
+        // segment passes close to are picked most), mixed defensively.
         let geometry = |c: Vec3| {
             let delta = (c - o).dot(d);
             let h = (c - (o + d * delta)).length().max(1e-6);
@@ -172,26 +176,31 @@ impl<'a> PathTracer<'a> {
             let (_, h, th_a, th_b) = geometry(c);
             power * ((th_b - th_a) / h).max(0.0)
         };
-        let total: f32 = self.point_lights.iter().map(weight).sum();
+        let (total, positive) = self.point_lights.iter().fold((0.0f32, 0u32), |(t, n), l| {
+            let w = weight(l);
+            if w > 0.0 { (t + w, n + 1) } else { (t, n) }
+        });
         if !(total > 0.0 && total.is_finite()) {
             // Every light's ∫dt/r² underflowed: nothing reaches this segment.
             return Vec3::ZERO;
         }
-        let mut u = rng.uniform() * total;
-        let mut pick = self.point_lights.len() - 1;
+        let mut u = rng.uniform();
+        let mut pick = None;
         for (k, l) in self.point_lights.iter().enumerate() {
-            let w = weight(l);
-            if u < w {
-                pick = k;
+            let p = defensive_pdf(weight(l), total, positive);
+            if p <= 0.0 {
+                continue;
+            }
+            pick = Some((k, p));
+            if u < p {
                 break;
             }
-            u -= w;
+            u -= p;
         }
-        let (index, c, _) = self.point_lights[pick];
-        let sel = weight(&self.point_lights[pick]) / total;
-        if sel <= 0.0 {
+        let Some((pick, sel)) = pick else {
             return Vec3::ZERO;
-        }
+        };
+        let (index, c, _) = self.point_lights[pick];
         let light = &self.scene.lights.lights[index];
         let (delta, h, th_a, th_b) = geometry(c);
         if th_a.is_nan() || th_b.is_nan() || th_b <= th_a {
@@ -328,28 +337,25 @@ impl<'a> PathTracer<'a> {
         tr
     }
 
-    /// Next-event estimation from `x` (ray origin `origin`): one light chosen by the
-    /// lights' selection probabilities, `eval(wi) = (f·cos or phase value, scatter pdf)`.
-    /// With `skip_points` a point or spot light picked adds nothing (their light is
-    /// estimated by [`point_in_scattering`](Self::point_in_scattering) instead): the
-    /// estimate is then that of the other lights alone, unbiased.
+    /// Next-event estimation at the receiver `r` (shadow rays from `origin`): one light
+    /// chosen by its importance at `r` ([`crate::scene::Lights`]),
+    /// `eval(wi) = (f·cos or phase value, scatter pdf)`. With `r.skip_points` the point
+    /// and spot lights are never chosen (their light is estimated by
+    /// [`point_in_scattering`](Self::point_in_scattering) instead): the estimate is then
+    /// that of the other lights alone, unbiased.
     fn next_event(
         &self,
-        x: Vec3,
+        r: &Receiver,
         origin: Vec3,
         mis: bool,
-        skip_points: bool,
         rng: &mut Rng,
         eval: impl Fn(Vec3) -> (Vec3, f32),
     ) -> Vec3 {
         let lights = &self.scene.lights;
-        let Some((index, light)) = lights.pick(rng) else {
+        let x = r.x;
+        let Some((_, light, sel)) = lights.pick(r, rng) else {
             return Vec3::ZERO;
         };
-        if skip_points && light.position().is_some() {
-            return Vec3::ZERO;
-        }
-        let sel = lights.select_pdf(index);
         let Some(s) = light.sample(x, &self.scene.surfaces, rng) else {
             return Vec3::ZERO;
         };
@@ -459,9 +465,10 @@ impl<'a> PathTracer<'a> {
         // Whether the vertex before `o` may continue the path at all: if not, only the
         // light reaching `o` unscattered counts (first-segment emission).
         let prior_continues = prior.continues(settings);
-        // Solid-angle pdf of the last scattering direction (None: camera ray, count emitters fully).
+        // Solid-angle pdf of the last scattering direction (None: camera ray, count emitters
+        // fully), and the vertex it left, whose light choice MIS weighs against.
         let mut prev_pdf: Option<f32> = None;
-        let mut prev_x = o;
+        let mut prev_vertex = Receiver::medium(o, false);
         loop {
             let hit = scene.surfaces.closest_hit(o, d, 0.0, f32::INFINITY);
             let t_max = hit.map_or(f32::INFINITY, |h| h.t);
@@ -505,8 +512,9 @@ impl<'a> PathTracer<'a> {
                     n_total += 1;
                     n_here += 1;
                     let wo = d;
+                    let vertex = Receiver::medium(x, equiangular);
                     l += beta
-                        * self.next_event(x, x, can_continue, equiangular, rng, |wi| {
+                        * self.next_event(&vertex, x, can_continue, rng, |wi| {
                             let p = phase::hg(wo.dot(wi), g);
                             (Vec3::splat(p), p)
                         });
@@ -515,7 +523,7 @@ impl<'a> PathTracer<'a> {
                     }
                     let (wi, pdf) = phase::sample_hg(wo, g, rng.uniform(), rng.uniform());
                     prev_pdf = Some(pdf);
-                    prev_x = x;
+                    prev_vertex = vertex;
                     o = x;
                     d = wi;
                 }
@@ -534,7 +542,7 @@ impl<'a> PathTracer<'a> {
                                 None => 1.0,
                                 Some(p) => power_heuristic(
                                     p,
-                                    scene.lights.select_pdf(i) * light.escaped_pdf(d),
+                                    scene.lights.select_pdf(i, &prev_vertex) * light.escaped_pdf(d),
                                 ),
                             };
                             l += beta * le * w;
@@ -553,14 +561,14 @@ impl<'a> PathTracer<'a> {
                             Some(p) => {
                                 let pl = scene.surfaces.emitters().pdf_solid_angle(
                                     h.triangle,
-                                    prev_x,
+                                    prev_vertex.x,
                                     h.position,
                                     h.geometric_normal,
                                 );
                                 let sel = scene
                                     .lights
                                     .emissive_surfaces()
-                                    .map_or(0.0, |i| scene.lights.select_pdf(i));
+                                    .map_or(0.0, |i| scene.lights.select_pdf(i, &prev_vertex));
                                 power_heuristic(p, sel * pl)
                             }
                         };
@@ -582,8 +590,9 @@ impl<'a> PathTracer<'a> {
                     n_total += 1;
                     n_here += 1;
                     let f = albedo / PI;
+                    let vertex = Receiver::surface(x, ng, ns);
                     l += beta
-                        * self.next_event(x, origin, can_continue, false, rng, |wi| {
+                        * self.next_event(&vertex, origin, can_continue, rng, |wi| {
                             let c = ns.dot(wi);
                             if c <= 0.0 || ng.dot(wi) <= 0.0 {
                                 (Vec3::ZERO, 0.0)
@@ -600,7 +609,7 @@ impl<'a> PathTracer<'a> {
                     }
                     beta *= albedo;
                     prev_pdf = Some(ns.dot(wi) / PI);
-                    prev_x = x;
+                    prev_vertex = vertex;
                     o = origin;
                     d = wi;
                 }

@@ -4,7 +4,7 @@
 use crate::cache::surface::CachedSurfaces;
 use crate::cache::surface_record::SurfaceSource;
 use crate::sampling::Rng;
-use crate::scene::{Light, LightSample};
+use crate::scene::{Light, LightSample, Receiver};
 use crate::surface::luminance;
 use glam::Vec3;
 
@@ -45,7 +45,7 @@ pub(super) struct LightSources {
 }
 
 impl<'a> CachedSurfaces<'a> {
-    /// One light sample (light chosen by the scene's light selection) of the irradiance at
+    /// One light sample (light chosen by its importance at x, [`crate::scene::Lights`]) of the irradiance at
     /// x; `None` when the sample cannot contribute whatever the occluders (behind the
     /// surface, zero pdf). An occluded sample is returned with `visible = false` and its
     /// unoccluded contribution: ARIC keeps it as an equivalent source with V = 0 at the
@@ -61,8 +61,7 @@ impl<'a> CachedSurfaces<'a> {
         rng: &mut Rng,
     ) -> Option<DirectSample> {
         let lights = &self.scene.lights;
-        let (index, light) = lights.pick(rng)?;
-        let sel = lights.select_pdf(index);
+        let (_, light, sel) = lights.pick(&Receiver::surface(x, ng, ns), rng)?;
         let s = light.sample(x, &self.scene.surfaces, rng)?;
         let p = ShadingPoint { x, origin, ns, ng };
         self.weigh_light_sample(&p, &s, sel, rng)
@@ -104,7 +103,7 @@ impl<'a> CachedSurfaces<'a> {
     /// light of the Cornell box 14 % of the samples and the records ±15 % noise). A
     /// deterministic light (delta sun, point or spot of radius 0) takes one sample of
     /// weight 1; the `m` samples are shared among the other lights in proportion to their
-    /// selection probabilities (at least 8 each), `m_l` samples of weight `1/m_l`; the
+    /// importance at x (at least 8 each), `m_l` samples of weight `1/m_l`; the
     /// emissive surfaces' uniforms are stratified (jittered ⌈√m_l⌉² grid on the triangle
     /// coordinates, the emitter choice stratified in 1D and shuffled):
     /// `E_d = Σ_l (1/m_l) Σ_j L cos/pdf`.
@@ -124,9 +123,10 @@ impl<'a> CachedSurfaces<'a> {
             Light::Point { radius, .. } | Light::Spot { radius, .. } => radius <= 0.0,
             _ => false,
         };
+        let receiver = Receiver::surface(x, p.ng, p.ns);
         let p_rest: f32 = (0..lights.lights.len())
             .filter(|&i| !deterministic(&lights.lights[i]))
-            .map(|i| lights.select_pdf(i))
+            .map(|i| lights.importance(i, &receiver))
             .sum();
         for (index, light) in lights.lights.iter().enumerate() {
             if deterministic(light) {
@@ -137,7 +137,7 @@ impl<'a> CachedSurfaces<'a> {
                 }
                 continue;
             }
-            let share = lights.select_pdf(index) / p_rest.max(1e-12);
+            let share = lights.importance(index, &receiver) / p_rest.max(1e-12);
             let m = ((m as f32 * share).round() as usize).max(8);
             let w = 1.0 / m as f32;
             if matches!(light, Light::EmissiveSurfaces) {
