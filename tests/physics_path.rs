@@ -793,3 +793,109 @@ fn three_point_lights_in_smoke_single_scattering_match_the_sum_of_quadratures() 
         "mean ratio to the quadratures' sum {mean} ± {se}"
     );
 }
+
+/// The same plane under 40 point lights on a grid at different heights and powers, a
+/// quarter of them below the plane (past 16 point lights the choice goes through the
+/// light tree): each pixel's mean against `Σ ρ E_l/π`, within 4.5 SE.
+#[test]
+fn lambert_plane_under_forty_lamps_through_the_light_tree_matches_the_sum() {
+    let dir = tempfile::tempdir().unwrap();
+    let rho = 0.8;
+    let lamps: Vec<([f64; 3], f64)> = (0..40)
+        .map(|k| {
+            let z = if k % 4 == 0 {
+                -0.7
+            } else {
+                0.5 + 0.15 * (k % 9) as f64
+            };
+            (
+                [(k % 8) as f64 - 3.5, (k / 8) as f64 - 2.0, z],
+                5.0 + 3.0 * (k % 5) as f64,
+            )
+        })
+        .collect();
+    let mut text = String::from(
+        "[camera]\nposition = [0.3, -4, 3]\nlook_at = [0, 0, 0]\nfov = 30\nresolution = [24, 18]\npixel_filter = \"point\"\n\
+         [render]\nspp = 256\nsurface_bounces = 0\n\
+         [[quad]]\ncorner = [-10, -10, 0]\nedge_u = [20, 0, 0]\nedge_v = [0, 20, 0]\nalbedo = 0.8\n",
+    );
+    for (p, w) in &lamps {
+        text += &format!("[[light]]\ntype = \"point\"\nposition = {p:?}\npower = {w}\n");
+    }
+    let (img, _) = render(&write_scene(dir.path(), &text));
+    let cam = [0.3, -4.0, 3.0];
+    let mut ratios = Vec::new();
+    for j in 0..18 {
+        for i in 0..24 {
+            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 30.0, (24, 18), (i, j));
+            let expected: f64 = lamps
+                .iter()
+                .filter(|(p, _)| p[2] > 0.0)
+                .map(|&l| lambert_plane_point(cam, d, l, rho))
+                .sum();
+            ratios.push(lum(img.get(i as usize, j as usize)) / expected);
+        }
+    }
+    let (mean, se) = mean_and_se(&ratios);
+    assert!(
+        (mean - 1.0).abs() < 4.5 * se,
+        "mean ratio to Σ ρE/π: {mean} ± {se}"
+    );
+}
+
+/// Single scattering of 24 point lights around and inside a cube of homogeneous smoke
+/// (chosen per segment through the light tree): each pixel against the sum of the
+/// lights' quadratures.
+#[test]
+fn two_dozen_point_lights_in_smoke_through_the_light_tree_match_the_quadratures() {
+    let dir = tempfile::tempdir().unwrap();
+    let h = write_unit_cube(dir.path());
+    let (k, albedo) = (3.0f64, 0.9f64);
+    let lights: Vec<([f64; 3], f64)> = (0..24)
+        .map(|i| {
+            let a = i as f64 * 0.9;
+            let r = 0.1 + 0.04 * i as f64;
+            (
+                [r * a.cos(), 0.3 * (a * 0.7).sin(), r * a.sin()],
+                2.0 + (i % 5) as f64,
+            )
+        })
+        .collect();
+    let (w, hh) = (6u32, 6u32);
+    let cam = [0.0, -3.0, 0.0];
+    let light_text: String = lights
+        .iter()
+        .map(|(p, w)| format!("[[light]]\ntype = \"point\"\nposition = {p:?}\npower = {w}\n"))
+        .collect();
+    let scene = write_scene(
+        dir.path(),
+        &single_scatter_scene((w, hh), 512, (k, albedo), &light_text),
+    );
+    let (img, _) = render(&scene);
+    let cube = CubeSmoke { h, k };
+    let mut ratios = Vec::new();
+    for j in 0..hh {
+        for i in 0..w {
+            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, (w, hh), (i, j));
+            let l: f64 = lights
+                .iter()
+                .map(|&light| {
+                    point_light_single_scatter(
+                        &cube,
+                        albedo,
+                        light,
+                        (cam, d),
+                        (2.45, 3.55),
+                        (2000, 200),
+                    )
+                })
+                .sum();
+            ratios.push(lum(img.get(i as usize, j as usize)) / l);
+        }
+    }
+    let (mean, se) = mean_and_se(&ratios);
+    assert!(
+        (mean - 1.0).abs() < 4.5 * se + 2e-3,
+        "mean ratio to the quadratures' sum {mean} ± {se}"
+    );
+}

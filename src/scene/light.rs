@@ -14,6 +14,7 @@
 //! - Emissive surfaces (glTF emissive materials, `[[quad]]` emission): radiance `L_e`
 //!   W/(m²·sr), sampled by area ∝ area × luminance.
 
+use super::light_tree::{Cone, LightTree, NodeBounds};
 use crate::sampling::{Rng, uniform_cone, uniform_disk, uniform_sphere};
 use crate::surface::Surfaces;
 use glam::Vec3;
@@ -299,7 +300,7 @@ impl Receiver {
     /// axis `dir` and half-angle α (`sin_a`, `cos_a`): `cos(max(θ − α, 0))` for each
     /// normal, θ its angle to `dir`, the smaller of the two, at least 0. 1 in a medium.
     /// When it is 0 no direction of the cone reaches the surface's lit side.
-    fn cos_bound(&self, dir: Vec3, sin_a: f32, cos_a: f32) -> f32 {
+    pub(crate) fn cos_bound(&self, dir: Vec3, sin_a: f32, cos_a: f32) -> f32 {
         let Some((ng, ns)) = self.normals else {
             return 1.0;
         };
@@ -314,6 +315,9 @@ impl Receiver {
         bound(ng).min(bound(ns)).max(0.0)
     }
 }
+
+/// Above this many point and spot lights, they are chosen through a [`LightTree`].
+pub const EXACT_POINT_LIGHTS: usize = 16;
 
 /// Share of the light choice spread uniformly over the lights of nonzero importance, so
 /// that a light whose importance is underestimated (it ignores occlusion) is still picked.
@@ -343,10 +347,14 @@ pub fn defensive_pdf(w: f32, total: f32, positive: u32) -> f32 {
 /// importances (luminances of the RGB values): exact per-vertex importance, so a vertex
 /// near one lamp of many takes its light mostly from that lamp, and a light that cannot
 /// reach the vertex (outside a spot's cone, below the surface) is never picked. The cost
-/// is linear in the number of lights at every vertex.
+/// is linear in the number of lights at every vertex; past [`EXACT_POINT_LIGHTS`] point
+/// and spot lights, those are chosen through a [`LightTree`] instead (one entry of the
+/// choice above, of the root's importance, then down the tree), in logarithmic time.
 #[derive(Clone, Debug, Default)]
 pub struct Lights {
     pub lights: Vec<Light>,
+    /// The tree over the point and spot lights, when there are many.
+    tree: Option<LightTree>,
     /// Luminance of each light's strength (`E`, `L`, `I`, `Φ/4π`), same order as `lights`;
     /// filled by [`Lights::finalize`].
     strength: Vec<f32>,
@@ -371,6 +379,66 @@ impl Lights {
             .collect();
         self.emitter_box = surfaces.emitters().bounds();
         self.emitter_area = surfaces.emitters().total_area();
+        let points: Vec<(usize, NodeBounds)> = (self.lights.iter().enumerate())
+            .filter_map(|(i, l)| {
+                let (position, radius, cone) = match *l {
+                    Light::Point {
+                        position, radius, ..
+                    } => (position, radius, Cone::SPHERE),
+                    Light::Spot {
+                        position,
+                        radius,
+                        axis,
+                        cos_outer,
+                        ..
+                    } => (
+                        position,
+                        radius,
+                        Cone {
+                            axis,
+                            cos_half: cos_outer,
+                        },
+                    ),
+                    _ => return None,
+                };
+                Some((
+                    i,
+                    NodeBounds {
+                        lo: position - Vec3::splat(radius),
+                        hi: position + Vec3::splat(radius),
+                        strength: self.strength[i],
+                        cone,
+                    },
+                ))
+            })
+            .collect();
+        self.tree = if points.len() > EXACT_POINT_LIGHTS {
+            LightTree::build(&points, self.lights.len())
+        } else {
+            None
+        };
+    }
+
+    /// Whether light `i` is chosen through the tree.
+    fn in_tree(&self, i: usize) -> bool {
+        self.tree.is_some() && self.lights[i].position().is_some()
+    }
+
+    /// Importance at `r` of a node of the tree: the sum of its lights' when they are
+    /// given (few), else its bounds'.
+    fn tree_weight(&self, r: &Receiver, b: &NodeBounds, lights: Option<&[usize]>) -> f32 {
+        match lights {
+            Some(ls) => ls.iter().map(|&i| self.importance(i, r)).sum(),
+            None => b.importance(r),
+        }
+    }
+
+    /// Importance of the tree's entry in the choice at `r` (that of its root).
+    fn tree_importance(&self, r: &Receiver) -> f32 {
+        match &self.tree {
+            Some(t) if !r.skip_points => t.root().importance(r),
+            _ => 0.0,
+        }
     }
 
     /// Luminance of light `i`'s strength (`E`, `L`, `I` or `Φ/4π`).
@@ -448,18 +516,30 @@ impl Lights {
         s * f * r.cos_bound(v / d, sin_a, cos_a) / (d2 + radius * radius)
     }
 
-    /// Σ of the importances at `r` and the number of lights with nonzero importance.
+    /// Σ of the importances of the choice's entries at `r` (the lights outside the tree,
+    /// and the tree) and the number of entries with nonzero importance.
     fn importance_total(&self, r: &Receiver) -> (f32, u32) {
-        (0..self.lights.len()).fold((0.0, 0), |(t, n), i| {
-            let w = self.importance(i, r);
-            if w > 0.0 { (t + w, n + 1) } else { (t, n) }
-        })
+        let tree = self.tree_importance(r);
+        (0..self.lights.len())
+            .filter(|&i| !self.in_tree(i))
+            .map(|i| self.importance(i, r))
+            .chain(std::iter::once(tree))
+            .fold(
+                (0.0, 0),
+                |(t, n), w| if w > 0.0 { (t + w, n + 1) } else { (t, n) },
+            )
     }
 
     /// Probability that [`Lights::pick`] chooses light `i` at `r`.
     pub fn select_pdf(&self, i: usize, r: &Receiver) -> f32 {
         let (total, positive) = self.importance_total(r);
-        defensive_pdf(self.importance(i, r), total, positive)
+        match &self.tree {
+            Some(t) if self.in_tree(i) => {
+                defensive_pdf(self.tree_importance(r), total, positive)
+                    * t.pdf(i, |b, leaf| self.tree_weight(r, b, leaf))
+            }
+            _ => defensive_pdf(self.importance(i, r), total, positive),
+        }
     }
 
     /// Picks a light for next-event estimation at `r`: (index, light, its probability);
@@ -471,7 +551,7 @@ impl Lights {
         }
         let mut u = rng.uniform();
         let mut last = None;
-        for i in 0..self.lights.len() {
+        for i in (0..self.lights.len()).filter(|&i| !self.in_tree(i)) {
             let p = defensive_pdf(self.importance(i, r), total, positive);
             if p <= 0.0 {
                 continue;
@@ -482,8 +562,75 @@ impl Lights {
             u -= p;
             last = Some((i, p));
         }
+        if let Some(tree) = &self.tree {
+            let p = defensive_pdf(self.tree_importance(r), total, positive);
+            if p > 0.0 {
+                let (i, p_tree) = tree.pick(rng, |b, leaf| self.tree_weight(r, b, leaf))?;
+                return Some((i, &self.lights[i], p * p_tree));
+            }
+        }
         // Rounding left u past the last interval: the last light of nonzero probability.
         last.map(|(i, p)| (i, &self.lights[i], p))
+    }
+
+    /// Whether the scene has point or spot lights of nonzero strength.
+    pub fn has_points(&self) -> bool {
+        (0..self.lights.len())
+            .any(|i| self.lights[i].position().is_some() && self.strength(i) > 0.0)
+    }
+
+    /// Chooses a point or spot light for equiangular sampling along the segment
+    /// `o + t d`, `t ∈ [a, b]`: (index, probability), by intensity × `∫_a^b dt/r²` =
+    /// `I (θ_b − θ_a)/h` ([`NodeBounds::segment_importance`] for the tree's inner nodes),
+    /// mixed as [`defensive_pdf`] says. `None` when every weight underflowed.
+    pub fn pick_for_segment(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        span: (f32, f32),
+        rng: &mut Rng,
+    ) -> Option<(usize, f32)> {
+        let exact = |i: usize| match self.lights[i].position() {
+            Some(c) if self.strength(i) > 0.0 => {
+                let b = NodeBounds {
+                    lo: c,
+                    hi: c,
+                    strength: self.strength(i),
+                    cone: Cone::SPHERE,
+                };
+                b.segment_importance(o, d, span)
+            }
+            _ => 0.0,
+        };
+        if let Some(tree) = &self.tree {
+            return tree.pick(rng, |b, lights| match lights {
+                Some(ls) => ls.iter().map(|&i| exact(i)).sum(),
+                None => b.segment_importance(o, d, span),
+            });
+        }
+        let (total, positive) =
+            (0..self.lights.len())
+                .map(exact)
+                .fold((0.0f32, 0u32), |(t, n), w| {
+                    if w > 0.0 { (t + w, n + 1) } else { (t, n) }
+                });
+        if !(total > 0.0 && total.is_finite()) {
+            return None;
+        }
+        let mut u = rng.uniform();
+        let mut pick = None;
+        for i in 0..self.lights.len() {
+            let p = defensive_pdf(exact(i), total, positive);
+            if p <= 0.0 {
+                continue;
+            }
+            pick = Some((i, p));
+            if u < p {
+                break;
+            }
+            u -= p;
+        }
+        pick
     }
 
     /// Index of the emissive-surfaces light, if any.
@@ -570,5 +717,135 @@ mod tests {
         assert_eq!(l.select_pdf(3, &m), 0.0);
         let m = Receiver::medium(Vec3::ZERO, true);
         assert_eq!(l.select_pdf(4, &m), 1.0);
+    }
+}
+
+#[cfg(test)]
+mod tree_tests {
+    use super::*;
+
+    /// 40 point and spot lights on a grid above and below the plane z = 0 (past
+    /// [`EXACT_POINT_LIGHTS`], so chosen through the tree), plus a sun.
+    fn many() -> Lights {
+        let mut lights = Vec::new();
+        for k in 0..40 {
+            let position = Vec3::new(
+                (k % 8) as f32 - 3.5,
+                (k / 8) as f32 - 2.0,
+                if k % 5 == 0 {
+                    -0.5
+                } else {
+                    1.0 + 0.1 * k as f32
+                },
+            );
+            let intensity = Vec3::splat(1.0 + (k % 7) as f32);
+            lights.push(if k % 3 == 0 {
+                Light::Spot {
+                    position,
+                    axis: if k % 2 == 0 { -Vec3::Z } else { Vec3::X },
+                    intensity,
+                    radius: 0.0,
+                    cos_outer: 0.8,
+                    smooth: 0.1,
+                }
+            } else {
+                Light::Point {
+                    position,
+                    intensity,
+                    radius: 0.05,
+                }
+            });
+        }
+        lights.push(Light::Sun {
+            to_sun: Vec3::new(0.0, 0.6, 0.8),
+            irradiance: Vec3::ONE,
+            cos_half: 1.0,
+        });
+        let mut l = Lights {
+            lights,
+            ..Default::default()
+        };
+        l.finalize(&Surfaces::empty());
+        assert!(l.tree.is_some());
+        l
+    }
+
+    /// Through the tree the choice is still a distribution over every light (Σ p = 1 at
+    /// surface and medium receivers), `pick` reports the probability `select_pdf` gives
+    /// and draws lights with it, and a light that cannot reach the receiver is never
+    /// chosen (those below the plane, spots whose cone misses the receiver).
+    #[test]
+    fn tree_choice_is_a_distribution_that_pick_follows_and_skips_unreachable_lights() {
+        let l = many();
+        let receivers = [
+            Receiver::surface(Vec3::new(0.3, -0.2, 0.0), Vec3::Z, Vec3::Z),
+            Receiver::surface(
+                Vec3::new(2.0, 1.0, 0.0),
+                Vec3::Z,
+                Vec3::new(0.3, 0.0, 1.0).normalize(),
+            ),
+            Receiver::medium(Vec3::new(-1.0, 0.5, 0.7), false),
+        ];
+        let n_lights = l.lights.len();
+        for r in &receivers {
+            let p: Vec<f32> = (0..n_lights).map(|i| l.select_pdf(i, r)).collect();
+            // No walk dead-ends here (nodes of ≤ 4 lights weigh exactly), so Σ p = 1.
+            assert!(
+                (p.iter().sum::<f32>() - 1.0).abs() < 1e-4,
+                "Σp = {}",
+                p.iter().sum::<f32>()
+            );
+            for (i, &pi) in p.iter().enumerate() {
+                if l.importance(i, r) == 0.0 {
+                    assert_eq!(pi, 0.0, "light {i} cannot reach {r:?}");
+                }
+            }
+            let mut rng = Rng::new(11);
+            let n = 100_000;
+            let mut counts = vec![0u32; n_lights];
+            for _ in 0..n {
+                let (i, _, pi) = l.pick(r, &mut rng).unwrap();
+                assert!(
+                    (pi - p[i]).abs() <= 1e-5 * p[i].max(1e-3),
+                    "light {i}: {pi} vs {}",
+                    p[i]
+                );
+                assert!(
+                    l.importance(i, r) > 0.0,
+                    "picked light {i} that cannot reach"
+                );
+                counts[i] += 1;
+            }
+            for i in 0..n_lights {
+                let f = counts[i] as f32 / n as f32;
+                let se = (p[i] * (1.0 - p[i]) / n as f32).sqrt();
+                assert!(
+                    (f - p[i]).abs() < 5.0 * se + 1e-4,
+                    "light {i}: {f} vs {}",
+                    p[i]
+                );
+            }
+        }
+        // Along a segment: every probability the walk reports is the product of its
+        // branch choices, and the frequencies follow them.
+        let (o, d) = (Vec3::new(-5.0, 0.0, 0.5), Vec3::X);
+        let mut rng = Rng::new(5);
+        let mut seen = vec![(0u32, 0.0f32); n_lights];
+        let n = 100_000;
+        for _ in 0..n {
+            let (i, p) = l.pick_for_segment(o, d, (0.0, 10.0), &mut rng).unwrap();
+            seen[i].0 += 1;
+            seen[i].1 = p;
+        }
+        let total: f32 = seen.iter().filter(|s| s.0 > 0).map(|s| s.1).sum();
+        assert!(
+            total <= 1.0 + 1e-4 && total > 0.98,
+            "Σ p of the chosen lights = {total}"
+        );
+        for (i, &(c, p)) in seen.iter().enumerate().filter(|s| s.1.0 > 0) {
+            let f = c as f32 / n as f32;
+            let se = (p * (1.0 - p) / n as f32).sqrt();
+            assert!((f - p).abs() < 5.0 * se + 1e-4, "light {i}: {f} vs {p}");
+        }
     }
 }

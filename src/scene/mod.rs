@@ -16,6 +16,7 @@ pub mod cache_settings;
 pub mod camera;
 pub mod file;
 pub mod light;
+pub mod light_tree;
 mod load;
 mod media;
 mod output;

@@ -24,7 +24,6 @@
 
 use crate::medium::{Medium, Walk, phase};
 use crate::sampling::{Rng, cosine_hemisphere, power_heuristic};
-use crate::scene::light::defensive_pdf;
 use crate::scene::{Receiver, Scene};
 use glam::Vec3;
 use std::f32::consts::PI;
@@ -112,20 +111,15 @@ pub fn surface_epsilon(p: Vec3) -> f32 {
 /// The path tracer over one scene.
 pub struct PathTracer<'a> {
     pub scene: &'a Scene,
-    /// Point and spot lights: (index into the scene's lights, position, luminance of the
-    /// intensity), for equiangular in-scattering.
-    point_lights: Vec<(usize, Vec3, f32)>,
+    /// Whether the scene has point or spot lights (equiangular in-scattering).
+    has_points: bool,
     /// The union of the media's boxes (σ_t = 0 outside), if any medium.
     media_box: Option<(Vec3, Vec3)>,
 }
 
 impl<'a> PathTracer<'a> {
     pub fn new(scene: &'a Scene) -> Self {
-        let lights = &scene.lights;
-        let point_lights = (lights.lights.iter().enumerate())
-            .filter_map(|(i, l)| Some((i, l.position()?, lights.strength(i))))
-            .filter(|&(_, _, power)| power > 0.0)
-            .collect();
+        let has_points = scene.lights.has_points();
         let mut media_box: Option<(Vec3, Vec3)> = None;
         for m in &scene.media {
             if let Some((a, b)) = m.world_bounds() {
@@ -134,7 +128,7 @@ impl<'a> PathTracer<'a> {
         }
         Self {
             scene,
-            point_lights,
+            has_points,
             media_box,
         }
     }
@@ -146,8 +140,8 @@ impl<'a> PathTracer<'a> {
 
     /// Light of the point and spot lights scattered once along the segment `o + t d`,
     /// `t ∈ (0, t_max)`, toward `−d`: `∫ T(o, x) Σ_m σ_s,m p_m(d, ω_l) L_l(x) T(x, l) dt`,
-    /// estimated with one light (picked ∝ intensity × ∫dt/r² along the segment, mixed with a
-    /// uniform choice as [`defensive_pdf`] says) and one **equiangular**
+    /// estimated with one light ([`crate::scene::Lights::pick_for_segment`]: ∝ intensity ×
+    /// ∫dt/r² along the segment) and one **equiangular**
     /// distance sample (Kulla & Fajardo 2012) over the part of the segment inside the
     /// media: with `Δ = (c − o)·d` and `h` the light's distance to the ray line,
     /// `t = Δ + h tan θ`, θ uniform in `[θ_a, θ_b]`, `pdf(t) = h / ((θ_b − θ_a)(h² + (t − Δ)²))`,
@@ -172,36 +166,15 @@ impl<'a> PathTracer<'a> {
             let (th_a, th_b) = (((a - delta) / h).atan(), ((b - delta) / h).atan());
             (delta, h, th_a, th_b)
         };
-        let weight = |&(_, c, power): &(usize, Vec3, f32)| {
-            let (_, h, th_a, th_b) = geometry(c);
-            power * ((th_b - th_a) / h).max(0.0)
-        };
-        let (total, positive) = self.point_lights.iter().fold((0.0f32, 0u32), |(t, n), l| {
-            let w = weight(l);
-            if w > 0.0 { (t + w, n + 1) } else { (t, n) }
-        });
-        if !(total > 0.0 && total.is_finite()) {
+        let lights = &self.scene.lights;
+        let Some((index, sel)) = lights.pick_for_segment(o, d, (a, b), rng) else {
             // Every light's ∫dt/r² underflowed: nothing reaches this segment.
             return Vec3::ZERO;
-        }
-        let mut u = rng.uniform();
-        let mut pick = None;
-        for (k, l) in self.point_lights.iter().enumerate() {
-            let p = defensive_pdf(weight(l), total, positive);
-            if p <= 0.0 {
-                continue;
-            }
-            pick = Some((k, p));
-            if u < p {
-                break;
-            }
-            u -= p;
-        }
-        let Some((pick, sel)) = pick else {
+        };
+        let light = &lights.lights[index];
+        let Some(c) = light.position() else {
             return Vec3::ZERO;
         };
-        let (index, c, _) = self.point_lights[pick];
-        let light = &self.scene.lights.lights[index];
         let (delta, h, th_a, th_b) = geometry(c);
         if th_a.is_nan() || th_b.is_nan() || th_b <= th_a {
             return Vec3::ZERO;
@@ -485,8 +458,7 @@ impl<'a> PathTracer<'a> {
             // Point and spot lights scattered once along this segment (equiangular),
             // where a collision of the segment would take next-event estimation.
             let media_here = n_here > 0 || first_segment_media;
-            let equiangular =
-                media_here && !self.point_lights.is_empty() && (n_here > 0 || prior_continues);
+            let equiangular = media_here && self.has_points && (n_here > 0 || prior_continues);
             if equiangular {
                 l += beta * self.point_in_scattering(o, d, t_max, rng);
             }
