@@ -319,6 +319,10 @@ impl Receiver {
 /// Above this many point and spot lights, they are chosen through a [`LightTree`].
 pub const EXACT_POINT_LIGHTS: usize = 16;
 
+/// Up to this many lights, [`Lights::pick`] keeps their importances instead of
+/// computing them twice (once for the total, once for the choice).
+const KEPT_WEIGHTS: usize = 32;
+
 /// Share of the light choice spread uniformly over the lights of nonzero importance, so
 /// that a light whose importance is underestimated (it ignores occlusion) is still picked.
 const DEFENSIVE_SHARE: f32 = 0.1;
@@ -545,14 +549,33 @@ impl Lights {
     /// Picks a light for next-event estimation at `r`: (index, light, its probability);
     /// `None` when no light can reach `r`.
     pub fn pick(&self, r: &Receiver, rng: &mut Rng) -> Option<(usize, &Light, f32)> {
-        let (total, positive) = self.importance_total(r);
+        // The importances, computed once when the lights are few enough to keep them.
+        let mut kept = [0.0f32; KEPT_WEIGHTS];
+        let keep = self.lights.len() <= KEPT_WEIGHTS;
+        let (total, positive) = if keep {
+            let tree = self.tree_importance(r);
+            let mut acc = (0.0f32, 0u32);
+            for i in (0..self.lights.len()).filter(|&i| !self.in_tree(i)) {
+                kept[i] = self.importance(i, r);
+                if kept[i] > 0.0 {
+                    acc = (acc.0 + kept[i], acc.1 + 1);
+                }
+            }
+            if tree > 0.0 {
+                acc = (acc.0 + tree, acc.1 + 1);
+            }
+            acc
+        } else {
+            self.importance_total(r)
+        };
         if !(total > 0.0 && total.is_finite()) {
             return None;
         }
         let mut u = rng.uniform();
         let mut last = None;
         for i in (0..self.lights.len()).filter(|&i| !self.in_tree(i)) {
-            let p = defensive_pdf(self.importance(i, r), total, positive);
+            let w = if keep { kept[i] } else { self.importance(i, r) };
+            let p = defensive_pdf(w, total, positive);
             if p <= 0.0 {
                 continue;
             }
