@@ -61,9 +61,13 @@ struct MajorantGrid {
     cell: i32,
     dims: IVec3,
     values: Vec<f32>,
-    /// Lower bounds of σ_t per cell (min over channels and over the voxels trilinear
-    /// interpolation reads in the cell): the control extinction of residual ratio tracking.
-    minima: Vec<f32>,
+    /// The control extinction σ_c of residual ratio tracking per cell: the mean of σ_t
+    /// (over the channels and the voxels trilinear interpolation reads in the cell),
+    /// clamped to the cell's bounds.
+    controls: Vec<f32>,
+    /// The bound μ of the residual per cell: `max(σ_max − σ_c, σ_c − σ_min)`, σ_max and
+    /// σ_min the density's bounds of σ_t in the cell (over channels and voxels).
+    residuals: Vec<f32>,
 }
 
 /// How a tentative-collision callback wants the walk to go on.
@@ -108,7 +112,8 @@ impl Medium {
                 cell: 1,
                 dims: IVec3::ZERO,
                 values: Vec::new(),
-                minima: Vec::new(),
+                controls: Vec::new(),
+                residuals: Vec::new(),
             }
         } else {
             // The field is non-zero for lookup index u in (lo − 1, hi + 1).
@@ -126,14 +131,17 @@ impl Medium {
             let voxel = density.transform().voxel_size().min_element() as f32;
             let emission_floor = 2.0 / voxel;
             let mut values = vec![0.0f32; (dims.x * dims.y * dims.z) as usize];
-            let mut minima = vec![0.0f32; values.len()];
+            let mut controls = vec![0.0f32; values.len()];
+            let mut residuals = vec![0.0f32; values.len()];
             let k_min = sigma_t_scale.min_element().max(0.0);
+            let k_mean = (sigma_t_scale.max(Vec3::ZERO)).element_sum() / 3.0;
             for z in 0..dims.z {
                 for y in 0..dims.y {
                     for x in 0..dims.x {
                         let c0 = lo + IVec3::new(x, y, z) * cell;
                         let mut vmax = 0.0f32;
                         let mut vmin = f32::INFINITY;
+                        let mut vsum = 0.0f64;
                         let mut emissive = false;
                         for k2 in c0.z..=c0.z + cell {
                             for j in c0.y..=c0.y + cell {
@@ -142,6 +150,7 @@ impl Medium {
                                     let v = density.value(ijk);
                                     vmax = vmax.max(v);
                                     vmin = vmin.min(v);
+                                    vsum += v.max(0.0) as f64;
                                     if let Some(e) = &emission
                                         && e.grid.value(ijk) > 0.0
                                     {
@@ -150,7 +159,12 @@ impl Medium {
                                 }
                             }
                         }
-                        let mut m = k * vmax.max(0.0);
+                        let sigma_max = k * vmax.max(0.0);
+                        let sigma_min = (k_min * vmin.max(0.0)).min(sigma_max);
+                        let reads = ((cell + 1) as f64).powi(3);
+                        let control =
+                            ((k_mean as f64 * vsum / reads) as f32).clamp(sigma_min, sigma_max);
+                        let mut m = sigma_max;
                         if emissive
                             && emission
                                 .as_ref()
@@ -160,7 +174,8 @@ impl Medium {
                         }
                         let at = ((z * dims.y + y) * dims.x + x) as usize;
                         values[at] = m;
-                        minima[at] = (k_min * vmin.max(0.0)).min(m);
+                        controls[at] = control;
+                        residuals[at] = (sigma_max - control).max(control - sigma_min);
                     }
                 }
             }
@@ -169,7 +184,8 @@ impl Medium {
                 cell,
                 dims,
                 values,
-                minima,
+                controls,
+                residuals,
             }
         };
         Medium {
@@ -231,18 +247,18 @@ impl Medium {
         t1: f32,
         mut f: impl FnMut(f32, f32, f32) -> Walk,
     ) {
-        self.walk_bounds(o, d, t0, t1, |a, b, sigma, _| f(a, b, sigma));
+        self.walk_bounds(o, d, t0, t1, |a, b, sigma, _, _| f(a, b, sigma));
     }
 
-    /// [`walk_majorants`](Self::walk_majorants) with each cell's lower bound of σ_t as
-    /// well: `f(t_start, t_end, σ̄, σ_min)`.
+    /// [`walk_majorants`](Self::walk_majorants) with each cell's control extinction and
+    /// residual bound as well: `f(t_start, t_end, σ̄, σ_c, μ)`.
     pub fn walk_bounds(
         &self,
         o: Vec3,
         d: Vec3,
         t0: f32,
         t1: f32,
-        mut f: impl FnMut(f32, f32, f32, f32) -> Walk,
+        mut f: impl FnMut(f32, f32, f32, f32, f32) -> Walk,
     ) {
         let m = &self.majorant;
         if m.values.is_empty() || t1 <= t0 {
@@ -303,7 +319,9 @@ impl Medium {
             };
             let t_exit = t_next[axis].min(tb);
             let at = ((c.z * m.dims.y + c.y) * m.dims.x + c.x) as usize;
-            if t_exit > t && f(t, t_exit, m.values[at], m.minima[at]) == Walk::Stop {
+            if t_exit > t
+                && f(t, t_exit, m.values[at], m.controls[at], m.residuals[at]) == Walk::Stop
+            {
                 return;
             }
             if t_exit >= tb {
@@ -356,19 +374,23 @@ impl Medium {
 
     /// Residual ratio-tracking estimate of the transmittance `T = exp(−∫σ_t)` along
     /// `[t0, t1]` (Novák, Selle & Jarosz 2014): per majorant cell a control extinction
-    /// σ_c (the cell's lower bound of σ_t) is integrated exactly and only the residual
-    /// is tracked, `T ≈ Π_cells e^{−σ_c Δt} · Π_i (1 − (σ_t(x_i) − σ_c)/(σ̄ − σ_c))` over
-    /// tentative collisions of rate `σ̄ − σ_c`, per channel, with unbiased Russian
-    /// roulette once the largest channel drops below 0.1. Where σ_c = σ̄ (homogeneous
-    /// smoke) the estimate is exact, with no lookup; where σ_c = 0 it is plain ratio
-    /// tracking (Cramer 1978).
+    /// σ_c is integrated exactly and only the residual is tracked,
+    /// `T ≈ Π_cells e^{−σ_c Δt} · Π_i (1 − (σ_t(x_i) − σ_c)/μ)` over tentative collisions
+    /// of rate μ = max(σ_max − σ_c, σ_c − σ_min), per channel, with unbiased Russian
+    /// roulette once the largest channel drops below 0.1. Each factor lies in [0, 2].
+    ///
+    /// σ_c is the cell's mean σ_t: the estimate's relative second moment is
+    /// `exp(∫(σ_t − σ_c)²/μ dt)`, and the mean makes the cell's `Var(σ_t)/μ` no larger than
+    /// either bound would (a cell that is mostly smoke with an edge through it is nearly
+    /// exact, where the lower bound 0 made it plain ratio tracking, whose factors are 0
+    /// wherever σ_t reaches the majorant: a 0-or-1 answer). Where the cell is homogeneous
+    /// (σ_min = σ_max, grey) the estimate is exact with no lookup.
     pub fn transmittance(&self, o: Vec3, d: Vec3, t0: f32, t1: f32, rng: &mut Rng) -> Vec3 {
         let mut tr = Vec3::ONE;
-        self.walk_bounds(o, d, t0, t1, |s0, s1, sigma, control| {
+        self.walk_bounds(o, d, t0, t1, |s0, s1, _, control, residual| {
             if control > 0.0 {
                 tr *= (-control * (s1 - s0)).exp();
             }
-            let residual = sigma - control;
             if residual <= 0.0 {
                 return Walk::Continue;
             }

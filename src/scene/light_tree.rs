@@ -7,10 +7,10 @@
 //! intensity) and a cone of emission directions (axis `w`, half-angle `θ_o`: every
 //! light's lit directions lie within it; π for a point light). A light is chosen by
 //! walking down from the root, taking each child with probability
-//! `(1 − δ) w_c/(w_l + w_r) + δ/n₊` ([`super::light::defensive_pdf`]), `w` the child's
+//! `(1 − δ) w_c/(w_l + w_r) + δ/n₊` ([`super::receiver::defensive_pdf`]), `w` the child's
 //! importance at the receiver; the light's probability is the product along its path.
 
-use super::light::{Receiver, defensive_pdf};
+use super::receiver::{Receiver, defensive_pdf};
 use crate::sampling::Rng;
 use glam::Vec3;
 use std::f32::consts::PI;

@@ -20,6 +20,7 @@ pub mod light_tree;
 mod load;
 mod media;
 mod output;
+pub mod receiver;
 mod settings;
 mod transform;
 mod validate;
