@@ -4,7 +4,7 @@ mod common;
 use common::{fumee_in, repo, stderr, stdout};
 use serde_json::Value;
 use std::f64::consts::PI;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 const SCENE: &str = r#"
 [camera]
@@ -257,4 +257,213 @@ fn bad_scene_exits_2_without_a_script() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("nothere.vdb"), "{}", stderr(&o));
     assert!(!d.path().join("s.py").exists());
+}
+
+#[test]
+fn denoise_asks_for_openimagedenoise_with_albedo_and_normal_passes() {
+    let d = scene_dir();
+    let (plain, _) = generate(d.path(), &[]);
+    let j = description(&plain);
+    assert_eq!(setting(&j, "cycles.use_denoising"), false);
+    assert!(j["denoise"].is_null());
+    let (script, _) = generate(d.path(), &["--denoise"]);
+    let j = description(&script);
+    assert_eq!(setting(&j, "cycles.use_denoising"), true);
+    let want = [
+        ("cycles.denoiser", "OPENIMAGEDENOISE"),
+        ("cycles.denoising_input_passes", "RGB_ALBEDO_NORMAL"),
+        ("cycles.denoising_prefilter", "ACCURATE"),
+    ];
+    let got: Vec<(String, String)> = j["denoise"]["settings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s[0].as_str().unwrap().to_string(),
+                s[1].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    for (k, v) in want {
+        assert!(
+            got.iter().any(|(gk, gv)| gk == k && gv == v),
+            "{k} = {v} missing from {got:?}"
+        );
+    }
+    // The body refuses a Blender without the denoiser before building the scene, and
+    // reports the denoising on its result line.
+    assert!(script.contains("with_openimagedenoise"));
+    let check = script.find("check_denoiser(scene)\n").unwrap();
+    assert!(check < script.find("add_world(scene, SCENE").unwrap());
+    assert!(script.contains("\"denoised\": denoised"));
+}
+
+fn cand(p: &str, explicit: bool) -> (PathBuf, bool) {
+    (PathBuf::from(p), explicit)
+}
+
+fn order(c: &[fumee::cycles::BpyCandidate]) -> Vec<(PathBuf, bool)> {
+    c.iter().map(|c| (c.python.clone(), c.explicit)).collect()
+}
+
+#[test]
+fn bpy_discovery_order() {
+    use fumee::cycles::bpy_candidates;
+    use std::ffi::OsStr;
+    let venv = "/home/u/.local/share/fumee/bpy-venv/bin/python";
+    // FUMEE_BPY_PYTHON, then the venv under HOME, then python3.
+    let c = bpy_candidates(
+        Some(OsStr::new("/opt/py")),
+        None,
+        Some(OsStr::new("/home/u")),
+    );
+    assert_eq!(
+        order(&c),
+        [
+            cand("/opt/py", true),
+            cand(venv, false),
+            cand("python3", false)
+        ]
+    );
+    // Unset or empty FUMEE_BPY_PYTHON: the venv first.
+    for unset in [None, Some(OsStr::new(""))] {
+        let c = bpy_candidates(unset, None, Some(OsStr::new("/home/u")));
+        assert_eq!(order(&c), [cand(venv, false), cand("python3", false)]);
+    }
+    // FUMEE_BPY_VENV (where scripts/install-deps --bpy put it) replaces the default venv.
+    let c = bpy_candidates(
+        None,
+        Some(OsStr::new("/srv/v")),
+        Some(OsStr::new("/home/u")),
+    );
+    assert_eq!(
+        order(&c),
+        [cand("/srv/v/bin/python", true), cand("python3", false)]
+    );
+    // No HOME: python3 only.
+    assert_eq!(
+        order(&bpy_candidates(None, None, None)),
+        [cand("python3", false)]
+    );
+}
+
+#[test]
+fn bpy_discovery_takes_the_first_that_imports_and_stops_at_a_broken_explicit_one() {
+    use fumee::cycles::{bpy_candidates, discover_bpy};
+    use std::ffi::OsStr;
+    let c = bpy_candidates(
+        Some(OsStr::new("/opt/py")),
+        None,
+        Some(OsStr::new("/home/u")),
+    );
+    // Only python3 imports bpy: the venv is skipped, python3 found.
+    let only_python3 = |p: &Path| {
+        if p == Path::new("python3") {
+            Ok("5.0.1".to_string())
+        } else {
+            Err("no such file".to_string())
+        }
+    };
+    let found = discover_bpy(&c[1..], only_python3).unwrap();
+    assert_eq!(found.python, PathBuf::from("python3"));
+    assert_eq!(found.version, "5.0.1");
+    // A FUMEE_BPY_PYTHON that cannot import bpy is an error, not a silent fallback.
+    let e = discover_bpy(&c, only_python3).unwrap_err();
+    assert!(
+        e.contains("/opt/py") && e.contains("FUMEE_BPY_PYTHON") && e.contains("no such file"),
+        "{e}"
+    );
+    // Every candidate importing bpy: FUMEE_BPY_PYTHON wins.
+    let found = discover_bpy(&c, |_| Ok("5.0.1".to_string())).unwrap();
+    assert_eq!(found.python, PathBuf::from("/opt/py"));
+    // None: the error lists what was tried and how to install bpy.
+    let e = discover_bpy(&c[1..], |_| Err("cannot import bpy".to_string())).unwrap_err();
+    assert!(
+        e.contains("bpy-venv/bin/python") && e.contains("python3"),
+        "{e}"
+    );
+    assert!(e.contains("scripts/install-deps --bpy"), "{e}");
+}
+
+/// A Python interpreter script whose `bpy` is a minimal stand-in for a Blender built
+/// without OpenImageDenoise (only what the script touches before its denoiser check).
+fn python_without_oidn(dir: &Path) -> Option<PathBuf> {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "pass"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        return None;
+    }
+    let lib = dir.join("fakelib");
+    std::fs::create_dir_all(lib.join("bpy")).unwrap();
+    std::fs::write(
+        lib.join("bpy/__init__.py"),
+        r#"from types import SimpleNamespace as N
+app = N(version=(3, 4, 1), version_string="3.4.1", binary_path="/fake/blender-3.4")
+ops = N(wm=N(read_factory_settings=lambda **k: None))
+context = N(scene=N(render=N(engine="BLENDER_EEVEE")))
+"#,
+    )
+    .unwrap();
+    std::fs::write(lib.join("mathutils.py"), "Matrix = list\n").unwrap();
+    std::fs::write(lib.join("_cycles.py"), "with_openimagedenoise = False\n").unwrap();
+    let py = dir.join("python-without-oidn");
+    std::fs::write(
+        &py,
+        format!(
+            "#!/bin/sh\nPYTHONPATH='{}' exec python3 \"$@\"\n",
+            lib.display()
+        ),
+    )
+    .unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&py, std::fs::Permissions::from_mode(0o755)).unwrap();
+    Some(py)
+}
+
+#[test]
+fn denoise_without_openimagedenoise_exits_2_without_an_image() {
+    let d = scene_dir();
+    let Some(py) = python_without_oidn(d.path()) else {
+        eprintln!("skipped: no python3");
+        return;
+    };
+    let run = |python: &Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_fumee"))
+            .current_dir(d.path())
+            .env("FUMEE_BPY_PYTHON", python)
+            .args([
+                "cycles",
+                "scene.toml",
+                "-o",
+                "s.py",
+                "--run",
+                "--bpy",
+                "--denoise",
+                "--output",
+                "out.exr",
+            ])
+            .output()
+            .unwrap()
+    };
+    let o = run(&py);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("OpenImageDenoise") && e.contains("3.4.1") && e.contains("--bpy"),
+        "{e}"
+    );
+    assert!(!d.path().join("out.exr").exists());
+    // FUMEE_BPY_PYTHON naming nothing: exit 2 with how to install bpy.
+    let o = run(&d.path().join("no-such-python"));
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("FUMEE_BPY_PYTHON")
+            && e.contains("no such file")
+            && e.contains("scripts/install-deps --bpy"),
+        "{e}"
+    );
 }

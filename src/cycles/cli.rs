@@ -2,7 +2,10 @@
 //! the process exit code: 0 success, 1 the Cycles render failed, 2 bad input.
 
 use super::compare::{CompareOptions, Selection, compare_files, format_report, parse_roi};
-use super::{CyclesError, Runner, ScriptOptions, find_runner, generate, run, voxel_centre_note};
+use super::{
+    BPY_INSTALL_HINT, CyclesError, Runner, ScriptOptions, find_bpy_runner, find_runner, generate,
+    run, voxel_centre_note,
+};
 use crate::args::finite_f32;
 use std::path::PathBuf;
 
@@ -19,15 +22,20 @@ pub struct CyclesArgs {
     /// The script to write (default <stem>_cycles.py).
     #[arg(short = 'o', long = "script")]
     pub script: Option<PathBuf>,
-    /// Run the script (with `blender` on PATH, else python3 with bpy).
+    /// Run the script (with `blender` on PATH, else a Python with bpy).
     #[arg(long)]
     pub run: bool,
     /// Blender executable to run the script with.
     #[arg(long, value_name = "PATH")]
     pub blender: Option<PathBuf>,
-    /// Run with python3 and the bpy module instead of a Blender executable.
+    /// Run with the bpy module (Blender 5.0): $FUMEE_BPY_PYTHON, else the venv of
+    /// `scripts/install-deps --bpy`, else python3.
     #[arg(long)]
     pub bpy: bool,
+    /// Denoise the image with Cycles' OpenImageDenoise (albedo and normal passes): a
+    /// biased estimate; needs a Blender built with it (bpy 5.0, not Debian's 3.4).
+    #[arg(long)]
+    pub denoise: bool,
     /// Samples per pixel (overrides the scene).
     #[arg(long)]
     pub spp: Option<u32>,
@@ -52,6 +60,7 @@ pub fn cycles_command(a: &CyclesArgs) -> u8 {
         spp: a.spp,
         seed: a.seed,
         output: a.output.clone(),
+        denoise: a.denoise,
     };
     let script = match generate(&a.scene, &opts) {
         Ok(s) => s,
@@ -86,7 +95,12 @@ pub fn cycles_command(a: &CyclesArgs) -> u8 {
     crate::outln!("wrote {}", path.display());
     if !a.run {
         eprintln!(
-            "run it with: blender -b --factory-startup --python-exit-code 2 -P {} (or python3 {} with bpy); it writes {}",
+            "run it with: {}blender -b --factory-startup --python-exit-code 2 -P {} (or python3 {} with bpy); it writes {}",
+            if a.denoise {
+                "a Blender built with OpenImageDenoise (bpy 5.0): "
+            } else {
+                ""
+            },
             path.display(),
             path.display(),
             script.output.display()
@@ -101,17 +115,25 @@ pub fn cycles_command(a: &CyclesArgs) -> u8 {
         }
         Runner::Blender(b.clone())
     } else if a.bpy {
-        if !super::bpy_available() {
-            return fail(&"--bpy: python3 cannot import bpy (pip install bpy==5.0.1)");
+        match find_bpy_runner() {
+            Ok(b) => {
+                eprintln!(
+                    "note: running with bpy {} ({}, {})",
+                    b.version,
+                    b.python.display(),
+                    b.origin
+                );
+                Runner::Bpy(b.python)
+            }
+            Err(e) => return fail(&format!("--bpy: {e}")),
         }
-        Runner::Bpy(PathBuf::from("python3"))
     } else {
         match find_runner() {
             Some(r) => r,
             None => {
-                return fail(
-                    &"--run: no Blender found: install it (apt-get install -y --no-install-recommends blender), or pip install bpy==5.0.1, or give --blender PATH",
-                );
+                return fail(&format!(
+                    "--run: no Blender found: install it (apt-get install -y --no-install-recommends blender), or give --blender PATH, or {BPY_INSTALL_HINT} and use --bpy"
+                ));
             }
         }
     };
@@ -134,16 +156,34 @@ pub fn cycles_command(a: &CyclesArgs) -> u8 {
                     );
                 }
             }
+            let denoised = rep.result["denoised"].as_bool() == Some(true);
+            if denoised != a.denoise {
+                eprintln!(
+                    "error: Blender {version} reports denoised = {denoised}, but --denoise was {}",
+                    if a.denoise { "given" } else { "not given" }
+                );
+                return EXIT_RENDER_FAILED;
+            }
             crate::outln!(
-                "wrote {} ({:.1} s)",
+                "wrote {} ({:.1} s, Blender {version}{})",
                 script.output.display(),
-                rep.wall_seconds
+                rep.wall_seconds,
+                if denoised {
+                    ", denoised with OpenImageDenoise"
+                } else {
+                    ""
+                }
             );
             0
         }
         Err(CyclesError::Run(m)) => {
             eprintln!("error: {m}");
             EXIT_RENDER_FAILED
+        }
+        Err(CyclesError::Unsupported(m)) => {
+            // The options ask for what this Blender cannot do: a usage error.
+            eprintln!("error: {m}");
+            EXIT_BAD_INPUT
         }
         Err(e) => fail(&e),
     }

@@ -41,6 +41,10 @@ pub enum CyclesError {
     Invalid { path: String, message: String },
     #[error("{0}")]
     Run(String),
+    /// The Blender that ran lacks something the options ask for (e.g. `--denoise` on a
+    /// Blender built without OpenImageDenoise): the script stopped before rendering.
+    #[error("{0}")]
+    Unsupported(String),
 }
 
 /// Options of `fumee cycles`.
@@ -52,7 +56,21 @@ pub struct ScriptOptions {
     pub seed: Option<u64>,
     /// The EXR Cycles writes (default `<stem>_cycles.exr` in the current folder).
     pub output: Option<PathBuf>,
+    /// Denoise the beauty with OpenImageDenoise ([`DENOISER`]); the script refuses to run
+    /// on a Blender built without it (Debian's 3.4).
+    pub denoise: bool,
 }
+
+/// The denoiser `--denoise` asks Cycles for: OpenImageDenoise fed the albedo and normal
+/// passes (`RGB_ALBEDO_NORMAL`), with the auxiliary passes prefiltered (`ACCURATE`,
+/// Blender's default: they are denoised first so that their own noise does not pass into
+/// the image). Each entry is `[setting path under scene, value]`; the script sets and
+/// reads back every one and refuses to run when one is missing.
+pub const DENOISER: [(&str, &str); 3] = [
+    ("cycles.denoiser", "OPENIMAGEDENOISE"),
+    ("cycles.denoising_input_passes", "RGB_ALBEDO_NORMAL"),
+    ("cycles.denoising_prefilter", "ACCURATE"),
+];
 
 /// A generated script and what the user must know about it.
 #[derive(Clone, Debug)]
@@ -234,7 +252,7 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
         ["cycles.caustics_reflective", true, false],
         ["cycles.caustics_refractive", true, false],
         ["cycles.blur_glossy", 0.0, false],
-        ["cycles.use_denoising", false, true],
+        ["cycles.use_denoising", opts.denoise, true],
         ["cycles.use_preview_denoising", false, false],
         ["cycles.use_guiding", false, false],
         ["cycles.pixel_filter_type", filter, true],
@@ -442,6 +460,12 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
         "volumes": volumes,
         "gltf": gltf,
         "quads": quads,
+        "denoise": opts.denoise.then(|| json!({
+            "settings": DENOISER.iter().map(|(k, v)| json!([k, v])).collect::<Vec<_>>(),
+            // Blender 4.1+ only (set when present): the highest quality (the default) and
+            // the CPU, the device every fumee script renders on.
+            "optional": [["cycles.denoising_quality", "HIGH"], ["cycles.denoising_use_gpu", false]],
+        })),
     });
     let body = serde_json::to_string_pretty(&description).expect("JSON serialises");
     if body.contains("'''") {
@@ -454,10 +478,16 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
         "# Blender Cycles version of {scene}, written by fumee {ver} (`fumee cycles`).\n\
          # Run: blender -b --factory-startup --python-exit-code 2 -P THIS.py [-- --seed N --samples N --output OUT.exr]\n\
          #  or: python3 THIS.py [-- ...]   (with the bpy module, e.g. pip install bpy==5.0.1)\n\
+         # Denoised with OpenImageDenoise: {denoised}\n\
          import json\n\n\
          SCENE = json.loads(r'''\n{body}\n''')\n\n{SCRIPT_BODY}",
         scene = path.display(),
         ver = env!("CARGO_PKG_VERSION"),
+        denoised = if opts.denoise {
+            "yes (needs a Blender built with it, e.g. bpy 5.0.1)"
+        } else {
+            "no"
+        },
     );
     Ok(Script {
         text,
@@ -485,25 +515,166 @@ pub(crate) fn on_path(name: &str) -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// Whether `python3` can import bpy.
-pub fn bpy_available() -> bool {
-    Command::new("python3")
-        .args(["-c", "import bpy"])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
+/// Where `scripts/install-deps --bpy` puts the bpy venv, below `$HOME`.
+pub const BPY_VENV_UNDER_HOME: &str = ".local/share/fumee/bpy-venv";
+
+/// How to install the bpy module fumee looks for.
+pub const BPY_INSTALL_HINT: &str = "install Blender 5.0's bpy module with `scripts/install-deps --bpy` (a Python 3.11 venv at ~/.local/share/fumee/bpy-venv, about 1 GB), or set FUMEE_BPY_PYTHON to a Python interpreter that can `import bpy`";
+
+/// One interpreter to try for the bpy module, and why it is tried.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BpyCandidate {
+    pub python: PathBuf,
+    /// Where the path came from, e.g. `FUMEE_BPY_PYTHON`.
+    pub origin: String,
+    /// Named by the user: when it cannot import bpy the search stops with that error
+    /// instead of silently using another interpreter.
+    pub explicit: bool,
 }
 
-/// The default runner: `blender` on PATH, else python3 with bpy.
+/// A Python interpreter that imports bpy.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BpyInterpreter {
+    pub python: PathBuf,
+    /// `bpy.app.version_string`, e.g. `5.0.1`.
+    pub version: String,
+    pub origin: String,
+}
+
+/// The interpreters to try for bpy, in order, from the values of the environment
+/// variables (passed in, so that the order can be tested without touching the process
+/// environment): `$FUMEE_BPY_PYTHON` (explicit), then the venv's `bin/python` at
+/// `$FUMEE_BPY_VENV`, else at `$HOME/.local/share/fumee/bpy-venv` (where
+/// `scripts/install-deps --bpy` puts it), then `python3` on PATH. Empty values count
+/// as unset.
+pub fn bpy_candidates(
+    fumee_bpy_python: Option<&std::ffi::OsStr>,
+    fumee_bpy_venv: Option<&std::ffi::OsStr>,
+    home: Option<&std::ffi::OsStr>,
+) -> Vec<BpyCandidate> {
+    let set = |v: Option<&std::ffi::OsStr>| v.filter(|v| !v.is_empty()).map(PathBuf::from);
+    let mut out = Vec::new();
+    if let Some(p) = set(fumee_bpy_python) {
+        out.push(BpyCandidate {
+            python: p,
+            origin: "FUMEE_BPY_PYTHON".into(),
+            explicit: true,
+        });
+    }
+    if let Some(v) = set(fumee_bpy_venv) {
+        out.push(BpyCandidate {
+            python: v.join("bin").join("python"),
+            origin: "the venv at FUMEE_BPY_VENV".into(),
+            explicit: true,
+        });
+    } else if let Some(h) = set(home) {
+        out.push(BpyCandidate {
+            python: h.join(BPY_VENV_UNDER_HOME).join("bin").join("python"),
+            origin: "fumee's bpy venv (scripts/install-deps --bpy)".into(),
+            explicit: false,
+        });
+    }
+    out.push(BpyCandidate {
+        python: PathBuf::from("python3"),
+        origin: "python3 on PATH".into(),
+        explicit: false,
+    });
+    out
+}
+
+/// The first candidate whose `probe` (the bpy version, or why not) succeeds. An explicit
+/// candidate that fails ends the search with its error; when none succeeds the error
+/// lists what was tried and how to install bpy ([`BPY_INSTALL_HINT`]).
+pub fn discover_bpy(
+    candidates: &[BpyCandidate],
+    probe: impl Fn(&Path) -> Result<String, String>,
+) -> Result<BpyInterpreter, String> {
+    let mut tried = Vec::new();
+    for c in candidates {
+        match probe(&c.python) {
+            Ok(version) => {
+                return Ok(BpyInterpreter {
+                    python: c.python.clone(),
+                    version,
+                    origin: c.origin.clone(),
+                });
+            }
+            Err(why) if c.explicit => {
+                return Err(format!(
+                    "{} ({}) cannot be used: {why}; {BPY_INSTALL_HINT}",
+                    c.python.display(),
+                    c.origin
+                ));
+            }
+            Err(why) => tried.push(format!("{} ({}): {why}", c.python.display(), c.origin)),
+        }
+    }
+    Err(format!(
+        "no Python with the bpy module found (tried {}); {BPY_INSTALL_HINT}",
+        tried.join("; ")
+    ))
+}
+
+/// Runs `python -c "import bpy; print(bpy.app.version_string)"`: the version, or why
+/// not (absent, cannot start, cannot import bpy: the last line of its error).
+pub fn probe_bpy(python: &Path) -> Result<String, String> {
+    let bare = python.components().count() == 1;
+    if !bare && !python.is_file() {
+        return Err("no such file".into());
+    }
+    if bare && on_path(&python.to_string_lossy()).is_none() {
+        return Err("not on PATH".into());
+    }
+    let out = Command::new(python)
+        .args([
+            "-c",
+            "import bpy; print('FUMEE_BPY_VERSION', bpy.app.version_string)",
+        ])
+        .stdin(std::process::Stdio::null())
+        .output()
+        .map_err(|e| format!("cannot start: {e}"))?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let version = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("FUMEE_BPY_VERSION "))
+        .map(|v| v.trim().to_string());
+    match version {
+        Some(v) if out.status.success() => Ok(v),
+        _ => {
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            let last = stderr
+                .lines()
+                .rev()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("no output");
+            Err(format!("cannot import bpy ({})", last.trim()))
+        }
+    }
+}
+
+/// The bpy interpreter of this process's environment ([`bpy_candidates`] of
+/// `FUMEE_BPY_PYTHON`, `FUMEE_BPY_VENV`, `HOME`, probed with [`probe_bpy`]), found once
+/// and remembered.
+pub fn find_bpy_runner() -> Result<BpyInterpreter, String> {
+    static FOUND: std::sync::OnceLock<Result<BpyInterpreter, String>> = std::sync::OnceLock::new();
+    FOUND
+        .get_or_init(|| {
+            let python = std::env::var_os("FUMEE_BPY_PYTHON");
+            let venv = std::env::var_os("FUMEE_BPY_VENV");
+            let home = std::env::var_os("HOME");
+            let c = bpy_candidates(python.as_deref(), venv.as_deref(), home.as_deref());
+            discover_bpy(&c, probe_bpy)
+        })
+        .clone()
+}
+
+/// The default runner: `blender` on PATH, else the bpy interpreter of
+/// [`find_bpy_runner`].
 pub fn find_runner() -> Option<Runner> {
     if let Some(b) = on_path("blender") {
         return Some(Runner::Blender(b));
     }
-    if bpy_available() {
-        return Some(Runner::Bpy(PathBuf::from("python3")));
-    }
-    None
+    find_bpy_runner().ok().map(|b| Runner::Bpy(b.python))
 }
 
 /// What a run of the script reported (its `FUMEE_CYCLES_RESULT` line) plus its messages.
@@ -552,6 +723,12 @@ pub fn run(script: &Path, runner: &Runner, extra: &[String]) -> Result<RunReport
         .lines()
         .find_map(|l| l.strip_prefix("FUMEE_CYCLES_RESULT "))
         .and_then(|j| serde_json::from_str::<Value>(j).ok());
+    if let Some(m) = messages
+        .iter()
+        .find_map(|l| l.strip_prefix("fumee-cycles: error: unsupported: "))
+    {
+        return Err(CyclesError::Unsupported(m.to_string()));
+    }
     match (out.status.success(), result) {
         (true, Some(result)) => Ok(RunReport {
             result,

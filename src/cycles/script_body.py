@@ -21,6 +21,12 @@ def fail(msg):
     sys.exit(2)
 
 
+def unsupported(msg):
+    """This Blender cannot do what the options ask: stop before rendering (fumee exits 2)."""
+    print("fumee-cycles: error: unsupported: " + msg, file=sys.stderr, flush=True)
+    sys.exit(2)
+
+
 def parse_args(argv):
     args = argv[argv.index("--") + 1:] if "--" in argv else []
     out = {}
@@ -61,6 +67,55 @@ def apply_settings(scene, settings):
         got = getattr(obj, attr)
         if isinstance(value, float) and abs(got - value) > 1e-6 * max(1.0, abs(value)):
             fail("setting %s = %r did not hold (reads %r)" % (path, value, got))
+
+
+def check_denoiser(scene):
+    """Refuses a Blender built without OpenImageDenoise (Debian's 3.4) before any work."""
+    try:
+        import _cycles
+        with_oidn = bool(getattr(_cycles, "with_openimagedenoise", False))
+    except ImportError:
+        with_oidn = False
+    if not with_oidn:
+        unsupported("--denoise needs OpenImageDenoise, but Blender %s (%s) was built without it; "
+                    "run with bpy 5.0 instead (fumee cycles --bpy; install with scripts/install-deps --bpy)"
+                    % (bpy.app.version_string, bpy.app.binary_path or sys.executable))
+
+
+def apply_denoiser(scene, spec):
+    """Cycles' OpenImageDenoise on the beauty with the albedo and normal passes; every
+    required setting is read back (an enum that does not hold means no such denoiser)."""
+    for path, value in spec["settings"]:
+        obj, attr = resolve(scene, path.split("."))
+        if not hasattr(obj, attr):
+            unsupported("--denoise: Blender %s has no setting %s" % (bpy.app.version_string, path))
+        try:
+            setattr(obj, attr, value)
+        except TypeError as exc:
+            unsupported("--denoise: Blender %s refuses %s = %r (%s)" % (bpy.app.version_string, path, value, exc))
+        if getattr(obj, attr) != value:
+            unsupported("--denoise: %s = %r did not hold in Blender %s (reads %r)"
+                        % (path, value, bpy.app.version_string, getattr(obj, attr)))
+    for path, value in spec["optional"]:
+        obj, attr = resolve(scene, path.split("."))
+        if hasattr(obj, attr):
+            setattr(obj, attr, value)
+    for layer in scene.view_layers:
+        layer.cycles.use_denoising = True
+    if not scene.cycles.use_denoising:
+        fail("--denoise: cycles.use_denoising did not hold")
+
+
+def denoiser_report(scene, spec):
+    """The denoiser settings as Cycles reads them back (None when not denoising)."""
+    if spec is None:
+        return None
+    out = {}
+    for path, _ in list(spec["settings"]) + list(spec["optional"]):
+        obj, attr = resolve(scene, path.split("."))
+        if hasattr(obj, attr):
+            out[path] = getattr(obj, attr)
+    return out
 
 
 def node_tree(mat):
@@ -346,6 +401,9 @@ def main():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.render.engine = "CYCLES"
+    denoise = SCENE.get("denoise")
+    if denoise is not None:
+        check_denoiser(scene)
     settings = list(SCENE["settings"])
     if "seed" in args:
         settings.append(["cycles.seed", int(args["seed"]) % 2147483647, True])
@@ -375,6 +433,10 @@ def main():
     for n, q in enumerate(SCENE["quads"]):
         add_quad(scene, n, q)
     apply_settings(scene, settings)  # importers may change render settings
+    if denoise is not None:
+        apply_denoiser(scene, denoise)
+        say("denoising the beauty with OpenImageDenoise (albedo and normal passes, prefilter %s)"
+            % scene.cycles.denoising_prefilter)
 
     out_dir = os.path.dirname(output) or "."
     tmp = os.path.join(out_dir, ".%s.tmp%d.exr" % (os.path.basename(output), os.getpid()))
@@ -386,13 +448,15 @@ def main():
     if not os.path.exists(tmp):
         fail("Cycles wrote no image (expected %s)" % tmp)
     os.replace(tmp, output)
-    say("wrote %s (%dx%d, %d spp, seed %d) in %.2f s (render %.2f s)" % (
+    denoised = bool(scene.cycles.use_denoising)
+    say("wrote %s (%dx%d, %d spp, seed %d%s) in %.2f s (render %.2f s)" % (
         output, scene.render.resolution_x, scene.render.resolution_y, scene.cycles.samples,
-        scene.cycles.seed, t2 - t0, t2 - t1))
+        scene.cycles.seed, ", denoised" if denoised else "", t2 - t0, t2 - t1))
     print("FUMEE_CYCLES_RESULT " + json.dumps({
         "blender": blender, "output": output, "voxel_centre_needed": needed,
         "seconds": t2 - t0, "render_seconds": t2 - t1,
-        "samples": scene.cycles.samples, "seed": scene.cycles.seed}), flush=True)
+        "samples": scene.cycles.samples, "seed": scene.cycles.seed,
+        "denoised": denoised, "denoiser": denoiser_report(scene, denoise)}), flush=True)
 
 
 try:

@@ -13,7 +13,8 @@ pub struct SweepArgs {
     /// A converged reference EXR (default: a path-traced one made on the spot).
     #[arg(long)]
     pub reference: Option<PathBuf>,
-    /// Methods, comma separated (default: all: path,single,cached,cycles).
+    /// Methods, comma separated (default: path,single,cached,cycles; also cycles5 and
+    /// cycles5_oidn: Cycles of bpy 5.0, undenoised and denoised with OpenImageDenoise).
     #[arg(long, value_delimiter = ',')]
     pub methods: Vec<String>,
     /// Time budget per method, seconds (rungs predicted to exceed it are skipped).

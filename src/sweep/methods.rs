@@ -122,6 +122,14 @@ pub trait SweepMethod {
     fn extrapolates(&self) -> bool {
         self.unbiased()
     }
+    /// Run when `--methods` is not given (else only when named).
+    fn in_default_set(&self) -> bool {
+        true
+    }
+    /// Writes files in the sweep's work folder (an external renderer's script and image).
+    fn needs_work_dir(&self) -> bool {
+        false
+    }
     /// `Some(reason)` when the method cannot run here (it is then skipped with the reason).
     fn unavailable(&self, _ctx: &RenderContext) -> Option<String> {
         None
@@ -136,13 +144,15 @@ pub trait SweepMethod {
     ) -> Result<Rendered, SweepError>;
 }
 
-/// Every method, in chart order.
+/// Every method, in chart order (`cycles5` and `cycles5_oidn` run only when named).
 pub fn registry() -> Vec<Box<dyn SweepMethod>> {
     vec![
         Box::new(PathMethod),
         Box::new(SingleMethod),
         Box::new(CachedMethod),
-        Box::new(CyclesMethod),
+        Box::new(CyclesMethod::DEFAULT),
+        Box::new(CyclesMethod::BPY),
+        Box::new(CyclesMethod::BPY_OIDN),
     ]
 }
 
@@ -263,24 +273,81 @@ impl SweepMethod for CachedMethod {
     }
 }
 
+/// Which Blender a [`CyclesMethod`] runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CyclesRunner {
+    /// [`crate::cycles::find_runner`]: `blender` on PATH, else bpy.
+    Default,
+    /// Only the bpy module ([`crate::cycles::find_bpy_runner`], Blender 5.0).
+    Bpy,
+}
+
 /// Blender Cycles through `fumee cycles` (script generation and run): spp 1, 4, 16, …
-/// up to max_spp. Its time is the whole Blender process (start-up and scene load included).
-pub struct CyclesMethod;
+/// up to max_spp. Its time is the whole Blender process (start-up and scene load
+/// included). Undenoised it is unbiased; denoised (OpenImageDenoise with the albedo and
+/// normal passes) it is not: the denoiser's blur is a bias that does not vanish with spp.
+pub struct CyclesMethod {
+    pub name: &'static str,
+    pub runner: CyclesRunner,
+    pub denoise: bool,
+}
+
+impl CyclesMethod {
+    /// `cycles`: whichever Blender [`crate::cycles::find_runner`] gives, undenoised.
+    pub const DEFAULT: CyclesMethod = CyclesMethod {
+        name: "cycles",
+        runner: CyclesRunner::Default,
+        denoise: false,
+    };
+    /// `cycles5`: Cycles of the bpy module (Blender 5.0), undenoised.
+    pub const BPY: CyclesMethod = CyclesMethod {
+        name: "cycles5",
+        runner: CyclesRunner::Bpy,
+        denoise: false,
+    };
+    /// `cycles5_oidn`: Cycles of the bpy module, denoised with OpenImageDenoise.
+    pub const BPY_OIDN: CyclesMethod = CyclesMethod {
+        name: "cycles5_oidn",
+        runner: CyclesRunner::Bpy,
+        denoise: true,
+    };
+
+    fn runner(&self) -> Result<crate::cycles::Runner, String> {
+        match self.runner {
+            CyclesRunner::Default => crate::cycles::find_runner().ok_or_else(|| {
+                format!(
+                    "Blender is not installed (apt-get install -y --no-install-recommends blender, or {})",
+                    crate::cycles::BPY_INSTALL_HINT
+                )
+            }),
+            CyclesRunner::Bpy => {
+                crate::cycles::find_bpy_runner().map(|b| crate::cycles::Runner::Bpy(b.python))
+            }
+        }
+    }
+}
 
 impl SweepMethod for CyclesMethod {
     fn name(&self) -> &'static str {
-        "cycles"
+        self.name
     }
     fn unbiased(&self) -> bool {
-        true
+        !self.denoise
     }
     fn extrapolates(&self) -> bool {
         // Its time includes Blender's start-up: no 1/√t extrapolation.
         false
     }
+    fn in_default_set(&self) -> bool {
+        // `cycles` already runs bpy when there is no `blender`.
+        self.runner == CyclesRunner::Default
+    }
+    fn needs_work_dir(&self) -> bool {
+        true
+    }
     fn unavailable(&self, ctx: &RenderContext) -> Option<String> {
-        if crate::cycles::find_runner().is_none() {
-            return Some("Blender is not installed (apt-get install -y --no-install-recommends blender, or pip install bpy==5.0.1)".into());
+        if let Err(why) = self.runner() {
+            return Some(why);
         }
         if ctx.resolution_overridden {
             return Some(
@@ -304,22 +371,39 @@ impl SweepMethod for CyclesMethod {
         s: &Setting,
         seed: u64,
     ) -> Result<Rendered, SweepError> {
-        let runner = crate::cycles::find_runner()
-            .ok_or_else(|| SweepError::Render("Blender is not installed".into()))?;
-        let exr = ctx.work_dir.join(format!("cycles_{}_{seed}.exr", s.spp));
-        let script_path = ctx.work_dir.join(format!("cycles_{}_{seed}.py", s.spp));
+        let runner = self.runner().map_err(SweepError::Render)?;
+        let stem = format!("{}_{}_{seed}", self.name, s.spp);
+        let exr = ctx.work_dir.join(format!("{stem}.exr"));
+        let script_path = ctx.work_dir.join(format!("{stem}.py"));
         let script = crate::cycles::generate(
             &ctx.scene_path,
             &crate::cycles::ScriptOptions {
                 spp: Some(s.spp),
                 seed: Some(seed),
                 output: Some(exr.clone()),
+                denoise: self.denoise,
             },
         )
         .map_err(|e| SweepError::Input(e.to_string()))?;
         write_text(&script_path, &script.text)?;
-        let rep = crate::cycles::run(&script_path, &runner, &[])
-            .map_err(|e| SweepError::Render(e.to_string()))?;
+        let rep = crate::cycles::run(&script_path, &runner, &[]).map_err(|e| match e {
+            crate::cycles::CyclesError::Unsupported(m) => {
+                SweepError::Input(format!("{}: {m}", self.name))
+            }
+            e => SweepError::Render(e.to_string()),
+        })?;
+        if let (Some(vc), Some(needed)) = (
+            script.voxel_centre,
+            rep.result["voxel_centre_needed"].as_str(),
+        ) && crate::cycles::vc_name(vc) != needed
+        {
+            eprintln!(
+                "warning: {}: Blender {} places voxel centres as voxel_centre = \"{needed}\", the scene uses \"{}\": its error includes a half-voxel offset",
+                self.name,
+                rep.result["blender"].as_str().unwrap_or("?"),
+                crate::cycles::vc_name(vc)
+            );
+        }
         let image = crate::film::read_exr(&exr).map_err(|e| SweepError::Render(e.to_string()))?;
         let _ = std::fs::remove_file(&exr);
         let _ = std::fs::remove_file(&script_path);

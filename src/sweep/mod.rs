@@ -46,7 +46,7 @@ pub enum SweepError {
 pub struct SweepOptions {
     pub scene: PathBuf,
     pub reference: Option<PathBuf>,
-    /// Method names (of [`methods::registry`]); empty: all.
+    /// Method names (of [`methods::registry`]); empty: those in the default set.
     pub methods: Vec<String>,
     /// Time budget per method, seconds: a rung is skipped when the time spent plus the
     /// predicted time of the next rung exceeds it.
@@ -129,7 +129,7 @@ fn say(progress: bool, msg: &str) {
 pub fn select_methods(names: &[String]) -> Result<Vec<Box<dyn SweepMethod>>, SweepError> {
     let all = registry();
     if names.is_empty() {
-        return Ok(all);
+        return Ok(all.into_iter().filter(|m| m.in_default_set()).collect());
     }
     let known = methods::method_names();
     for n in names {
@@ -333,7 +333,7 @@ pub fn run(opts: &SweepOptions) -> Result<SweepReport, SweepError> {
             skipped.push((m.name().to_string(), why));
             continue;
         }
-        if m.name() == "cycles" {
+        if m.needs_work_dir() {
             std::fs::create_dir_all(&work_dir).map_err(|e| {
                 SweepError::Output(format!("{}: cannot create: {e}", work_dir.display()))
             })?;
