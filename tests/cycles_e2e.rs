@@ -2,9 +2,10 @@
 //! Cycles (`fumee cycles --run`), compared with `fumee compare`. The tolerance comes from
 //! both renders' noise, estimated from two seeds each.
 //!
-//! Runs when `blender` is on PATH or python3 can import bpy (FUMEE_CYCLES_RUNNER=bpy or
-//! =blender picks one when both are there); otherwise each test prints
-//! "skipped: blender not installed" and passes.
+//! Runs when `blender` is on PATH or a Python with bpy is found (as `fumee cycles --bpy`
+//! finds it: $FUMEE_BPY_PYTHON, the venv of `scripts/install-deps --bpy`, python3);
+//! FUMEE_CYCLES_RUNNER=bpy or =blender picks one when both are there. Otherwise each
+//! test prints "skipped: ..." and passes. The OpenImageDenoise test needs bpy.
 
 mod common;
 use common::{fumee_in, repo, stderr};
@@ -51,19 +52,14 @@ fn target() -> Option<Target> {
         }
     }
     if want != "blender"
-        && let Ok(o) = Command::new("python3")
-            .args(["-c", "import bpy; print(bpy.app.version_string)"])
-            .output()
-        && o.status.success()
+        && let Ok(b) = fumee::cycles::find_bpy_runner()
+        && let Some(v) = version_of(&b.version)
     {
-        let text = String::from_utf8_lossy(&o.stdout).into_owned();
-        if let Some(v) = version_of(text.lines().last().unwrap_or("")) {
-            return Some(Target {
-                args: vec!["--bpy"],
-                version: v,
-                label: format!("bpy {}", text.trim()),
-            });
-        }
+        return Some(Target {
+            args: vec!["--bpy"],
+            version: v,
+            label: format!("bpy {} ({})", b.version, b.python.display()),
+        });
     }
     None
 }
@@ -73,7 +69,7 @@ macro_rules! need_blender {
         match target() {
             Some(t) => t,
             None => {
-                eprintln!("skipped: blender not installed (neither `blender` on PATH nor python3 -c 'import bpy')");
+                eprintln!("skipped: blender not installed (neither `blender` on PATH nor a Python with bpy)");
                 return;
             }
         }
@@ -367,4 +363,247 @@ albedo = 0.8
         512,
         &[],
     );
+}
+
+/// Mean of the channel mean of an image.
+fn mean_of(img: &Image) -> f64 {
+    img.pixels
+        .iter()
+        .map(|p| (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0)
+        .sum::<f64>()
+        / img.pixels.len() as f64
+}
+
+/// The noise variance of one render, per pixel, from two renders with independent
+/// seeds: Var(a − b)/2 over the pixels (the signal cancels in a − b).
+fn noise_variance(a: &Image, b: &Image) -> f64 {
+    let d: Vec<f64> = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .map(|(p, q)| (0..3).map(|c| p[c] as f64 - q[c] as f64).sum::<f64>() / 3.0)
+        .collect();
+    let n = d.len() as f64;
+    let m = d.iter().sum::<f64>() / n;
+    d.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) / 2.0
+}
+
+/// Cycles 5.0 of the bpy module, undenoised and denoised with OpenImageDenoise, on a
+/// smoke slab (optical thickness 1, albedo 0.9, multiple scattering) over a Lambert
+/// floor under a sun and a dim sky, at 64 spp. Each is rendered with two seeds, which
+/// gives its per-pixel noise variance σ² = Var(a − b)/2 and the standard error of its
+/// mean σ/√N. Undenoised, Cycles' mean agrees with fumee's path tracer within 4
+/// standard errors of the difference plus 0.5 % (the agreement of the two renderers
+/// measured on every scene kind). Denoised from the same samples, the mean stays within
+/// a stated bias tolerance of 1 % of the undenoised mean (plus 4 standard errors:
+/// OpenImageDenoise does not preserve the mean exactly), and the noise variance is at
+/// most a quarter of the undenoised one.
+#[test]
+fn bpy_cycles_with_and_without_openimagedenoise() {
+    let bpy = match fumee::cycles::find_bpy_runner() {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("skipped: bpy not found: {e}");
+            return;
+        }
+    };
+    let d = tempfile::tempdir().unwrap();
+    let scene = r#"
+[camera]
+position = [0, 0, 3]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+fov = 22
+resolution = [48, 48]
+
+[[light]]
+type = "sun"
+direction_to_sun = [0.6, 0.2, 0.775]
+irradiance = 3.0
+
+[[light]]
+type = "environment"
+radiance = 0.1
+
+[[quad]]
+corner = [-2, -2, -0.05]
+edge_u = [4, 0, 0]
+edge_v = [0, 4, 0]
+albedo = 0.5
+
+[[volume]]
+file = "VOLUMES/slab.vdb"
+density_scale = 4.0
+albedo = 0.9
+anisotropy = 0.3
+"#;
+    write_scene(d.path(), scene);
+    let mut tf = 0.0;
+    for seed in ["1", "2"] {
+        let t0 = Instant::now();
+        let o = fumee_in(
+            d.path(),
+            &[
+                "render",
+                "scene.toml",
+                "--spp",
+                "256",
+                "--seed",
+                seed,
+                "-o",
+                &format!("f{seed}.exr"),
+            ],
+        );
+        tf += t0.elapsed().as_secs_f64();
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let mut tc = [0.0; 2];
+    for (k, (tag, denoise)) in [("u", false), ("d", true)].into_iter().enumerate() {
+        for seed in ["1", "2"] {
+            let out = format!("{tag}{seed}.exr");
+            let mut args = vec![
+                "cycles",
+                "scene.toml",
+                "-o",
+                "s.py",
+                "--run",
+                "--bpy",
+                "--spp",
+                "64",
+                "--seed",
+                seed,
+                "--output",
+                &out,
+            ];
+            if denoise {
+                args.push("--denoise");
+            }
+            let t0 = Instant::now();
+            let o = fumee_in(d.path(), &args);
+            tc[k] += t0.elapsed().as_secs_f64();
+            let e = stderr(&o);
+            assert!(o.status.success(), "{e}");
+            let said = common::stdout(&o);
+            assert_eq!(
+                said.contains("denoised with OpenImageDenoise"),
+                denoise,
+                "{said}"
+            );
+            assert!(e.contains(&format!("bpy {}", bpy.version)), "{e}");
+            assert!(!e.contains("half a voxel"), "{e}");
+        }
+    }
+    let read = |f: &str| fumee::film::read_exr(d.path().join(f)).unwrap();
+    let (f1, f2, u1, u2, d1, d2) = (
+        read("f1.exr"),
+        read("f2.exr"),
+        read("u1.exr"),
+        read("u2.exr"),
+        read("d1.exr"),
+        read("d2.exr"),
+    );
+    let n = u1.pixels.len() as f64;
+    let (vf, vu, vd) = (
+        noise_variance(&f1, &f2),
+        noise_variance(&u1, &u2),
+        noise_variance(&d1, &d2),
+    );
+    let (mf, mu, md) = (mean_of(&f1), mean_of(&u1), mean_of(&d1));
+    let (se_f, se_u) = ((vf / n).sqrt(), (vu / n).sqrt());
+    eprintln!(
+        "cycles-e2e bpy {} smoke slab: fumee 256 spp mean {mf:.5} (noise sd {:.4}), Cycles 64 spp mean {mu:.5} (noise sd {:.4}, ratio to fumee {:.4}), OpenImageDenoise mean {md:.5} (noise sd {:.4}, ratio to undenoised {:.4}, noise variance ratio {:.4}); time fumee {tf:.1} s, Cycles {:.1} s, denoised {:.1} s (2 renders each)",
+        bpy.version,
+        vf.sqrt(),
+        vu.sqrt(),
+        mu / mf,
+        vd.sqrt(),
+        md / mu,
+        vd / vu,
+        tc[0],
+        tc[1],
+    );
+    assert!(
+        vu > 0.0,
+        "the undenoised render has no noise: nothing to denoise"
+    );
+    assert!(
+        (mu - mf).abs() <= 4.0 * (se_u * se_u + se_f * se_f).sqrt() + 0.005 * mf,
+        "Cycles mean {mu} against fumee {mf}"
+    );
+    assert!(
+        (md - mu).abs() <= 4.0 * se_u + 0.01 * mu,
+        "denoised mean {md} against undenoised {mu}"
+    );
+    assert!(vd <= 0.25 * vu, "denoised noise variance {vd} against {vu}");
+}
+
+/// `--denoise` with the `blender` on PATH: refused before rendering (exit 2, no image,
+/// a message naming OpenImageDenoise and `--bpy`) when that Blender is built without
+/// OpenImageDenoise (Debian's 3.4), else a denoised image.
+#[test]
+fn denoise_with_blender_on_path() {
+    let Ok(o) = Command::new("blender")
+        .args([
+            "-b",
+            "--factory-startup",
+            "--python-expr",
+            "import _cycles; print('FUMEE_OIDN', bool(_cycles.with_openimagedenoise))",
+        ])
+        .output()
+    else {
+        eprintln!("skipped: blender not installed");
+        return;
+    };
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let with_oidn = match text.lines().find_map(|l| l.strip_prefix("FUMEE_OIDN ")) {
+        Some("True") => true,
+        Some("False") => false,
+        _ => panic!("blender did not say whether it has OpenImageDenoise: {text}"),
+    };
+    let d = tempfile::tempdir().unwrap();
+    write_scene(
+        d.path(),
+        r#"
+[camera]
+position = [0, 0, 3]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+resolution = [16, 16]
+
+[[light]]
+type = "environment"
+radiance = 1.0
+
+[[quad]]
+corner = [-2, -2, 0]
+edge_u = [4, 0, 0]
+edge_v = [0, 4, 0]
+"#,
+    );
+    let o = fumee_in(
+        d.path(),
+        &[
+            "cycles",
+            "scene.toml",
+            "-o",
+            "s.py",
+            "--run",
+            "--blender",
+            "blender",
+            "--denoise",
+            "--spp",
+            "2",
+            "--output",
+            "out.exr",
+        ],
+    );
+    let e = stderr(&o);
+    if with_oidn {
+        assert!(o.status.success(), "{e}");
+        assert!(common::stdout(&o).contains("denoised with OpenImageDenoise"));
+    } else {
+        assert_eq!(o.status.code(), Some(2), "{e}");
+        assert!(e.contains("OpenImageDenoise") && e.contains("--bpy"), "{e}");
+        assert!(!d.path().join("out.exr").exists());
+    }
 }
