@@ -230,3 +230,119 @@ fn sweep_chart_without_font() {
             .contains("<svg")
     );
 }
+
+/// `cycles5` and `cycles5_oidn`: in the registry beside `cycles` with its ladder, run
+/// only when named; the denoised one is biased (its error has a floor, no 1/√t).
+#[test]
+fn cycles5_methods_in_the_registry() {
+    use fumee::sweep::{LadderOptions, registry, select_methods};
+    let all = registry();
+    let get = |n: &str| all.iter().find(|m| m.name() == n).expect(n);
+    let o = LadderOptions {
+        max_spp: 256,
+        single_spp: 4,
+    };
+    let spp = |n: &str| get(n).ladder(&o).iter().map(|s| s.spp).collect::<Vec<_>>();
+    assert_eq!(spp("cycles"), [1, 4, 16, 64, 256]);
+    assert_eq!(spp("cycles5"), spp("cycles"));
+    assert_eq!(spp("cycles5_oidn"), spp("cycles"));
+    assert!(get("cycles").unbiased() && get("cycles5").unbiased());
+    assert!(!get("cycles5_oidn").unbiased());
+    for n in ["cycles", "cycles5", "cycles5_oidn"] {
+        assert!(!get(n).extrapolates(), "{n}: its time includes start-up");
+    }
+    let default: Vec<&str> = select_methods(&[])
+        .unwrap()
+        .iter()
+        .map(|m| m.name())
+        .collect();
+    assert_eq!(default, ["path", "single", "cached", "cycles"]);
+    let named: Vec<&str> = select_methods(&["cycles5_oidn".into(), "cycles5".into()])
+        .unwrap()
+        .iter()
+        .map(|m| m.name())
+        .collect();
+    assert_eq!(named, ["cycles5", "cycles5_oidn"]);
+}
+
+/// Without bpy (FUMEE_BPY_PYTHON naming nothing), `cycles5` is skipped with the reason
+/// and how to install it; the other methods run.
+#[test]
+fn sweep_skips_cycles5_without_bpy() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = tiny_scene(dir.path());
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_fumee"))
+        .env("FUMEE_BPY_PYTHON", dir.path().join("no-such-python"))
+        .args([
+            "sweep",
+            scene.to_str().unwrap(),
+            "--methods",
+            "path,cycles5",
+            "--max-spp",
+            "4",
+            "--reference-spp",
+            "64",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let e = common::stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(
+        e.contains("skipping cycles5") && e.contains("scripts/install-deps --bpy"),
+        "{e}"
+    );
+    let rows = read_csv(&out.join("sweep.csv"));
+    assert!(rows.iter().any(|r| r.method == "path"));
+    assert!(!rows.iter().any(|r| r.method == "cycles5"));
+}
+
+/// With bpy: Cycles 5.0 undenoised and denoised over 1, 4, 16 spp. Undenoised it is
+/// unbiased, so 16× the samples lower its error (expected 4×, at least 2×: each error
+/// estimate over 768 pixel channels has a spread of a few %, and 1 spp is heavy-tailed);
+/// denoised it is read as biased (its floor is printed).
+#[test]
+fn sweep_cycles5_and_cycles5_oidn() {
+    if let Err(e) = fumee::cycles::find_bpy_runner() {
+        eprintln!("skipped: bpy not found: {e}");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let scene = tiny_scene(dir.path());
+    let out = dir.path().join("out");
+    let o = common::fumee(&[
+        "sweep",
+        scene.to_str().unwrap(),
+        "--methods",
+        "cycles5,cycles5_oidn",
+        "--max-spp",
+        "16",
+        "--reference-spp",
+        "4096",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    eprintln!("{stdout}");
+    let rows = read_csv(&out.join("sweep.csv"));
+    for m in ["cycles5", "cycles5_oidn"] {
+        let spp: Vec<u32> = rows
+            .iter()
+            .filter(|r| r.method == m)
+            .map(|r| r.spp)
+            .collect();
+        assert_eq!(spp, [1, 4, 16], "{m}");
+    }
+    let c: Vec<&CsvRow> = rows.iter().filter(|r| r.method == "cycles5").collect();
+    assert!(
+        c[2].corrected < c[0].corrected / 2.0,
+        "cycles5: {} at 1 spp, {} at 16 spp",
+        c[0].corrected,
+        c[2].corrected
+    );
+    assert!(stdout.contains("cycles5_oidn") && stdout.contains("biased floor"));
+    assert!(!dir.path().join("out/work").exists());
+}

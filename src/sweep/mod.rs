@@ -378,7 +378,7 @@ pub fn run(opts: &SweepOptions) -> Result<SweepReport, SweepError> {
             say(
                 opts.progress,
                 &format!(
-                    "sweep: {:<7} {:<24} {:>9.3} s  relative RMSE {:>7.3} % ({:.3} % without the reference's noise)  mean ratio {:.4}{}",
+                    "sweep: {:<12} {:<24} {:>9.3} s  relative RMSE {:>7.3} % ({:.3} % without the reference's noise)  mean ratio {:.4}{}",
                     m.name(),
                     s.label(),
                     r.seconds,

@@ -180,15 +180,21 @@ pub fn readings(rows: &[Row], methods: &[MethodInfo], targets: &[f64]) -> Vec<St
 /// Prints the report's summary to stdout.
 pub fn print_report(r: &SweepReport, out: &mut impl Write) -> std::io::Result<()> {
     writeln!(out, "{}", r.reference_note)?;
+    // The method column fits the longest name (e.g. cycles5_oidn).
+    let w = r
+        .rows
+        .iter()
+        .map(|row| row.method.len())
+        .fold(8, usize::max);
     writeln!(
         out,
-        "{:<8} {:<26} {:>10} {:>10} {:>10} {:>10} {:>9}",
+        "{:<w$} {:<26} {:>10} {:>10} {:>10} {:>10} {:>9}",
         "method", "setting", "seconds", "rel RMSE", "−ref noise", "mean rel", "ratio"
     )?;
     for row in &r.rows {
         writeln!(
             out,
-            "{:<8} {:<26} {:>10.3} {:>9.3}% {:>9.3}% {:>9.3}% {:>9.4}",
+            "{:<w$} {:<26} {:>10.3} {:>9.3}% {:>9.3}% {:>9.3}% {:>9.4}",
             row.method,
             row.setting,
             row.seconds,
