@@ -5,7 +5,11 @@
 //!   scene is described by a JSON literal `SCENE` at the top of the script (camera, lights,
 //!   volumes, surfaces, and the list of `[setting path, value, required]` overrides), and a
 //!   fixed Python body (`script_body.py`) builds and renders it into a linear float EXR.
-//! * [`run`] runs the script with `blender -b` or with the `bpy` Python module.
+//! * [`run`] runs the script with `blender -b` or with the `bpy` Python module (found by
+//!   [`find_bpy_runner`]: `$FUMEE_BPY_PYTHON`, the venv of `scripts/install-deps --bpy`,
+//!   `python3`). With [`ScriptOptions::denoise`] the image is Cycles' OpenImageDenoise
+//!   output ([`DENOISER`]); a Blender built without it stops before rendering
+//!   ([`CyclesError::Unsupported`]).
 //! * [`compare`] is `fumee compare`: metrics, masks, difference pictures.
 //!
 //! Conventions that map 1:1 (measured in CYCLES.md): sun `energy = E`, point/spot

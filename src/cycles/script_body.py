@@ -230,6 +230,8 @@ def add_volume(scene, n, v):
     if hasattr(vol.render, "clipping"):
         vol.render.clipping = 0.0
     vol.render.space = "OBJECT"
+    if hasattr(vol.render, "precision"):
+        vol.render.precision = "FULL"  # the default HALF rounds every density to 11 bits
     vol.render.step_size = 0.0
     vol.materials.append(volume_material("fumee_volume_%d" % n, v))
     obj = bpy.data.objects.new("fumee_volume_%d" % n, vol)
