@@ -1,6 +1,7 @@
 //! fumee: a physically based renderer for simulated smoke stored as OpenVDB grids.
 //!
-//! Data flows one way: `vdb` (the only FFI) → `volume` (sparse grids) → `medium`
+//! Data flows one way: `vdb` (FFI to OpenVDB; `denoise::ffi` loads Open Image Denoise at
+//! run time) → `volume` (sparse grids) → `medium`
 //! (optical coefficients, majorants, tracking) and `scene` (camera, lights,
 //! `surface`s from glTF) → `integrator` (path tracer) → `film` (images, EXR/PNG,
 //! metrics).
@@ -9,6 +10,7 @@ pub mod bench;
 pub mod cache;
 pub mod cli;
 pub mod cycles;
+pub mod denoise;
 pub mod film;
 pub mod info;
 pub mod integrator;

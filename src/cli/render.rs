@@ -59,6 +59,11 @@ pub struct RenderArgs {
     /// Exposure of the PNG, stops (overrides the scene's).
     #[arg(long, value_name = "STOPS", value_parser = finite_f32, allow_negative_numbers = true)]
     pub exposure: Option<f32>,
+    /// Denoise with Intel Open Image Denoise (overrides `render.denoise`): `--denoise`,
+    /// `--denoise=true` or `--denoise=false`. The undenoised image is written beside the
+    /// output as `<stem>_noisy.exr`.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true", require_equals = true)]
+    pub denoise: Option<bool>,
     /// Print the render statistics as JSON.
     #[arg(long)]
     pub json: bool,
@@ -95,6 +100,9 @@ impl RenderArgs {
         if let Some(n) = self.max_bounces {
             scene.settings.max_bounces = n;
         }
+        if let Some(d) = self.denoise {
+            scene.settings.denoise = d;
+        }
         if let Some(e) = self.exposure {
             if e.abs() > 64.0 {
                 return Err(format!("--exposure must be within ±64 stops (got {e})"));
@@ -129,6 +137,14 @@ pub fn render(a: &RenderArgs) -> Result<(), String> {
     let mut scene = Scene::load(&a.scene).map_err(|e| e.to_string())?;
     let output_key = a.apply(&mut scene)?;
     scene.check_outputs(output_key).map_err(|e| e.to_string())?;
+    if scene.settings.denoise {
+        let key = if a.denoise.is_some() {
+            "--denoise".to_string()
+        } else {
+            format!("{}: render.denoise = true", a.scene.display())
+        };
+        crate::denoise::library().map_err(|m| format!("{key}: {m}"))?;
+    }
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
@@ -137,8 +153,13 @@ pub fn render(a: &RenderArgs) -> Result<(), String> {
     }
     let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
     let (image, stats) = crate::integrator::render(&scene, progress);
-    let written =
-        crate::integrator::write_outputs(&scene, &image, &stats).map_err(|e| e.to_string())?;
+    let denoised = if scene.settings.denoise {
+        Some(crate::denoise::denoise(&scene, &image)?)
+    } else {
+        None
+    };
+    let written = crate::integrator::write_outputs(&scene, &image, &stats, denoised.as_ref())
+        .map_err(|e| e.to_string())?;
     if a.json {
         crate::outln!(
             "{}",
@@ -158,6 +179,9 @@ pub fn render(a: &RenderArgs) -> Result<(), String> {
             mean[1],
             mean[2]
         );
+        if let Some(d) = &denoised {
+            eprintln!("{}", d.summary());
+        }
         if stats.invalid_samples > 0 {
             eprintln!(
                 "warning: {} samples were not finite and were dropped",

@@ -289,11 +289,14 @@ fn render_in_pool(
 
 /// Writes the image as EXR (with metadata) plus the PNGs the scene asks for
 /// ([`crate::scene::OutputSettings::files`]), all or none ([`crate::film::OutputBatch`]);
-/// returns the paths written.
+/// returns the paths written. With `denoised` (`denoise = true`), the EXR and the PNGs
+/// show the denoised image, and `image` is written as `<stem>_noisy.exr`; both EXRs
+/// carry the denoising's metadata (bias, times).
 pub fn write_outputs(
     scene: &Scene,
     image: &Image,
     stats: &RenderStats,
+    denoised: Option<&crate::denoise::Denoised>,
 ) -> Result<Vec<std::path::PathBuf>, crate::film::FilmError> {
     let out = &scene.output;
     let cam = &scene.camera;
@@ -360,11 +363,22 @@ pub fn write_outputs(
     if !scene.notes.is_empty() {
         meta.push(("fumee.notes".to_string(), scene.notes.join("\n")));
     }
+    let noisy = image;
+    let image = denoised.map_or(image, |d| &d.image);
+    if let Some(d) = denoised {
+        let name = out
+            .noisy_exr()
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        meta.extend(d.metadata(&name));
+    }
     let mut batch = crate::film::OutputBatch::new();
     for (kind, path) in out.files(s) {
         use crate::scene::OutputKind;
         let bytes = match kind {
             OutputKind::Exr => crate::film::encode_exr(&path, image, &meta)?,
+            OutputKind::Noisy => crate::film::encode_exr(&path, noisy, &meta)?,
             OutputKind::Png => {
                 crate::film::encode_png8(&path, &crate::film::tonemap_srgb8(image, out.exposure))?
             }

@@ -157,6 +157,20 @@ pub struct RenderSpec {
     pub step_voxels: Option<f32>,
     /// `method = "single"`: march step along shadow rays, in voxels (default: step_voxels).
     pub shadow_step_voxels: Option<f32>,
+    /// Denoise the beauty with Intel Open Image Denoise (default false); the undenoised
+    /// image is written beside it as `<stem>_noisy.exr`.
+    #[serde(default, deserialize_with = "denoise_flag")]
+    pub denoise: Option<bool>,
+}
+
+/// `render.denoise`: `true` or `false`; any other value is an error naming the key.
+fn denoise_flag<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<bool>, D::Error> {
+    match toml::Value::deserialize(d)? {
+        toml::Value::Boolean(b) => Ok(Some(b)),
+        other => Err(serde::de::Error::custom(format!(
+            "render.denoise must be true or false (got {other})"
+        ))),
+    }
 }
 
 /// Which voxel-centre convention a volume uses.

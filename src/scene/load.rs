@@ -188,6 +188,7 @@ impl Scene {
             },
             step_voxels,
             shadow_step_voxels,
+            denoise: r.denoise.unwrap_or(false),
         };
         let stem = source
             .file_stem()

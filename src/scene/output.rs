@@ -48,12 +48,21 @@ impl OutputSettings {
         self.exr.with_file_name(format!("{stem}{suffix}"))
     }
 
+    /// `<stem>_noisy.exr` beside the EXR: the undenoised image of a denoised render.
+    pub fn noisy_exr(&self) -> PathBuf {
+        self.beside("_noisy.exr")
+    }
+
     /// Every file a render with `settings` writes: the EXR; the PNG (same stem) when
     /// `png` is on; `<stem>_records.png` and `<stem>_surface_records.png` (the cached
     /// method's record pictures, when asked for); `<stem>_false.png` (false-colour
-    /// luminance) when `false_colour` is on.
+    /// luminance) when `false_colour` is on; `<stem>_noisy.exr` (the undenoised image)
+    /// with `denoise` on.
     pub fn files(&self, settings: &RenderSettings) -> Vec<(OutputKind, PathBuf)> {
         let mut v = vec![(OutputKind::Exr, self.exr.clone())];
+        if settings.denoise {
+            v.push((OutputKind::Noisy, self.noisy_exr()));
+        }
         if self.png {
             v.push((OutputKind::Png, self.exr.with_extension("png")));
         }
@@ -85,8 +94,10 @@ impl OutputSettings {
 /// One kind of file a render writes ([`OutputSettings::files`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum OutputKind {
-    /// The linear HDR image with its AOV layers and metadata.
+    /// The linear HDR image with its AOV layers and metadata (denoised with `denoise`).
     Exr,
+    /// The undenoised linear HDR image of a denoised render, with the same layers.
+    Noisy,
     /// The image tone-mapped to 8-bit sRGB.
     Png,
     /// The volume records' positions over the render in grey.

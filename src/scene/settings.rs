@@ -37,6 +37,9 @@ pub struct RenderSettings {
     pub shadow_step_voxels: f32,
     /// Settings of the cached method.
     pub cache: super::CacheSettings,
+    /// Denoise the beauty with Open Image Denoise (`crate::denoise`); the undenoised
+    /// image is written beside it.
+    pub denoise: bool,
 }
 
 /// Rendering method.

@@ -57,6 +57,11 @@ pub fn run(args: &SequenceArgs) -> u8 {
             return fail(format!("--resolution {w}x{h}: {m}"));
         }
     }
+    if plan.spec.render.as_ref().and_then(|r| r.denoise) == Some(true)
+        && let Err(m) = crate::denoise::library()
+    {
+        return fail(format!("render.denoise = true: {m}"));
+    }
     if args.video.is_some() && !ffmpeg_available() {
         return fail(
             "--video needs ffmpeg, which is not installed (Debian: apt-get install ffmpeg); drop --video to render the frames only"
@@ -205,8 +210,24 @@ pub fn run(args: &SequenceArgs) -> u8 {
                 c.dropped_smoke + c.dropped_view + c.dropped_scene
             )
         });
-        let (res, sig) =
-            signal::writing(|| crate::integrator::write_outputs(&scene, &image, &stats));
+        let denoised = if scene.settings.denoise {
+            match crate::denoise::denoise(&scene, &image) {
+                Ok(d) => {
+                    eprintln!("{tag}: {}", d.summary());
+                    Some(d)
+                }
+                Err(e) => {
+                    sum.failed += 1;
+                    eprintln!("{tag}: FAILED to denoise: {e}");
+                    continue;
+                }
+            }
+        } else {
+            None
+        };
+        let (res, sig) = signal::writing(|| {
+            crate::integrator::write_outputs(&scene, &image, &stats, denoised.as_ref())
+        });
         match res {
             Ok(_) => {
                 sum.rendered += 1;
