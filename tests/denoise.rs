@@ -323,3 +323,60 @@ fn the_render_command_writes_the_denoised_and_the_noisy_image() {
     );
     assert!(get("fumee.denoise").unwrap().contains("Open Image Denoise"));
 }
+
+#[test]
+fn sequence_frames_are_denoised_or_refused_before_any_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    for s in [39, 40] {
+        let name = format!("fluid_data_{s:04}.vdb");
+        std::fs::copy(common::volumes().join(&name), data.join(&name)).unwrap();
+    }
+    std::fs::write(
+        dir.path().join("s.toml"),
+        "[camera]\nresolution = [32, 24]\n[render]\nspp = 2\ndenoise = true\n[[volume]]\nfile = \"data/fluid_data_####.vdb\"\ndensity_scale = 10\n[sequence]\noutput = \"frames/f_####.exr\"\n",
+    )
+    .unwrap();
+    let missing = dir.path().join("none.so");
+    let out = fumee_env(
+        dir.path(),
+        &["sequence", "s.toml"],
+        &[("FUMEE_OIDN_LIB", missing.to_str().unwrap())],
+    );
+    let err = common::stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("s.toml: render.denoise = true") && err.contains("Open Image Denoise"),
+        "{err}"
+    );
+    assert!(!dir.path().join("frames").exists());
+    if library_or_skip("sequence_frames_are_denoised").is_none() {
+        return;
+    }
+    let out = fumee_env(dir.path(), &["sequence", "s.toml"], &[]);
+    let err = common::stderr(&out);
+    assert!(out.status.success(), "{err}");
+    assert_eq!(
+        files_in(&dir.path().join("frames")),
+        vec![
+            "f_0039.exr",
+            "f_0039.png",
+            "f_0039_noisy.exr",
+            "f_0040.exr",
+            "f_0040.png",
+            "f_0040_noisy.exr"
+        ]
+    );
+    assert_eq!(
+        err.matches("denoised by Open Image Denoise").count(),
+        2,
+        "{err}"
+    );
+    // The noisy image is part of a frame: without it the frame is rendered again.
+    std::fs::remove_file(dir.path().join("frames/f_0040_noisy.exr")).unwrap();
+    let out = fumee_env(dir.path(), &["sequence", "s.toml"], &[]);
+    let err = common::stderr(&out);
+    assert!(err.contains("1 rendered, 1 skipped"), "{err}");
+    assert!(dir.path().join("frames/f_0040_noisy.exr").exists());
+}

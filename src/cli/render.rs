@@ -102,6 +102,9 @@ impl RenderArgs {
         }
         if let Some(d) = self.denoise {
             scene.settings.denoise = d;
+            scene
+                .check_memory()
+                .map_err(|m| format!("--denoise: {m}"))?;
         }
         if let Some(e) = self.exposure {
             if e.abs() > 64.0 {

@@ -308,7 +308,16 @@ pub fn denoise_with(
 ) -> Result<Denoised, String> {
     let lib = library()?;
     let t0 = Instant::now();
-    let feats = features(scene, kind);
+    // The render's thread count (`render.threads`, `--threads`) for the features too.
+    let threads = scene.settings.threads.map(crate::scene::capped_threads);
+    let feats = match threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| format!("denoise: cannot start {n} threads: {e}"))?
+            .install(|| features(scene, kind)),
+        None => features(scene, kind),
+    };
     let feature_seconds = t0.elapsed().as_secs_f64();
     let color: Vec<f32> = image.pixels.iter().flatten().copied().collect();
     let t1 = Instant::now();
@@ -319,7 +328,7 @@ pub fn denoise_with(
             .as_ref()
             .map(|f| (f.albedo.as_slice(), f.normal.as_slice())),
         true,
-        scene.settings.threads.map(crate::scene::capped_threads),
+        threads,
     )?;
     let filter_seconds = t1.elapsed().as_secs_f64();
     let pixels: Vec<[f32; 3]> = out

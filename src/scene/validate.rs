@@ -180,10 +180,15 @@ pub fn memory_limit_bytes() -> u64 {
     limit.map_or(8 << 30, |l| l / 2)
 }
 
-/// Refuses a `width`×`height` render with `aovs` that would allocate more than
-/// [`memory_limit_bytes`] (estimated by [`render_memory_bytes`]), with both figures.
-pub fn check_render_memory(width: u32, height: u32, aovs: &[AovKind]) -> Result<(), String> {
-    let need = render_memory_bytes(width, height, aovs);
+/// Refuses a `width`×`height` render with `aovs` (and `denoise`) that would allocate more
+/// than [`memory_limit_bytes`] (estimated by [`render_memory_bytes`]), with both figures.
+pub fn check_render_memory(
+    width: u32,
+    height: u32,
+    aovs: &[AovKind],
+    denoise: bool,
+) -> Result<(), String> {
+    let need = render_memory_bytes(width, height, aovs, denoise);
     let limit = memory_limit_bytes();
     if need > limit {
         let gb = |b: u64| b as f64 / 1e9;
@@ -199,8 +204,11 @@ pub fn check_render_memory(width: u32, height: u32, aovs: &[AovKind]) -> Result<
 /// Bytes a render of `width`×`height` pixels with `aovs` allocates, at least: per pixel,
 /// the tiles' beauty and first-hit buffers (44 B), the assembled copies (44 B), the AOV
 /// layers copied into the image and encoded (2 × 4 B per channel) and the beauty's EXR
-/// and PNG encodings (16 B).
-pub fn render_memory_bytes(width: u32, height: u32, aovs: &[AovKind]) -> u64 {
+/// and PNG encodings (16 B); with `denoise`, also the feature images (24 B), the filter's
+/// input and output copies (24 B), and the denoised image with its two feature layers,
+/// held and encoded (2 × 36 B), and the AOV layers copied into it (4 B per channel); the
+/// filter's own working memory is not counted.
+pub fn render_memory_bytes(width: u32, height: u32, aovs: &[AovKind], denoise: bool) -> u64 {
     let channels: u64 = aovs
         .iter()
         .map(|a| match a {
@@ -208,13 +216,23 @@ pub fn render_memory_bytes(width: u32, height: u32, aovs: &[AovKind]) -> u64 {
             AovKind::Albedo | AovKind::Normal => 3,
         })
         .sum();
-    u64::from(width) * u64::from(height) * (44 + 44 + 8 * channels + 16)
+    let denoise_bytes = if denoise {
+        24 + 24 + 72 + 4 * channels
+    } else {
+        0
+    };
+    u64::from(width) * u64::from(height) * (44 + 44 + 8 * channels + 16 + denoise_bytes)
 }
 
 impl Scene {
     /// Refuses a resolution whose render would allocate more than [`memory_limit_bytes`]
     /// (estimated by [`render_memory_bytes`]), with both figures.
     pub fn check_memory(&self) -> Result<(), String> {
-        check_render_memory(self.camera.width, self.camera.height, &self.output.aovs)
+        check_render_memory(
+            self.camera.width,
+            self.camera.height,
+            &self.output.aovs,
+            self.settings.denoise,
+        )
     }
 }

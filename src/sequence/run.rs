@@ -53,14 +53,18 @@ pub fn run(args: &SequenceArgs) -> u8 {
     if let Some((w, h)) = args.resolution {
         let names = plan.spec.render.as_ref().and_then(|r| r.aovs.as_deref());
         let aovs = crate::scene::named_aovs(names);
-        if let Err(m) = crate::scene::check_render_memory(w, h, &aovs) {
+        let denoise = plan.spec.render.as_ref().and_then(|r| r.denoise) == Some(true);
+        if let Err(m) = crate::scene::check_render_memory(w, h, &aovs, denoise) {
             return fail(format!("--resolution {w}x{h}: {m}"));
         }
     }
     if plan.spec.render.as_ref().and_then(|r| r.denoise) == Some(true)
         && let Err(m) = crate::denoise::library()
     {
-        return fail(format!("render.denoise = true: {m}"));
+        return fail(format!(
+            "{}: render.denoise = true: {m}",
+            args.scene.display()
+        ));
     }
     if args.video.is_some() && !ffmpeg_available() {
         return fail(
