@@ -1,10 +1,10 @@
 //! fumee: a physically based renderer for simulated smoke stored as OpenVDB grids.
 //!
-//! Data flows one way: `vdb` (FFI to OpenVDB; `denoise::ffi` loads Open Image Denoise at
-//! run time) → `volume` (sparse grids) → `medium`
+//! Data flows one way: `vdb` (FFI to OpenVDB) → `volume` (sparse grids) → `medium`
 //! (optical coefficients, majorants, tracking) and `scene` (camera, lights,
 //! `surface`s from glTF) → `integrator` (path tracer) → `film` (images, EXR/PNG,
-//! metrics).
+//! metrics); `denoise` filters a finished image with Open Image Denoise, loaded at run
+//! time (`denoise::ffi`, the other FFI).
 pub mod args;
 pub mod bench;
 pub mod cache;
