@@ -78,7 +78,6 @@ pub fn candidates() -> Vec<(String, PathBuf)> {
     }
     let mut v = Vec::new();
     let venv = venv_dir();
-    let before = v.len();
     for site in site_packages(&venv) {
         let wheel = site.join("oidn").join("lib.linux.x64");
         let mut found: Vec<PathBuf> = std::fs::read_dir(&wheel)
@@ -104,7 +103,8 @@ pub fn candidates() -> Vec<(String, PathBuf)> {
             v.push((bpy.display().to_string(), bpy));
         }
     }
-    if v.len() == before {
+    if v.is_empty() {
+        // No wheel in the venv: name the place looked at in the error.
         let p = venv.join("lib/python3*/site-packages/oidn/lib.linux.x64/libOpenImageDenoise.so.*");
         v.push((p.display().to_string(), p));
     }
