@@ -53,9 +53,18 @@ pub fn run(args: &SequenceArgs) -> u8 {
     if let Some((w, h)) = args.resolution {
         let names = plan.spec.render.as_ref().and_then(|r| r.aovs.as_deref());
         let aovs = crate::scene::named_aovs(names);
-        if let Err(m) = crate::scene::check_render_memory(w, h, &aovs) {
+        let denoise = plan.spec.render.as_ref().and_then(|r| r.denoise) == Some(true);
+        if let Err(m) = crate::scene::check_render_memory(w, h, &aovs, denoise) {
             return fail(format!("--resolution {w}x{h}: {m}"));
         }
+    }
+    if plan.spec.render.as_ref().and_then(|r| r.denoise) == Some(true)
+        && let Err(m) = crate::denoise::library()
+    {
+        return fail(format!(
+            "{}: render.denoise = true: {m}",
+            args.scene.display()
+        ));
     }
     if args.video.is_some() && !ffmpeg_available() {
         return fail(
@@ -205,8 +214,24 @@ pub fn run(args: &SequenceArgs) -> u8 {
                 c.dropped_smoke + c.dropped_view + c.dropped_scene
             )
         });
-        let (res, sig) =
-            signal::writing(|| crate::integrator::write_outputs(&scene, &image, &stats));
+        let denoised = if scene.settings.denoise {
+            match crate::denoise::denoise(&scene, &image) {
+                Ok(d) => {
+                    eprintln!("{tag}: {}", d.summary());
+                    Some(d)
+                }
+                Err(e) => {
+                    sum.failed += 1;
+                    eprintln!("{tag}: FAILED to denoise: {e}");
+                    continue;
+                }
+            }
+        } else {
+            None
+        };
+        let (res, sig) = signal::writing(|| {
+            crate::integrator::write_outputs(&scene, &image, &stats, denoised.as_ref())
+        });
         match res {
             Ok(_) => {
                 sum.rendered += 1;
