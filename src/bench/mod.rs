@@ -16,12 +16,15 @@
 //!   tracer at equal error, the thesis' table 2.1 (`bench/surface.rs`, its scenes in
 //!   `bench/room.rs`).
 //! - [`temporal()`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`).
+//! - [`suite()`]: every fumee method and Cycles 5.0 (with and without OIDN) on nine scene
+//!   families at equal error (`bench/suite/`).
 
 mod cache;
 mod load;
 mod presets;
 mod render;
 mod room;
+pub mod suite;
 mod surface;
 mod temporal;
 
@@ -29,6 +32,7 @@ pub use cache::{CacheBench, cache};
 pub use load::{BRICK_OVERHEAD, LoadBench, default_load_files, load, peak_rss_bytes, rss_bytes};
 pub use presets::{ChoiceScope, PRESET_CHOICES, PresetChoice, PresetsBench, presets};
 pub use render::{RenderBench, render};
+pub use suite::{SuiteBench, suite};
 pub use surface::{SurfaceBench, surface, surface_ladder};
 pub use temporal::{TemporalBench, temporal};
 
@@ -55,6 +59,9 @@ pub enum BenchCommand {
     /// Temporal reuse of the cached method: a Mantaflow sequence with a moving camera,
     /// independent frames vs reuse (time, records rebuilt, flicker).
     Temporal(TemporalBench),
+    /// Every fumee method and Cycles 5.0 (with and without OIDN) on nine scene families
+    /// against a reference made in the same run: equal-error speed ratios.
+    Suite(SuiteBench),
 }
 
 /// Runs the benchmark `which` (its figures go to stdout).
@@ -66,6 +73,7 @@ pub fn run(which: &BenchCommand) -> Result<(), BenchError> {
         BenchCommand::Presets(o) => presets(o),
         BenchCommand::Surface(o) => surface(o),
         BenchCommand::Temporal(o) => temporal(o),
+        BenchCommand::Suite(o) => suite(o),
     }
 }
 

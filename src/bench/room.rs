@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 
 /// One quad of a generated room: corner, edges (world, z up) and material index; its
 /// front face is `edge_u × edge_v`.
-type Quad = ([f32; 3], [f32; 3], [f32; 3], usize);
+pub(super) type Quad = ([f32; 3], [f32; 3], [f32; 3], usize);
 
 /// A glTF material of a generated room.
-struct Mat {
+pub(super) struct Mat {
     name: &'static str,
     albedo: [f32; 3],
     /// Emitted radiance W/(m²·sr) from the front face.
@@ -20,7 +20,12 @@ struct Mat {
 /// Writes `dir/name.gltf` (+ `name.bin`) with one mesh per material holding `quads`
 /// (world z up mapped to glTF's y up: glTF = (x, z, −y), a rotation, so the windings and
 /// front faces are kept). Emissive materials are one-sided.
-fn write_gltf(dir: &Path, name: &str, quads: &[Quad], mats: &[Mat]) -> Result<PathBuf, BenchError> {
+pub(super) fn write_gltf(
+    dir: &Path,
+    name: &str,
+    quads: &[Quad],
+    mats: &[Mat],
+) -> Result<PathBuf, BenchError> {
     let io = |e: std::io::Error| BenchError::Input(format!("{}: {e}", dir.display()));
     let mut bin: Vec<u8> = Vec::new();
     let (mut views, mut accessors, mut prims) = (Vec::new(), Vec::new(), Vec::new());
@@ -134,6 +139,24 @@ fn room(x: (f32, f32), y: (f32, f32), h: f32, panel: (f32, f32, f32)) -> Vec<Qua
     ]
 }
 
+/// A corridor `[x0, x1] × [−half_width, half_width] × [0, h]`: floor, ceiling and the two
+/// side walls, plus the end wall at x = x1 when `far_wall`; faces toward the inside,
+/// material 0 (white).
+pub(super) fn corridor(x: (f32, f32), half_width: f32, h: f32, far_wall: bool) -> Vec<Quad> {
+    let (x0, x1, w) = (x.0, x.1, half_width);
+    let l = x1 - x0;
+    let mut q = vec![
+        ([x0, -w, 0.0], [l, 0.0, 0.0], [0.0, 2.0 * w, 0.0], 0),
+        ([x0, -w, h], [0.0, 2.0 * w, 0.0], [l, 0.0, 0.0], 0),
+        ([x0, -w, 0.0], [0.0, 0.0, h], [l, 0.0, 0.0], 0),
+        ([x0, w, 0.0], [l, 0.0, 0.0], [0.0, 0.0, h], 0),
+    ];
+    if far_wall {
+        q.push(([x1, -w, 0.0], [0.0, 0.0, h], [0.0, 2.0 * w, 0.0], 0));
+    }
+    q
+}
+
 /// The box `[x0, x1] × [y0, y1] × [0, h]` (5 faces, outward), material 0.
 fn short_box(x: (f32, f32), y: (f32, f32), h: f32) -> Vec<Quad> {
     let (x0, x1, y0, y1) = (x.0, x.1, y.0, y.1);
@@ -147,7 +170,9 @@ fn short_box(x: (f32, f32), y: (f32, f32), h: f32) -> Vec<Quad> {
     ]
 }
 
-fn materials(panel_radiance: f32) -> [Mat; 4] {
+/// The rooms' materials: White (0), Red (1), Green (2) and the ceiling Panel (3),
+/// emitting `panel_radiance` W/(m²·sr) (0: not emissive).
+pub(super) fn materials(panel_radiance: f32) -> [Mat; 4] {
     [
         Mat {
             name: "White",

@@ -26,6 +26,7 @@ use crate::scene::{Camera, Scene};
 pub use cli::{SweepArgs, command};
 pub use methods::{LadderOptions, RenderContext, Rendered, Setting, SweepMethod, registry};
 use report::*;
+pub use report::{curve, time_to};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -188,12 +189,13 @@ pub fn all_finite(img: &Image) -> bool {
     img.pixels.iter().all(|p| p.iter().all(|v| v.is_finite()))
 }
 
-/// A path-traced reference of `spp` as two halves; returns (reference, its relative RMSE).
-pub fn path_reference(
+/// Two independent path-traced halves A and B of `spp / 2` samples each (seeds
+/// 1000003 and 2000029); returns (A, B, seconds of both).
+pub fn path_reference_halves(
     scene: &mut Scene,
     spp: u32,
     tweak: impl Fn(&mut crate::scene::RenderSettings),
-) -> Result<(Image, f64, f64), SweepError> {
+) -> Result<(Image, Image, f64), SweepError> {
     let half = (spp / 2).max(1);
     let mut ctx = RenderContext {
         scene,
@@ -203,14 +205,25 @@ pub fn path_reference(
     };
     let a = ctx.render_fumee(crate::scene::Method::Path, half, 1_000_003, &tweak)?;
     let b = ctx.render_fumee(crate::scene::Method::Path, half, 2_000_029, &tweak)?;
-    let m = compare(&a.image, &b.image, None).map_err(|e| SweepError::Render(e.to_string()))?;
+    Ok((a.image, b.image, a.seconds + b.seconds))
+}
+
+/// A path-traced reference of `spp` as two halves ([`path_reference_halves`]); returns
+/// (reference (A + B)/2, its relative RMSE `relrmse(A, B) / 2`, seconds).
+pub fn path_reference(
+    scene: &mut Scene,
+    spp: u32,
+    tweak: impl Fn(&mut crate::scene::RenderSettings),
+) -> Result<(Image, f64, f64), SweepError> {
+    let (a, b, seconds) = path_reference_halves(scene, spp, tweak)?;
+    let m = compare(&a, &b, None).map_err(|e| SweepError::Render(e.to_string()))?;
     // relrmse(A,B) is relative to B's mean; the reference's mean is the same to noise.
     let noise = if m.relative_rmse.is_finite() {
         m.relative_rmse / 2.0
     } else {
         0.0
     };
-    Ok((average(&a.image, &b.image), noise, a.seconds + b.seconds))
+    Ok((average(&a, &b), noise, seconds))
 }
 
 /// `fumee sweep SCENE`: see the module documentation.
