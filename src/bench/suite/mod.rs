@@ -13,8 +13,8 @@
 //! - every method over an spp ladder at its default settings ([`Ladders`]): `path`,
 //!   `single`, `cached` (fumee; a method that refuses the scene is reported with its
 //!   message), `cycles5` and `cycles5_oidn` (the sweep's Cycles 5.0 methods, looked up
-//!   by name: reported unavailable when this build has no such method or python3 has no
-//!   bpy).
+//!   by name: reported unavailable when this build has no such method or the method
+//!   finds no bpy, with its message).
 //!
 //! Per render ([`Errors`]): the relative RMSE per pixel, the relative RMSE of 4×4 block
 //! means (blotches a denoiser leaves), the relative bias of the mean over the smoke
@@ -422,12 +422,7 @@ pub fn run_family(
             status.push((name.to_string(), MethodStatus::Unavailable(why)));
             continue;
         };
-        let why = if is_cycles && !crate::cycles::bpy_available() {
-            Some("python3 cannot import bpy (pip install bpy==5.0.1)".to_string())
-        } else {
-            m.unavailable(&ctx)
-        };
-        if let Some(why) = why {
+        if let Some(why) = m.unavailable(&ctx) {
             say(&format!(
                 "{}: {name} {}: {why}",
                 f.name,
