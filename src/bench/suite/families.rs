@@ -76,15 +76,15 @@ pub fn families() -> Vec<Family> {
         Family {
             name: "c",
             what: "dense plume (σ_t 120 /m per unit density: optical depth 23.4 along the central ray)",
-            quick_resolution: (72, 96),
-            reference_spp: [1024, 4096],
+            quick_resolution: (54, 72),
+            reference_spp: [512, 4096],
             write: |d, r| plume(d, r, DENSE_DENSITY_SCALE, 0.0),
         },
         Family {
             name: "d",
             what: "the plume with flame emission (the frame's flame grid, 1.5 W/(m³·sr) per unit, orange) at dusk",
             quick_resolution: (72, 96),
-            reference_spp: [1024, 4096],
+            reference_spp: [512, 4096],
             write: flame,
         },
         Family {
