@@ -144,10 +144,12 @@ pub trait SweepMethod {
     ) -> Result<Rendered, SweepError>;
 }
 
-/// Every method, in chart order (`cycles5` and `cycles5_oidn` run only when named).
+/// Every method, in chart order (`path_oidn`, `cycles5` and `cycles5_oidn` run only when
+/// named).
 pub fn registry() -> Vec<Box<dyn SweepMethod>> {
     vec![
         Box::new(PathMethod),
+        Box::new(PathDenoisedMethod),
         Box::new(SingleMethod),
         Box::new(CachedMethod),
         Box::new(CyclesMethod::DEFAULT),
@@ -181,6 +183,41 @@ impl SweepMethod for PathMethod {
         seed: u64,
     ) -> Result<Rendered, SweepError> {
         ctx.render_fumee(Method::Path, s.spp, seed, |_| {})
+    }
+}
+
+/// The path tracer's image denoised by Intel Open Image Denoise (`render.denoise`, the
+/// first-interaction features): the same spp ladder; its time is the render's plus the
+/// features' and the filter's. Biased (the filter's bias is measured by the sweep and
+/// the suite). Runs only when named, and only where the library loads.
+pub struct PathDenoisedMethod;
+
+impl SweepMethod for PathDenoisedMethod {
+    fn name(&self) -> &'static str {
+        "path_oidn"
+    }
+    fn in_default_set(&self) -> bool {
+        false
+    }
+    fn unavailable(&self, _ctx: &RenderContext) -> Option<String> {
+        crate::denoise::library().err()
+    }
+    fn ladder(&self, o: &LadderOptions) -> Vec<Setting> {
+        doubling(o.max_spp).into_iter().map(Setting::new).collect()
+    }
+    fn render(
+        &self,
+        ctx: &mut RenderContext,
+        s: &Setting,
+        seed: u64,
+    ) -> Result<Rendered, SweepError> {
+        let noisy = ctx.render_fumee(Method::Path, s.spp, seed, |_| {})?;
+        let d = crate::denoise::denoise(ctx.scene, &noisy.image).map_err(SweepError::Render)?;
+        Ok(Rendered {
+            image: d.image,
+            seconds: noisy.seconds + d.feature_seconds + d.filter_seconds,
+            invalid_samples: noisy.invalid_samples,
+        })
     }
 }
 

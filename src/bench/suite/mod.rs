@@ -11,8 +11,9 @@
 //! - a no-smoke background (the same scene without its volumes, path traced), which
 //!   defines the **smoke pixels** ([`smoke_mask`]);
 //! - every method over an spp ladder at its default settings ([`Ladders`]): `path`,
-//!   `single`, `cached` (fumee; a method that refuses the scene is reported with its
-//!   message), `cycles5` and `cycles5_oidn` (the sweep's Cycles 5.0 methods, looked up
+//!   `path_oidn` (the path tracer denoised by fumee's OIDN, `render.denoise`; reported
+//!   unavailable without the library), `single`, `cached` (fumee; a method that refuses
+//!   the scene is reported with its message), `cycles5` and `cycles5_oidn` (the sweep's Cycles 5.0 methods, looked up
 //!   by name: reported unavailable when this build has no such method or the method
 //!   finds no bpy, with its message).
 //!
@@ -107,7 +108,7 @@ impl Ladders {
     /// The ladder of a method of the suite.
     fn of_method(&self, name: &str) -> &[u32] {
         match name {
-            "path" => &self.path,
+            "path" | "path_oidn" => &self.path,
             "single" => &self.single,
             "cached" => &self.cached,
             _ => &self.cycles,
@@ -116,7 +117,7 @@ impl Ladders {
 }
 
 /// fumee's methods, then Cycles 5.0's, in chart order.
-pub const FUMEE_METHODS: [&str; 3] = ["path", "single", "cached"];
+pub const FUMEE_METHODS: [&str; 4] = ["path", "path_oidn", "single", "cached"];
 pub const CYCLES_METHODS: [&str; 2] = ["cycles5", "cycles5_oidn"];
 
 /// The image size of a family at a scale.
@@ -426,11 +427,15 @@ pub fn run_family(
             say(&format!(
                 "{}: {name} {}: {why}",
                 f.name,
-                if is_cycles { "unavailable" } else { "refused" }
+                if is_cycles || name == "path_oidn" {
+                    "unavailable"
+                } else {
+                    "refused"
+                }
             ));
             status.push((
                 name.to_string(),
-                if is_cycles {
+                if is_cycles || name == "path_oidn" {
                     MethodStatus::Unavailable(why)
                 } else {
                     MethodStatus::Refused(why)
