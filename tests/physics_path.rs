@@ -741,20 +741,17 @@ fn lambert_plane_under_many_lights_matches_the_sum_of_their_irradiances() {
     );
 }
 
-/// Single scattering of three point lights of different powers at different distances
-/// from the camera rays, inside a cube of homogeneous smoke: one light per segment,
-/// chosen by intensity × ∫dt/r² along it, then an equiangular distance. Each pixel
-/// against the sum of the three lights' quadratures (as in the one-light test above).
-#[test]
-fn three_point_lights_in_smoke_single_scattering_match_the_sum_of_quadratures() {
+/// Renders `lights` (position, power) in the single-scattering cube scene at `spp` and
+/// checks each pixel against the sum of the lights' quadratures (`steps` θ and
+/// optical-depth steps each): the ratios' mean within 4.5 SE + 2e-3 of 1.
+fn point_lights_single_scatter_match_quadratures(
+    lights: &[([f64; 3], f64)],
+    spp: u32,
+    steps: (usize, usize),
+) {
     let dir = tempfile::tempdir().unwrap();
     let h = write_unit_cube(dir.path());
     let (k, albedo) = (3.0f64, 0.9f64);
-    let lights = [
-        ([0.0, 0.1, 0.04], 10.0),
-        ([0.3, -0.2, -0.3], 40.0),
-        ([-0.45, 0.4, 0.2], 5.0),
-    ];
     let (w, hh) = (6u32, 6u32);
     let cam = [0.0, -3.0, 0.0];
     let light_text: String = lights
@@ -763,7 +760,7 @@ fn three_point_lights_in_smoke_single_scattering_match_the_sum_of_quadratures() 
         .collect();
     let scene = write_scene(
         dir.path(),
-        &single_scatter_scene((w, hh), 512, (k, albedo), &light_text),
+        &single_scatter_scene((w, hh), spp, (k, albedo), &light_text),
     );
     let (img, _) = render(&scene);
     let cube = CubeSmoke { h, k };
@@ -774,14 +771,7 @@ fn three_point_lights_in_smoke_single_scattering_match_the_sum_of_quadratures() 
             let l: f64 = lights
                 .iter()
                 .map(|&light| {
-                    point_light_single_scatter(
-                        &cube,
-                        albedo,
-                        light,
-                        (cam, d),
-                        (2.45, 3.55),
-                        (4000, 400),
-                    )
+                    point_light_single_scatter(&cube, albedo, light, (cam, d), (2.45, 3.55), steps)
                 })
                 .sum();
             ratios.push(lum(img.get(i as usize, j as usize)) / l);
@@ -792,6 +782,20 @@ fn three_point_lights_in_smoke_single_scattering_match_the_sum_of_quadratures() 
         (mean - 1.0).abs() < 4.5 * se + 2e-3,
         "mean ratio to the quadratures' sum {mean} ± {se}"
     );
+}
+
+/// Single scattering of three point lights of different powers at different distances
+/// from the camera rays, inside a cube of homogeneous smoke: one light per segment,
+/// chosen by intensity × ∫dt/r² along it, then an equiangular distance. Each pixel
+/// against the sum of the three lights' quadratures (as in the one-light test above).
+#[test]
+fn three_point_lights_in_smoke_single_scattering_match_the_sum_of_quadratures() {
+    let lights = [
+        ([0.0, 0.1, 0.04], 10.0),
+        ([0.3, -0.2, -0.3], 40.0),
+        ([-0.45, 0.4, 0.2], 5.0),
+    ];
+    point_lights_single_scatter_match_quadratures(&lights, 512, (4000, 400));
 }
 
 /// The same plane under 40 point lights on a grid at different heights and powers, a
@@ -848,9 +852,6 @@ fn lambert_plane_under_forty_lamps_through_the_light_tree_matches_the_sum() {
 /// lights' quadratures.
 #[test]
 fn two_dozen_point_lights_in_smoke_through_the_light_tree_match_the_quadratures() {
-    let dir = tempfile::tempdir().unwrap();
-    let h = write_unit_cube(dir.path());
-    let (k, albedo) = (3.0f64, 0.9f64);
     let lights: Vec<([f64; 3], f64)> = (0..24)
         .map(|i| {
             let a = i as f64 * 0.9;
@@ -861,41 +862,5 @@ fn two_dozen_point_lights_in_smoke_through_the_light_tree_match_the_quadratures(
             )
         })
         .collect();
-    let (w, hh) = (6u32, 6u32);
-    let cam = [0.0, -3.0, 0.0];
-    let light_text: String = lights
-        .iter()
-        .map(|(p, w)| format!("[[light]]\ntype = \"point\"\nposition = {p:?}\npower = {w}\n"))
-        .collect();
-    let scene = write_scene(
-        dir.path(),
-        &single_scatter_scene((w, hh), 512, (k, albedo), &light_text),
-    );
-    let (img, _) = render(&scene);
-    let cube = CubeSmoke { h, k };
-    let mut ratios = Vec::new();
-    for j in 0..hh {
-        for i in 0..w {
-            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 0.6, (w, hh), (i, j));
-            let l: f64 = lights
-                .iter()
-                .map(|&light| {
-                    point_light_single_scatter(
-                        &cube,
-                        albedo,
-                        light,
-                        (cam, d),
-                        (2.45, 3.55),
-                        (2000, 200),
-                    )
-                })
-                .sum();
-            ratios.push(lum(img.get(i as usize, j as usize)) / l);
-        }
-    }
-    let (mean, se) = mean_and_se(&ratios);
-    assert!(
-        (mean - 1.0).abs() < 4.5 * se + 2e-3,
-        "mean ratio to the quadratures' sum {mean} ± {se}"
-    );
+    point_lights_single_scatter_match_quadratures(&lights, 512, (2000, 200));
 }

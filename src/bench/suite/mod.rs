@@ -82,6 +82,9 @@ pub struct SuiteBench {
 #[derive(Clone, Debug)]
 pub struct Ladders {
     pub path: Vec<u32>,
+    /// The denoised path tracer: a biased method, so its curve is not extrapolated and
+    /// its ladder goes four times further than the path tracer's.
+    pub path_oidn: Vec<u32>,
     pub single: Vec<u32>,
     pub cached: Vec<u32>,
     pub cycles: Vec<u32>,
@@ -92,12 +95,14 @@ impl Ladders {
         match scale {
             Scale::Quick => Self {
                 path: crate::sweep::methods::doubling(64),
+                path_oidn: vec![1, 4, 16, 64, 256],
                 single: vec![1, 4],
                 cached: vec![4, 16],
                 cycles: vec![4, 16, 64],
             },
             Scale::Full => Self {
                 path: crate::sweep::methods::doubling(256),
+                path_oidn: vec![1, 4, 16, 64, 256, 1024],
                 single: vec![1, 4, 16],
                 cached: vec![4, 16, 64],
                 cycles: vec![1, 4, 16, 64, 256],
@@ -108,7 +113,8 @@ impl Ladders {
     /// The ladder of a method of the suite.
     fn of_method(&self, name: &str) -> &[u32] {
         match name {
-            "path" | "path_oidn" => &self.path,
+            "path" => &self.path,
+            "path_oidn" => &self.path_oidn,
             "single" => &self.single,
             "cached" => &self.cached,
             _ => &self.cycles,
@@ -708,7 +714,7 @@ pub fn to_markdown(results: &[FamilyResult], opts: &SuiteBench, command: &str) -
     let l = Ladders::of(opts.scale);
     let mut s = format!(
         "Produced by `{command}` ({} threads for fumee).\n\n\
-         Ladders (spp): path {:?}, single {:?} (step 1 voxel), cached {:?} (default preset), Cycles 5.0 and Cycles 5.0 + OIDN {:?}. \
+         Ladders (spp): path {:?}, path_oidn {:?} (the path tracer denoised by fumee's OIDN, features and filter timed), single {:?} (step 1 voxel), cached {:?} (default preset), Cycles 5.0 and Cycles 5.0 + OIDN {:?}. \
          Times: fumee = scene load + render (cache built included); Cycles = the whole Blender process. \
          Errors are relative RMSE against the family's path-traced reference with its own noise removed in quadrature; \
          blocks = relative RMSE of 4×4 block means; smoke bias = relative bias of the mean over the pixels whose reference differs from the no-smoke background by more than 2 %. \
@@ -719,6 +725,7 @@ pub fn to_markdown(results: &[FamilyResult], opts: &SuiteBench, command: &str) -
             |t| t.to_string()
         ),
         l.path,
+        l.path_oidn,
         l.single,
         l.cached,
         l.cycles
