@@ -676,6 +676,34 @@ fn emissive_quad_in_smoke_single_scattering_matches_quadrature() {
     assert!(se < 0.02, "standard error {se}");
 }
 
+/// Renders the Lambert plane z = 0 (ρ = 0.8, 20 × 20 m) seen from (0.3, −4, 3) at 30°,
+/// 24 × 18 point-sampled pixels, direct light only, under `lights` (TOML) at `spp`, and
+/// returns the mean and standard error over the pixels of the ratio of each pixel to
+/// `expected(d, x)`, `d` the pixel's ray direction and `x` its hit on the plane.
+fn plane_ratio_to(
+    lights: &str,
+    spp: u32,
+    expected: impl Fn([f64; 3], [f64; 3]) -> f64,
+) -> (f64, f64) {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "[camera]\nposition = [0.3, -4, 3]\nlook_at = [0, 0, 0]\nfov = 30\nresolution = [24, 18]\npixel_filter = \"point\"\n\
+         [render]\nspp = {spp}\nsurface_bounces = 0\n\
+         [[quad]]\ncorner = [-10, -10, 0]\nedge_u = [20, 0, 0]\nedge_v = [0, 20, 0]\nalbedo = 0.8\n{lights}"
+    );
+    let (img, _) = render(&write_scene(dir.path(), &text));
+    let cam = [0.3, -4.0, 3.0];
+    let mut ratios = Vec::new();
+    for j in 0..18 {
+        for i in 0..24 {
+            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 30.0, (24, 18), (i, j));
+            let x = at(cam, d, -cam[2] / d[2]);
+            ratios.push(lum(img.get(i as usize, j as usize)) / expected(d, x));
+        }
+    }
+    mean_and_se(&ratios)
+}
+
 /// A Lambert plane lit by six lights of very different reach: four point lights at
 /// different distances and powers, one below the plane (it lights only the hidden
 /// side), a spot whose 40° cone covers part of the view, and a sun 80° from the zenith.
@@ -686,7 +714,6 @@ fn emissive_quad_in_smoke_single_scattering_matches_quadrature() {
 /// where it contributes would bias the pixels it lights.
 #[test]
 fn lambert_plane_under_many_lights_matches_the_sum_of_their_irradiances() {
-    let dir = tempfile::tempdir().unwrap();
     let rho = 0.8;
     let points = [
         ([0.5, 0.2, 2.0], 100.0),
@@ -696,11 +723,7 @@ fn lambert_plane_under_many_lights_matches_the_sum_of_their_irradiances() {
     ];
     let spot = ([0.0, 0.0, 3.0], 200.0, 20f64.to_radians());
     let (sun_zenith, sun_e) = (80f64.to_radians(), 1.0);
-    let mut text = String::from(
-        "[camera]\nposition = [0.3, -4, 3]\nlook_at = [0, 0, 0]\nfov = 30\nresolution = [24, 18]\npixel_filter = \"point\"\n\
-         [render]\nspp = 512\nsurface_bounces = 0\n\
-         [[quad]]\ncorner = [-10, -10, 0]\nedge_u = [20, 0, 0]\nedge_v = [0, 20, 0]\nalbedo = 0.8\n",
-    );
+    let mut text = String::new();
     for (p, w) in points {
         text += &format!("[[light]]\ntype = \"point\"\nposition = {p:?}\npower = {w}\n");
     }
@@ -713,28 +736,20 @@ fn lambert_plane_under_many_lights_matches_the_sum_of_their_irradiances() {
         sun_zenith.sin(),
         sun_zenith.cos()
     );
-    let (img, _) = render(&write_scene(dir.path(), &text));
     let cam = [0.3, -4.0, 3.0];
-    let mut ratios = Vec::new();
-    for j in 0..18 {
-        for i in 0..24 {
-            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 30.0, (24, 18), (i, j));
-            let x = at(cam, d, -cam[2] / d[2]);
-            let mut expected = rho * sun_e * sun_zenith.cos() / PI;
-            for (p, w) in points.iter().copied().filter(|(p, _)| p[2] > 0.0) {
-                expected += lambert_plane_point(cam, d, (p, w), rho);
-            }
-            let v = [spot.0[0] - x[0], spot.0[1] - x[1], spot.0[2] - x[2]];
-            let dist = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-            // Angle between the spot's axis (down) and the direction to x.
-            let cos_axis = v[2] / dist;
-            if cos_axis > spot.2.cos() {
-                expected += lambert_plane_point(cam, d, (spot.0, spot.1), rho);
-            }
-            ratios.push(lum(img.get(i as usize, j as usize)) / expected);
+    let (mean, se) = plane_ratio_to(&text, 512, |d, x| {
+        let mut expected = rho * sun_e * sun_zenith.cos() / PI;
+        for (p, w) in points.iter().copied().filter(|(p, _)| p[2] > 0.0) {
+            expected += lambert_plane_point(cam, d, (p, w), rho);
         }
-    }
-    let (mean, se) = mean_and_se(&ratios);
+        let v = [spot.0[0] - x[0], spot.0[1] - x[1], spot.0[2] - x[2]];
+        let dist = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        // Angle between the spot's axis (down) and the direction to x.
+        if v[2] / dist > spot.2.cos() {
+            expected += lambert_plane_point(cam, d, (spot.0, spot.1), rho);
+        }
+        expected
+    });
     assert!(
         (mean - 1.0).abs() < 4.5 * se,
         "mean ratio to Σ ρE/π: {mean} ± {se}"
@@ -803,7 +818,6 @@ fn three_point_lights_in_smoke_single_scattering_match_the_sum_of_quadratures() 
 /// light tree): each pixel's mean against `Σ ρ E_l/π`, within 4.5 SE.
 #[test]
 fn lambert_plane_under_forty_lamps_through_the_light_tree_matches_the_sum() {
-    let dir = tempfile::tempdir().unwrap();
     let rho = 0.8;
     let lamps: Vec<([f64; 3], f64)> = (0..40)
         .map(|k| {
@@ -818,29 +832,18 @@ fn lambert_plane_under_forty_lamps_through_the_light_tree_matches_the_sum() {
             )
         })
         .collect();
-    let mut text = String::from(
-        "[camera]\nposition = [0.3, -4, 3]\nlook_at = [0, 0, 0]\nfov = 30\nresolution = [24, 18]\npixel_filter = \"point\"\n\
-         [render]\nspp = 256\nsurface_bounces = 0\n\
-         [[quad]]\ncorner = [-10, -10, 0]\nedge_u = [20, 0, 0]\nedge_v = [0, 20, 0]\nalbedo = 0.8\n",
-    );
-    for (p, w) in &lamps {
-        text += &format!("[[light]]\ntype = \"point\"\nposition = {p:?}\npower = {w}\n");
-    }
-    let (img, _) = render(&write_scene(dir.path(), &text));
+    let text: String = lamps
+        .iter()
+        .map(|(p, w)| format!("[[light]]\ntype = \"point\"\nposition = {p:?}\npower = {w}\n"))
+        .collect();
     let cam = [0.3, -4.0, 3.0];
-    let mut ratios = Vec::new();
-    for j in 0..18 {
-        for i in 0..24 {
-            let d = ray_dir(cam, [0.0; 3], [0.0, 0.0, 1.0], 30.0, (24, 18), (i, j));
-            let expected: f64 = lamps
-                .iter()
-                .filter(|(p, _)| p[2] > 0.0)
-                .map(|&l| lambert_plane_point(cam, d, l, rho))
-                .sum();
-            ratios.push(lum(img.get(i as usize, j as usize)) / expected);
-        }
-    }
-    let (mean, se) = mean_and_se(&ratios);
+    let (mean, se) = plane_ratio_to(&text, 256, |d, _| {
+        lamps
+            .iter()
+            .filter(|(p, _)| p[2] > 0.0)
+            .map(|&l| lambert_plane_point(cam, d, l, rho))
+            .sum()
+    });
     assert!(
         (mean - 1.0).abs() < 4.5 * se,
         "mean ratio to Σ ρE/π: {mean} ± {se}"

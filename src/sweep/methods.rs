@@ -203,7 +203,7 @@ impl SweepMethod for PathDenoisedMethod {
         crate::denoise::library().err()
     }
     fn ladder(&self, o: &LadderOptions) -> Vec<Setting> {
-        doubling(o.max_spp).into_iter().map(Setting::new).collect()
+        PathMethod.ladder(o)
     }
     fn render(
         &self,
@@ -211,7 +211,7 @@ impl SweepMethod for PathDenoisedMethod {
         s: &Setting,
         seed: u64,
     ) -> Result<Rendered, SweepError> {
-        let noisy = ctx.render_fumee(Method::Path, s.spp, seed, |_| {})?;
+        let noisy = PathMethod.render(ctx, s, seed)?;
         let d = crate::denoise::denoise(ctx.scene, &noisy.image).map_err(SweepError::Render)?;
         Ok(Rendered {
             image: d.image,
