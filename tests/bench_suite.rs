@@ -40,15 +40,6 @@ fn every_family_loads_builds_and_converts() {
         fumee::cycles::generate(&path, &Default::default())
             .unwrap_or_else(|e| panic!("{}: Cycles script: {e}", f.name));
     }
-    // The anisotropic families refuse the cached method with its message.
-    let b2 = Scene::load(
-        &family("b2")
-            .write(&dir.path().join("b2x"), (16, 12))
-            .unwrap(),
-    )
-    .unwrap();
-    let msg = fumee::scene::check_cached_media(&b2.media).unwrap_err();
-    assert!(msg.contains("isotropic"), "{msg}");
 }
 
 /// The dense family's optical depth along the central ray, integrated from the grid,

@@ -365,12 +365,6 @@ fn cached_renders_are_deterministic_and_anisotropy_is_refused() {
     );
     let (b, _) = render(&two);
     assert_eq!(a.pixels, b.pixels, "1 and 2 threads give the same image");
-    let aniso = write_scene(
-        dir.path(),
-        "[render]\nmethod = \"cached\"\n[[volume]]\nfile = \"smoke.vdb\"\nanisotropy = 0.4\n",
-    );
-    let err = fumee::scene::Scene::load(&aniso).unwrap_err().to_string();
-    assert!(err.contains("isotropic") && err.contains("path"), "{err}");
 }
 
 /// With limited volume bounces the records' paths count the record's own vertex: the

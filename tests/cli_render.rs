@@ -226,26 +226,6 @@ fn method_flag_overrides_the_scene_method() {
 }
 
 #[test]
-fn method_cached_on_anisotropic_smoke_is_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let scene = smoke_scene(d, "", "anisotropy = 0.4\n");
-    let before = files_in(d);
-    let out = fumee_in(
-        d,
-        &["render", scene.to_str().unwrap(), "--method", "cached"],
-    );
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    let err = stderr(&out);
-    for n in ["--method cached", "isotropic", "anisotropy = 0", "0.4"] {
-        assert!(err.contains(n), "'{n}' missing from: {err}");
-    }
-    assert_eq!(files_in(d), before, "nothing is written");
-    // The same smoke renders with the path tracer.
-    render_to(d, &scene, "path.exr", &["--method", "path"]);
-}
-
-#[test]
 fn bounce_and_exposure_overrides() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

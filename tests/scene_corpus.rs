@@ -132,6 +132,12 @@ const KEYS: &[Key] = &[
     key(Cached, "max_radius_voxels = 8", "max_radius_voxels", Scalar),
     key(
         Cached,
+        "anisotropic_radius_voxels = 3",
+        "anisotropic_radius_voxels",
+        Scalar,
+    ),
+    key(
+        Cached,
         "max_optical_radius = 1",
         "max_optical_radius",
         Scalar,
@@ -199,8 +205,7 @@ fn scene(base: Base, line: &str, value: &str, vdb: &str) -> String {
         Matrix => "matrix = [matrix_row, [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]".to_string(),
         _ => "translate = [0, 0, 0]\nrotate_deg = [0, 0, 10]\nscale = 1".to_string(),
     };
-    // The cached method needs an isotropic medium.
-    let anisotropy = if base == Cached { "0" } else { "0.2" };
+    let anisotropy = "0.2";
     let mut cache = String::new();
     if base == Cached {
         cache = "[cache]\nsurfaces = \"aric\"\n".to_string();

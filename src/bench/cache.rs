@@ -50,7 +50,6 @@ pub fn cache(opts: &CacheBench) -> Result<(), BenchError> {
         .with_resolution(width, height)
         .map_err(|e| BenchError::Input(e.to_string()))?;
     scene.settings.threads = opts.threads;
-    crate::scene::check_cached_media(&scene.media).map_err(BenchError::Input)?;
     crate::outln!("bench cache: {} at {}x{}", path.display(), width, height);
     let (reference, t_ref) = render_image(&mut scene, Method::Path, opts.reference_spp, 1);
     let mask: Vec<bool> = reference

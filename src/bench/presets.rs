@@ -230,7 +230,6 @@ fn bench_scene(
     masked: bool,
     opts: &PresetsBench,
 ) -> Result<(), BenchError> {
-    crate::scene::check_cached_media(&scene.media).map_err(BenchError::Input)?;
     let has_surfaces = !scene.surfaces.is_empty();
     let half = opts.reference_spp / 2;
     let run = |scene: &mut Scene, method: Method, spp: u32, seed: u64| {

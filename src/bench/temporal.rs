@@ -187,7 +187,6 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         ));
     }
     let (scenes, dir) = scenes(opts)?;
-    crate::scene::check_cached_media(&scenes[0].media).map_err(BenchError::Input)?;
     crate::outln!(
         "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
         scenes.len(),

@@ -7,14 +7,17 @@
 //! `e_i = 4π L_i / N`. Each contribution becomes an equivalent source; axes start at
 //! the distance to surfaces along them (`initial_axes = "axis"`: one ray per axis;
 //! `"samples"`: the nearest surface hit of the sample directions whose nearest axis it
-//! is), capped at `max_radius_voxels`, and are halved by the interpolation-error test.
+//! is), capped at `max_radius_voxels` (in anisotropic smoke also at
+//! `anisotropic_radius_voxels`), and are halved by the interpolation-error test.
 
 use super::record::ZoneParams;
 use super::sources::{Source, SourceSet};
+use super::view_phase::ViewPhase;
 use super::volume::CachedVolume;
 use super::{VolumeRecord, zone};
 use crate::medium::Walk;
 use crate::medium::march::{Steps, march};
+use crate::medium::phase::{hg, sample_hg};
 use crate::sampling::{Rng, uniform_sphere};
 use crate::scene::{DirectLight, Gradients, InitialAxes, SourceExtinction};
 use crate::surface::luminance;
@@ -44,19 +47,39 @@ impl<'a> CachedVolume<'a> {
             }
         };
         e += direct(x, &mut rng);
-        let (scattered, srcs, directions) = self.incident(x, &mut rng, true);
+        let Incident {
+            view: scattered,
+            isotropic,
+            sources: srcs,
+            directions,
+        } = self.incident(x, &mut rng, true);
         e += scattered;
+        // Anisotropic smoke: the sources model E_4π's variation (the model that holds in
+        // isotropic smoke), and the scattered light's anisotropy ratio Ẽ/E_4π is held
+        // across the zone (`cache::view_phase`). A source model of Ẽ itself would gather
+        // its sources in the forward peak and read a spurious gradient toward them.
+        let ratio = self.phase.as_ref().map(|_| {
+            Vec3::select(
+                isotropic.cmpgt(Vec3::ZERO),
+                scattered / isotropic,
+                Vec3::ZERO,
+            )
+        });
         // Initial axes: distance to surfaces along each axis, capped by max_radius and by
         // half the distance to every point or spot light (a zone never reaches a light,
         // so 1/d² varies by at most 4× across it).
-        let mut cap = s.max_radius_voxels * self.step;
+        let radius_voxels = match self.phase {
+            Some(_) => s.max_radius_voxels.min(s.anisotropic_radius_voxels),
+            None => s.max_radius_voxels,
+        };
+        let mut cap = radius_voxels * self.step;
         for light in &scene.lights.lights {
             if let Some(position) = light.position() {
                 cap = cap.min(0.5 * (position - x).length());
             }
         }
         // A light within two maximal radii is what shortened the cap.
-        let near_light = cap < s.max_radius_voxels * self.step;
+        let near_light = cap < radius_voxels * self.step;
         let mut initial = [cap; zone::AXES];
         let surface_distance = |w: Vec3| {
             scene
@@ -89,9 +112,15 @@ impl<'a> CachedVolume<'a> {
         let set = SourceSet::new(x, &srcs);
         let e_at = |p: Vec3| {
             let mut r = Rng::new(index);
-            direct(p, &mut r) + set.irradiance(p)
+            match ratio {
+                None => direct(p, &mut r) + set.irradiance(p),
+                Some(ratio) => direct(p, &mut r) + ratio * set.irradiance(p),
+            }
         };
-        let analytic = |k: usize| set.gradient_along(zone::AXIS_DIRECTIONS[k]);
+        let analytic = |k: usize| {
+            let g = set.gradient_along(zone::AXIS_DIRECTIONS[k]);
+            ratio.map_or(g, |ratio| ratio * g)
+        };
         // Near a point or spot light E really curves (1/d² of the light's first
         // scatterings): there the second-order fit is kept (tests: light inside the smoke).
         let gradient: Option<&dyn Fn(usize) -> Vec3> = match s.gradients {
@@ -116,36 +145,30 @@ impl<'a> CachedVolume<'a> {
             / 4.0
     }
 
-    /// The Monte Carlo estimate of E_4π at `x` from `directions` stratified reference
-    /// paths (all light but the delta lights' direct part when `direct = "exact"`), and,
-    /// with `sources`, each path's equivalent point source (METHOD.md §3); last, the
-    /// sampled directions.
-    pub(super) fn incident(
-        &self,
-        x: Vec3,
-        rng: &mut Rng,
-        sources: bool,
-    ) -> (Vec3, Vec<Source>, Vec<Vec3>) {
+    /// The Monte Carlo estimate of E_4π (in anisotropic smoke also of the view-weighted
+    /// Ẽ) at `x` from `directions` stratified reference paths (all light but the delta
+    /// lights' direct part when `direct = "exact"`), and, with `sources`, each path's
+    /// equivalent point source of E_4π (METHOD.md §3); last, the sampled directions.
+    pub(super) fn incident(&self, x: Vec3, rng: &mut Rng, sources: bool) -> Incident {
         let s = &self.settings;
         let mut e = Vec3::ZERO;
+        let mut e_iso = Vec3::ZERO;
         let mut srcs: Vec<Source> = Vec::new();
         let near_limit = NEAR_SOURCE_VOXELS * self.step;
         let local = s.source_extinction == SourceExtinction::Local;
-        // Stratified directions, one reference path each.
-        // Stratified: `rows` bands of u2, each cut into its own number of cells of u1 (the
-        // last band may hold fewer); each sample weighs 4π/(rows·cells in its band), so
-        // the weights sum to 4π and the estimate stays unbiased for any N.
+        // Stratified directions, one reference path each ([`stratum`]; in anisotropic
+        // smoke the view-weighted mixture of [`view_direction`](Self::view_direction)).
         let n = s.directions.max(1);
         let mut directions = Vec::with_capacity(n);
-        let side = (n as f32).sqrt().ceil() as usize;
-        let rows = n.div_ceil(side);
         for k in 0..n {
-            let (a, b) = (k % side, k / side);
-            let cells = side.min(n - b * side);
-            let weight = 4.0 * PI / (rows * cells) as f32;
-            let u1 = ((a as f32) + rng.uniform()) / cells as f32;
-            let u2 = ((b as f32 + rng.uniform()) / rows as f32).min(0.999_999);
-            let w = uniform_sphere(u1, u2);
+            let (w, weight, weight_iso) = match &self.phase {
+                None => {
+                    let (u1, u2, cells) = stratum(k, n, rng);
+                    let weight = 4.0 * PI / cells as f32;
+                    (uniform_sphere(u1, u2), weight, weight)
+                }
+                Some(view) => self.view_direction(view, x, k, n, rng),
+            };
             directions.push(w);
             let (l, first, _) = self
                 .path
@@ -153,8 +176,9 @@ impl<'a> CachedVolume<'a> {
             if !l.is_finite() || l == Vec3::ZERO {
                 continue;
             }
-            let ek = l * weight;
-            e += ek;
+            e += l * weight;
+            let ek = l * weight_iso;
+            e_iso += ek;
             if !sources {
                 continue;
             }
@@ -188,7 +212,52 @@ impl<'a> CachedVolume<'a> {
                 }
             }
         }
-        (e, srcs, directions)
+        Incident {
+            view: e,
+            isotropic: e_iso,
+            sources: srcs,
+            directions,
+        }
+    }
+
+    /// Direction `k` of `n` of a record at `x` in anisotropic smoke and its weights in
+    /// the estimates `Ẽ ≈ Σ_k weight_k L_k` of the view-weighted irradiance
+    /// `Ẽ = ∫ L(ω) 4π p(ω) dω` (`cache::view_phase`) and `E_4π ≈ Σ_k weight'_k L_k`
+    /// (the same without the factor 4πp): the first `n_u = ⌈n/2⌉` directions
+    /// stratified uniform, the other `n_h` stratified by the HG density `q_h` about
+    /// `−ω_o` (g: [`ViewPhase::sampling_g`]), combined by the balance heuristic
+    /// `w_u = (n_u/4π)/(n_u/4π + n_h q_h)`, `w_h = 1 − w_u`. A uniform direction in a cell
+    /// of area fraction f weighs `4π f · 4πp · w_u`; an HG one in a cell of fraction f
+    /// of the unit square `f · 4πp · w_h/q_h = f · 4πp · n_h/(n_u/4π + n_h q_h)`.
+    fn view_direction(
+        &self,
+        view: &ViewPhase,
+        x: Vec3,
+        k: usize,
+        n: usize,
+        rng: &mut Rng,
+    ) -> (Vec3, f32, f32) {
+        let media = &self.scene.media;
+        let n_u = n.div_ceil(2);
+        let n_h = n - n_u;
+        let omega_o = view.view(x);
+        let g = view.sampling_g(media, x);
+        let (w, fraction, uniform) = if k < n_u {
+            let (u1, u2, cells) = stratum(k, n_u, rng);
+            (uniform_sphere(u1, u2), 1.0 / cells as f32, true)
+        } else {
+            let (u1, u2, cells) = stratum(k - n_u, n_h, rng);
+            (-sample_hg(omega_o, g, u1, u2).0, 1.0 / cells as f32, false)
+        };
+        let q_h = hg(-w.dot(omega_o), g);
+        let denominator = n_u as f32 / (4.0 * PI) + n_h as f32 * q_h;
+        let phase = view.weight(media, x, w);
+        let weight_iso = if uniform {
+            4.0 * PI * fraction * (n_u as f32 / (4.0 * PI)) / denominator
+        } else {
+            fraction * n_h as f32 / denominator
+        };
+        (w, weight_iso * phase, weight_iso)
     }
 
     /// Distance along `x + t d`, at most `cap`, at which the optical depth (luminance,
@@ -209,4 +278,30 @@ impl<'a> CachedVolume<'a> {
         });
         reach
     }
+}
+
+/// A record's Monte Carlo estimates from its reference paths ([`CachedVolume::incident`]).
+pub(super) struct Incident {
+    /// The view-weighted irradiance Ẽ (E_4π in isotropic smoke).
+    pub(super) view: Vec3,
+    /// E_4π.
+    pub(super) isotropic: Vec3,
+    /// One equivalent source of E_4π per path.
+    pub(super) sources: Vec<Source>,
+    /// The sampled directions.
+    pub(super) directions: Vec<Vec3>,
+}
+
+/// Cell `k` of `n` stratified cells of the unit square and a point in it: `rows` bands
+/// of u2, each cut into its own number of cells of u1 (the last band may hold fewer).
+/// Returns `(u1, u2, m)` with `1/m = 1/(rows · cells in its band)` the cell's area, so
+/// that the areas sum to 1 and `Σ g(u)/m` is unbiased for `∫ g` for any n.
+fn stratum(k: usize, n: usize, rng: &mut Rng) -> (f32, f32, usize) {
+    let side = (n as f32).sqrt().ceil() as usize;
+    let rows = n.div_ceil(side);
+    let (a, b) = (k % side, k / side);
+    let cells = side.min(n - b * side);
+    let u1 = ((a as f32) + rng.uniform()) / cells as f32;
+    let u2 = ((b as f32 + rng.uniform()) / rows as f32).min(0.999_999);
+    (u1, u2, rows * cells)
 }

@@ -217,8 +217,14 @@ impl SmokeSegments for CachedVolume<'_> {
     /// [`RECORD_SEGMENT_STEP_VOXELS`]-voxel steps,
     /// `Σ_steps ∫T (σ_s E/4π + ε)` with E from the records (through the lattice) and the
     /// span's transmittance; `None` when more than [`SEGMENT_UNCOVERED_SHARE`] of the
-    /// segment's `∫ T σ_s` (luminance) is outside every zone.
+    /// segment's `∫ T σ_s` (luminance) is outside every zone, and always in anisotropic
+    /// smoke (`cache::view_phase`).
     fn segment(&self, o: Vec3, d: Vec3, t_max: f32, rng: &mut Rng) -> Option<SegmentSmoke> {
+        // In anisotropic smoke the records hold the light scattered toward the camera,
+        // not along this ray: the path tracer integrates the segment.
+        if self.phase.is_some() {
+            return None;
+        }
         let Some((te, ts)) = self.medium_span(o, d, t_max) else {
             return Some(SegmentSmoke {
                 light: Vec3::ZERO,

@@ -44,7 +44,8 @@ impl FrameCache {
     }
 }
 
-/// Hash of the geometry, lights, media coefficients and settings a scene's records depend on.
+/// Hash of the geometry, lights, media coefficients and settings a scene's records depend
+/// on (and the camera's position in anisotropic smoke, `cache::view_phase`).
 pub(super) fn scene_signature(scene: &Scene) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut h = std::collections::hash_map::DefaultHasher::new();
@@ -53,6 +54,10 @@ pub(super) fn scene_signature(scene: &Scene) -> u64 {
     for m in &scene.media {
         format!("{:?} {:?} {}", m.sigma_t_scale, m.sigma_s_scale, m.g).hash(&mut h);
         m.emission.is_some().hash(&mut h);
+    }
+    // Anisotropic smoke: records hold the light scattered toward the camera.
+    if scene.media.iter().any(|m| m.g != 0.0) {
+        format!("{:?}", scene.camera.position).hash(&mut h);
     }
     let s = &scene.settings;
     let mut c = s.cache.clone();

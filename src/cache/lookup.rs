@@ -52,7 +52,9 @@ impl<'a> CachedVolume<'a> {
             .sum()
     }
 
-    /// One delta light's direct E at `p`: `L/pdf · e^{−τ}` (0 when a surface occludes it).
+    /// One delta light's direct E at `p`: `L/pdf · e^{−τ}` (0 when a surface occludes it),
+    /// times `4π p(wi → ω_o)` in anisotropic smoke (its share of the view-weighted
+    /// irradiance, `cache::view_phase`).
     pub(super) fn direct_of(&self, light: &Light, p: Vec3, rng: &mut Rng) -> Vec3 {
         let scene = self.scene;
         let Some(ls) = light.sample(p, &scene.surfaces, rng) else {
@@ -67,7 +69,11 @@ impl<'a> CachedVolume<'a> {
             return Vec3::ZERO;
         }
         let (tau, _) = self.tau(p, ls.wi, ls.dist);
-        ls.li * ((-tau).exp() / ls.pdf)
+        let e = ls.li * ((-tau).exp() / ls.pdf);
+        match self.phase_weight(p, ls.wi) {
+            Some(w) => e * w,
+            None => e,
+        }
     }
 
     /// E_4π at `p`: interpolated from the records, plus the exact direct light when the
@@ -101,7 +107,11 @@ impl<'a> CachedVolume<'a> {
                     && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
                 {
                     let [visibility, kappa] = s.points[k].to_array();
-                    near += ls.li * (visibility * (-kappa * ls.dist).exp() / ls.pdf);
+                    let e = ls.li * (visibility * (-kappa * ls.dist).exp() / ls.pdf);
+                    near += match self.phase_weight(p, ls.wi) {
+                        Some(w) => e * w,
+                        None => e,
+                    };
                 }
             }
         }

@@ -11,6 +11,8 @@
 //!   ([`tree`]) and [`VolumeCache`] (records + tree, interpolation);
 //! - the integral along a ray, voxel or trapezoid (`estimate.rs`), the lookups through
 //!   the render lattice ([`lattice`]) and the records' memo ([`memo`]) (`lookup.rs`);
+//! - anisotropic smoke: records of the light scattered toward the camera
+//!   ([`view_phase`]);
 //! - temporal reuse in sequences: `temporal.rs` (volume records, what a frame hands to
 //!   the next in `frame.rs`), `surface_temporal.rs`;
 //! - the surface cache (ARIC, MDIC, HMDIC, Hessian): [`surface`], records created in
@@ -37,6 +39,7 @@ mod surface_temporal;
 pub mod surface_zone;
 mod temporal;
 pub mod tree;
+pub mod view_phase;
 mod volume;
 pub mod zone;
 

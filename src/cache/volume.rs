@@ -4,13 +4,15 @@
 //! creation in `create`, lookups in `lookup`, the integral along a ray in `estimate`,
 //! temporal reuse in `temporal`; the surface cache in `surface`.
 //!
-//! Isotropic media only: records store the scalar irradiance, so an anisotropic medium
-//! is refused with a message (use `method = "path"`).
+//! In isotropic media records store the scalar irradiance E_4π; in anisotropic
+//! (Henyey–Greenstein) media the view-weighted irradiance Ẽ of the light scattered
+//! toward the camera ([`super::view_phase`]).
 
 use super::frame::{FrameCache, scene_signature};
 use super::lattice::Lattice;
 use super::memo::RecordMemo;
 use super::surface::{CachedSurfaces, SmokeSegments};
+use super::view_phase::ViewPhase;
 use super::{VolumeCache, zone};
 use crate::sampling::Rng;
 use crate::scene::{CacheSettings, Scene};
@@ -80,6 +82,9 @@ pub struct CachedVolume<'a> {
     pub(super) dropped_spheres: Vec<(Vec3, f32)>,
     /// Fill pass: per pixel, whether its ray ended fully covered (or crossed no smoke).
     pub(super) complete: Vec<bool>,
+    /// Anisotropic media: the camera and phase functions of the view-weighted
+    /// irradiance the records hold (`None`: isotropic, records hold E_4π).
+    pub(super) phase: Option<ViewPhase>,
 }
 
 impl<'a> CachedVolume<'a> {
@@ -116,6 +121,7 @@ impl<'a> CachedVolume<'a> {
             memo: None,
             dropped_spheres: Vec::new(),
             complete: Vec::new(),
+            phase: ViewPhase::new(&scene.media, scene.camera.position),
         };
         let mut prev_memo = None;
         let mut prev_surface = None;
@@ -199,6 +205,13 @@ impl<'a> CachedVolume<'a> {
             let start = h.position - d * surface_epsilon(h.position);
             self.path.radiance(start, d, rng, false).0
         })
+    }
+
+    /// `4π p(x; wi → ω_o)` in anisotropic media ([`ViewPhase::weight`]); `None` in
+    /// isotropic ones (the factor is 1).
+    #[inline]
+    pub(super) fn phase_weight(&self, x: Vec3, wi: Vec3) -> Option<f32> {
+        (self.phase.as_ref()).map(|v| v.weight(&self.scene.media, x, wi))
     }
 
     /// The scene the cache was filled over.

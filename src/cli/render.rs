@@ -92,10 +92,6 @@ impl RenderArgs {
         }
         if let Some(m) = self.method {
             scene.settings.method = m.into();
-            if scene.settings.method == Method::Cached {
-                crate::scene::check_cached_media(&scene.media)
-                    .map_err(|m| format!("--method cached: {m}"))?;
-            }
         }
         if let Some(n) = self.max_bounces {
             scene.settings.max_bounces = n;

@@ -176,6 +176,13 @@ pub struct CacheSettings {
     pub max_halvings: u32,
     /// Longest axis before shortening, in voxels of the density grid.
     pub max_radius_voxels: f32,
+    /// Longest axis in anisotropic smoke (HG g ≠ 0), in voxels: a record holds the
+    /// anisotropy ratio Ẽ/E_4π of its scattered light across its zone
+    /// (`cache::view_phase`), which the equivalent sources do not model. Sun-lit plume,
+    /// 72×96, against 2 × 1024-spp path references: 6 voxels gave a mean bias of
+    /// −2.6 % (g = 0.6) and +0.7 % (g = 0.3), 2 voxels +0.04 % and +0.10 %, at 1.1–1.4×
+    /// the time.
+    pub anisotropic_radius_voxels: f32,
     /// Longest axis in optical depth (σ_t along the axis, luminance; default 1 mean
     /// free path): in dense smoke, self-shadowing makes E vary at the scale of one mean
     /// free path, which the equivalent sources do not see. It sets the error floor on
@@ -253,6 +260,7 @@ impl Default for CacheSettings {
             temporal_lattice: true,
             max_halvings: 4,
             max_radius_voxels: 6.0,
+            anisotropic_radius_voxels: 2.0,
             max_optical_radius: 1.0,
             max_records: 50_000,
             first_records: FirstRecords::Importance,
@@ -370,7 +378,7 @@ impl CacheSettings {
 
     /// Checks ranges; the error names the key.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(&str, bool, String); 9] = [
+        let checks: [(&str, bool, String); 10] = [
             (
                 "records_per_step",
                 (1..=64).contains(&self.records_per_step),
@@ -407,6 +415,13 @@ impl CacheSettings {
                     && self.max_radius_voxels > 0.0
                     && self.max_radius_voxels <= 1e4,
                 self.max_radius_voxels.to_string(),
+            ),
+            (
+                "anisotropic_radius_voxels",
+                self.anisotropic_radius_voxels.is_finite()
+                    && self.anisotropic_radius_voxels > 0.0
+                    && self.anisotropic_radius_voxels <= 1e4,
+                self.anisotropic_radius_voxels.to_string(),
             ),
             (
                 "max_optical_radius",
@@ -486,17 +501,4 @@ impl CacheSettings {
         }
         Ok(())
     }
-}
-
-/// Whether `method = "cached"` can render `media`: its records store the scalar
-/// irradiance E_4π, which is the in-scattered radiance only for an isotropic phase
-/// function, so every medium must have anisotropy g = 0.
-pub fn check_cached_media(media: &[crate::medium::Medium]) -> Result<(), String> {
-    if let Some(m) = media.iter().find(|m| m.g != 0.0) {
-        return Err(format!(
-            "{}: method \"cached\" stores scalar irradiance and needs an isotropic medium (anisotropy = 0, got {}); use method = \"path\"",
-            m.name, m.g
-        ));
-    }
-    Ok(())
 }

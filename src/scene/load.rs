@@ -8,7 +8,7 @@ use super::validate::{
     check_camera_outside_solids, check_dir, check_input_file, check_point, check_rgb,
 };
 use super::{
-    AovKind, Camera, DEFAULT_STEP_VOXELS, Light, Lights, MIN_STEP_VOXELS, Method, OutputSettings,
+    AovKind, Camera, DEFAULT_STEP_VOXELS, Light, Lights, MIN_STEP_VOXELS, OutputSettings,
     RenderSettings, Scene, SceneError, auto, camera, check_threads, invalid, threads_warning,
 };
 use crate::surface::{Material, Surfaces, quad};
@@ -319,9 +319,6 @@ impl Scene {
             framing,
         };
         scene.check_memory().map_err(|m| invalid(source, m))?;
-        if scene.settings.method == Method::Cached {
-            super::check_cached_media(&scene.media).map_err(|m| invalid(source, m))?;
-        }
         Ok(scene)
     }
 }

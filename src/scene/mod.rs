@@ -27,7 +27,7 @@ mod validate;
 
 pub use cache_settings::{
     CachePreset, CacheSettings, DirectLight, FirstRecords, Gradients, HessianBound, InitialAxes,
-    Integration, SourceExtinction, SurfaceMethod, ZoneShape, check_cached_media,
+    Integration, SourceExtinction, SurfaceMethod, ZoneShape,
 };
 pub use camera::Camera;
 pub use file::{PixelFilter, SceneFile};

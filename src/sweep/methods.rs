@@ -282,9 +282,6 @@ impl SweepMethod for CachedMethod {
     fn extrapolates(&self) -> bool {
         false
     }
-    fn unavailable(&self, ctx: &RenderContext) -> Option<String> {
-        crate::scene::check_cached_media(&ctx.scene.media).err()
-    }
     fn ladder(&self, _o: &LadderOptions) -> Vec<Setting> {
         CACHED_RUNGS
             .iter()
