@@ -51,6 +51,7 @@ impl<'a> CachedVolume<'a> {
             view: scattered,
             isotropic,
             sources: srcs,
+            channels,
             directions,
         } = self.incident(x, &mut rng, true);
         e += scattered;
@@ -109,7 +110,10 @@ impl<'a> CachedVolume<'a> {
                 *len = self.optical_reach(x, zone::AXIS_DIRECTIONS[k], s.max_optical_radius, *len);
             }
         }
-        let set = SourceSet::new(x, &srcs);
+        let set = match channels {
+            None => RecordSources::Grey(Box::new(SourceSet::new(x, &srcs))),
+            Some(c) => RecordSources::Chromatic(Box::new(c.map(|s| SourceSet::new(x, &s)))),
+        };
         let e_at = |p: Vec3| {
             let mut r = Rng::new(index);
             match ratio {
@@ -153,6 +157,7 @@ impl<'a> CachedVolume<'a> {
         let s = &self.settings;
         let mut e = Vec3::ZERO;
         let mut e_iso = Vec3::ZERO;
+        let mut channels: Option<[Vec<Source>; 3]> = self.chromatic.then(Default::default);
         let mut srcs: Vec<Source> = Vec::new();
         let near_limit = NEAR_SOURCE_VOXELS * self.step;
         let local = s.source_extinction == SourceExtinction::Local;
@@ -180,6 +185,21 @@ impl<'a> CachedVolume<'a> {
             let ek = l * weight_iso;
             e_iso += ek;
             if !sources {
+                continue;
+            }
+            if let Some(channels) = &mut channels {
+                let (vertex, kappa) = self.source_kappa_rgb(x, w, first.vertex);
+                for (c, list) in channels.iter_mut().enumerate() {
+                    list.push(match vertex {
+                        None => Source::Constant { irradiance: ek },
+                        Some(Some(v)) => Source::near(x, v, ek, kappa[c]),
+                        Some(None) => Source::Distant {
+                            direction: w,
+                            irradiance: ek,
+                            kappa: kappa[c],
+                        },
+                    });
+                }
                 continue;
             }
             match first.vertex {
@@ -216,8 +236,42 @@ impl<'a> CachedVolume<'a> {
             view: e,
             isotropic: e_iso,
             sources: srcs,
+            channels,
             directions,
         }
+    }
+
+    /// Chromatic extinction: a path's source kind (`None`: held constant, a vertex
+    /// closer than [`NEAR_SOURCE_VOXELS`]; `Some(Some(v))`: near, at v; `Some(None)`:
+    /// distant) and its extinction per channel, as the grey sources' κ
+    /// (`source_extinction`) but without taking the luminance.
+    fn source_kappa_rgb(
+        &self,
+        x: Vec3,
+        w: Vec3,
+        vertex: Option<Vec3>,
+    ) -> (Option<Option<Vec3>>, Vec3) {
+        let local = self.settings.source_extinction == SourceExtinction::Local;
+        let reach = match vertex {
+            Some(v) if (v - x).length() < NEAR_SOURCE_VOXELS * self.step => {
+                return (None, Vec3::ZERO);
+            }
+            Some(v) => (v - x).length(),
+            None => self.exit_distance(x, w),
+        };
+        let kappa = if local {
+            let h = 0.5 * self.step;
+            (0..4)
+                .map(|i| {
+                    let p = x + w * (h * ((i as f32 + 0.5) / 2.0 - 1.0));
+                    crate::medium::march::coefficients_at(&self.scene.media, p).0
+                })
+                .sum::<Vec3>()
+                / 4.0
+        } else {
+            self.tau_rgb(x, w, reach) / reach.max(1e-6)
+        };
+        (Some(vertex), kappa)
     }
 
     /// Direction `k` of `n` of a record at `x` in anisotropic smoke and its weights in
@@ -280,14 +334,52 @@ impl<'a> CachedVolume<'a> {
     }
 }
 
+/// A record's equivalent sources laid out for evaluation: one set (grey extinction), or
+/// one per channel, each with its channel's κ.
+enum RecordSources {
+    Grey(Box<SourceSet>),
+    Chromatic(Box<[SourceSet; 3]>),
+}
+
+impl RecordSources {
+    /// The re-estimated E_4π at `p` ([`SourceSet::irradiance`], channel c from set c).
+    fn irradiance(&self, p: Vec3) -> Vec3 {
+        match self {
+            RecordSources::Grey(s) => s.irradiance(p),
+            RecordSources::Chromatic(sets) => {
+                let [r, g, b] = &**sets;
+                Vec3::new(r.irradiance(p).x, g.irradiance(p).y, b.irradiance(p).z)
+            }
+        }
+    }
+
+    /// `G1` along unit axis `a` ([`SourceSet::gradient_along`], channel c from set c).
+    fn gradient_along(&self, a: Vec3) -> Vec3 {
+        match self {
+            RecordSources::Grey(s) => s.gradient_along(a),
+            RecordSources::Chromatic(sets) => {
+                let [r, g, b] = &**sets;
+                Vec3::new(
+                    r.gradient_along(a).x,
+                    g.gradient_along(a).y,
+                    b.gradient_along(a).z,
+                )
+            }
+        }
+    }
+}
+
 /// A record's Monte Carlo estimates from its reference paths ([`CachedVolume::incident`]).
 pub(super) struct Incident {
     /// The view-weighted irradiance Ẽ (E_4π in isotropic smoke).
     pub(super) view: Vec3,
     /// E_4π.
     pub(super) isotropic: Vec3,
-    /// One equivalent source of E_4π per path.
+    /// One equivalent source of E_4π per path (grey extinction).
     pub(super) sources: Vec<Source>,
+    /// Chromatic extinction: per channel c, one source per path with channel c's κ
+    /// (only channel c of their values is read); `sources` is then empty.
+    pub(super) channels: Option<[Vec<Source>; 3]>,
     /// The sampled directions.
     pub(super) directions: Vec<Vec3>,
 }

@@ -101,6 +101,18 @@ impl<'a> CachedVolume<'a> {
         (tau, if t.is_finite() { t } else { b })
     }
 
+    /// Optical depth (RGB) of all media along `[0, t]` (t clipped to the media box), by
+    /// the midpoint rule at one point per voxel: [`tau`](Self::tau) per channel, for
+    /// chromatic extinction.
+    pub(super) fn tau_rgb(&self, o: Vec3, d: Vec3, t: f32) -> Vec3 {
+        let Some((a, b)) = self.medium_span(o, d, t) else {
+            return Vec3::ZERO;
+        };
+        (self.scene.media.iter())
+            .map(|m| m.optical_depth(o, d, a, b, 1.0))
+            .sum()
+    }
+
     /// Optical depth (RGB) over `[t0, t1]` of the ray, one point per voxel.
     pub(super) fn tau_between(&self, o: Vec3, d: Vec3, t0: f32, t1: f32) -> (Vec3, f32) {
         let mut tau = Vec3::ZERO;

@@ -52,7 +52,8 @@ impl<'a> CachedVolume<'a> {
             .sum()
     }
 
-    /// One delta light's direct E at `p`: `L/pdf · e^{−τ}` (0 when a surface occludes it),
+    /// One delta light's direct E at `p`: `L/pdf · e^{−τ}` (0 when a surface occludes it;
+    /// τ per channel for chromatic extinction),
     /// times `4π p(wi → ω_o)` in anisotropic smoke (its share of the view-weighted
     /// irradiance, `cache::view_phase`).
     pub(super) fn direct_of(&self, light: &Light, p: Vec3, rng: &mut Rng) -> Vec3 {
@@ -68,8 +69,12 @@ impl<'a> CachedVolume<'a> {
         if scene.surfaces.occluded(p, ls.wi, 0.0, t_occ) {
             return Vec3::ZERO;
         }
-        let (tau, _) = self.tau(p, ls.wi, ls.dist);
-        let e = ls.li * ((-tau).exp() / ls.pdf);
+        let e = if self.chromatic {
+            ls.li * (-self.tau_rgb(p, ls.wi, ls.dist)).exp() / ls.pdf
+        } else {
+            let (tau, _) = self.tau(p, ls.wi, ls.dist);
+            ls.li * ((-tau).exp() / ls.pdf)
+        };
         match self.phase_weight(p, ls.wi) {
             Some(w) => e * w,
             None => e,
@@ -101,7 +106,9 @@ impl<'a> CachedVolume<'a> {
         if self.settings.direct == DirectLight::Exact {
             let points = (self.scene.lights.lights.iter()).filter(|l| l.position().is_some());
             for (k, light) in points.enumerate() {
-                if k >= POINT_LIGHTS {
+                // Chromatic extinction: the corners' one mean extinction per light would
+                // grey the light's transmittance, so it is computed at the point.
+                if k >= POINT_LIGHTS || self.chromatic {
                     near += self.direct_of(light, p, rng);
                 } else if s.points[k].x > 0.0
                     && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
@@ -145,7 +152,7 @@ impl<'a> CachedVolume<'a> {
             let scene = self.scene;
             let point_lights = (scene.lights.lights.iter())
                 .filter_map(Light::position)
-                .take(POINT_LIGHTS);
+                .take(if self.chromatic { 0 } else { POINT_LIGHTS });
             for (slot, c) in points.iter_mut().zip(point_lights) {
                 let v = c - x;
                 let dist = v.length();

@@ -85,6 +85,9 @@ pub struct CachedVolume<'a> {
     /// Anisotropic media: the camera and phase functions of the view-weighted
     /// irradiance the records hold (`None`: isotropic, records hold E_4π).
     pub(super) phase: Option<ViewPhase>,
+    /// Whether any medium's extinction differs between channels (the delta lights'
+    /// transmittance is then computed per channel).
+    pub(super) chromatic: bool,
 }
 
 impl<'a> CachedVolume<'a> {
@@ -122,6 +125,8 @@ impl<'a> CachedVolume<'a> {
             dropped_spheres: Vec::new(),
             complete: Vec::new(),
             phase: ViewPhase::new(&scene.media, scene.camera.position),
+            chromatic: (scene.media.iter())
+                .any(|m| m.sigma_t_scale.min_element() != m.sigma_t_scale.max_element()),
         };
         let mut prev_memo = None;
         let mut prev_surface = None;
