@@ -130,6 +130,37 @@ fn a_light_change_drops_every_record() {
     assert_eq!(st.kept, 0);
 }
 
+/// Records in anisotropic smoke hold the light scattered toward the camera
+/// (`cache::view_phase`): a camera that moves drops them all, where in isotropic smoke
+/// the same move keeps those still in view.
+#[test]
+fn a_camera_move_drops_anisotropic_records_only() {
+    for g in [0.0f32, 0.5] {
+        let mut s = scene("fluid_data_0040.vdb");
+        for m in &mut s.media {
+            m.g = g;
+        }
+        let (_, _, cache) = run(&s, None);
+        let n = cache.len();
+        let mut s2 = scene("fluid_data_0040.vdb");
+        for m in &mut s2.media {
+            m.g = g;
+        }
+        let c = &s.camera;
+        let moved = c.position + (c.look_at - c.position).normalize() * 0.05;
+        s2.camera =
+            Camera::new(moved, c.look_at, c.up, c.fov.to_degrees(), 48, 36, c.filter).unwrap();
+        let (_, st, _) = run(&s2, Some(cache));
+        eprintln!("g = {g}: of {n}: {st:?}");
+        if g == 0.0 {
+            assert_eq!(st.dropped_scene, 0, "{st:?}");
+            assert!(st.kept > n / 2, "{st:?}");
+        } else {
+            assert_eq!((st.dropped_scene, st.kept), (n, 0), "{st:?}");
+        }
+    }
+}
+
 #[test]
 fn a_reused_frame_does_not_depend_on_the_thread_count() {
     let s1 = scene("fluid_data_0039.vdb");
