@@ -4,22 +4,9 @@
 
 mod common;
 
-use common::{render, write_box, write_scene};
-use fumee::film::{Image, compare};
+use common::{image_mean, render, smoke_mask, write_box, write_scene};
+use fumee::film::compare;
 use std::path::{Path, PathBuf};
-
-fn smoke_mask(reference: &Image, below: f32) -> Vec<bool> {
-    let t = reference.aov("transmittance").expect("transmittance AOV");
-    t.data.iter().map(|&v| v < below).collect()
-}
-
-fn mean(img: &Image) -> f64 {
-    img.pixels
-        .iter()
-        .map(|p| (p[0] + p[1] + p[2]) as f64 / 3.0)
-        .sum::<f64>()
-        / img.pixels.len() as f64
-}
 
 #[test]
 fn white_furnace_holds_for_the_cached_method() {
@@ -55,7 +42,7 @@ radiance = 0.7
             ),
         );
         let (img, stats) = render(&scene);
-        let m = mean(&img);
+        let m = image_mean(&img);
         eprintln!("{integration}: furnace mean {m} (0.7 expected)");
         // Each record's paths return L unless Russian roulette ends them (then 0, survivors
         // L/q): E = 4πL in expectation with ~1 % noise per record at 128 directions, and
@@ -327,12 +314,12 @@ fn stressed_scenes_stay_finite_and_bounded() {
                     .all(|p| p.iter().all(|v| v.is_finite() && *v >= 0.0)),
                 "{name}: non-finite output"
             );
-            a += mean(&cached) / 4.0;
+            a += image_mean(&cached) / 4.0;
             stats = Some(st);
         }
         let stats = stats.unwrap();
         let (reference, _) = render(&make("path", 512));
-        let b = mean(&reference);
+        let b = image_mean(&reference);
         eprintln!("{name}: cached mean {a}, path mean {b}, {:?}", stats.cache);
         if b > 0.0 {
             assert!((a / b - 1.0).abs() < bound, "{name}: mean ratio {}", a / b);

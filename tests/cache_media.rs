@@ -4,21 +4,8 @@
 
 mod common;
 
-use common::{render, write_scene};
+use common::{image_mean, render, smoke_mask, write_scene};
 use fumee::film::{Image, compare};
-
-fn mean(img: &Image) -> f64 {
-    img.pixels
-        .iter()
-        .map(|p| (p[0] + p[1] + p[2]) as f64 / 3.0)
-        .sum::<f64>()
-        / img.pixels.len() as f64
-}
-
-fn smoke_mask(reference: &Image, below: f32) -> Vec<bool> {
-    let t = reference.aov("transmittance").expect("transmittance AOV");
-    t.data.iter().map(|&v| v < below).collect()
-}
 
 fn copy_volume(dir: &std::path::Path, name: &str) {
     std::fs::copy(common::volumes().join(name), dir.join(name)).unwrap();
@@ -58,7 +45,7 @@ radiance = 0.7
             ),
         );
         let (img, stats) = render(&scene);
-        let m = mean(&img);
+        let m = image_mean(&img);
         eprintln!("g = {g}: furnace mean {m} (0.7 expected)");
         assert!((m / 0.7 - 1.0).abs() < 0.02, "g = {g}: furnace mean {m}");
         assert!(stats.cache.unwrap().records > 10);

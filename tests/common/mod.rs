@@ -92,3 +92,18 @@ pub fn mean_and_se(values: &[f64]) -> (f64, f64) {
     let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
     (mean, (var / n).sqrt())
 }
+
+/// Pixels whose `transmittance` AOV is below `below`: the smoke pixels of a render.
+pub fn smoke_mask(img: &fumee::film::Image, below: f32) -> Vec<bool> {
+    let t = img.aov("transmittance").expect("transmittance AOV");
+    t.data.iter().map(|&v| v < below).collect()
+}
+
+/// The mean over pixels of the channels' mean.
+pub fn image_mean(img: &fumee::film::Image) -> f64 {
+    img.pixels
+        .iter()
+        .map(|p| (p[0] + p[1] + p[2]) as f64 / 3.0)
+        .sum::<f64>()
+        / img.pixels.len() as f64
+}
