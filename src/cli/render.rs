@@ -15,15 +15,18 @@ pub enum MethodArg {
     Single,
     // The volume irradiance cache (settings in `[cache]`).
     Cached,
+    // Chosen per scene by pilot renders, for the target error.
+    Auto,
 }
 
-impl From<MethodArg> for Method {
-    /// The scene method named by `m`.
-    fn from(m: MethodArg) -> Self {
-        match m {
-            MethodArg::Path => Method::Path,
-            MethodArg::Single => Method::Single,
-            MethodArg::Cached => Method::Cached,
+impl MethodArg {
+    /// The scene method named by `m`, `None` for `auto`.
+    fn method(self) -> Option<Method> {
+        match self {
+            MethodArg::Path => Some(Method::Path),
+            MethodArg::Single => Some(Method::Single),
+            MethodArg::Cached => Some(Method::Cached),
+            MethodArg::Auto => None,
         }
     }
 }
@@ -33,9 +36,16 @@ impl From<MethodArg> for Method {
 pub struct RenderArgs {
     /// Scene file (.toml) or a .vdb file.
     pub scene: PathBuf,
-    /// Samples per pixel (overrides the scene).
-    #[arg(long)]
+    /// Samples per pixel (overrides the scene, and its target_error).
+    #[arg(long, conflicts_with = "target_error")]
     pub spp: Option<u32>,
+    /// Render until the estimated relative error of the smoke pixels is at most this
+    /// (e.g. 0.02), in rounds of doubling samples (overrides the scene's spp).
+    #[arg(long, value_name = "ERROR", value_parser = finite_f32, allow_negative_numbers = true)]
+    pub target_error: Option<f32>,
+    /// Cap of a target-error render, samples per pixel (even; default 4096).
+    #[arg(long, value_name = "SPP")]
+    pub max_spp: Option<u32>,
     /// Random seed: the same seed gives the same image at any thread count.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -49,7 +59,8 @@ pub struct RenderArgs {
     #[arg(long, value_parser = resolution_arg)]
     pub resolution: Option<(u32, u32)>,
     /// Method (overrides the scene's): path (the reference), single (single-scattering
-    /// preview), cached (irradiance cache; isotropic smoke only).
+    /// preview), cached (irradiance cache; isotropic smoke only), auto (the cheapest
+    /// expected to meet the target error, 0.02 unless given).
     #[arg(long, value_enum)]
     pub method: Option<MethodArg>,
     /// Bounce limit (overrides the scene's): N allows N+1 scattering vertices; 0 is single
@@ -79,6 +90,17 @@ impl RenderArgs {
                 return Err(format!("--spp must be in [1, 1000000] (got {n})"));
             }
             scene.settings.spp = n;
+            scene.settings.target_error = None;
+        }
+        if let Some(t) = self.target_error {
+            crate::scene::check_target_error("--target-error", t)?;
+            if scene.settings.edge_spp > 0 {
+                return Err(format!(
+                    "--target-error: the scene's render.edge_spp = {} cannot be combined with a target (a target render takes the same samples in every pixel)",
+                    scene.settings.edge_spp
+                ));
+            }
+            scene.settings.target_error = Some(t);
         }
         if let Some(s) = self.seed {
             scene.settings.seed = s;
@@ -91,11 +113,40 @@ impl RenderArgs {
             scene.settings.threads = Some(t);
         }
         if let Some(m) = self.method {
-            scene.settings.method = m.into();
+            scene.settings.auto_method = m == MethodArg::Auto;
+            scene.settings.method = m.method().unwrap_or(Method::Path);
+            if scene.settings.auto_method && scene.settings.target_error.is_none() {
+                if self.spp.is_some() {
+                    return Err(
+                        "--method auto chooses the method for a target error: give --target-error instead of --spp".into(),
+                    );
+                }
+                if scene.settings.edge_spp > 0 {
+                    return Err(format!(
+                        "--method auto: the scene's render.edge_spp = {} cannot be combined with a target error (a target render takes the same samples in every pixel)",
+                        scene.settings.edge_spp
+                    ));
+                }
+                scene.settings.target_error = Some(crate::scene::DEFAULT_AUTO_TARGET);
+            }
             if scene.settings.method == Method::Cached {
                 crate::scene::check_cached_media(&scene.media)
                     .map_err(|m| format!("--method cached: {m}"))?;
             }
+        }
+        if let Some(n) = self.max_spp {
+            if scene.settings.target_error.is_none() {
+                return Err(format!(
+                    "--max-spp {n} caps a target-error render, but there is no target: give --target-error (e.g. 0.02)"
+                ));
+            }
+            crate::scene::check_max_spp("--max-spp", n)?;
+            scene.settings.max_spp = n;
+        }
+        if scene.settings.auto_method && scene.settings.target_error.is_none() {
+            return Err(
+                "method = \"auto\" chooses the method for a target error, and --spp removed the scene's render.target_error: give --target-error instead".into(),
+            );
         }
         if let Some(n) = self.max_bounces {
             scene.settings.max_bounces = n;
@@ -155,7 +206,24 @@ pub fn render(a: &RenderArgs) -> Result<(), String> {
         eprintln!("note: {n}");
     }
     let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let (image, stats) = crate::integrator::render(&scene, progress);
+    let (image, stats) = if scene.settings.target_error.is_some() {
+        let (image, stats) =
+            crate::integrator::target::render_to_target(&scene, progress, &mut |line| {
+                eprintln!("{line}")
+            });
+        let t = stats.target.as_ref().expect("a target render reports");
+        scene.settings.spp = t.spp;
+        scene.settings.method = t.method;
+        if !t.reached {
+            eprintln!(
+                "warning: the target error {} was not met: {}",
+                t.target, t.stop
+            );
+        }
+        (image, stats)
+    } else {
+        crate::integrator::render(&scene, progress)
+    };
     let denoised = if scene.settings.denoise {
         Some(crate::denoise::denoise(&scene, &image)?)
     } else {

@@ -4,6 +4,7 @@
 pub mod cached;
 pub mod path;
 pub mod single;
+pub mod target;
 
 use crate::cache::{CacheStats, FrameCache};
 
@@ -60,7 +61,17 @@ pub fn prepare<'a>(
     progress: bool,
     previous: Option<FrameCache>,
 ) -> Box<dyn Integrator + 'a> {
-    match scene.settings.method {
+    prepare_method(scene, scene.settings.method, progress, previous)
+}
+
+/// As [`prepare`], for `method` instead of the scene's.
+pub fn prepare_method<'a>(
+    scene: &'a Scene,
+    method: Method,
+    progress: bool,
+    previous: Option<FrameCache>,
+) -> Box<dyn Integrator + 'a> {
+    match method {
         Method::Path => Box::new(PathTracer::new(scene)),
         Method::Single => Box::new(single::SingleTracer::new(scene)),
         Method::Cached => Box::new(crate::cache::CachedVolume::fill_from(
@@ -85,6 +96,9 @@ pub struct RenderStats {
     /// Surface record positions of the cached method's surface cache (`*_surface_records.png`).
     #[serde(skip)]
     pub surface_record_positions: Vec<Vec3>,
+    /// How a `target_error` render ended (`target::render_to_target`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target: Option<target::TargetReport>,
 }
 
 impl RenderStats {
@@ -283,6 +297,7 @@ fn render_in_pool(
         cache: report.cache,
         record_positions: report.record_positions,
         surface_record_positions: report.surface_record_positions,
+        target: None,
     };
     (image, stats, report.next_frame)
 }
@@ -362,6 +377,9 @@ pub fn write_outputs(
     let mut meta = meta;
     if !scene.notes.is_empty() {
         meta.push(("fumee.notes".to_string(), scene.notes.join("\n")));
+    }
+    if let Some(t) = &stats.target {
+        meta.extend(t.metadata());
     }
     let noisy = image;
     let image = denoised.map_or(image, |d| &d.image);

@@ -6,7 +6,7 @@
 //! Units: metres, W/m² for sun irradiance, W for light power, W/sr for intensity,
 //! W/(m²·sr) for radiance, 1/m for σ per unit grid value. World: Z up, right-handed.
 
-use super::settings::Method;
+use super::settings::MethodSpec;
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -132,7 +132,12 @@ pub struct CameraSpec {
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RenderSpec {
-    pub method: Option<Method>,
+    /// `"path"`, `"single"`, `"cached"` or `"auto"`.
+    pub method: Option<MethodSpec>,
+    /// Render until the estimated relative error of the smoke pixels is at most this.
+    pub target_error: Option<f32>,
+    /// Cap of a `target_error` render, samples per pixel (default 4096).
+    pub max_spp: Option<u32>,
     /// Samples per pixel (default 64).
     pub spp: Option<u32>,
     /// Samples per pixel where the pixel straddles a geometric edge (a silhouette, a

@@ -8,8 +8,9 @@ use super::validate::{
     check_camera_outside_solids, check_dir, check_input_file, check_point, check_rgb,
 };
 use super::{
-    AovKind, Camera, DEFAULT_STEP_VOXELS, Light, Lights, MIN_STEP_VOXELS, Method, OutputSettings,
-    RenderSettings, Scene, SceneError, auto, camera, check_threads, invalid, threads_warning,
+    AovKind, Camera, DEFAULT_AUTO_TARGET, DEFAULT_MAX_SPP, DEFAULT_STEP_VOXELS, Light, Lights,
+    MIN_STEP_VOXELS, Method, MethodSpec, OutputSettings, RenderSettings, Scene, SceneError, auto,
+    camera, check_max_spp, check_target_error, check_threads, invalid, threads_warning,
 };
 use crate::surface::{Material, Surfaces, quad};
 use glam::{Affine3A, DAffine3, Vec3};
@@ -171,8 +172,16 @@ impl Scene {
                 ));
             }
         }
+        let (target_error, max_spp) = target_settings(&r).map_err(|m| invalid(source, m))?;
         let settings = RenderSettings {
-            method: r.method.unwrap_or_default(),
+            method: match r.method {
+                None | Some(MethodSpec::Path) | Some(MethodSpec::Auto) => Method::Path,
+                Some(MethodSpec::Single) => Method::Single,
+                Some(MethodSpec::Cached) => Method::Cached,
+            },
+            target_error,
+            max_spp,
+            auto_method: r.method == Some(MethodSpec::Auto),
             spp,
             edge_spp,
             seed: r.seed.unwrap_or(1),
@@ -324,6 +333,48 @@ impl Scene {
         }
         Ok(scene)
     }
+}
+
+/// `render.target_error` and `render.max_spp` of `[render]` table `r`, checked: the
+/// target within range (`method = "auto"` without one gets [`DEFAULT_AUTO_TARGET`]),
+/// `max_spp` even and only with a target, and neither `spp` nor `edge_spp` beside a
+/// target (a target render chooses its own sample count, the same in every pixel).
+fn target_settings(r: &file::RenderSpec) -> Result<(Option<f32>, u32), String> {
+    let auto = r.method == Some(MethodSpec::Auto);
+    let target = match r.target_error {
+        Some(t) => {
+            check_target_error("render.target_error", t)?;
+            Some(t)
+        }
+        None if auto => Some(DEFAULT_AUTO_TARGET),
+        None => None,
+    };
+    if let Some(n) = r.max_spp {
+        if target.is_none() {
+            return Err(format!(
+                "render.max_spp = {n} caps a target_error render, but there is no render.target_error; give target_error (e.g. 0.02), or spp for a fixed sample count"
+            ));
+        }
+        check_max_spp("render.max_spp", n)?;
+    }
+    if target.is_some() {
+        let why = if r.target_error.is_some() {
+            "render.target_error"
+        } else {
+            "method = \"auto\" (which renders to render.target_error, 0.02 by default)"
+        };
+        if let Some(n) = r.spp {
+            return Err(format!(
+                "render.spp = {n} and {why} cannot both be given: a target renders in rounds until the error estimate meets it (cap: render.max_spp)"
+            ));
+        }
+        if let Some(n) = r.edge_spp.filter(|&n| n > 0) {
+            return Err(format!(
+                "render.edge_spp = {n} and {why} cannot both be given: a target render takes the same samples in every pixel"
+            ));
+        }
+    }
+    Ok((target, r.max_spp.unwrap_or(DEFAULT_MAX_SPP)))
 }
 
 /// The light of `[[light]]` table `l`; `what` names the table in messages, which name

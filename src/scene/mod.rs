@@ -35,8 +35,9 @@ pub use light::{Light, LightSample, Lights, Receiver};
 pub use load::read_scene_file;
 pub use output::{OutputKind, OutputSettings};
 pub use settings::{
-    AovKind, DEFAULT_STEP_VOXELS, MAX_THREADS, MIN_STEP_VOXELS, Method, RenderSettings,
-    capped_threads, check_threads, named_aovs, threads_warning,
+    AovKind, DEFAULT_AUTO_TARGET, DEFAULT_MAX_SPP, DEFAULT_STEP_VOXELS, FIRST_ROUND_SPP,
+    MAX_THREADS, MIN_STEP_VOXELS, Method, MethodSpec, RenderSettings, TARGET_ERROR_RANGE,
+    capped_threads, check_max_spp, check_target_error, check_threads, named_aovs, threads_warning,
 };
 pub use transform::object_transform;
 pub use validate::{

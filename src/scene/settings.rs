@@ -40,6 +40,61 @@ pub struct RenderSettings {
     /// Denoise the beauty with Open Image Denoise (`crate::denoise`); the undenoised
     /// image is written beside it.
     pub denoise: bool,
+    /// `[render] target_error`: render in rounds until the estimated relative error of
+    /// the smoke pixels is at most this (`integrator::target`); `None` renders `spp`.
+    pub target_error: Option<f32>,
+    /// `[render] max_spp`: the most samples per pixel a `target_error` render takes.
+    pub max_spp: u32,
+    /// `method = "auto"`: `integrator::target` chooses the method (then `method` is the
+    /// one chosen; before the choice it is the path tracer).
+    pub auto_method: bool,
+}
+
+/// `[render] method` as a scene file or `--method` names it: a method, or `"auto"`.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum MethodSpec {
+    Path,
+    Single,
+    Cached,
+    /// Chosen per scene by pilot renders (`integrator::target`).
+    Auto,
+}
+
+/// Default `render.max_spp`: the cap of a `target_error` render.
+pub const DEFAULT_MAX_SPP: u32 = 4096;
+
+/// The target a `method = "auto"` render uses when `target_error` is not given.
+pub const DEFAULT_AUTO_TARGET: f32 = 0.02;
+
+/// Smallest and largest accepted `target_error` (a relative error).
+pub const TARGET_ERROR_RANGE: (f32, f32) = (0.001, 0.5);
+
+/// Samples per pixel of a `target_error` render's first round (half in each
+/// half-buffer), so the smallest accepted `max_spp`.
+pub const FIRST_ROUND_SPP: u32 = 8;
+
+/// Checks a `target_error` value: finite, within [`TARGET_ERROR_RANGE`]; the message
+/// names `key`.
+pub fn check_target_error(key: &str, t: f32) -> Result<(), String> {
+    let (lo, hi) = TARGET_ERROR_RANGE;
+    if !t.is_finite() || !(lo..=hi).contains(&t) {
+        return Err(format!(
+            "{key} must be a relative error within [{lo}, {hi}] (got {t}; 0.02 is 2 %)"
+        ));
+    }
+    Ok(())
+}
+
+/// Checks a `max_spp` value: even (half the samples go to each half-buffer) and within
+/// [`FIRST_ROUND_SPP`, 1000000]; the message names `key`.
+pub fn check_max_spp(key: &str, n: u32) -> Result<(), String> {
+    if !(FIRST_ROUND_SPP..=1_000_000).contains(&n) || !n.is_multiple_of(2) {
+        return Err(format!(
+            "{key} must be an even number of samples per pixel within [{FIRST_ROUND_SPP}, 1000000] (got {n}): half go to each of the two half-buffers the error is estimated from"
+        ));
+    }
+    Ok(())
 }
 
 /// Rendering method.

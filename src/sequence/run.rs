@@ -58,6 +58,16 @@ pub fn run(args: &SequenceArgs) -> u8 {
             return fail(format!("--resolution {w}x{h}: {m}"));
         }
     }
+    if let Some(r) = plan.spec.render.as_ref()
+        && (r.target_error.is_some()
+            || r.max_spp.is_some()
+            || r.method == Some(crate::scene::MethodSpec::Auto))
+    {
+        return fail(format!(
+            "{}: render.target_error, render.max_spp and method = \"auto\" are for fumee render; a sequence renders every frame with the same method and spp (set render.spp and a method)",
+            args.scene.display()
+        ));
+    }
     if plan.spec.render.as_ref().and_then(|r| r.denoise) == Some(true)
         && let Err(m) = crate::denoise::library()
     {
