@@ -18,11 +18,15 @@
 //!
 //! **Bias** (`single` and `cached`; the path tracer has none). Half-buffers cannot see a
 //! bias, so a biased method is compared with a path-traced pilot P of the same pixels:
-//! with `v_X = ((L_A,X − L_B,X)/2)²` each image's variance estimate and
-//! `L̄ = (L_C + L_P)/2`, the terms `t_p = ((L_C,p − L_P,p)² − v_C,p − v_P,p) / L̄_p²`
-//! have the mean square relative bias as expectation (the two renders are independent),
-//! so `ε_b² = mean(t_p)` (taken as 0 when negative), with standard error
-//! `se = sd(t_p)/√N`. A biased method's error estimate is `√(ε_n² + ε_b²)`, the pilot's
+//! with `v_X = ((L_A,X − L_B,X)/2)²` each image's variance estimate, the terms
+//! `t_p = ((L_C,p − L_P,p)² − v_C,p − v_P,p) / L_C,p²` have the mean square bias
+//! relative to the method's own value as expectation (the two renders are independent,
+//! and the denominator is the method's, free of the pilot's noise: dividing by the
+//! noisy `L_P²` would add about `6 (v_P/L²)²` per pixel). Relative to the true value,
+//! `ε_b² = κ mean(t_p)` with `κ = Σ (L_C² − v_C) / Σ (L_P² − v_P)`, the mean of
+//! `(C/R)²` (exact where the ratio of the method to the truth is the same in every
+//! smoke pixel, first order otherwise); `ε_b²` is taken as 0 when negative, and its
+//! standard error is `se = κ sd(t_p)/√N`. A biased method's error estimate is `√(ε_n² + ε_b²)`, the pilot's
 //! `ε_b²` held fixed while its noise falls.
 //!
 //! **Rounds.** The first round takes 4 samples per pixel in each half; each next round
@@ -100,7 +104,7 @@ impl BiasEstimate {
 /// How a target render ended: its method, samples, error estimates and rounds.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct TargetReport {
-    pub target: f64,
+    pub target: f32,
     pub method: Method,
     pub spp: u32,
     /// Relative noise `ε_n` of the final image's smoke pixels.
@@ -464,18 +468,22 @@ impl Halves {
 fn compare(c: &Halves, p: &Halves) -> BiasEstimate {
     let (sc, sp) = (c.stats(), p.stats());
     let mut terms = Vec::new();
+    let (mut c2, mut r2) = (0.0, 0.0);
     for k in 0..sp.lum.len() {
-        let den = 0.5 * (sc.lum[k] + sp.lum[k]);
+        let den = sc.lum[k];
         if sp.mask[k] && den > 0.0 {
             let d = sc.lum[k] - sp.lum[k];
             terms.push((d * d - sc.var[k] - sp.var[k]) / (den * den));
+            c2 += den * den - sc.var[k];
+            r2 += sp.lum[k] * sp.lum[k] - sp.var[k];
         }
     }
     let n = terms.len();
+    let kappa = if r2 > 0.0 && c2 > 0.0 { c2 / r2 } else { 1.0 };
     let (b2, se) = if n > 1 {
         let mean = terms.iter().sum::<f64>() / n as f64;
         let var = terms.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        (mean, (var / n as f64).sqrt())
+        (kappa * mean, kappa * (var / n as f64).sqrt())
     } else {
         (0.0, f64::INFINITY)
     };
@@ -571,9 +579,14 @@ fn render_in_pool(
             path.add_round(scene, integ.as_ref(), add, progress);
             let st = record(&path, 0.0, log);
             let res = path.bias_resolution();
-            // The pilot costs at most a quarter of the path render it begins: it stops
-            // once the path tracer's noise is within twice the target.
-            if st.noise2 <= 4.0 * t2 || res <= t2 / 8.0 || path.n >= pilot_cap {
+            // For auto, the pilot costs at most a quarter of the path render it begins:
+            // it stops once the path tracer's noise is within twice the target.
+            let enough = if s.auto_method {
+                st.noise2 <= 4.0 * t2
+            } else {
+                st.noise2 <= t2
+            };
+            if enough || res <= t2 / 8.0 || path.n >= pilot_cap {
                 break (st.noise2, res);
             }
             add = path.n.min(pilot_cap - path.n);
@@ -772,7 +785,7 @@ fn render_in_pool(
     let report_method = integ.finish();
     let invalid = buf.invalid + path.invalid;
     let report = TargetReport {
-        target,
+        target: target as f32,
         method: buf.method,
         spp: buf.spp(),
         noise: st.noise2.sqrt(),
