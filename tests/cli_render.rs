@@ -278,7 +278,9 @@ fn help_lists_the_overrides() {
     let help = common::stdout(&out);
     for n in [
         "--method <METHOD>",
-        "[possible values: path, single, cached]",
+        "[possible values: path, single, cached, auto]",
+        "--target-error <ERROR>",
+        "--max-spp <SPP>",
         "--max-bounces <N>",
         "--exposure <STOPS>",
         "--spp <SPP>",
