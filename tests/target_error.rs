@@ -388,3 +388,27 @@ fn bad_targets_and_caps_are_refused() {
         assert!(!out.exists(), "{args:?}: no output");
     }
 }
+
+/// `fumee sequence` renders every frame with one method and spp: a target or auto in its
+/// scene is refused before anything renders.
+#[test]
+fn sequences_refuse_a_target() {
+    let dir = tempfile::tempdir().unwrap();
+    for keys in ["target_error = 0.05", "method = \"auto\""] {
+        let scene = write_scene(
+            dir.path(),
+            &format!(
+                "[render]\n{keys}\n[[volume]]\nfile = \"{}/fluid_data_####.vdb\"\n",
+                volumes().display()
+            ),
+        );
+        let o = common::fumee_in(dir.path(), &["sequence", scene.to_str().unwrap()]);
+        let err = common::stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{keys}: {err}");
+        assert!(err.contains("are for fumee render"), "{keys}: {err}");
+        assert!(
+            !dir.path().join("frames").exists(),
+            "{keys}: nothing rendered"
+        );
+    }
+}
