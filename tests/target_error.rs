@@ -242,6 +242,28 @@ fn rounds_and_choice_do_not_depend_on_the_thread_count() {
             "auto {auto}: the images differ between 1 and 2 threads"
         );
     }
+    // The cache's fill and its path pilot, on the bench suite's open plume.
+    let plume = fumee::bench::suite::families::families()
+        .into_iter()
+        .find(|f| f.name == "a")
+        .unwrap()
+        .write(&dir.path().join("a"), (24, 32))
+        .unwrap();
+    let cached = |threads: usize| {
+        let mut scene = Scene::load(&plume).unwrap_or_else(|e| panic!("{e}"));
+        scene.settings.threads = Some(threads);
+        scene.settings.method = Method::Cached;
+        scene.settings.target_error = Some(0.1);
+        let (img, stats) = to_target(&scene);
+        let t = stats.target.unwrap();
+        (img.pixels, t.spp, t.error)
+    };
+    let (a, b) = (cached(1), cached(2));
+    assert_eq!((a.1, a.2), (b.1, b.2), "cached: spp and estimate");
+    assert!(
+        a.0 == b.0,
+        "cached: the images differ between 1 and 2 threads"
+    );
 }
 
 /// `fumee render --method auto --target-error`: the log gives each round and the choice,
