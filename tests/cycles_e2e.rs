@@ -251,6 +251,153 @@ albedo = 0.8
     assert!((ratio - 1.0).abs() < 4.0 * noise / 32.0 + 0.002, "{ratio}");
 }
 
+/// A point light of radius r = 5 cm at h = 15 cm above a Lambert plane (ρ = 0.8), direct
+/// light only, seen from above with pixel-centre rays through an odd image (the centre
+/// pixel lies exactly under the light). fumee's light is a disk facing the shaded point,
+/// of radiance I/(πr²): on axis E = I/(h² + r²) (the disk's solid angle
+/// 2π(1 − h/√(h² + r²)), cosine-weighted, times I/(πr²)). Cycles must render the same:
+/// a sphere of that radius (Blender 4+ without soft falloff) gives E = I/h² on axis,
+/// (h² + r²)/h² = 1.111 times brighter, and 2 % brighter in the image mean, which the
+/// agreement check's 0.5 % + noise tolerance excludes.
+#[test]
+fn point_light_with_a_radius_close_to_a_plane_is_a_disk() {
+    let t = need_blender!();
+    let d = tempfile::tempdir().unwrap();
+    let scene = r#"
+[camera]
+position = [0, 0, 3]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+fov = 40
+resolution = [33, 33]
+pixel_filter = "point"
+
+[render]
+surface_bounces = 0
+
+[[light]]
+type = "point"
+position = [0, 0, 0.15]
+intensity = 2.0
+radius = 0.05
+
+[[quad]]
+corner = [-2, -2, 0]
+edge_u = [4, 0, 0]
+edge_v = [0, 4, 0]
+albedo = 0.8
+"#;
+    write_scene(d.path(), scene);
+    check(
+        d.path(),
+        "point-light-radius-near-plane",
+        &t,
+        4096,
+        1024,
+        &[],
+    );
+    let (h, r) = (0.15f64, 0.05f64);
+    let exact = 0.8 / std::f64::consts::PI * 2.0 / (h * h + r * r);
+    let centre = |f: &str| {
+        let p = fumee::film::read_exr(d.path().join(f)).unwrap().get(16, 16);
+        (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0
+    };
+    for (who, a, b) in [
+        ("fumee", "f1.exr", "f2.exr"),
+        ("Cycles", "c1.exr", "c2.exr"),
+    ] {
+        let (va, vb) = (centre(a), centre(b));
+        let ratio = 0.5 * (va + vb) / exact;
+        eprintln!(
+            "cycles-e2e point-light-radius-near-plane [{}]: {who} on axis {:.5} and {:.5}, disk closed form {exact:.5}, ratio {ratio:.5} (a sphere: {:.5})",
+            t.label,
+            va,
+            vb,
+            (h * h + r * r) / (h * h)
+        );
+        // Two seeds of 4096 (fumee) or 1024 (Cycles, stratified) samples each: fumee's
+        // disk estimator spreads by about 11 % per sample on axis (cos·cos/d² over the
+        // disk's 18° half-angle), so its mean of 8192 is good to 0.12 %; 1 % is far
+        // from noise and from the sphere's 11 %.
+        assert!((ratio - 1.0).abs() < 0.01, "{who}: on-axis ratio {ratio}");
+    }
+}
+
+/// The backlit slab (0.25 m of density 1, absorption only, σ_a = 2 /m) stretched to
+/// 0.5 m by a `[volume.transform]` scale of [1, 1.5, 2]: every renderer must take σ_a per
+/// metre of the world, so a pixel seeing the sky (L = 1) through the slab at angle θ to
+/// its normal reads T = exp(−σ_a · 0.5 / cos θ) (exp(−1) = 0.368 at normal incidence).
+/// Cycles' volume render space OBJECT divides the densities by a measure of the object's
+/// scale instead: the image mean reads 0.523 then (bpy 5.0.1, 64 spp), 42 % too bright.
+#[test]
+fn backlit_slab_with_a_non_uniform_scale() {
+    let t = need_blender!();
+    let d = tempfile::tempdir().unwrap();
+    let scene = format!(
+        r#"
+[camera]
+position = [0, 0, 3]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+fov = 15
+resolution = [32, 32]
+pixel_filter = "point"
+
+[[light]]
+type = "environment"
+radiance = 1.0
+
+[[volume]]
+file = "VOLUMES/slab.vdb"
+sigma_s = 0.0
+sigma_a = 2.0
+{}
+[volume.transform]
+scale = [1.0, 1.5, 2.0]
+"#,
+        voxel_centre(&t)
+    );
+    write_scene(d.path(), &scene);
+    check(d.path(), "backlit-slab-scaled", &t, 1024, 64, &[]);
+    let cam = Camera::new(
+        Vec3::new(0.0, 0.0, 3.0),
+        Vec3::ZERO,
+        Vec3::Y,
+        15.0,
+        32,
+        32,
+        PixelFilter::Point,
+    )
+    .unwrap();
+    let mut img = Image::new(32, 32);
+    for j in 0..32 {
+        for i in 0..32 {
+            let (_, dir) = cam.ray(i, j, 0.5, 0.5);
+            let v = (-2.0 * 0.5 / (-dir.z as f64)).exp() as f32;
+            img.set(i as usize, j as usize, [v, v, v]);
+        }
+    }
+    write_exr(d.path().join("exact.exr"), &img, &[]).unwrap();
+    for (who, a, b) in [
+        ("fumee", "f1.exr", "f2.exr"),
+        ("Cycles", "c1.exr", "c2.exr"),
+    ] {
+        let ce = compare(d.path(), a, "exact.exr", &[]);
+        let noise = metric(&compare(d.path(), b, a, &[]), "relative_rmse") / 2f64.sqrt();
+        let ratio = metric(&ce, "mean_ratio");
+        eprintln!(
+            "cycles-e2e backlit-slab-scaled vs closed form [{}]: {who} mean ratio {ratio:.5} (noise {:.3}% per pixel)",
+            t.label,
+            100.0 * noise
+        );
+        // The mean of 1024 pixels: 4 standard errors plus 0.5 %; OBJECT space is +42 %.
+        assert!(
+            (ratio - 1.0).abs() < 4.0 * noise / 32.0 + 0.005,
+            "{who}: {ratio}"
+        );
+    }
+}
+
 #[test]
 fn backlit_absorbing_slab_transmittance() {
     let t = need_blender!();

@@ -181,7 +181,10 @@ fn overrides_and_units() {
     // Output is absolute; the note names the Blender version the scene matches.
     assert!(Path::new(j["output"].as_str().unwrap()).is_absolute());
     assert!(err.contains("matches Blender 3.4"), "{err}");
-    assert!(err.contains("radius > 0"), "{err}");
+    // A point light's radius is a disk facing the shaded point in Blender 4+ too (soft
+    // falloff on), and volume densities are per metre of the world.
+    assert!(script.contains("ld.use_soft_falloff = True"));
+    assert!(script.contains("vol.render.space = \"WORLD\""));
     assert!(script.contains("numpy.bool = bool"));
 }
 

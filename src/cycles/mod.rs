@@ -13,17 +13,20 @@
 //! * [`compare`] is `fumee compare`: metrics, masks, difference pictures.
 //!
 //! Conventions that map 1:1 (measured in CYCLES.md): sun `energy = E`, point/spot
-//! `energy = 4π·I`, `shadow_soft_size = radius`, environment = world background radiance,
-//! Lambert = Diffuse BSDF with roughness 0, emission = Emission shader, camera with
+//! `energy = 4π·I`, `shadow_soft_size = radius` with soft falloff on (Blender 4+: a disk
+//! facing the shaded point, as fumee and Cycles 3.4; without it a sphere, `E = I/d²`
+//! instead of `I/(d² + r²)` on axis), environment = world background radiance, Lambert =
+//! Diffuse BSDF with roughness 0, emission = Emission shader, camera with
 //! `sensor_fit = VERTICAL` and `angle_y = vfov`, `σ_s = C_s·D_s`, `σ_a = (1−C_a)·D_a` with
-//! the density wired from an Attribute node reading the grid, bounce limits with the same
+//! the density wired from an Attribute node reading the grid and the volume's render space
+//! `WORLD` (densities per metre whatever the object's scale), bounce limits with the same
 //! meaning. Voxel centres: Cycles 3.4 samples voxel i at i+½ (fumee `voxel_centre =
 //! "cycles"`), Cycles 5.0 at i (fumee's default `"openvdb"`).
 
 pub mod cli;
 pub mod compare;
 
-use crate::scene::file::{LightSpec, Rgb, VoxelCentreSpec};
+use crate::scene::file::{Rgb, VoxelCentreSpec};
 use crate::scene::{Light, Method, PixelFilter, Scene, SceneError, SceneFile, object_transform};
 use glam::{DAffine3, Vec3};
 use serde_json::{Value, json};
@@ -361,17 +364,6 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
             Light::EmissiveSurfaces => {}
         }
         let _ = n;
-    }
-    if let Some(list) = &spec.lights {
-        for (n, l) in list.iter().enumerate() {
-            if let LightSpec::Point(p) = l
-                && p.radius.unwrap_or(0.0) > 0.0
-            {
-                warnings.push(format!(
-                    "light[{n}]: radius > 0 is a disk facing the shaded point in fumee and Cycles 3.4, but a sphere in Blender 4+ (the script warns when that runs)"
-                ));
-            }
-        }
     }
     let (wc, ws) = colour_energy(world);
     let world = json!({ "color": wc.to_array(), "strength": ws });

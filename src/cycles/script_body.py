@@ -229,7 +229,10 @@ def add_volume(scene, n, v):
             fail("%s: no grid %r (grids: %s)" % (v["file"], g, ", ".join(names)))
     if hasattr(vol.render, "clipping"):
         vol.render.clipping = 0.0
-    vol.render.space = "OBJECT"
+    # WORLD: densities are per metre of the world, as fumee's density_scale. OBJECT
+    # divides them by a measure of the object's scale (bpy 5.0.1: a slab scaled by
+    # [1, 1.5, 2] lets 42 % too much light through).
+    vol.render.space = "WORLD"
     if hasattr(vol.render, "precision"):
         vol.render.precision = "FULL"  # the default HALF rounds every density to 11 bits
     vol.render.step_size = 0.0
@@ -353,11 +356,12 @@ def add_light(scene, n, spec):
         ld.angle = spec["angle"]
     else:
         ld.shadow_soft_size = spec["radius"]
+        # Blender 4+: with soft falloff (its default) a point or spot light of radius r is
+        # a disk facing the shaded point, as in Cycles 3.4 and fumee (on axis
+        # E = I/(d² + r²)); without it, a sphere (E = I/d² outside it): 11 % brighter at
+        # d = 3r, measured with bpy 5.0.1.
         if hasattr(ld, "use_soft_falloff"):
-            ld.use_soft_falloff = False
-        if spec["radius"] > 0.0 and version() >= (4, 0):
-            say("WARNING: light %d has radius %g: Blender 4+ treats it as a sphere, fumee as a disk facing the point"
-                % (n, spec["radius"]))
+            ld.use_soft_falloff = True
     if spec["type"] == "SPOT":
         ld.spot_size = spec["spot_size"]
         ld.spot_blend = spec["spot_blend"]
