@@ -224,3 +224,60 @@ sigma_a = [3, 1, 0.3]
         assert!((ratio - 1.0).abs() < 0.03, "channel {k}: ratio {ratio}");
     }
 }
+
+/// The Mantaflow frame's flame (emission grid "flame", orange) at dusk: cached against
+/// the path tracer in mean over the smoke pixels. Near the flame a path's emitted light
+/// becomes a source at its first scattering, not where the smoke glows, so the zones
+/// there are capped (`emission_radius_voxels`). Measured on the suite's flame family
+/// (72×96, 16 spp, 2 × 1024-spp reference): +0.07 % mean bias with the cap, +1.84 %
+/// without; here (36×48) 0.997 with it, and without it 1.013 over the whole image.
+#[test]
+fn flame_light_agrees_with_the_path_tracer() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::volumes().join("fluid_data_0040.vdb"),
+        dir.path().join("smoke.vdb"),
+    )
+    .unwrap();
+    let scene = |method: &str, spp: u32| {
+        write_scene(
+            dir.path(),
+            &format!(
+                r#"
+[camera]
+position = [2.4, -3.9, 2.3]
+look_at = [1.0, 1.45, 1.35]
+fov = 34
+resolution = [36, 48]
+[render]
+method = "{method}"
+spp = {spp}
+[[volume]]
+file = "smoke.vdb"
+density_scale = 10
+[volume.emission]
+grid = "flame"
+scale = 1.5
+colour = [1.0, 0.45, 0.12]
+[[light]]
+type = "sun"
+direction_to_sun = [0.8, -0.3, 0.25]
+irradiance = 0.6
+[[light]]
+type = "environment"
+radiance = 0.01
+"#
+            ),
+        )
+    };
+    let (reference, _) = render(&scene("path", 1024));
+    let (cached, _) = render(&scene("cached", 16));
+    let mask = smoke_mask(&reference, 0.95);
+    let m = compare(&cached, &reference, Some(&mask)).unwrap();
+    eprintln!("flame: cached vs path {m:?}");
+    assert!(
+        (m.mean_ratio - 1.0).abs() < 0.01,
+        "mean ratio {}",
+        m.mean_ratio
+    );
+}

@@ -138,6 +138,12 @@ const KEYS: &[Key] = &[
     ),
     key(
         Cached,
+        "emission_radius_voxels = 3",
+        "emission_radius_voxels",
+        Scalar,
+    ),
+    key(
+        Cached,
         "max_optical_radius = 1",
         "max_optical_radius",
         Scalar,

@@ -8,7 +8,8 @@
 //! the distance to surfaces along them (`initial_axes = "axis"`: one ray per axis;
 //! `"samples"`: the nearest surface hit of the sample directions whose nearest axis it
 //! is), capped at `max_radius_voxels` (in anisotropic smoke also at
-//! `anisotropic_radius_voxels`), and are halved by the interpolation-error test.
+//! `anisotropic_radius_voxels`, near emitting smoke at `emission_radius_voxels`), and
+//! are halved by the interpolation-error test.
 
 use super::record::ZoneParams;
 use super::sources::{Source, SourceSet};
@@ -69,10 +70,16 @@ impl<'a> CachedVolume<'a> {
         // Initial axes: distance to surfaces along each axis, capped by max_radius and by
         // half the distance to every point or spot light (a zone never reaches a light,
         // so 1/d² varies by at most 4× across it).
-        let radius_voxels = match self.phase {
-            Some(_) => s.max_radius_voxels.min(s.anisotropic_radius_voxels),
-            None => s.max_radius_voxels,
-        };
+        // Where the sources' model is known to miss: the anisotropy ratio (held across
+        // the zone) and emitting smoke within the zone's reach (the flame's light, whose
+        // paths' sources sit at their first scattering, not where it glows).
+        let mut radius_voxels = s.max_radius_voxels;
+        if self.phase.is_some() {
+            radius_voxels = radius_voxels.min(s.anisotropic_radius_voxels);
+        }
+        if self.emissive && self.emission_within(x, radius_voxels * self.step) {
+            radius_voxels = radius_voxels.min(s.emission_radius_voxels);
+        }
         let mut cap = radius_voxels * self.step;
         for light in &scene.lights.lights {
             if let Some(position) = light.position() {
@@ -137,6 +144,13 @@ impl<'a> CachedVolume<'a> {
             shape: s.zone,
         };
         VolumeRecord::shape(x, e, e_at, gradient, initial, &params)
+    }
+
+    /// Whether any medium emits at `x` or at the 18 axis ends at distance `r`.
+    fn emission_within(&self, x: Vec3, r: f32) -> bool {
+        std::iter::once(x)
+            .chain(zone::AXIS_DIRECTIONS.iter().map(|a| x + *a * r))
+            .any(|p| crate::medium::march::coefficients_at(&self.scene.media, p).2 != Vec3::ZERO)
     }
 
     /// `[cache] source_extinction = "local"`: mean σ_t over `x + t d`, t within half a

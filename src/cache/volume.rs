@@ -88,6 +88,8 @@ pub struct CachedVolume<'a> {
     /// Whether any medium's extinction differs between channels (the delta lights'
     /// transmittance is then computed per channel).
     pub(super) chromatic: bool,
+    /// Whether any medium has an emission grid with a positive scale.
+    pub(super) emissive: bool,
 }
 
 impl<'a> CachedVolume<'a> {
@@ -127,6 +129,11 @@ impl<'a> CachedVolume<'a> {
             phase: ViewPhase::new(&scene.media, scene.camera.position),
             chromatic: (scene.media.iter())
                 .any(|m| m.sigma_t_scale.min_element() != m.sigma_t_scale.max_element()),
+            emissive: (scene.media.iter()).any(|m| {
+                m.emission
+                    .as_ref()
+                    .is_some_and(|e| e.scale.max_element() > 0.0)
+            }),
         };
         let mut prev_memo = None;
         let mut prev_surface = None;

@@ -183,6 +183,14 @@ pub struct CacheSettings {
     /// −2.6 % (g = 0.6) and +0.7 % (g = 0.3), 2 voxels +0.04 % and +0.10 %, at 1.1–1.4×
     /// the time.
     pub anisotropic_radius_voxels: f32,
+    /// Longest axis of a record with emitting smoke at its centre or at one of its 18
+    /// axis ends (at `max_radius_voxels`), in voxels: a path's emitted light becomes a
+    /// source at the path's first scattering, not where the smoke glows, so the sources
+    /// misread E's variation near a flame. Flame family (`fumee bench suite` d), 72×96,
+    /// 16 spp, against 2 × 1024-spp path references: 6 voxels +1.84 % mean bias, 3.85 %
+    /// per pixel; 2 voxels here +0.07 %, 2.46 %, at 0.9× the time (fewer fill
+    /// iterations); 2 voxels everywhere −0.42 %, 1.89 %, at 2.7× the time.
+    pub emission_radius_voxels: f32,
     /// Longest axis in optical depth (σ_t along the axis, luminance; default 1 mean
     /// free path): in dense smoke, self-shadowing makes E vary at the scale of one mean
     /// free path, which the equivalent sources do not see. It sets the error floor on
@@ -261,6 +269,7 @@ impl Default for CacheSettings {
             max_halvings: 4,
             max_radius_voxels: 6.0,
             anisotropic_radius_voxels: 2.0,
+            emission_radius_voxels: 2.0,
             max_optical_radius: 1.0,
             max_records: 50_000,
             first_records: FirstRecords::Importance,
@@ -378,7 +387,7 @@ impl CacheSettings {
 
     /// Checks ranges; the error names the key.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(&str, bool, String); 10] = [
+        let checks: [(&str, bool, String); 11] = [
             (
                 "records_per_step",
                 (1..=64).contains(&self.records_per_step),
@@ -422,6 +431,13 @@ impl CacheSettings {
                     && self.anisotropic_radius_voxels > 0.0
                     && self.anisotropic_radius_voxels <= 1e4,
                 self.anisotropic_radius_voxels.to_string(),
+            ),
+            (
+                "emission_radius_voxels",
+                self.emission_radius_voxels.is_finite()
+                    && self.emission_radius_voxels > 0.0
+                    && self.emission_radius_voxels <= 1e4,
+                self.emission_radius_voxels.to_string(),
             ),
             (
                 "max_optical_radius",
