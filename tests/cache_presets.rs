@@ -9,7 +9,7 @@ fn the_thesis_preset_fills_the_keys_a_cache_table_leaves_out() {
     use fumee::scene::SceneFile;
     let parse = |cache: &str| -> CacheSettings {
         let f: SceneFile = toml::from_str(&format!("[cache]\n{cache}\n")).unwrap();
-        f.cache.unwrap()
+        f.cache.unwrap().settings
     };
     assert_eq!(parse(""), CacheSettings::default());
     assert_eq!(parse("preset = \"default\""), CacheSettings::default());
@@ -48,16 +48,18 @@ fn the_presets_bench_measures_every_choice_the_presets_differ_on() {
         let parse = |keys: &str| -> CacheSettings {
             let f: fumee::scene::SceneFile =
                 toml::from_str(&format!("[cache]\n{}\n", keys.replace(", ", "\n"))).unwrap();
-            f.cache.unwrap()
+            f.cache.unwrap().settings
         };
         assert_eq!(parse(c.thesis), one, "{}", c.name);
         assert_eq!(parse(c.default), default, "{}", c.name);
         (c.apply)(&mut all, &thesis);
     }
-    // Together they are the whole difference (but the preset's name itself).
+    // Together they are the whole difference (but the preset's name itself, and the
+    // analysis of the scene, which the thesis preset leaves off: `auto`).
     assert_eq!(
         CacheSettings {
             preset: CachePreset::Thesis,
+            auto: false,
             ..all
         },
         thesis

@@ -96,6 +96,7 @@ impl RenderArgs {
                 crate::scene::check_cached_media(&scene.media)
                     .map_err(|m| format!("--method cached: {m}"))?;
             }
+            scene.derive_cache_settings();
         }
         if let Some(n) = self.max_bounces {
             scene.settings.max_bounces = n;

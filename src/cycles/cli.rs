@@ -223,6 +223,9 @@ pub struct CompareArgs {
     /// Leave out the pixels that are NaN or infinite in A or B (counted) instead of refusing.
     #[arg(long)]
     pub skip_non_finite: bool,
+    /// Also report the relative RMSE of K×K block means (blotches at that scale).
+    #[arg(long, value_name = "K")]
+    pub block: Option<usize>,
 }
 
 /// `fumee compare`.
@@ -256,6 +259,7 @@ pub fn compare_command(a: &CompareArgs) -> u8 {
         max_pct: a.max_pct,
         exposure: a.exposure,
         skip_non_finite: a.skip_non_finite,
+        block: a.block,
     };
     match compare_files(&a.a, &a.b, &opts) {
         Ok(r) => {

@@ -35,6 +35,9 @@ pub struct CompareOptions {
     pub exposure: f32,
     /// Leave out (and count) pixels that are NaN or infinite in A or B instead of failing.
     pub skip_non_finite: bool,
+    /// Also compare the means of `k × k` pixel blocks (all pixels; a partial last row or
+    /// column of blocks left out): blotches at the scale of `k` pixels.
+    pub block: Option<usize>,
 }
 
 /// What `fumee compare` reports.
@@ -48,6 +51,8 @@ pub struct CompareReport {
     /// Where the mask came from ("B", "A") when the selection is a transmittance mask.
     pub mask_source: Option<String>,
     pub metrics: Metrics,
+    /// The metrics of the `k × k` block means (`--block k`): (k, metrics).
+    pub block_metrics: Option<(usize, Metrics)>,
     pub written: Vec<String>,
 }
 
@@ -203,6 +208,25 @@ pub fn compare_files(
         })?
     };
 
+    let block_metrics = match opts.block {
+        None => None,
+        Some(k) if k == 0 || k > w.min(h) => {
+            return Err(CompareError::Invalid(format!(
+                "--block must be within [1, {}] pixels for {w}x{h} images (got {k})",
+                w.min(h)
+            )));
+        }
+        Some(k) => {
+            if !matches!(opts.selection, Selection::All) {
+                return Err(CompareError::Invalid(
+                    "--block compares all pixels' blocks: give no mask or region with it".into(),
+                ));
+            }
+            let (ba, bb) = (film::block_means(&a, k), film::block_means(&b, k));
+            Some((k, film::compare(&ba, &bb, None)?))
+        }
+    };
+
     // Build every picture first, then write them.
     let diff = if opts.diff.is_some() || opts.side_by_side.is_some() {
         Some(film::false_colour_relative_difference(
@@ -237,6 +261,7 @@ pub fn compare_files(
         selection: opts.selection,
         mask_source,
         metrics,
+        block_metrics,
         written,
     })
 }
@@ -293,5 +318,12 @@ pub fn format_report(r: &CompareReport) -> String {
         pct(m.max_relative_difference)
     );
     s += &format!("mean ratio A/B            {:.6}\n", m.mean_ratio);
+    if let Some((k, bm)) = &r.block_metrics {
+        s += &format!(
+            "{k}x{k} block means: relative RMSE {}, mean ratio {:.6}\n",
+            pct(bm.relative_rmse),
+            bm.mean_ratio
+        );
+    }
     s
 }

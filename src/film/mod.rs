@@ -34,7 +34,7 @@ pub use false_colour::{
 pub use font::{GLYPH_HEIGHT, GLYPH_WIDTH, draw_text, text_width};
 pub use image::{Aov, Image, luminance};
 pub use image8::Image8;
-pub use metrics::{Metrics, compare, compare_skipping_non_finite};
+pub use metrics::{Metrics, block_means, compare, compare_skipping_non_finite};
 pub use output::{OutputBatch, check_output_location, check_outputs};
 pub use png_io::{
     encode_png8, linear_to_srgb, read_png, srgb_to_linear, tonemap_srgb8, write_png, write_png8,

@@ -151,6 +151,10 @@ pub enum HessianBound {
 pub struct CacheSettings {
     /// Which values the absent keys take: `default` or `thesis`.
     pub preset: CachePreset,
+    /// Derive the keys the scene file leaves out from the scene itself (walls around the
+    /// smoke, lamps, mean free path, room size, image; `scene::cache_auto`), each derived
+    /// value printed with its reason. Default true; false in the thesis preset.
+    pub auto: bool,
     /// Records created per ray per fill iteration (the thesis' n, which it leaves open;
     /// default 1).
     pub records_per_step: usize,
@@ -242,6 +246,7 @@ impl Default for CacheSettings {
     fn default() -> Self {
         Self {
             preset: CachePreset::Default,
+            auto: true,
             records_per_step: 1,
             max_iterations: 4,
             variability: 0.05,
@@ -301,10 +306,12 @@ impl CacheSettings {
     /// - first records uniform on the ray (`first_records = "uniform"`), every pixel's
     ///   ray filled (`fill_skip_covered = false`);
     /// - surfaces by ARIC (`surfaces = "aric"`) with a shadow ray to every light sample
-    ///   when re-estimating E (`surface_shape_shadow_rays = 0`).
+    ///   when re-estimating E (`surface_shape_shadow_rays = 0`);
+    /// - nothing derived from the scene (`auto = false`).
     pub fn thesis() -> Self {
         Self {
             preset: CachePreset::Thesis,
+            auto: false,
             direct: DirectLight::Records,
             gradients: Gradients::Fit,
             source_extinction: SourceExtinction::Path,
@@ -333,6 +340,12 @@ impl CacheSettings {
     /// the keys the table leaves out, the table's own keys override them; unknown keys
     /// and wrong types are errors naming the key.
     pub fn from_table(table: toml::Value) -> Result<Self, String> {
+        Self::from_table_with_keys(table).map(|(s, _)| s)
+    }
+
+    /// [`from_table`](Self::from_table), also returning the keys the table writes (which
+    /// `scene::cache_auto` leaves as written).
+    pub fn from_table_with_keys(table: toml::Value) -> Result<(Self, Vec<String>), String> {
         let toml::Value::Table(given) = table else {
             return Err("[cache] must be a table".into());
         };
@@ -354,7 +367,8 @@ impl CacheSettings {
             merged.extend(keys.map(|(k, v)| (k.clone(), v.clone())));
             Self::deserialize(toml::Value::Table(merged))
         };
-        with(&mut given.iter()).map_err(|e| {
+        let keys: Vec<String> = given.keys().cloned().collect();
+        with(&mut given.iter()).map(|s| (s, keys)).map_err(|e| {
             // A value's error does not say whose it is: the first key that fails alone.
             match given
                 .iter()

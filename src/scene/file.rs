@@ -84,20 +84,26 @@ pub struct SceneFile {
     /// `[cache]`: settings of `method = "cached"` (see `cache::CacheSettings`); its
     /// `preset` gives the values of the keys it leaves out.
     #[serde(default, deserialize_with = "cache_table")]
-    pub cache: Option<crate::scene::CacheSettings>,
+    pub cache: Option<CacheTable>,
     /// `[sequence]`: frames, time mapping, camera and light keyframes (`fumee sequence`;
     /// ignored by `fumee render`). See [`SequenceSpec`].
     pub sequence: Option<SequenceSpec>,
 }
 
-/// `[cache]` through [`CacheSettings::from_table`](crate::scene::CacheSettings::from_table):
+/// A `[cache]` table read: the settings and the keys it writes.
+#[derive(Clone, Debug, Default)]
+pub struct CacheTable {
+    pub settings: crate::scene::CacheSettings,
+    /// The keys written in the table (kept as written by `scene::cache_auto`).
+    pub keys: Vec<String>,
+}
+
+/// `[cache]` through [`CacheSettings::from_table_with_keys`](crate::scene::CacheSettings::from_table_with_keys):
 /// the preset's values under the table's own keys.
-fn cache_table<'de, D: serde::Deserializer<'de>>(
-    d: D,
-) -> Result<Option<crate::scene::CacheSettings>, D::Error> {
+fn cache_table<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<CacheTable>, D::Error> {
     let table = toml::Value::deserialize(d)?;
-    crate::scene::CacheSettings::from_table(table)
-        .map(Some)
+    crate::scene::CacheSettings::from_table_with_keys(table)
+        .map(|(settings, keys)| Some(CacheTable { settings, keys }))
         .map_err(serde::de::Error::custom)
 }
 

@@ -181,7 +181,7 @@ impl Scene {
             surface_bounces: r.surface_bounces.unwrap_or(1024),
             threads: r.threads,
             cache: {
-                let c = spec.cache.clone().unwrap_or_default();
+                let c = spec.cache.clone().unwrap_or_default().settings;
                 c.validate()
                     .map_err(|m| invalid(source, format!("cache.{m}")))?;
                 c
@@ -306,7 +306,8 @@ impl Scene {
         };
         check_camera_outside_solids(source, &camera, &surfaces)?;
 
-        let scene = Scene {
+        let cache_keys = spec.cache.as_ref().map_or(Vec::new(), |c| c.keys.clone());
+        let mut scene = Scene {
             camera,
             media,
             lights,
@@ -317,11 +318,13 @@ impl Scene {
             warnings,
             notes,
             framing,
+            cache_keys,
         };
         scene.check_memory().map_err(|m| invalid(source, m))?;
         if scene.settings.method == Method::Cached {
             super::check_cached_media(&scene.media).map_err(|m| invalid(source, m))?;
         }
+        scene.derive_cache_settings();
         Ok(scene)
     }
 }

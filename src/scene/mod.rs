@@ -12,6 +12,7 @@
 //! output `<stem>.exr` and `<stem>.png` in the current folder.
 
 pub mod auto;
+pub mod cache_auto;
 pub mod cache_settings;
 pub mod camera;
 pub mod file;
@@ -30,7 +31,7 @@ pub use cache_settings::{
     Integration, SourceExtinction, SurfaceMethod, ZoneShape, check_cached_media,
 };
 pub use camera::Camera;
-pub use file::{PixelFilter, SceneFile};
+pub use file::{CacheTable, PixelFilter, SceneFile};
 pub use light::{Light, LightSample, Lights, Receiver};
 pub use load::read_scene_file;
 pub use output::{OutputKind, OutputSettings};
@@ -86,6 +87,9 @@ pub struct Scene {
     /// The camera was framed automatically on these points, seen from this direction
     /// (no `[camera] position`): [`Scene::set_resolution`] frames them again.
     pub framing: Option<(Vec<glam::Vec3>, glam::Vec3)>,
+    /// The keys the scene file writes in `[cache]`: [`Scene::derive_cache_settings`]
+    /// leaves them as written.
+    pub cache_keys: Vec<String>,
 }
 
 /// The start of the note saying the image size was chosen from the smoke's shape.
@@ -104,6 +108,7 @@ impl Scene {
             None => c.with_resolution(width, height)?,
         };
         self.notes.retain(|n| !n.starts_with(SHAPE_NOTE));
+        self.derive_cache_settings();
         Ok(())
     }
 }

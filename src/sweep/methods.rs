@@ -98,6 +98,9 @@ impl RenderContext<'_> {
         self.scene.settings.method = method;
         self.scene.settings.spp = spp;
         self.scene.settings.seed = seed;
+        // The cache settings derived for this scene and image (`scene::cache_auto`), under
+        // the tweak's own values.
+        self.scene.derive_cache_settings();
         tweak(&mut self.scene.settings);
         let (image, stats) = crate::integrator::render(self.scene, false);
         self.scene.settings = saved;
@@ -302,13 +305,21 @@ impl SweepMethod for CachedMethod {
         s: &Setting,
         seed: u64,
     ) -> Result<Rendered, SweepError> {
-        let t = s.param("threshold").unwrap_or(0.05) as f32;
-        let r = s.param("max_radius_voxels").unwrap_or(6.0) as f32;
-        let o = s.param("max_optical_radius").unwrap_or(1.0) as f32;
+        // A rung's parameters override; a setting without them (the suite's spp rungs)
+        // keeps the scene's own (written or derived) values.
+        let t = s.param("threshold").map(|v| v as f32);
+        let r = s.param("max_radius_voxels").map(|v| v as f32);
+        let o = s.param("max_optical_radius").map(|v| v as f32);
         ctx.render_fumee(Method::Cached, s.spp, seed, |rs| {
-            rs.cache.threshold = t;
-            rs.cache.max_radius_voxels = r;
-            rs.cache.max_optical_radius = o;
+            if let Some(t) = t {
+                rs.cache.threshold = t;
+            }
+            if let Some(r) = r {
+                rs.cache.max_radius_voxels = r;
+            }
+            if let Some(o) = o {
+                rs.cache.max_optical_radius = o;
+            }
         })
     }
 }

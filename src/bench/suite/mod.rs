@@ -146,28 +146,7 @@ pub fn reference_spp(f: &Family, scale: Scale) -> u32 {
 /// Edge of the blocks whose means the block error compares, pixels.
 pub const BLOCK: usize = 4;
 
-/// The image of `k × k` block means (`⌊w/k⌋ × ⌊h/k⌋`; a partial last row or column of
-/// blocks is left out).
-pub fn block_means(img: &Image, k: usize) -> Image {
-    let (w, h) = (img.width / k, img.height / k);
-    let mut out = Image::new(w, h);
-    let n = (k * k) as f32;
-    for by in 0..h {
-        for bx in 0..w {
-            let mut s = [0.0f32; 3];
-            for y in by * k..(by + 1) * k {
-                for x in bx * k..(bx + 1) * k {
-                    let p = img.pixels[y * img.width + x];
-                    for c in 0..3 {
-                        s[c] += p[c];
-                    }
-                }
-            }
-            out.pixels[by * w + bx] = s.map(|v| v / n);
-        }
-    }
-    out
-}
+pub use crate::film::block_means;
 
 /// Relative threshold of [`smoke_mask`].
 pub const SMOKE_THRESHOLD: f64 = 0.02;
