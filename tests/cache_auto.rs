@@ -16,6 +16,7 @@ fn open() -> SceneAnalysis {
         wall_fraction: 0.1,
         room_size: Some(3.0),
         lamp_share: 0.0,
+        lamps: 0,
         voxel: 0.05,
         surface_diagonal: Some(10.0),
         pixel_footprint: 0.01,
@@ -30,6 +31,7 @@ fn walled() -> SceneAnalysis {
         wall_fraction: 0.88,
         room_size: Some(1.33),
         lamp_share: 1.0,
+        lamps: 5,
         voxel: 0.2,
         surface_diagonal: Some(18.26),
         pixel_footprint: 0.07,
@@ -47,12 +49,12 @@ fn open_smoke_keeps_the_default_settings() {
 }
 
 #[test]
-fn walled_lamp_lit_smoke_gets_the_surface_cache_with_pixel_direct_light() {
+fn walled_lamp_lit_smoke_gets_the_surface_cache() {
     let a = walled();
     let mut s = CacheSettings::default();
     let d = cache_auto::derive(&a, &mut s, &[]);
     assert_eq!(s.surfaces, SurfaceMethod::Aric);
-    assert!(s.surface_smoke && s.surface_pixel_direct);
+    assert!(s.surface_smoke && !s.surface_pixel_direct);
     assert_eq!(s.max_optical_radius, cache_auto::ENCLOSED_OPTICAL_RADIUS);
     // Zones: the smaller of 4 voxels (0.8 m) and a quarter of the room (0.33 m).
     let room = cache_auto::ROOM_FRACTION * 1.33;
@@ -93,27 +95,35 @@ fn a_coarse_image_raises_the_smallest_surface_record_to_a_pixel() {
 }
 
 #[test]
-fn sun_lit_walled_smoke_keeps_the_direct_light_in_the_records() {
-    let a = SceneAnalysis {
-        lamp_share: 0.2,
-        ..walled()
-    };
-    let mut s = CacheSettings::default();
-    cache_auto::derive(&a, &mut s, &[]);
-    assert_eq!(s.surfaces, SurfaceMethod::Aric);
-    assert!(!s.surface_pixel_direct);
+fn few_lamps_get_their_direct_light_per_pixel() {
+    for (lamps, share, pd) in [
+        (1, 1.0, true),
+        (2, 0.9, true),
+        (3, 1.0, false),
+        (1, 0.2, false),
+    ] {
+        let a = SceneAnalysis {
+            lamps,
+            lamp_share: share,
+            ..walled()
+        };
+        let mut s = CacheSettings::default();
+        cache_auto::derive(&a, &mut s, &[]);
+        assert_eq!(s.surface_pixel_direct, pd, "{lamps} lamps, share {share}");
+        assert_eq!(s.surfaces, SurfaceMethod::Aric);
+    }
 }
 
 #[test]
 fn given_keys_win_over_derived_values() {
     let mut s = CacheSettings {
-        surface_pixel_direct: false,
+        surface_smoke: false,
         directions: 64,
         ..CacheSettings::default()
     };
-    let given = ["surface_pixel_direct".to_string(), "directions".to_string()];
+    let given = ["surface_smoke".to_string(), "directions".to_string()];
     let d = cache_auto::derive(&walled(), &mut s, &given);
-    assert!(!s.surface_pixel_direct);
+    assert!(!s.surface_smoke);
     assert_eq!(s.directions, 64);
     assert_eq!(s.surfaces, SurfaceMethod::Aric);
     for k in given {
@@ -144,8 +154,8 @@ fn family_scene(name: &str, dir: &std::path::Path, extra: &str) -> Scene {
 
 /// The analysis on the suite's scenes: the open plume (a) in sun and sky keeps the
 /// defaults; the corridors (e, f) and the CFD room (g) are enclosed and lamp-lit, and get
-/// the surface cache with per-pixel direct light (docs/METHODS.md, "Settings derived
-/// from the scene").
+/// the ARIC surface cache reading the smoke from the volume cache (docs/METHODS.md,
+/// "Settings derived from the scene").
 #[test]
 fn the_suite_families_derive_what_the_docs_say() {
     let dir = tempfile::tempdir().unwrap();
@@ -165,9 +175,11 @@ fn the_suite_families_derive_what_the_docs_say() {
         assert!(f.enclosed() && f.lamp_lit(), "{name}: {f:?}");
         let c = &s.settings.cache;
         assert_eq!(c.surfaces, SurfaceMethod::Aric, "{name}");
-        assert!(c.surface_smoke && c.surface_pixel_direct, "{name}");
+        assert!(c.surface_smoke, "{name}");
+        // Five lamps in the corridors: direct light in the records; two in the room: per pixel.
+        assert_eq!(c.surface_pixel_direct, name == "g", "{name}");
         // Every derived value is in the log with its reason.
-        for key in ["surfaces", "surface_pixel_direct", "max_radius_voxels"] {
+        for key in ["surfaces", "surface_smoke", "max_radius_voxels"] {
             let note = format!("cache: {key} = ");
             assert!(
                 s.notes.iter().any(|n| n.starts_with(&note)),
@@ -192,16 +204,16 @@ fn keys_in_the_scene_file_win_and_auto_false_derives_nothing() {
     let e = family_scene(
         "e",
         dir.path(),
-        "[cache]\nsurface_pixel_direct = false\nmax_radius_voxels = 3\n",
+        "[cache]\nsurface_smoke = false\nmax_radius_voxels = 3\n",
     );
     let c = &e.settings.cache;
     assert_eq!(c.surfaces, SurfaceMethod::Aric);
-    assert!(!c.surface_pixel_direct);
+    assert!(!c.surface_smoke);
     assert_eq!(c.max_radius_voxels, 3.0);
     assert!(
         e.notes
             .iter()
-            .any(|n| n.starts_with("cache: surface_pixel_direct") && n.contains("given in [cache]"))
+            .any(|n| n.starts_with("cache: surface_smoke") && n.contains("given in [cache]"))
     );
     let off = family_scene("e", dir.path(), "[cache]\nauto = false\n");
     assert_eq!(off.settings.cache.surfaces, SurfaceMethod::Path);
@@ -256,7 +268,8 @@ fn small_room(dir: &std::path::Path, method: &str, spp: u32, seed: u64) -> std::
 }
 
 /// The derived settings on a small walled lamp-lit room reach the path tracer's image:
-/// the surface cache with per-pixel direct light and tight zones, 16 spp, against a
+/// the ARIC surface cache reading the volume cache's smoke, the one lamp's direct light
+/// per pixel, tight zones, 16 spp, against a
 /// 2 × 4096-spp path-traced reference (its own noise measured from the two halves and
 /// removed in quadrature). Bounds: the image mean within 2 % (the cache's bias; the
 /// reference's mean is known to ~0.1 %), and the per-pixel relative RMSE under 8 %

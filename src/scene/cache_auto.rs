@@ -30,9 +30,14 @@
 //!   however thin the smoke is. Surface records are at most that long too
 //!   (`surface_max_radius`, a fraction of the surfaces' diagonal) and at least one pixel's
 //!   footprint (`surface_min_radius`): a record smaller than a pixel is never shared.
-//! - **Lamp-lit enclosed smoke** (lamp share ≥ [`LAMP_LIT`]): the lamps' direct light on
-//!   the walls falls off as 1/r² and casts sharp shadows, which records interpolate badly
-//!   and a shadow ray per pixel sample gets exactly: `surface_pixel_direct = true`.
+//! - **Direct light on the walls per pixel** (`surface_pixel_direct = true`) when lamps
+//!   light the smoke (lamp share ≥ [`LAMP_LIT`]) and there are at most
+//!   [`PIXEL_DIRECT_MAX_LAMPS`] point and spot lights: one shadow ray per pixel sample
+//!   then gets the lamps' 1/r² fall-off and sharp shadows exactly. With more lamps the
+//!   pixel sample picks one of them, and that choice's noise outweighs the records'
+//!   interpolation error: on the suite's corridor (five lamps) per-pixel lamp light
+//!   measured a higher per-pixel error at the same block error and bias, in a one-lamp
+//!   room a lower one (docs/METHODS.md); there the records keep the direct light.
 //! - **Paths per record** in enclosed smoke: records see the lamp-lit walls, a wide and
 //!   uneven source, and each record is shared by many pixels, so volume records take
 //!   [`ENCLOSED_DIRECTIONS`] paths and surface records [`ENCLOSED_SURFACE_DIRECTIONS`].
@@ -47,8 +52,11 @@ pub const SMOKE_POINTS: usize = 2048;
 const MAX_DRAWS: usize = 32_768;
 /// Wall fraction from which the smoke counts as enclosed by surfaces.
 pub const ENCLOSED: f32 = 0.5;
-/// Lamp share from which enclosed smoke counts as lamp-lit.
+/// Lamp share from which smoke counts as lamp-lit ([`SceneAnalysis::lamp_lit`], reported).
 pub const LAMP_LIT: f32 = 0.5;
+/// Most point and spot lights for which enclosed lamp-lit smoke samples the walls'
+/// direct light per pixel.
+pub const PIXEL_DIRECT_MAX_LAMPS: usize = 2;
 /// Largest record length in enclosed smoke, as a fraction of the room's size (mean
 /// distance from the smoke to the surfaces).
 pub const ROOM_FRACTION: f32 = 0.25;
@@ -75,6 +83,8 @@ pub struct SceneAnalysis {
     /// Share of the surface-unoccluded irradiance at the smoke points from point and spot
     /// lights and emissive surfaces (the rest: sun and sky).
     pub lamp_share: f32,
+    /// Point and spot lights in the scene.
+    pub lamps: usize,
     /// Smallest voxel edge of the media, m.
     pub voxel: f32,
     /// Diagonal of the surfaces' bounding box, m (`None` without surfaces).
@@ -253,6 +263,9 @@ pub fn analyse(scene: &Scene) -> SceneAnalysis {
             0.0
         },
         room_size: (hits > 0).then(|| (hit_dist / hits as f64) as f32),
+        lamps: (scene.lights.lights.iter())
+            .filter(|l| matches!(l, Light::Point { .. } | Light::Spot { .. }))
+            .count(),
         lamp_share: if all_e > 0.0 {
             (lamp_e / all_e) as f32
         } else {
@@ -346,18 +359,23 @@ pub fn derive(a: &SceneAnalysis, settings: &mut CacheSettings, given: &[String])
             .into(),
         &mut || s.surface_smoke = true,
     );
-    let pd = a.lamp_lit();
+    let pd = a.lamp_lit() && a.lamps <= PIXEL_DIRECT_MAX_LAMPS;
     set(
         "surface_pixel_direct",
         pd.to_string(),
         if pd {
             format!(
-                "lamp share {:.2}: the lamps' direct light (1/r², sharp shadows) is sampled per pixel",
-                a.lamp_share
+                "lamp share {:.2}, {} lamp(s): the lamps' direct light on the surfaces (1/r², sharp shadows) is sampled per pixel",
+                a.lamp_share, a.lamps
+            )
+        } else if a.lamp_lit() {
+            format!(
+                "{} lamps (more than {PIXEL_DIRECT_MAX_LAMPS}): a pixel sample's choice of lamp is noisier than the records' direct light",
+                a.lamps
             )
         } else {
             format!(
-                "lamp share {:.2}: sun and sky light the room, records hold the direct light",
+                "lamp share {:.2}: sun and sky light the smoke, the records hold the direct light",
                 a.lamp_share
             )
         },
@@ -441,7 +459,7 @@ pub fn notes(a: &SceneAnalysis, derived: &[Derived]) -> Vec<String> {
         )];
     }
     let mut v = vec![format!(
-        "{NOTE_PREFIX}scene analysis: {} smoke points, mean σ_t {:.4} /m (mean free path {:.3} m), wall fraction {:.2}{}, lamp share {:.2}, voxel {:.4} m, pixel footprint {:.4} m",
+        "{NOTE_PREFIX}scene analysis: {} smoke points, mean σ_t {:.4} /m (mean free path {:.3} m), wall fraction {:.2}{}, lamp share {:.2} ({} lamps), voxel {:.4} m, pixel footprint {:.4} m",
         a.smoke_points,
         a.mean_sigma_t,
         a.mean_free_path(),
@@ -449,6 +467,7 @@ pub fn notes(a: &SceneAnalysis, derived: &[Derived]) -> Vec<String> {
         a.room_size
             .map_or(String::new(), |r| format!(" (room size {r:.2} m)")),
         a.lamp_share,
+        a.lamps,
         a.voxel,
         a.pixel_footprint
     )];
