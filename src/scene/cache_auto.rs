@@ -52,7 +52,7 @@ pub const SMOKE_POINTS: usize = 2048;
 const MAX_DRAWS: usize = 32_768;
 /// Wall fraction from which the smoke counts as enclosed by surfaces.
 pub const ENCLOSED: f32 = 0.5;
-/// Lamp share from which smoke counts as lamp-lit ([`SceneAnalysis::lamp_lit`], reported).
+/// Lamp share from which smoke counts as lamp-lit ([`SceneAnalysis::lamp_lit`]).
 pub const LAMP_LIT: f32 = 0.5;
 /// Most point and spot lights for which enclosed lamp-lit smoke samples the walls'
 /// direct light per pixel.
