@@ -129,6 +129,7 @@ impl RenderArgs {
                 }
                 scene.settings.target_error = Some(crate::scene::DEFAULT_AUTO_TARGET);
             }
+            scene.derive_cache_settings();
         }
         if let Some(n) = self.max_spp {
             if scene.settings.target_error.is_none() {

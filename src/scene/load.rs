@@ -190,7 +190,7 @@ impl Scene {
             surface_bounces: r.surface_bounces.unwrap_or(1024),
             threads: r.threads,
             cache: {
-                let c = spec.cache.clone().unwrap_or_default();
+                let c = spec.cache.clone().unwrap_or_default().settings;
                 c.validate()
                     .map_err(|m| invalid(source, format!("cache.{m}")))?;
                 c
@@ -315,7 +315,8 @@ impl Scene {
         };
         check_camera_outside_solids(source, &camera, &surfaces)?;
 
-        let scene = Scene {
+        let cache_keys = spec.cache.as_ref().map_or(Vec::new(), |c| c.keys.clone());
+        let mut scene = Scene {
             camera,
             media,
             lights,
@@ -326,8 +327,10 @@ impl Scene {
             warnings,
             notes,
             framing,
+            cache_keys,
         };
         scene.check_memory().map_err(|m| invalid(source, m))?;
+        scene.derive_cache_settings();
         Ok(scene)
     }
 }
