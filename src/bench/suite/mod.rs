@@ -742,6 +742,7 @@ pub fn to_markdown(results: &[FamilyResult], opts: &SuiteBench, command: &str) -
         for metric in [Metric::Pixel, Metric::Block] {
             equal_error_table(&mut s, r, metric);
         }
+        cached_table(&mut s, r);
         s.push_str("| method | spp | time | rel. RMSE | 4×4 blocks | smoke bias | mean ratio |\n|---|---|---|---|---|---|---|\n");
         for x in &r.rows {
             let _ = writeln!(
@@ -803,6 +804,51 @@ fn equal_error_table(s: &mut String, r: &FamilyResult, metric: Metric) {
             p / c
         );
     }
+}
+
+/// The cached method at its own errors: per rung, per pixel and on 4×4 blocks, the time
+/// fumee's path tracer and Cycles 5.0 (undenoised) need to reach the same error, and the
+/// ratios. Cycles has a start-up cost, so it is not extrapolated: where its ladder ends
+/// above the error, its last rung's time gives a lower bound (`> N×`).
+fn cached_table(s: &mut String, r: &FamilyResult) {
+    if !r.rows.iter().any(|x| x.method == "cached") {
+        return;
+    }
+    s.push_str("\nThe cached method at its own errors (the time the others need to reach them):\n\n| cached rung | metric | error | cached | fumee path | Cycles 5.0 | path / cached | Cycles / cached |\n|---|---|---|---|---|---|---|---|\n");
+    for metric in [Metric::Pixel, Metric::Block] {
+        let path = curve_of(r, "path", metric);
+        let cycles = curve_of(r, "cycles5", metric);
+        for x in r.rows.iter().filter(|x| x.method == "cached") {
+            let error = metric.of(&x.errors);
+            let own = Some(table::Reach {
+                seconds: x.seconds,
+                extrapolated: false,
+            });
+            let p = table::reach(&path, error);
+            let c = table::reach(&cycles, error);
+            let cycles_ratio = match (c, cycles.points.last()) {
+                (Some(_), _) => ratio_text(ratio(c, own)),
+                (None, Some(&(t_last, _))) => format!("> {:.1}×", t_last / x.seconds),
+                (None, None) => "—".to_string(),
+            };
+            let _ = writeln!(
+                s,
+                "| {} spp | {} | {} | {} | {} | {} | {} | {} |",
+                x.spp,
+                match metric {
+                    Metric::Pixel => "per pixel",
+                    Metric::Block => "4×4 blocks",
+                },
+                pct(error),
+                secs(x.seconds),
+                reach_text(p),
+                reach_text(c),
+                ratio_text(ratio(p, own)),
+                cycles_ratio,
+            );
+        }
+    }
+    s.push('\n');
 }
 
 /// Without Cycles 5.0 + OIDN: fumee's methods at the errors its path tracer reaches at
