@@ -174,6 +174,17 @@ pub fn render_with_cache(
     pool.install(|| render_in_pool(scene, progress, threads, previous))
 }
 
+/// The image's tiles `(x0, y0, width, height)` of at most [`TILE`]² pixels, row by row.
+pub(crate) fn image_tiles(w: u32, h: u32) -> Vec<(u32, u32, u32, u32)> {
+    let mut tiles = Vec::new();
+    for y0 in (0..h).step_by(TILE as usize) {
+        for x0 in (0..w).step_by(TILE as usize) {
+            tiles.push((x0, y0, TILE.min(w - x0), TILE.min(h - y0)));
+        }
+    }
+    tiles
+}
+
 fn render_in_pool(
     scene: &Scene,
     progress: bool,
@@ -184,12 +195,7 @@ fn render_in_pool(
     let integrator = prepare(scene, progress, previous);
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
-    let mut tiles = Vec::new();
-    for y0 in (0..h).step_by(TILE as usize) {
-        for x0 in (0..w).step_by(TILE as usize) {
-            tiles.push((x0, y0, TILE.min(w - x0), TILE.min(h - y0)));
-        }
-    }
+    let tiles = image_tiles(w, h);
     let bar = crate::progress::bar(
         progress,
         tiles.len() as u64,

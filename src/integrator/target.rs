@@ -49,7 +49,7 @@
 //! (`cached`: at most half of them, its fill pass being paid once), the samples
 //! needed being `n ε_n² / (target² − ε_b²)` per half. Else the path tracer renders.
 
-use super::{Integrator, RenderStats, TILE, prepare_method};
+use super::{Integrator, RenderStats, image_tiles, prepare_method};
 use crate::film::{Aov, Image};
 use crate::sampling::Rng;
 use crate::scene::{AovKind, Method, Scene};
@@ -256,12 +256,7 @@ impl Halves {
         let start = Instant::now();
         let cam = &scene.camera;
         let (w, h) = (cam.width, cam.height);
-        let mut tiles = Vec::new();
-        for y0 in (0..h).step_by(TILE as usize) {
-            for x0 in (0..w).step_by(TILE as usize) {
-                tiles.push((x0, y0, TILE.min(w - x0), TILE.min(h - y0)));
-            }
-        }
+        let tiles = image_tiles(w, h);
         let bar = crate::progress::bar(
             progress,
             tiles.len() as u64,
