@@ -201,48 +201,47 @@ impl<'a> CachedVolume<'a> {
             if !sources {
                 continue;
             }
-            if let Some(channels) = &mut channels {
-                let (vertex, kappa) = self.source_kappa_rgb(x, w, first.vertex);
-                for (c, list) in channels.iter_mut().enumerate() {
-                    list.push(match vertex {
-                        None => Source::Constant { irradiance: ek },
-                        Some(Some(v)) => Source::near(x, v, ek, kappa[c]),
-                        Some(None) => Source::Distant {
-                            direction: w,
-                            irradiance: ek,
-                            kappa: kappa[c],
-                        },
-                    });
-                }
-                continue;
-            }
-            match first.vertex {
+            // The path's source: held constant (first vertex closer than
+            // NEAR_SOURCE_VOXELS), near (at its first vertex) or distant (escaped).
+            let vertex = match first.vertex {
                 Some(v) if (v - x).length() < near_limit => {
-                    srcs.push(Source::Constant { irradiance: ek })
+                    let constant = Source::Constant { irradiance: ek };
+                    match &mut channels {
+                        Some(lists) => lists.iter_mut().for_each(|l| l.push(constant)),
+                        None => srcs.push(constant),
+                    }
+                    continue;
                 }
-                Some(v) => {
-                    let dist = (v - x).length();
+                vertex => vertex,
+            };
+            let source = |kappa: f32| match vertex {
+                Some(v) => Source::near(x, v, ek, kappa),
+                None => Source::Distant {
+                    direction: w,
+                    irradiance: ek,
+                    kappa,
+                },
+            };
+            let reach = vertex.map_or_else(|| self.exit_distance(x, w), |v| (v - x).length());
+            match &mut channels {
+                // Chromatic extinction: one source per channel with that channel's κ.
+                Some(lists) => {
                     let kappa = if local {
-                        self.local_kappa(x, w)
+                        self.local_kappa_rgb(x, w)
                     } else {
-                        let (tau, _) = self.tau(x, w, dist);
-                        tau / dist.max(1e-6)
+                        self.tau_rgb(x, w, reach) / reach.max(1e-6)
                     };
-                    srcs.push(Source::near(x, v, ek, kappa));
+                    for (c, list) in lists.iter_mut().enumerate() {
+                        list.push(source(kappa[c]));
+                    }
                 }
                 None => {
                     let kappa = if local {
                         self.local_kappa(x, w)
                     } else {
-                        let len = self.exit_distance(x, w);
-                        let (tau, _) = self.tau(x, w, len);
-                        tau / len.max(1e-6)
+                        self.tau(x, w, reach).0 / reach.max(1e-6)
                     };
-                    srcs.push(Source::Distant {
-                        direction: w,
-                        irradiance: ek,
-                        kappa,
-                    });
+                    srcs.push(source(kappa));
                 }
             }
         }
@@ -255,37 +254,16 @@ impl<'a> CachedVolume<'a> {
         }
     }
 
-    /// Chromatic extinction: a path's source kind (`None`: held constant, a vertex
-    /// closer than [`NEAR_SOURCE_VOXELS`]; `Some(Some(v))`: near, at v; `Some(None)`:
-    /// distant) and its extinction per channel, as the grey sources' κ
-    /// (`source_extinction`) but without taking the luminance.
-    fn source_kappa_rgb(
-        &self,
-        x: Vec3,
-        w: Vec3,
-        vertex: Option<Vec3>,
-    ) -> (Option<Option<Vec3>>, Vec3) {
-        let local = self.settings.source_extinction == SourceExtinction::Local;
-        let reach = match vertex {
-            Some(v) if (v - x).length() < NEAR_SOURCE_VOXELS * self.step => {
-                return (None, Vec3::ZERO);
-            }
-            Some(v) => (v - x).length(),
-            None => self.exit_distance(x, w),
-        };
-        let kappa = if local {
-            let h = 0.5 * self.step;
-            (0..4)
-                .map(|i| {
-                    let p = x + w * (h * ((i as f32 + 0.5) / 2.0 - 1.0));
-                    crate::medium::march::coefficients_at(&self.scene.media, p).0
-                })
-                .sum::<Vec3>()
-                / 4.0
-        } else {
-            self.tau_rgb(x, w, reach) / reach.max(1e-6)
-        };
-        (Some(vertex), kappa)
+    /// [`local_kappa`](Self::local_kappa) per channel (chromatic extinction).
+    fn local_kappa_rgb(&self, x: Vec3, d: Vec3) -> Vec3 {
+        let h = 0.5 * self.step;
+        (0..4)
+            .map(|i| {
+                let p = x + d * (h * ((i as f32 + 0.5) / 2.0 - 1.0));
+                crate::medium::march::coefficients_at(&self.scene.media, p).0
+            })
+            .sum::<Vec3>()
+            / 4.0
     }
 
     /// Direction `k` of `n` of a record at `x` in anisotropic smoke and its weights in

@@ -100,15 +100,21 @@ impl<'a> CachedVolume<'a> {
         }
     }
 
+    /// How many of the first point and spot lights the lattice corners carry (visibility
+    /// and mean extinction): [`POINT_LIGHTS`], or none with chromatic extinction, whose
+    /// one mean extinction per light would grey the light's transmittance (those lights
+    /// are then computed at each lookup point).
+    fn lattice_point_lights(&self) -> usize {
+        if self.chromatic { 0 } else { POINT_LIGHTS }
+    }
+
     /// [`lookup`](Self::lookup)'s value at `p` from its lattice blend `s`.
     pub(super) fn lattice_value(&self, s: &LatticeSample, p: Vec3, rng: &mut Rng) -> Vec3 {
         let mut near = Vec3::ZERO;
         if self.settings.direct == DirectLight::Exact {
             let points = (self.scene.lights.lights.iter()).filter(|l| l.position().is_some());
             for (k, light) in points.enumerate() {
-                // Chromatic extinction: the corners' one mean extinction per light would
-                // grey the light's transmittance, so it is computed at the point.
-                if k >= POINT_LIGHTS || self.chromatic {
+                if k >= self.lattice_point_lights() {
                     near += self.direct_of(light, p, rng);
                 } else if s.points[k].x > 0.0
                     && let Some(ls) = light.sample(p, &self.scene.surfaces, rng)
@@ -152,7 +158,7 @@ impl<'a> CachedVolume<'a> {
             let scene = self.scene;
             let point_lights = (scene.lights.lights.iter())
                 .filter_map(Light::position)
-                .take(if self.chromatic { 0 } else { POINT_LIGHTS });
+                .take(self.lattice_point_lights());
             for (slot, c) in points.iter_mut().zip(point_lights) {
                 let v = c - x;
                 let dist = v.length();
