@@ -68,19 +68,25 @@ impl ViewPhase {
     /// share g; the uniform mean of the media's where none scatters at x).
     pub fn phase(&self, media: &[Medium], x: Vec3, wi: Vec3) -> f32 {
         let cos = -wi.dot(self.view(x));
+        self.mix(media, x, |g| hg(cos, g))
+    }
+
+    /// `Σ_m σ_s,m(x) f(g_m) / Σ_m σ_s,m(x)` (`f(g)` when all media share g; the uniform
+    /// mean over the media where none scatters at x).
+    fn mix(&self, media: &[Medium], x: Vec3, f: impl Fn(f32) -> f32) -> f32 {
         if let Some(g) = self.common {
-            return hg(cos, g);
+            return f(g);
         }
         let (mut sum, mut weight) = (0.0f32, 0.0f32);
         for (m, &g) in media.iter().zip(&self.g) {
             let s = crate::surface::luminance(m.coefficients(x).sigma_s);
-            sum += s * hg(cos, g);
+            sum += s * f(g);
             weight += s;
         }
         if weight > 0.0 {
             sum / weight
         } else {
-            self.g.iter().map(|&g| hg(cos, g)).sum::<f32>() / self.g.len() as f32
+            self.g.iter().map(|&g| f(g)).sum::<f32>() / self.g.len() as f32
         }
     }
 
@@ -94,19 +100,6 @@ impl ViewPhase {
     /// The g the records' HG half samples about `−ω_o` at `x`: the media's
     /// σ_s-weighted mean anisotropy (the common g when they share it).
     pub fn sampling_g(&self, media: &[Medium], x: Vec3) -> f32 {
-        if let Some(g) = self.common {
-            return g;
-        }
-        let (mut sum, mut weight) = (0.0f32, 0.0f32);
-        for (m, &g) in media.iter().zip(&self.g) {
-            let s = crate::surface::luminance(m.coefficients(x).sigma_s);
-            sum += s * g;
-            weight += s;
-        }
-        if weight > 0.0 {
-            sum / weight
-        } else {
-            self.g.iter().sum::<f32>() / self.g.len() as f32
-        }
+        self.mix(media, x, |g| g)
     }
 }
