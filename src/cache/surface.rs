@@ -228,11 +228,8 @@ impl<'a> CachedSurfaces<'a> {
         }
         let (x, ng, ns, origin) = frame(h, d);
         let mut e = self.cache.interpolate(x, ns)?;
-        if (self.method != SurfaceMethod::Aric || self.settings.surface_pixel_direct)
-            && let Some(ds) = self.direct_sample(x, origin, ns, ng, rng)
-            && ds.visible
-        {
-            e += ds.e;
+        if self.method != SurfaceMethod::Aric || self.settings.surface_pixel_direct {
+            e += self.pixel_direct(x, origin, ns, ng, rng);
         }
         let mat = &surfaces.materials()[h.material as usize];
         let mut l = albedo * e / PI;

@@ -4,6 +4,7 @@
 use crate::cache::surface::CachedSurfaces;
 use crate::cache::surface_record::SurfaceSource;
 use crate::sampling::Rng;
+use crate::scene::light::EXACT_POINT_LIGHTS;
 use crate::scene::{Light, LightSample, Receiver};
 use crate::surface::luminance;
 use glam::Vec3;
@@ -65,6 +66,45 @@ impl<'a> CachedSurfaces<'a> {
         let s = light.sample(x, &self.scene.surfaces, rng)?;
         let p = ShadingPoint { x, origin, ns, ng };
         self.weigh_light_sample(&p, &s, sel, rng)
+    }
+
+    /// The direct irradiance at x from one sample of every light that can reach it
+    /// (importance > 0), each with its own shadow ray and smoke transmittance:
+    /// `E_d = Σ_l V_l L_l T_l cos/p_l`. With up to [`EXACT_POINT_LIGHTS`] lights this
+    /// replaces [`direct_sample`](Self::direct_sample)'s one light chosen by importance,
+    /// whose choice noise dominated a pixel's direct light in a room of several lamps
+    /// (the lamp that matters at a floor pixel is chosen with probability ≈ 1/n only
+    /// where the lamps' importances are alike); past it, one light is chosen.
+    pub(in crate::cache) fn pixel_direct(
+        &self,
+        x: Vec3,
+        origin: Vec3,
+        ns: Vec3,
+        ng: Vec3,
+        rng: &mut Rng,
+    ) -> Vec3 {
+        let lights = &self.scene.lights;
+        if lights.lights.len() > EXACT_POINT_LIGHTS {
+            return match self.direct_sample(x, origin, ns, ng, rng) {
+                Some(ds) if ds.visible => ds.e,
+                _ => Vec3::ZERO,
+            };
+        }
+        let receiver = Receiver::surface(x, ng, ns);
+        let p = ShadingPoint { x, origin, ns, ng };
+        let mut e = Vec3::ZERO;
+        for (i, light) in lights.lights.iter().enumerate() {
+            if lights.importance(i, &receiver) <= 0.0 {
+                continue;
+            }
+            if let Some(s) = light.sample(x, &self.scene.surfaces, rng)
+                && let Some(ds) = self.weigh_light_sample(&p, &s, 1.0, rng)
+                && ds.visible
+            {
+                e += ds.e;
+            }
+        }
+        e
     }
 
     /// The contribution `L T cos/(sel · pdf)` of light sample `s` at `p`, with its
