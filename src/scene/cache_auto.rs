@@ -32,12 +32,12 @@
 //!   footprint (`surface_min_radius`): a record smaller than a pixel is never shared.
 //! - **Direct light on the walls per pixel** (`surface_pixel_direct = true`) when lamps
 //!   light the smoke (lamp share ≥ [`LAMP_LIT`]) and there are at most
-//!   [`PIXEL_DIRECT_MAX_LAMPS`] point and spot lights: one shadow ray per pixel sample
-//!   then gets the lamps' 1/r² fall-off and sharp shadows exactly. With more lamps the
-//!   pixel sample picks one of them, and that choice's noise outweighs the records'
-//!   interpolation error: on the suite's corridor (five lamps) per-pixel lamp light
-//!   measured a higher per-pixel error at the same block error and bias, in a one-lamp
-//!   room a lower one (docs/METHODS.md); there the records keep the direct light.
+//!   [`PIXEL_DIRECT_MAX_LAMPS`] point and spot lights: one shadow ray per lamp and pixel
+//!   sample then gets the lamps' 1/r² fall-off and sharp shadows exactly. With more
+//!   lamps the shadow rays cost more than they buy: on the suite's corridor (five
+//!   lamps) per-pixel lamp light measured the same per-pixel and block errors as the
+//!   records' direct light at more time, in a one-lamp room lower ones
+//!   (docs/METHODS.md); there the records keep the direct light.
 //! - **Paths per record** in enclosed smoke: records see the lamp-lit walls, a wide and
 //!   uneven source, and each record is shared by many pixels, so volume records take
 //!   [`ENCLOSED_DIRECTIONS`] paths and surface records [`ENCLOSED_SURFACE_DIRECTIONS`].
@@ -370,7 +370,7 @@ pub fn derive(a: &SceneAnalysis, settings: &mut CacheSettings, given: &[String])
             )
         } else if a.lamp_lit() {
             format!(
-                "{} lamps (more than {PIXEL_DIRECT_MAX_LAMPS}): a pixel sample's choice of lamp is noisier than the records' direct light",
+                "{} lamps (more than {PIXEL_DIRECT_MAX_LAMPS}): a shadow ray per lamp and pixel sample costs more than the records' direct light and buys no lower error",
                 a.lamps
             )
         } else {
