@@ -18,12 +18,16 @@
 //! - [`temporal()`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`).
 //! - [`suite()`]: every fumee method and Cycles 5.0 (with and without OIDN) on nine scene
 //!   families at equal error (`bench/suite/`).
+//! - [`scale()`]: the same picture from ever finer upsampled copies of one frame:
+//!   time per sample against the voxel count, whole run and peak RSS against Cycles 5.0
+//!   (`bench/scale.rs`).
 
 mod cache;
 mod load;
 mod presets;
 mod render;
 mod room;
+mod scale;
 pub mod suite;
 mod surface;
 mod temporal;
@@ -32,6 +36,7 @@ pub use cache::{CacheBench, cache};
 pub use load::{BRICK_OVERHEAD, LoadBench, default_load_files, load, peak_rss_bytes, rss_bytes};
 pub use presets::{ChoiceScope, PRESET_CHOICES, PresetChoice, PresetsBench, presets};
 pub use render::{RenderBench, render};
+pub use scale::{ScaleBench, scale, upsample, upsampled_transform};
 pub use suite::{SuiteBench, suite};
 pub use surface::{SurfaceBench, surface, surface_ladder};
 pub use temporal::{TemporalBench, temporal};
@@ -62,6 +67,9 @@ pub enum BenchCommand {
     /// Every fumee method and Cycles 5.0 (with and without OIDN) on nine scene families
     /// against a reference made in the same run: equal-error speed ratios.
     Suite(SuiteBench),
+    /// The plume from 2×, 4×, 8× upsampled copies of one frame (same image): fumee's time
+    /// per sample against the voxel count, whole run and peak RSS against Cycles 5.0.
+    Scale(ScaleBench),
 }
 
 /// Runs the benchmark `which` (its figures go to stdout).
@@ -74,6 +82,7 @@ pub fn run(which: &BenchCommand) -> Result<(), BenchError> {
         BenchCommand::Surface(o) => surface(o),
         BenchCommand::Temporal(o) => temporal(o),
         BenchCommand::Suite(o) => suite(o),
+        BenchCommand::Scale(o) => scale(o),
     }
 }
 

@@ -1,5 +1,6 @@
 //! Participating media: density grids turned into optical coefficients, the
-//! majorant grid with its 3D DDA, and the tracking estimators built on one walk.
+//! majorant octree and its walk ([`majorant`]), and the tracking estimators built on
+//! one walk.
 //!
 //! A medium is `σ_t(x) = k_t · max(v(x), 0)` and `σ_s(x) = k_s · max(v(x), 0)` (RGB
 //! scales `k`, 1/m per unit grid value) with `v` the trilinear density lookup, plus an
@@ -13,12 +14,16 @@
 //! and transmittance (ratio tracking) are both built on [`Medium::sample_tentative`],
 //! which calls back at each tentative collision.
 
+pub mod majorant;
 pub mod march;
 pub mod phase;
 
+pub use majorant::{MajorantTree, Walk};
+
 use crate::sampling::Rng;
 use crate::volume::ScalarGrid;
-use glam::{IVec3, Vec3};
+use glam::Vec3;
+use majorant::Scales;
 
 /// Emission from a second grid (flame, temperature) sharing the density grid's transform.
 #[derive(Clone, Debug)]
@@ -28,7 +33,7 @@ pub struct Emission {
     pub scale: Vec3,
 }
 
-/// A heterogeneous medium with its majorant grid.
+/// A heterogeneous medium with its majorant octree.
 #[derive(Clone, Debug)]
 pub struct Medium {
     pub name: String,
@@ -40,7 +45,7 @@ pub struct Medium {
     /// Henyey–Greenstein anisotropy.
     pub g: f32,
     pub emission: Option<Emission>,
-    majorant: MajorantGrid,
+    majorant: MajorantTree,
 }
 
 /// Coefficients at a point.
@@ -51,38 +56,12 @@ pub struct Coefficients {
     pub emission: Vec3,
 }
 
-/// A coarse grid of upper bounds of σ_t (max over channels), in the density
-/// grid's lookup index space (after the voxel-centre shift).
-#[derive(Clone, Debug)]
-struct MajorantGrid {
-    /// Lookup index of cell (0,0,0)'s low corner.
-    base: IVec3,
-    /// Edge of a cell in voxels.
-    cell: i32,
-    dims: IVec3,
-    values: Vec<f32>,
-    /// The control extinction σ_c of residual ratio tracking per cell: the mean of σ_t
-    /// (over the channels and the voxels trilinear interpolation reads in the cell),
-    /// clamped to the cell's bounds.
-    controls: Vec<f32>,
-    /// The bound μ of the residual per cell: `max(σ_max − σ_c, σ_c − σ_min)`, σ_max and
-    /// σ_min the density's bounds of σ_t in the cell (over channels and voxels).
-    residuals: Vec<f32>,
-}
-
-/// How a tentative-collision callback wants the walk to go on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Walk {
-    Continue,
-    Stop,
-}
-
 impl Medium {
-    /// Builds the medium and its majorant grid (cells of `cell` voxels; 4 is a good default).
+    /// Builds the medium and its majorant octree ([`MajorantTree::build`]).
     ///
-    /// The majorant of a cell is `max_c k_t[c] · max(v, 0)` over every voxel that
-    /// trilinear interpolation reads inside the cell (the cell dilated by one voxel on
-    /// the high side), so it bounds σ_t everywhere in the cell. Where the emission grid
+    /// The majorant of a node is `max_c k_t[c] · max(v, 0)` over every voxel that
+    /// trilinear interpolation reads inside the node (the node dilated by one voxel on
+    /// the high side), so it bounds σ_t everywhere in the node. Where the emission grid
     /// is non-zero, the majorant is raised to at least 2 per voxel length, so that
     /// tentative collisions sample the emission even where density is near 0.
     pub fn new(
@@ -93,101 +72,17 @@ impl Medium {
         g: f32,
         emission: Option<Emission>,
     ) -> Self {
-        let k = sigma_t_scale.max_element().max(0.0);
-        let mut lo = IVec3::splat(i32::MAX);
-        let mut hi = IVec3::splat(i32::MIN);
-        for (a, b) in [
-            density.active_index_bounds(),
-            emission.as_ref().and_then(|e| e.grid.active_index_bounds()),
-        ]
-        .into_iter()
-        .flatten()
-        {
-            lo = lo.min(a);
-            hi = hi.max(b);
-        }
-        let majorant = if lo.x > hi.x {
-            MajorantGrid {
-                base: IVec3::ZERO,
-                cell: 1,
-                dims: IVec3::ZERO,
-                values: Vec::new(),
-                controls: Vec::new(),
-                residuals: Vec::new(),
-            }
-        } else {
-            // The field is non-zero for lookup index u in (lo − 1, hi + 1).
-            let lo = lo - IVec3::ONE;
-            let hi = hi + IVec3::ONE;
-            let extent = hi - lo;
-            let mut cell = 4;
-            while {
-                let d = (extent + IVec3::splat(cell - 1)) / cell;
-                (d.x as i64) * (d.y as i64) * (d.z as i64) > 8_000_000
-            } {
-                cell *= 2;
-            }
-            let dims = (extent + IVec3::splat(cell - 1)) / cell;
-            let voxel = density.transform().voxel_size().min_element() as f32;
-            let emission_floor = 2.0 / voxel;
-            let mut values = vec![0.0f32; (dims.x * dims.y * dims.z) as usize];
-            let mut controls = vec![0.0f32; values.len()];
-            let mut residuals = vec![0.0f32; values.len()];
-            let k_min = sigma_t_scale.min_element().max(0.0);
-            let k_mean = (sigma_t_scale.max(Vec3::ZERO)).element_sum() / 3.0;
-            for z in 0..dims.z {
-                for y in 0..dims.y {
-                    for x in 0..dims.x {
-                        let c0 = lo + IVec3::new(x, y, z) * cell;
-                        let mut vmax = 0.0f32;
-                        let mut vmin = f32::INFINITY;
-                        let mut vsum = 0.0f64;
-                        let mut emissive = false;
-                        for k2 in c0.z..=c0.z + cell {
-                            for j in c0.y..=c0.y + cell {
-                                for i in c0.x..=c0.x + cell {
-                                    let ijk = IVec3::new(i, j, k2);
-                                    let v = density.value(ijk);
-                                    vmax = vmax.max(v);
-                                    vmin = vmin.min(v);
-                                    vsum += v.max(0.0) as f64;
-                                    if let Some(e) = &emission
-                                        && e.grid.value(ijk) > 0.0
-                                    {
-                                        emissive = true;
-                                    }
-                                }
-                            }
-                        }
-                        let sigma_max = k * vmax.max(0.0);
-                        let sigma_min = (k_min * vmin.max(0.0)).min(sigma_max);
-                        let reads = ((cell + 1) as f64).powi(3);
-                        let control =
-                            ((k_mean as f64 * vsum / reads) as f32).clamp(sigma_min, sigma_max);
-                        let mut m = sigma_max;
-                        if emissive
-                            && emission
-                                .as_ref()
-                                .is_some_and(|e| e.scale.max_element() > 0.0)
-                        {
-                            m = m.max(emission_floor);
-                        }
-                        let at = ((z * dims.y + y) * dims.x + x) as usize;
-                        values[at] = m;
-                        controls[at] = control;
-                        residuals[at] = (sigma_max - control).max(control - sigma_min);
-                    }
-                }
-            }
-            MajorantGrid {
-                base: lo,
-                cell,
-                dims,
-                values,
-                controls,
-                residuals,
-            }
+        let voxel = density.transform().voxel_size().min_element() as f32;
+        let scales = Scales {
+            k_max: sigma_t_scale.max_element().max(0.0),
+            k_min: sigma_t_scale.min_element().max(0.0),
+            k_mean: sigma_t_scale.max(Vec3::ZERO).element_sum() / 3.0,
+            emission_floor: match &emission {
+                Some(e) if e.scale.max_element() > 0.0 => 2.0 / voxel,
+                _ => 0.0,
+            },
         };
+        let majorant = MajorantTree::build(&density, emission.as_ref().map(|e| &e.grid), &scales);
         Medium {
             name,
             density,
@@ -201,18 +96,20 @@ impl Medium {
 
     /// True when the medium has no active voxel at all.
     pub fn is_empty(&self) -> bool {
-        self.majorant.values.iter().all(|&v| v <= 0.0)
+        self.majorant.is_empty()
+    }
+
+    /// The majorant structure (for diagnostics and tests).
+    pub fn majorants(&self) -> &MajorantTree {
+        &self.majorant
     }
 
     /// World-space box outside which σ_t = 0, if any.
     pub fn world_bounds(&self) -> Option<(Vec3, Vec3)> {
-        let m = &self.majorant;
-        if m.values.is_empty() {
-            return None;
-        }
+        let (lo, hi) = self.majorant.index_box()?;
         let off = self.density.voxel_centre().offset() as f64;
-        let lo = m.base.as_dvec3() + glam::DVec3::splat(off);
-        let hi = (m.base + m.dims * m.cell).as_dvec3() + glam::DVec3::splat(off);
+        let lo = lo.as_dvec3() + glam::DVec3::splat(off);
+        let hi = hi.as_dvec3() + glam::DVec3::splat(off);
         let (a, b) = self.density.transform().world_box_of_index_box(lo, hi);
         Some((a.as_vec3(), b.as_vec3()))
     }
@@ -237,8 +134,9 @@ impl Medium {
 
     /// Visits the constant-majorant segments of the ray `o + t·d` over `[t0, t1]`
     /// in order: `f(t_start, t_end, σ̄)`; stops early when `f` returns [`Walk::Stop`].
-    /// A 3D DDA (Amanatides & Woo 1987) over the majorant cells; the ray parameter
-    /// is the same in world and index space because the map is affine.
+    /// The segments are the leaves of the majorant octree the ray crosses
+    /// ([`MajorantTree::walk`]); the ray parameter is the same in world and index space
+    /// because the map is affine.
     pub fn walk_majorants(
         &self,
         o: Vec3,
@@ -258,82 +156,11 @@ impl Medium {
         d: Vec3,
         t0: f32,
         t1: f32,
-        mut f: impl FnMut(f32, f32, f32, f32, f32) -> Walk,
+        f: impl FnMut(f32, f32, f32, f32, f32) -> Walk,
     ) {
-        let m = &self.majorant;
-        if m.values.is_empty() || t1 <= t0 {
-            return;
-        }
-        let cell = m.cell as f32;
-        // Ray in cell coordinates: g(t) = (u(t) − base)/cell.
-        let go = (self.density.index_of_world(o) - m.base.as_vec3()) / cell;
-        let gd = self.density.transform().world_to_index_vector(d) / cell;
-        let dims = m.dims.as_vec3();
-        let mut ta = t0;
-        let mut tb = t1;
-        for a in 0..3 {
-            if gd[a].abs() < 1e-30 {
-                if go[a] < 0.0 || go[a] >= dims[a] {
-                    return;
-                }
-            } else {
-                let inv = 1.0 / gd[a];
-                let (mut n, mut x) = ((0.0 - go[a]) * inv, (dims[a] - go[a]) * inv);
-                if n > x {
-                    std::mem::swap(&mut n, &mut x);
-                }
-                ta = ta.max(n);
-                tb = tb.min(x);
-            }
-        }
-        if ta >= tb {
-            return;
-        }
-        let p = go + gd * ta;
-        let mut c = p.floor().as_ivec3().clamp(IVec3::ZERO, m.dims - IVec3::ONE);
-        let step = IVec3::new(
-            if gd.x >= 0.0 { 1 } else { -1 },
-            if gd.y >= 0.0 { 1 } else { -1 },
-            if gd.z >= 0.0 { 1 } else { -1 },
-        );
-        let mut t_next = Vec3::ZERO;
-        let mut t_delta = Vec3::ZERO;
-        for a in 0..3 {
-            if gd[a].abs() < 1e-30 {
-                t_next[a] = f32::INFINITY;
-                t_delta[a] = f32::INFINITY;
-            } else {
-                let boundary = if step[a] > 0 { c[a] + 1 } else { c[a] } as f32;
-                t_next[a] = (boundary - go[a]) / gd[a];
-                t_delta[a] = (1.0 / gd[a]).abs();
-            }
-        }
-        let mut t = ta;
-        loop {
-            let axis = if t_next.x < t_next.y && t_next.x < t_next.z {
-                0
-            } else if t_next.y < t_next.z {
-                1
-            } else {
-                2
-            };
-            let t_exit = t_next[axis].min(tb);
-            let at = ((c.z * m.dims.y + c.y) * m.dims.x + c.x) as usize;
-            if t_exit > t
-                && f(t, t_exit, m.values[at], m.controls[at], m.residuals[at]) == Walk::Stop
-            {
-                return;
-            }
-            if t_exit >= tb {
-                return;
-            }
-            t = t_exit;
-            c[axis] += step[axis];
-            if c[axis] < 0 || c[axis] >= m.dims[axis] {
-                return;
-            }
-            t_next[axis] += t_delta[axis];
-        }
+        let uo = self.density.index_of_world(o);
+        let ud = self.density.transform().world_to_index_vector(d);
+        self.majorant.walk(uo, ud, t0, t1, f);
     }
 
     /// Samples tentative collisions with the majorant process along `[t0, t1]`:

@@ -134,7 +134,7 @@ fn camera(position: [f32; 3], look_at: [f32; 3], fov: f32, (w, h): (u32, u32)) -
 }
 
 /// The sun (3 W/m² from (0.4, −0.5, 0.8)) and a sky of 0.03 W/(m²·sr).
-const SUN_AND_SKY: &str = "[[light]]\ntype = \"sun\"\ndirection_to_sun = [0.4, -0.5, 0.8]\nirradiance = 3.0\n\n[[light]]\ntype = \"environment\"\nradiance = 0.03\n";
+pub const SUN_AND_SKY: &str = "[[light]]\ntype = \"sun\"\ndirection_to_sun = [0.4, -0.5, 0.8]\nirradiance = 3.0\n\n[[light]]\ntype = \"environment\"\nradiance = 0.03\n";
 
 /// The view of the plume families: from the front-left, above, looking at the plume's
 /// core (the central ray crosses its stem and cap).

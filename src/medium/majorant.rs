@@ -1,0 +1,592 @@
+//! The majorant structure of a medium: an octree of σ_t bounds whose leaves are sized
+//! by the medium's optical structure, not by its voxel count, and the walk that visits
+//! a ray's constant-majorant segments through it.
+//!
+//! Build (in the density grid's lookup index space, after the voxel-centre shift):
+//! - Level 0 is a dense grid of cells of `F` voxels (4, doubled while the box would hold
+//!   more than 8 M cells). Each cell gathers, over the `(F+1)³` voxels that trilinear
+//!   interpolation reads inside it (the cell dilated by one voxel on the high side), the
+//!   max, min and sum of the density and whether the emission grid is non-zero there.
+//!   Bricks (OpenVDB leaves) are independent: each scatters its 512 values into the cells
+//!   that read them, in parallel; tiles add their constant analytically; reads that fall
+//!   in no brick nor tile read the background.
+//! - Level ℓ + 1 merges 2×2×2 cells of level ℓ (max of maxima, min of minima, sum of
+//!   sums), up to a top level of at most [`TOP_CELLS`] cells per axis.
+//! - A node of edge `a` (world length) with majorant σ̄ and residual bound μ costs a ray
+//!   that crosses it, in expectation over uniformly distributed lines (mean chord
+//!   `2a/3`), `C_leaf = C_STEP + C_LOOKUP · (2a/3)(σ̄ + μ)`: one traversal step, and
+//!   the tentative collisions of delta tracking (rate σ̄) and of residual ratio tracking
+//!   (rate μ). Split into its 8 children, each of which a line through the parent
+//!   crosses with probability `S_child/S_parent = 1/4`, it costs
+//!   `C_split = Σ_children C(child)/4`. Bottom-up, `C(node) = min(C_leaf, C_split)` and a
+//!   node is split where `C_split < C_leaf`. For a smooth field the saving of a split
+//!   falls as `a²|∇σ_t|`, so the leaves stop refining at the field's own length scale:
+//!   an upsampled copy of a grid gets about the same leaves as the original.
+//!
+//! Every node's majorant bounds σ_t over the whole node (it is the max over the cells it
+//! contains), so delta tracking and ratio tracking stay unbiased at any leaf size.
+
+use crate::volume::{BRICK, ScalarGrid};
+use glam::{IVec3, Vec3};
+use rayon::prelude::*;
+
+/// Cost of one traversal step (point location, slab test, callback), the unit.
+const C_STEP: f32 = 1.0;
+/// Cost of one tentative collision (a trilinear lookup and a random number) in steps.
+const C_LOOKUP: f32 = 2.0;
+/// The top level has at most this many cells along each axis.
+const TOP_CELLS: i32 = 16;
+/// Level 0 holds at most this many cells (its cell edge doubles until it does).
+const MAX_FINE_CELLS: i64 = 8_000_000;
+/// Bricks scattered per parallel batch (bounds the batch's transient contributions).
+const BATCH: usize = 4096;
+
+/// How a tentative-collision callback wants the walk to go on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Walk {
+    Continue,
+    Stop,
+}
+
+/// One octree node: the bounds of σ_t (max over channels) over its box, and its first
+/// child (`0` for a leaf; the 8 children are consecutive, octant `x | y<<1 | z<<2`).
+#[derive(Clone, Copy, Debug, Default)]
+struct Node {
+    majorant: f32,
+    /// The control extinction σ_c of residual ratio tracking: the mean of σ_t (over the
+    /// channels and the voxels trilinear interpolation reads in the node), clamped to the
+    /// node's bounds.
+    control: f32,
+    /// The bound μ of the residual: `max(σ_max − σ_c, σ_c − σ_min)`, σ_max and σ_min the
+    /// density's bounds of σ_t in the node (over channels and voxels).
+    residual: f32,
+    child: u32,
+}
+
+/// The majorant octree (see the module documentation).
+#[derive(Clone, Debug)]
+pub struct MajorantTree {
+    /// Lookup index of level-0 cell (0,0,0)'s low corner.
+    base: IVec3,
+    /// Edge of a level-0 cell in voxels.
+    cell: i32,
+    /// Level-0 cells per axis.
+    dims: IVec3,
+    /// Level of the roots: a root covers `2^top` level-0 cells per axis.
+    top: u32,
+    /// Roots per axis.
+    top_dims: IVec3,
+    /// Roots first (x fastest), then children.
+    nodes: Vec<Node>,
+}
+
+/// The gathered density of one cell of a level.
+#[derive(Clone, Copy, Debug)]
+struct Stat {
+    vmax: f32,
+    vmin: f32,
+    sum: f32,
+    /// Voxel reads covered by bricks and tiles (the rest read the background).
+    count: u32,
+    emissive: bool,
+}
+
+impl Stat {
+    const EMPTY: Stat = Stat {
+        vmax: f32::NEG_INFINITY,
+        vmin: f32::INFINITY,
+        sum: 0.0,
+        count: 0,
+        emissive: false,
+    };
+
+    fn merge(&mut self, o: &Stat) {
+        self.vmax = self.vmax.max(o.vmax);
+        self.vmin = self.vmin.min(o.vmin);
+        self.sum += o.sum;
+        self.count += o.count;
+        self.emissive |= o.emissive;
+    }
+}
+
+/// `⌊a/b⌋` for `b > 0`.
+#[inline]
+fn div_floor(a: i32, b: i32) -> i32 {
+    a.div_euclid(b)
+}
+
+/// The optical coefficients the tree bounds: σ_t = k·max(v, 0) per channel.
+pub struct Scales {
+    /// Largest, smallest and mean σ_t per unit density over the channels.
+    pub k_max: f32,
+    pub k_min: f32,
+    pub k_mean: f32,
+    /// The majorant's floor where the emission grid is non-zero (0 for none).
+    pub emission_floor: f32,
+}
+
+impl MajorantTree {
+    /// An empty tree (no node; every walk visits nothing).
+    fn empty() -> Self {
+        MajorantTree {
+            base: IVec3::ZERO,
+            cell: 1,
+            dims: IVec3::ZERO,
+            top: 0,
+            top_dims: IVec3::ZERO,
+            nodes: Vec::new(),
+        }
+    }
+
+    /// Builds the tree of `density` (and of `emission`'s support, raised to
+    /// `scales.emission_floor`) over the box where the field can be non-zero: lookup
+    /// index `u` in `(lo − 1, hi + 1)` with `lo..=hi` the active index bounds.
+    pub fn build(density: &ScalarGrid, emission: Option<&ScalarGrid>, scales: &Scales) -> Self {
+        let mut lo = IVec3::splat(i32::MAX);
+        let mut hi = IVec3::splat(i32::MIN);
+        for (a, b) in [
+            density.active_index_bounds(),
+            emission.and_then(|e| e.active_index_bounds()),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            lo = lo.min(a);
+            hi = hi.max(b);
+        }
+        if lo.x > hi.x {
+            return Self::empty();
+        }
+        let base = lo - IVec3::ONE;
+        let extent = hi + IVec3::ONE - base;
+        let mut cell = 4;
+        while {
+            let d = (extent + IVec3::splat(cell - 1)) / cell;
+            (d.x as i64) * (d.y as i64) * (d.z as i64) > MAX_FINE_CELLS
+        } {
+            cell *= 2;
+        }
+        let dims = (extent + IVec3::splat(cell - 1)) / cell;
+        let reads = ((cell + 1) as u32).pow(3);
+        let mut fine = vec![Stat::EMPTY; (dims.x * dims.y * dims.z) as usize];
+        gather(&mut fine, density, base, cell, dims, false);
+        if let Some(e) = emission
+            && scales.emission_floor > 0.0
+        {
+            gather(&mut fine, e, base, cell, dims, true);
+        }
+        // Reads outside every brick and tile see the background.
+        let bg = density.background();
+        let ebg = emission.map_or(0.0, |e| e.background());
+        fine.par_iter_mut().for_each(|s| {
+            let rest = reads - s.count.min(reads);
+            if rest > 0 {
+                s.vmax = s.vmax.max(bg);
+                s.vmin = s.vmin.min(bg);
+                s.sum += bg.max(0.0) * rest as f32;
+            }
+            // A positive emission background is emission everywhere in the box.
+            s.emissive |= ebg > 0.0 && scales.emission_floor > 0.0;
+            s.count = reads;
+        });
+        // The pyramid: level ℓ + 1 merges 2×2×2 cells of level ℓ.
+        let mut levels = vec![(dims, fine)];
+        loop {
+            let (d, stats) = levels.last().unwrap();
+            if d.max_element() <= TOP_CELLS {
+                break;
+            }
+            let nd = (*d + IVec3::ONE) / 2;
+            let mut next = vec![Stat::EMPTY; (nd.x * nd.y * nd.z) as usize];
+            next.par_chunks_mut((nd.x * nd.y) as usize)
+                .enumerate()
+                .for_each(|(z, slab)| {
+                    let z = z as i32;
+                    for y in 0..nd.y {
+                        for x in 0..nd.x {
+                            let s = &mut slab[(y * nd.x + x) as usize];
+                            for n in 0..8 {
+                                let c = IVec3::new(
+                                    2 * x + (n & 1),
+                                    2 * y + (n >> 1 & 1),
+                                    2 * z + (n >> 2),
+                                );
+                                if c.cmplt(*d).all() {
+                                    s.merge(&stats[((c.z * d.y + c.y) * d.x + c.x) as usize]);
+                                }
+                            }
+                        }
+                    }
+                });
+            levels.push((nd, next));
+        }
+        let top = (levels.len() - 1) as u32;
+        // Bottom-up costs: C(node) = min(C_leaf, Σ C(child)/4); split where smaller.
+        let voxel = density.transform().voxel_size().element_sum() as f32 / 3.0;
+        let node_of = |s: &Stat| -> Node {
+            if s.count == 0 {
+                return Node::default();
+            }
+            let sigma_max = scales.k_max * s.vmax.max(0.0);
+            let sigma_min = (scales.k_min * s.vmin.max(0.0)).min(sigma_max);
+            let control = (scales.k_mean * (s.sum / s.count as f32)).clamp(sigma_min, sigma_max);
+            let mut majorant = sigma_max;
+            if s.emissive {
+                majorant = majorant.max(scales.emission_floor);
+            }
+            Node {
+                majorant,
+                control,
+                residual: (sigma_max - control).max(control - sigma_min),
+                child: 0,
+            }
+        };
+        let mut costs: Vec<Vec<f32>> = Vec::with_capacity(levels.len());
+        let mut split: Vec<Vec<bool>> = Vec::with_capacity(levels.len());
+        for (l, (d, stats)) in levels.iter().enumerate() {
+            let a = voxel * (cell << l) as f32;
+            let leaf_cost = |s: &Stat| {
+                let n = node_of(s);
+                C_STEP + C_LOOKUP * (2.0 / 3.0) * a * (n.majorant + n.residual)
+            };
+            if l == 0 {
+                costs.push(stats.par_iter().map(leaf_cost).collect());
+                split.push(vec![false; stats.len()]);
+                continue;
+            }
+            let (pd, pc) = (levels[l - 1].0, &costs[l - 1]);
+            let (c, s): (Vec<f32>, Vec<bool>) = (0..stats.len())
+                .into_par_iter()
+                .map(|i| {
+                    let i = i as i32;
+                    let p = IVec3::new(i % d.x, i / d.x % d.y, i / (d.x * d.y));
+                    let mut children = 0.0;
+                    for n in 0..8 {
+                        let c = 2 * p + IVec3::new(n & 1, n >> 1 & 1, n >> 2);
+                        if c.cmplt(pd).all() {
+                            children += pc[((c.z * pd.y + c.y) * pd.x + c.x) as usize];
+                        }
+                    }
+                    let children = children / 4.0;
+                    let leaf = leaf_cost(&stats[i as usize]);
+                    if children < leaf {
+                        (children, true)
+                    } else {
+                        (leaf, false)
+                    }
+                })
+                .unzip();
+            costs.push(c);
+            split.push(s);
+        }
+        drop(costs);
+        // The octree, breadth first: roots, then each split node's 8 children.
+        let (top_dims, top_stats) = &levels[top as usize];
+        let mut nodes: Vec<Node> = top_stats.iter().map(node_of).collect();
+        // (node index, level, cell at that level)
+        let mut queue: std::collections::VecDeque<(usize, u32, IVec3)> = (0..nodes.len())
+            .map(|i| {
+                let i32i = i as i32;
+                let d = *top_dims;
+                (
+                    i,
+                    top,
+                    IVec3::new(i32i % d.x, i32i / d.x % d.y, i32i / (d.x * d.y)),
+                )
+            })
+            .collect();
+        while let Some((n, l, c)) = queue.pop_front() {
+            let d = levels[l as usize].0;
+            if l == 0 || !split[l as usize][((c.z * d.y + c.y) * d.x + c.x) as usize] {
+                continue;
+            }
+            let first = nodes.len();
+            nodes[n].child = first as u32;
+            let (cd, cs) = &levels[l as usize - 1];
+            for o in 0..8 {
+                let cc = 2 * c + IVec3::new(o & 1, o >> 1 & 1, o >> 2);
+                let node = if cc.cmplt(*cd).all() {
+                    node_of(&cs[((cc.z * cd.y + cc.y) * cd.x + cc.x) as usize])
+                } else {
+                    Node::default()
+                };
+                nodes.push(node);
+                queue.push_back((first + o as usize, l - 1, cc));
+            }
+        }
+        MajorantTree {
+            base,
+            cell,
+            dims,
+            top,
+            top_dims: *top_dims,
+            nodes,
+        }
+    }
+
+    /// True when no node has a positive majorant.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.iter().all(|n| n.majorant <= 0.0)
+    }
+
+    /// The lookup index box `[lo, hi]` the tree covers, or `None` when it has no node.
+    pub fn index_box(&self) -> Option<(IVec3, IVec3)> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        Some((self.base, self.base + self.dims * self.cell))
+    }
+
+    /// Number of leaves (nodes without children), for diagnostics.
+    pub fn leaf_count(&self) -> usize {
+        self.nodes.iter().filter(|n| n.child == 0).count()
+    }
+
+    /// The leaf holding lookup index `u` (clamped into the tree's box): its majorant,
+    /// control and residual, and its lookup index box `[lo, hi)`.
+    pub fn leaf_at(&self, u: Vec3) -> Option<(f32, f32, f32, Vec3, Vec3)> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let g = (u - self.base.as_vec3()) / self.cell as f32;
+        let q = g
+            .floor()
+            .as_ivec3()
+            .clamp(IVec3::ZERO, self.dims - IVec3::ONE);
+        let (n, l) = self.locate(q);
+        let lo = (q >> l) << l;
+        let lo_u = self.base.as_vec3() + (lo * self.cell).as_vec3();
+        let hi_u = lo_u + Vec3::splat((self.cell << l) as f32);
+        Some((n.majorant, n.control, n.residual, lo_u, hi_u))
+    }
+
+    /// The leaf holding level-0 cell `q` and its level.
+    #[inline]
+    fn locate(&self, q: IVec3) -> (&Node, u32) {
+        let r = q >> self.top;
+        let d = self.top_dims;
+        let mut n = &self.nodes[((r.z * d.y + r.y) * d.x + r.x) as usize];
+        let mut l = self.top;
+        while n.child != 0 {
+            l -= 1;
+            let b = (q >> l) & IVec3::ONE;
+            n = &self.nodes[n.child as usize + (b.x | b.y << 1 | b.z << 2) as usize];
+        }
+        (n, l)
+    }
+
+    /// Visits the leaves crossed by the ray `u(t) = uo + t·ud` (lookup index space) over
+    /// `[t0, t1]` in order: `f(t_start, t_end, σ̄, σ_c, μ)`; stops early when `f` returns
+    /// [`Walk::Stop`].
+    ///
+    /// From the leaf holding the current point, the exit is the nearest of the leaf box's
+    /// three faces ahead of the ray; the next leaf is the one holding the level-0 cell just
+    /// across that face (the other two coordinates of the exit point, clamped into the
+    /// box), so the walk moves along every axis only in the ray's direction and ends after
+    /// at most `dims.x + dims.y + dims.z` leaves.
+    pub fn walk(
+        &self,
+        uo: Vec3,
+        ud: Vec3,
+        t0: f32,
+        t1: f32,
+        mut f: impl FnMut(f32, f32, f32, f32, f32) -> Walk,
+    ) {
+        if self.nodes.is_empty() || t1 <= t0 {
+            return;
+        }
+        let cell = self.cell as f32;
+        let go = (uo - self.base.as_vec3()) / cell;
+        let gd = ud / cell;
+        let dims = self.dims.as_vec3();
+        let mut ta = t0;
+        let mut tb = t1;
+        let mut inv = Vec3::ZERO;
+        for a in 0..3 {
+            if gd[a] == 0.0 {
+                if go[a] < 0.0 || go[a] >= dims[a] {
+                    return;
+                }
+            } else {
+                inv[a] = 1.0 / gd[a];
+                let (mut n, mut x) = ((0.0 - go[a]) * inv[a], (dims[a] - go[a]) * inv[a]);
+                if n > x {
+                    std::mem::swap(&mut n, &mut x);
+                }
+                ta = ta.max(n);
+                tb = tb.min(x);
+            }
+        }
+        if ta >= tb {
+            return;
+        }
+        let mut q = (go + gd * ta)
+            .floor()
+            .as_ivec3()
+            .clamp(IVec3::ZERO, self.dims - IVec3::ONE);
+        let mut t = ta;
+        let budget = (self.dims.x + self.dims.y + self.dims.z + 3) as usize;
+        for _ in 0..budget {
+            let (n, l) = self.locate(q);
+            let lo = (q >> l) << l;
+            let hi = lo + IVec3::splat(1 << l);
+            let mut t_exit = f32::INFINITY;
+            let mut axis = 0;
+            for a in 0..3 {
+                let te = if gd[a] > 0.0 {
+                    (hi[a] as f32 - go[a]) * inv[a]
+                } else if gd[a] < 0.0 {
+                    (lo[a] as f32 - go[a]) * inv[a]
+                } else {
+                    continue;
+                };
+                if te < t_exit {
+                    t_exit = te;
+                    axis = a;
+                }
+            }
+            let t_end = t_exit.min(tb);
+            if t_end > t && f(t, t_end, n.majorant, n.control, n.residual) == Walk::Stop {
+                return;
+            }
+            if t_exit >= tb {
+                return;
+            }
+            t = t.max(t_exit);
+            let p = go + gd * t_exit;
+            for b in 0..3 {
+                q[b] = if b == axis {
+                    if gd[b] > 0.0 { hi[b] } else { lo[b] - 1 }
+                } else {
+                    (p[b].floor() as i32).clamp(lo[b], hi[b] - 1)
+                };
+            }
+            if q[axis] < 0 || q[axis] >= self.dims[axis] {
+                return;
+            }
+        }
+    }
+}
+
+/// Scatters every brick and tile of `grid` into the level-0 cells that read them:
+/// voxel `v` is read by cell `c` (per axis) when `base + c·F ≤ v ≤ base + (c+1)·F`.
+/// With `emissive`, only marks the cells where `grid` is positive.
+fn gather(
+    fine: &mut [Stat],
+    grid: &ScalarGrid,
+    base: IVec3,
+    cell: i32,
+    dims: IVec3,
+    emissive: bool,
+) {
+    let idx = |c: IVec3| ((c.z * dims.y + c.y) * dims.x + c.x) as usize;
+    let bricks: Vec<usize> = (0..grid.brick_count()).collect();
+    for batch in bricks.chunks(BATCH) {
+        let parts: Vec<Vec<(usize, Stat)>> = batch
+            .par_iter()
+            .map(|&b| {
+                let o = grid.brick_origin(b);
+                let c_lo = IVec3::new(
+                    div_floor(o.x - base.x - 1, cell),
+                    div_floor(o.y - base.y - 1, cell),
+                    div_floor(o.z - base.z - 1, cell),
+                );
+                let c_hi = IVec3::new(
+                    div_floor(o.x + BRICK - 1 - base.x, cell),
+                    div_floor(o.y + BRICK - 1 - base.y, cell),
+                    div_floor(o.z + BRICK - 1 - base.z, cell),
+                );
+                let n = c_hi - c_lo + IVec3::ONE;
+                let mut local = vec![Stat::EMPTY; (n.x * n.y * n.z) as usize];
+                let values = grid.brick_values(b);
+                // Per axis, the (one or two) local cells that read voxel offset i.
+                let mut reads = [[(0i32, 0i32); BRICK as usize]; 3];
+                for (a, r) in reads.iter_mut().enumerate() {
+                    for (i, slot) in r.iter_mut().enumerate() {
+                        let r = o[a] + i as i32 - base[a];
+                        let c = div_floor(r, cell) - c_lo[a];
+                        *slot = if r.rem_euclid(cell) == 0 {
+                            (c - 1, c)
+                        } else {
+                            (c, c)
+                        };
+                    }
+                }
+                for x in 0..BRICK {
+                    let (x0, x1) = reads[0][x as usize];
+                    for y in 0..BRICK {
+                        let (y0, y1) = reads[1][y as usize];
+                        for z in 0..BRICK {
+                            let (z0, z1) = reads[2][z as usize];
+                            let v = values[((x * BRICK + y) * BRICK + z) as usize];
+                            for cz in z0..=z1 {
+                                for cy in y0..=y1 {
+                                    for cx in x0..=x1 {
+                                        let s = &mut local[((cz * n.y + cy) * n.x + cx) as usize];
+                                        if emissive {
+                                            s.emissive |= v > 0.0;
+                                        } else {
+                                            s.vmax = s.vmax.max(v);
+                                            s.vmin = s.vmin.min(v);
+                                            s.sum += v.max(0.0);
+                                            s.count += 1;
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                let mut out = Vec::with_capacity(local.len());
+                for (i, s) in local.into_iter().enumerate() {
+                    let i = i as i32;
+                    let c = c_lo + IVec3::new(i % n.x, i / n.x % n.y, i / (n.x * n.y));
+                    if c.cmpge(IVec3::ZERO).all() && c.cmplt(dims).all() {
+                        out.push((idx(c), s));
+                    }
+                }
+                out
+            })
+            .collect();
+        for part in parts {
+            for (i, s) in part {
+                fine[i].merge(&s);
+            }
+        }
+    }
+    for t in grid.tiles() {
+        let tmax = t.min + IVec3::splat(t.size - 1);
+        let c_lo = (t.min - base - IVec3::ONE)
+            .to_array()
+            .map(|r| div_floor(r, cell));
+        let c_hi = (tmax - base).to_array().map(|r| div_floor(r, cell));
+        let c_lo = IVec3::from_array(c_lo).max(IVec3::ZERO);
+        let c_hi = IVec3::from_array(c_hi).min(dims - IVec3::ONE);
+        for cz in c_lo.z..=c_hi.z {
+            for cy in c_lo.y..=c_hi.y {
+                for cx in c_lo.x..=c_hi.x {
+                    let c = IVec3::new(cx, cy, cz);
+                    let r0 = base + c * cell;
+                    let r1 = r0 + IVec3::splat(cell);
+                    let overlap = (r1.min(tmax) - r0.max(t.min) + IVec3::ONE).max(IVec3::ZERO);
+                    let count = (overlap.x * overlap.y * overlap.z) as u32;
+                    if count == 0 {
+                        continue;
+                    }
+                    let s = &mut fine[idx(c)];
+                    if emissive {
+                        s.emissive |= t.value > 0.0;
+                    } else {
+                        s.merge(&Stat {
+                            vmax: t.value,
+                            vmin: t.value,
+                            sum: t.value.max(0.0) * count as f32,
+                            count,
+                            emissive: false,
+                        });
+                    }
+                }
+            }
+        }
+    }
+}
