@@ -35,7 +35,7 @@ const C_STEP: f32 = 1.0;
 /// Cost of one tentative collision (a trilinear lookup and a random number) in steps.
 const C_LOOKUP: f32 = 2.0;
 /// The top level has at most this many cells along each axis.
-const TOP_CELLS: i32 = 16;
+const TOP_CELLS: i32 = 4;
 /// Level 0 holds at most this many cells (its cell edge doubles until it does).
 const MAX_FINE_CELLS: i64 = 8_000_000;
 /// Bricks scattered per parallel batch (bounds the batch's transient contributions).
@@ -305,13 +305,13 @@ impl MajorantTree {
             let (cd, cs) = &levels[l as usize - 1];
             for o in 0..8 {
                 let cc = 2 * c + IVec3::new(o & 1, o >> 1 & 1, o >> 2);
-                let node = if cc.cmplt(*cd).all() {
-                    node_of(&cs[((cc.z * cd.y + cc.y) * cd.x + cc.x) as usize])
+                // Children beyond the level's dims lie outside the box no walk enters.
+                if cc.cmplt(*cd).all() {
+                    nodes.push(node_of(&cs[((cc.z * cd.y + cc.y) * cd.x + cc.x) as usize]));
+                    queue.push_back((first + o as usize, l - 1, cc));
                 } else {
-                    Node::default()
-                };
-                nodes.push(node);
-                queue.push_back((first + o as usize, l - 1, cc));
+                    nodes.push(Node::default());
+                }
             }
         }
         MajorantTree {
