@@ -468,8 +468,9 @@ impl MajorantTree {
     }
 }
 
-/// Scatters every brick and tile of `grid` into the level-0 cells that read them:
-/// voxel `v` is read by cell `c` (per axis) when `base + c·F ≤ v ≤ base + (c+1)·F`.
+/// Adds every brick and tile of `grid` to the level-0 cells that read them: voxel `v` is
+/// read by cell `c` (per axis) when `base + c·F ≤ v ≤ base + (c+1)·F`; a brick's part of
+/// each cell is reduced separably (rows along z, then y, then x).
 /// With `emissive`, only marks the cells where `grid` is positive.
 fn gather(
     fine: &mut [Stat],
@@ -497,44 +498,63 @@ fn gather(
                     div_floor(o.z + BRICK - 1 - base.z, cell),
                 );
                 let n = c_hi - c_lo + IVec3::ONE;
-                let mut local = vec![Stat::EMPTY; (n.x * n.y * n.z) as usize];
                 let values = grid.brick_values(b);
-                // Per axis, the (one or two) local cells that read voxel offset i.
-                let mut reads = [[(0i32, 0i32); BRICK as usize]; 3];
-                for (a, r) in reads.iter_mut().enumerate() {
-                    for (i, slot) in r.iter_mut().enumerate() {
-                        let r = o[a] + i as i32 - base[a];
-                        let c = div_floor(r, cell) - c_lo[a];
-                        *slot = if r.rem_euclid(cell) == 0 {
-                            (c - 1, c)
-                        } else {
-                            (c, c)
-                        };
-                    }
-                }
-                for x in 0..BRICK {
-                    let (x0, x1) = reads[0][x as usize];
-                    for y in 0..BRICK {
-                        let (y0, y1) = reads[1][y as usize];
-                        for z in 0..BRICK {
-                            let (z0, z1) = reads[2][z as usize];
-                            let v = values[((x * BRICK + y) * BRICK + z) as usize];
-                            for cz in z0..=z1 {
-                                for cy in y0..=y1 {
-                                    for cx in x0..=x1 {
-                                        let s = &mut local[((cz * n.y + cy) * n.x + cx) as usize];
-                                        if emissive {
-                                            s.emissive |= v > 0.0;
-                                        } else {
-                                            s.vmax = s.vmax.max(v);
-                                            s.vmin = s.vmin.min(v);
-                                            s.sum += v.max(0.0);
-                                            s.count += 1;
-                                        }
-                                    }
-                                }
+                // Per axis, the voxel offsets `lo..=hi` (within the brick) local cell i reads.
+                let range = |a: usize, i: i32| -> (usize, usize) {
+                    let r0 = base[a] + (c_lo[a] + i) * cell - o[a];
+                    (r0.max(0) as usize, (r0 + cell).min(BRICK - 1) as usize)
+                };
+                // Separable reduction, z then y then x: max, min, sum and count of a box
+                // are those of its rows' reductions.
+                let nu = n.as_uvec3();
+                let (nx, ny, nz) = (nu.x as usize, nu.y as usize, nu.z as usize);
+                let b8 = BRICK as usize;
+                let mut az = vec![Stat::EMPTY; b8 * b8 * nz];
+                for x in 0..b8 {
+                    for y in 0..b8 {
+                        let row = &values[(x * b8 + y) * b8..(x * b8 + y + 1) * b8];
+                        for cz in 0..nz {
+                            let (l, h) = range(2, cz as i32);
+                            let s = &mut az[(x * b8 + y) * nz + cz];
+                            for &v in row.iter().take(h + 1).skip(l) {
+                                s.vmax = s.vmax.max(v);
+                                s.vmin = s.vmin.min(v);
+                                s.sum += v.max(0.0);
+                                s.count += 1;
                             }
                         }
+                    }
+                }
+                let mut ay = vec![Stat::EMPTY; b8 * ny * nz];
+                for x in 0..b8 {
+                    for cy in 0..ny {
+                        let (l, h) = range(1, cy as i32);
+                        for cz in 0..nz {
+                            let s = &mut ay[(x * ny + cy) * nz + cz];
+                            for y in l..=h {
+                                s.merge(&az[(x * b8 + y) * nz + cz]);
+                            }
+                        }
+                    }
+                }
+                let mut local = vec![Stat::EMPTY; nx * ny * nz];
+                for cx in 0..nx {
+                    let (l, h) = range(0, cx as i32);
+                    for cy in 0..ny {
+                        for cz in 0..nz {
+                            let s = &mut local[(cz * ny + cy) * nx + cx];
+                            for x in l..=h {
+                                s.merge(&ay[(x * ny + cy) * nz + cz]);
+                            }
+                        }
+                    }
+                }
+                if emissive {
+                    for s in &mut local {
+                        *s = Stat {
+                            emissive: s.count > 0 && s.vmax > 0.0,
+                            ..Stat::EMPTY
+                        };
                     }
                 }
                 let mut out = Vec::with_capacity(local.len());
