@@ -7,8 +7,8 @@
 //!   more than 8 M cells). Each cell gathers, over the `(F+1)³` voxels that trilinear
 //!   interpolation reads inside it (the cell dilated by one voxel on the high side), the
 //!   max, min and sum of the density and whether the emission grid is non-zero there.
-//!   Bricks (OpenVDB leaves) are independent: each scatters its 512 values into the cells
-//!   that read them, in parallel; tiles add their constant analytically; reads that fall
+//!   Bricks (OpenVDB leaves) are independent: each adds its 512 values to the cells that
+//!   read them, in parallel; tiles add their constant analytically; reads that fall
 //!   in no brick nor tile read the background.
 //! - Level ℓ + 1 merges 2×2×2 cells of level ℓ (max of maxima, min of minima, sum of
 //!   sums), up to a top level of at most [`TOP_CELLS`] cells per axis.
@@ -21,7 +21,7 @@
 //!   `C_split = Σ_children C(child)/4`. Bottom-up, `C(node) = min(C_leaf, C_split)` and a
 //!   node is split where `C_split < C_leaf`. For a smooth field the saving of a split
 //!   falls as `a²|∇σ_t|`, so the leaves stop refining at the field's own length scale:
-//!   an upsampled copy of a grid gets about the same leaves as the original.
+//!   a ray crosses about as many leaves in an upsampled copy of a grid as in the original.
 //!
 //! Every node's majorant bounds σ_t over the whole node (it is the max over the cells it
 //! contains), so delta tracking and ratio tracking stay unbiased at any leaf size.
