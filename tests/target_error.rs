@@ -94,32 +94,39 @@ fn honesty_of(path: &Path, method: Option<Method>, target: f32, reference_target
     );
     Honesty {
         estimate: t.error,
+        estimate_se: t.bias_estimate.as_ref().map_or(0.0, |b| b.se),
         measured,
         se,
     }
 }
 
-/// An estimate and the error measured against the reference, with the standard error
-/// of the measured `ε²`.
+/// An estimate and the error measured against the reference, with the standard errors
+/// of the estimate's `ε²` (its bias term's) and of the measured `ε²`.
 struct Honesty {
     estimate: f64,
+    estimate_se: f64,
     measured: f64,
     se: f64,
 }
 
 /// The measured error is within 1.5× of the estimate either way; where the reference's
 /// noise cannot resolve the error (an estimate far below it), within that band up to
-/// three standard errors of the measured `ε²`.
+/// three standard errors of the measured `ε²`, and of the estimate's `ε²` where it holds
+/// a bias measured against a path pilot (that pilot's noise makes the bias term itself an
+/// estimate with a standard error).
 fn assert_honest(what: &str, h: Honesty) {
     let ratio = h.measured / h.estimate;
-    let (lo, hi) = ((h.estimate / 1.5).powi(2), (1.5 * h.estimate).powi(2));
+    let e2 = h.estimate * h.estimate;
+    let lo = (e2 - 3.0 * h.estimate_se).max(0.0) / (1.5 * 1.5);
+    let hi = (e2 + 3.0 * h.estimate_se) * (1.5 * 1.5);
     let m2 = h.measured * h.measured;
     assert!(
         (1.0 / 1.5..=1.5).contains(&ratio) || (m2 + 3.0 * h.se >= lo && m2 - 3.0 * h.se <= hi),
-        "{what}: measured error {:.4} (ε² ± {:.1e}) / estimate {:.4} = {ratio:.3}, outside [1/1.5, 1.5]",
+        "{what}: measured error {:.4} (ε² ± {:.1e}) / estimate {:.4} (ε² ± {:.1e}) = {ratio:.3}, outside [1/1.5, 1.5]",
         h.measured,
         h.se,
-        h.estimate
+        h.estimate,
+        h.estimate_se
     );
 }
 
