@@ -15,6 +15,7 @@ pub mod film;
 pub mod info;
 pub mod integrator;
 pub mod medium;
+pub mod photometry;
 pub mod preview;
 pub mod progress;
 pub mod ray;

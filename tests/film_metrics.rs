@@ -131,9 +131,9 @@ fn metrics_serialise_to_json_with_every_field() {
 fn image_mean_and_rec709_luminance() {
     let img = Image::from_pixels(2, 1, vec![[1.0, 0.0, 0.0], [0.0, 2.0, 4.0]]).unwrap();
     assert_eq!(img.mean(), [0.5, 1.0, 2.0]);
-    assert!((fumee::film::luminance([1.0, 0.0, 0.0]) - 0.2126).abs() < 1e-7);
-    assert!((fumee::film::luminance([0.0, 1.0, 0.0]) - 0.7152).abs() < 1e-7);
-    assert!((fumee::film::luminance([0.0, 0.0, 1.0]) - 0.0722).abs() < 1e-7);
-    assert!((fumee::film::luminance([1.0; 3]) - 1.0).abs() < 1e-6);
+    assert!((fumee::film::luminance([1.0f32, 0.0, 0.0]) - 0.2126).abs() < 1e-7);
+    assert!((fumee::film::luminance([0.0f32, 1.0, 0.0]) - 0.7152).abs() < 1e-7);
+    assert!((fumee::film::luminance([0.0f32, 0.0, 1.0]) - 0.0722).abs() < 1e-7);
+    assert!((fumee::film::luminance([1.0f32; 3]) - 1.0).abs() < 1e-6);
     assert!(Image::from_pixels(2, 2, vec![[0.0; 3]; 3]).is_err());
 }

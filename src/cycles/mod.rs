@@ -311,6 +311,21 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
     let mut lights = Vec::new();
     let four_pi = 4.0 * std::f32::consts::PI;
     for (n, l) in scene.lights.lights.iter().enumerate() {
+        if let Light::Point {
+            profile: Some(p), ..
+        }
+        | Light::Spot {
+            profile: Some(p), ..
+        } = l
+        {
+            return Err(invalid(
+                path,
+                format!(
+                    "light[{n}] has the IES profile {}: IES lights are not exported to Cycles (fumee does not reproduce Blender's IES texture normalisation); compare without the profile",
+                    p.profile.source
+                ),
+            ));
+        }
         match *l {
             Light::Sun {
                 to_sun,
@@ -329,6 +344,7 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
                 position,
                 intensity,
                 radius,
+                ..
             } => {
                 let (color, energy) = colour_energy(intensity * four_pi);
                 lights.push(json!({
@@ -344,6 +360,7 @@ pub fn generate(path: &Path, opts: &ScriptOptions) -> Result<Script, CyclesError
                 radius,
                 cos_outer,
                 smooth,
+                ..
             } => {
                 let (color, energy) = colour_energy(intensity * four_pi);
                 let blend = if cos_outer < 1.0 {

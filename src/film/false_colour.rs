@@ -86,8 +86,7 @@ fn draw_legend(out: &mut Image8, x0: usize, labels: &[(f32, String)], h: usize) 
         // The tick crosses the bar (so it cannot be read as a minus sign), black on the
         // bright half of the map and white on the dark half.
         let c = viridis(*t);
-        let bright =
-            0.2126 * f32::from(c[0]) + 0.7152 * f32::from(c[1]) + 0.0722 * f32::from(c[2]) > 110.0;
+        let bright = crate::photometry::luminance(c.map(f32::from)) > 110.0;
         let tick_colour = if bright { [0, 0, 0] } else { [255, 255, 255] };
         out.fill_rect(bar_x, y.saturating_sub(s / 2), g.bar, s, tick_colour);
         let tx = bar_x + g.bar + g.gap;

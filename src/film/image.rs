@@ -2,11 +2,7 @@
 
 use super::error::FilmError;
 
-/// Rec.709 / sRGB luminance of a linear RGB pixel:
-/// `L = 0.2126 R + 0.7152 G + 0.0722 B`.
-pub fn luminance(pixel: [f32; 3]) -> f32 {
-    0.2126 * pixel[0] + 0.7152 * pixel[1] + 0.0722 * pixel[2]
-}
+pub use crate::photometry::luminance;
 
 /// An extra named layer of per-pixel data (an "arbitrary output variable"), e.g. depth.
 ///

@@ -51,6 +51,7 @@
 
 use super::{Integrator, RenderStats, image_tiles, prepare_method};
 use crate::film::{Aov, Image};
+use crate::photometry::luminance;
 use crate::sampling::Rng;
 use crate::scene::{AovKind, Method, Scene};
 use glam::Vec3;
@@ -214,10 +215,6 @@ struct PixelStats {
     count: usize,
     /// `ε_n²`.
     noise2: f64,
-}
-
-fn luminance(c: [f64; 3]) -> f64 {
-    0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
 }
 
 /// The stream seed of half `half` of `method`'s buffers under `seed`.

@@ -115,8 +115,9 @@ impl SceneAnalysis {
     }
 }
 
+/// Luminance of `v`, clamped at 0.
 fn lum(v: Vec3) -> f32 {
-    (0.2126 * v.x + 0.7152 * v.y + 0.0722 * v.z).max(0.0)
+    crate::photometry::luminance(v).max(0.0)
 }
 
 /// Measures the scene's figures (module doc); deterministic (fixed random stream).
@@ -213,20 +214,15 @@ pub fn analyse(scene: &Scene) -> SceneAnalysis {
                     }
                 }
                 Light::Point {
-                    position,
-                    intensity,
-                    radius,
+                    position, radius, ..
                 }
                 | Light::Spot {
-                    position,
-                    intensity,
-                    radius,
-                    ..
+                    position, radius, ..
                 } => {
                     let v = position - x;
                     let r = v.length();
                     if r > radius && !surfaces.occluded(x, v / r, 0.0, r - radius) {
-                        let e = lum(intensity) as f64 / (r as f64 * r as f64);
+                        let e = lum(l.intensity_toward(x)) as f64 / (r as f64 * r as f64);
                         lamp_e += e;
                         all_e += e;
                     }

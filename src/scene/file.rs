@@ -5,6 +5,8 @@
 //!
 //! Units: metres, W/m² for sun irradiance, W for light power, W/sr for intensity,
 //! W/(m²·sr) for radiance, 1/m for σ per unit grid value. World: Z up, right-handed.
+//! Lights and emitters may instead be given in photometric units (lm, cd, lx, cd/m²) with
+//! a colour; [`crate::photometry`] states the conversion.
 
 use super::settings::MethodSpec;
 use serde::Deserialize;
@@ -161,6 +163,9 @@ pub struct RenderSpec {
     pub exposure: Option<f32>,
     /// Also write a false-colour luminance PNG (`*_false.png`).
     pub false_colour: Option<bool>,
+    /// Also write the luminance in cd/m² (`683 · Y` of the radiance): a `luminance.Y` layer
+    /// in the EXR and a false-colour log map with a legend in cd/m² (`*_luminance.png`).
+    pub luminance: Option<bool>,
     /// AOV layers: any of "depth", "transmittance", "albedo", "normal".
     pub aovs: Option<Vec<String>>,
     pub threads: Option<usize>,
@@ -260,19 +265,25 @@ pub enum LightSpec {
     Environment(EnvironmentSpec),
 }
 
-/// A distant light: irradiance `irradiance` W/m² on a surface facing it.
+/// A distant light: irradiance `irradiance` W/m² (or illuminance `lux` lx) on a surface
+/// facing it.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SunSpec {
     /// Direction from the scene towards the sun (need not be unit). Required.
     #[serde(deserialize_with = "exact::array")]
     pub direction_to_sun: [f32; 3],
-    pub irradiance: Rgb,
+    pub irradiance: Option<Rgb>,
+    /// Illuminance lx on a surface facing the sun (instead of `irradiance`).
+    pub lux: Option<f32>,
+    /// Colour of a photometric value (linear RGB, scaled to the value's luminance; default 1).
+    pub colour: Option<Rgb>,
     /// Angular diameter in degrees (default 0: a delta direction).
     pub angle_deg: Option<f32>,
 }
 
-/// A point light: `power` W (intensity P/(4π) W/sr) or `intensity` W/sr.
+/// A point light: `power` W (intensity P/(4π) W/sr) or `intensity` W/sr; or `lumens` lm
+/// or `candela` cd with a `colour`; or an IES profile `ies`.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PointSpec {
@@ -280,8 +291,21 @@ pub struct PointSpec {
     pub position: [f32; 3],
     pub power: Option<Rgb>,
     pub intensity: Option<Rgb>,
+    /// Luminous flux, lm.
+    pub lumens: Option<f32>,
+    /// Luminous intensity, cd (the peak of the profile with `ies`).
+    pub candela: Option<f32>,
+    /// Colour of a photometric value (default 1).
+    pub colour: Option<Rgb>,
     /// Radius in metres: a disk facing the shaded point, as Cycles (default 0).
     pub radius: Option<f32>,
+    /// An IES LM-63 profile (relative to the scene file).
+    pub ies: Option<PathBuf>,
+    /// The profile's nadir (θ = 0), default [0, 0, -1]; only with `ies`.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub direction: Option<[f32; 3]>,
+    /// Turn of the profile's C-planes about the nadir, degrees (default 0); only with `ies`.
+    pub ies_rotate_deg: Option<f32>,
 }
 
 /// A spot light: a point light restricted to a cone with a smooth edge.
@@ -295,18 +319,33 @@ pub struct SpotSpec {
     pub direction: [f32; 3],
     pub power: Option<Rgb>,
     pub intensity: Option<Rgb>,
+    /// Luminous flux emitted inside the cone, lm.
+    pub lumens: Option<f32>,
+    /// Luminous intensity on the axis (the peak of the profile with `ies`), cd.
+    pub candela: Option<f32>,
+    /// Colour of a photometric value (default 1).
+    pub colour: Option<Rgb>,
     pub radius: Option<f32>,
+    /// An IES LM-63 profile, its nadir along `direction`.
+    pub ies: Option<PathBuf>,
+    /// Turn of the profile's C-planes about the nadir, degrees (default 0); only with `ies`.
+    pub ies_rotate_deg: Option<f32>,
     /// Full cone angle, degrees (default 45), as Blender's spot_size.
     pub cone_deg: Option<f32>,
     /// Fraction of the cone over which intensity fades (smoothstep), as Blender's spot_blend (default 0.15).
     pub blend: Option<f32>,
 }
 
-/// A constant environment of radiance `radiance` W/(m²·sr) in every direction.
+/// A constant environment of radiance `radiance` W/(m²·sr) (or `luminance` cd/m²) in
+/// every direction.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvironmentSpec {
-    pub radiance: Rgb,
+    pub radiance: Option<Rgb>,
+    /// Luminance, cd/m² (instead of `radiance`).
+    pub luminance: Option<f32>,
+    /// Colour of a photometric value (default 1).
+    pub colour: Option<Rgb>,
 }
 
 /// `[[surface]]`: a glTF 2.0 file (.gltf or .glb).
@@ -318,6 +357,22 @@ pub struct SurfaceSpec {
     /// The file's up axis: `"y"` (glTF's own convention, the default) or `"z"` (as CFD
     /// and CAD tools often export); a Z-up file is taken as it is, in fumee's Z-up world.
     pub up_axis: Option<UpAxis>,
+    /// The unit of the file's emission (`emissiveFactor × emissiveStrength × texture`):
+    /// `"W/(m2 sr)"` (radiance, the default) or `"cd/m2"` (each channel read as cd/m², so
+    /// the luminance is `Y` of the value in cd/m²; the radiance is the value / 683).
+    pub emission_unit: Option<EmissionUnit>,
+}
+
+/// The unit of a glTF file's emission values.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+pub enum EmissionUnit {
+    /// Radiance, W/(m²·sr).
+    #[default]
+    #[serde(rename = "W/(m2 sr)")]
+    Radiance,
+    /// Luminance, cd/m².
+    #[serde(rename = "cd/m2")]
+    Luminance,
 }
 
 /// The up axis of a glTF file's coordinates.
@@ -345,6 +400,10 @@ pub struct QuadSpec {
     pub albedo: Option<Rgb>,
     /// Emitted radiance W/(m²·sr) from both sides, as a Cycles emission shader on a plane (default 0).
     pub emission: Option<Rgb>,
+    /// Emitted luminance, cd/m² (instead of `emission`).
+    pub luminance: Option<f32>,
+    /// Colour of `luminance` (default 1).
+    pub emission_colour: Option<Rgb>,
 }
 
 // The `[sequence]` section: frames, time mapping, output pattern, and camera and light

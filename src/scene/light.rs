@@ -10,10 +10,14 @@
 //! - Spot: a point light times a cone factor: 0 outside the half-angle
 //!   `θ_o = cone/2`, 1 inside, with a smoothstep over the outer `blend` fraction of
 //!   `1 − cos θ_o` (Blender's spot_blend). No extra cosine falloff.
+//! - Point and spot lights with an IES profile ([`OrientedProfile`]): the intensity
+//!   above (the peak, W/sr) times `I(ω)/I_peak` of the profile toward the shaded point
+//!   (and, for a spot, its cone factor).
 //! - Environment: constant radiance `L` from every direction.
 //! - Emissive surfaces (glTF emissive materials, `[[quad]]` emission): radiance `L_e`
 //!   W/(m²·sr), sampled by area ∝ area × luminance.
 
+use super::ies::OrientedProfile;
 use super::light_tree::{Cone, LightTree, NodeBounds};
 pub use super::receiver::{Receiver, defensive_pdf};
 use crate::sampling::{Rng, uniform_cone, uniform_disk, uniform_sphere};
@@ -32,8 +36,11 @@ pub enum Light {
     },
     Point {
         position: Vec3,
+        /// Intensity W/sr (the peak of the profile when there is one).
         intensity: Vec3,
         radius: f32,
+        /// An IES profile: the intensity toward ω is `intensity · I(ω)/I_peak`.
+        profile: Option<OrientedProfile>,
     },
     Spot {
         position: Vec3,
@@ -42,6 +49,7 @@ pub enum Light {
         radius: f32,
         cos_outer: f32,
         smooth: f32,
+        profile: Option<OrientedProfile>,
     },
     Environment {
         radiance: Vec3,
@@ -105,6 +113,48 @@ impl Light {
         }
     }
 
+    /// The fraction `spot(ω) · I_profile(ω)/I_peak` of a point or spot light's intensity
+    /// emitted toward the unit direction `dir` from the light (1 for a plain point light,
+    /// 0 for the other lights).
+    pub fn emission_factor(&self, dir: Vec3) -> f32 {
+        match self {
+            Light::Point { profile, .. } => profile.as_ref().map_or(1.0, |p| p.factor(dir)),
+            Light::Spot {
+                axis,
+                cos_outer,
+                smooth,
+                profile,
+                ..
+            } => {
+                let f = Self::spot_factor(*axis, *cos_outer, *smooth, dir);
+                if f <= 0.0 {
+                    return 0.0;
+                }
+                f * profile.as_ref().map_or(1.0, |p| p.factor(dir))
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// Intensity W/sr of a point or spot light toward the point `x`:
+    /// `I · spot(ω) · I_profile(ω)/I_peak`, ω the direction from the light to `x`
+    /// ([`Light::emission_factor`]); 0 for the other lights.
+    pub fn intensity_toward(&self, x: Vec3) -> Vec3 {
+        match self {
+            Light::Point {
+                position,
+                intensity,
+                ..
+            }
+            | Light::Spot {
+                position,
+                intensity,
+                ..
+            } => *intensity * self.emission_factor((x - *position).normalize_or_zero()),
+            _ => Vec3::ZERO,
+        }
+    }
+
     /// Samples the light from shading point `x`.
     pub fn sample(&self, x: Vec3, surfaces: &Surfaces, rng: &mut Rng) -> Option<LightSample> {
         match *self {
@@ -133,24 +183,16 @@ impl Light {
                 }
             }
             Light::Point {
-                position,
-                intensity,
-                radius,
-            } => Self::sample_point(x, position, intensity, radius, rng),
-            Light::Spot {
-                position,
-                axis,
-                intensity,
-                radius,
-                cos_outer,
-                smooth,
+                position, radius, ..
+            }
+            | Light::Spot {
+                position, radius, ..
             } => {
-                let f =
-                    Self::spot_factor(axis, cos_outer, smooth, (x - position).normalize_or_zero());
-                if f <= 0.0 {
+                let i = self.intensity_toward(x);
+                if i.max_element() <= 0.0 {
                     return None;
                 }
-                Self::sample_point(x, position, intensity * f, radius, rng)
+                Self::sample_point(x, position, i, radius, rng)
             }
             Light::Environment { radiance } => Some(LightSample {
                 wi: uniform_sphere(rng.uniform(), rng.uniform()),
@@ -277,7 +319,8 @@ const KEPT_WEIGHTS: usize = 32;
 /// Each light has an **importance** at the receiver `x`, an estimate of the irradiance
 /// (at a surface) or fluence (in a medium) it brings there, without occlusion:
 /// - sun: `E · c`; environment: `π L` at a surface, `4π L` in a medium;
-/// - point and spot: `I · spot(x) · c / (d² + r²)`, `d` the distance, `r` the radius;
+/// - point and spot: `I · f(x) · c / (d² + r²)`, `d` the distance, `r` the radius, `f`
+///   the spot and profile factor toward `x` ([`Light::emission_factor`]);
 /// - emissive surfaces: `(Φ/4π) / (d_box² + A/4π)`, `Φ` their power, `A` their area,
 ///   `d_box` the distance to their box (at the box, the exitance Φ/A);
 ///
@@ -294,7 +337,8 @@ pub struct Lights {
     pub lights: Vec<Light>,
     /// The tree over the point and spot lights, when there are many.
     tree: Option<LightTree>,
-    /// Luminance of each light's strength (`E`, `L`, `I`, `Φ/4π`), same order as `lights`;
+    /// Luminance of each light's strength (`E`, `L`, `I`, `Φ/4π`; for a profile, its mean
+    /// intensity `I_peak · ∫ I dω / (4π I_peak)`), same order as `lights`;
     /// filled by [`Lights::finalize`].
     strength: Vec<f32>,
     /// The emissive surfaces' box and total area.
@@ -305,14 +349,19 @@ pub struct Lights {
 impl Lights {
     /// Computes the lights' strengths; call after the last light is added.
     pub fn finalize(&mut self, surfaces: &Surfaces) {
-        let lum = |v: Vec3| (0.2126 * v.x + 0.7152 * v.y + 0.0722 * v.z).max(0.0);
+        let lum = |v: Vec3| crate::photometry::luminance(v).max(0.0);
         self.strength = self
             .lights
             .iter()
             .map(|l| match l {
                 Light::Sun { irradiance, .. } => lum(*irradiance),
                 Light::Environment { radiance } => lum(*radiance),
-                Light::Point { intensity, .. } | Light::Spot { intensity, .. } => lum(*intensity),
+                Light::Point {
+                    intensity, profile, ..
+                }
+                | Light::Spot {
+                    intensity, profile, ..
+                } => lum(*intensity) * profile.as_ref().map_or(1.0, |p| p.mean_factor),
                 Light::EmissiveSurfaces => surfaces.emitters().total_power() as f32 / (4.0 * PI),
             })
             .collect();
@@ -406,31 +455,24 @@ impl Lights {
                 }
             }
             Light::Point {
-                position, radius, ..
-            } => {
-                if r.skip_points {
-                    return 0.0;
-                }
-                Self::point_importance(s, position, radius, 1.0, r)
-            }
-            Light::Spot {
                 position,
-                axis,
                 radius,
-                cos_outer,
-                smooth,
+                intensity,
+                ..
+            }
+            | Light::Spot {
+                position,
+                radius,
+                intensity,
                 ..
             } => {
                 if r.skip_points {
                     return 0.0;
                 }
-                let f = Light::spot_factor(
-                    axis,
-                    cos_outer,
-                    smooth,
-                    (r.x - position).normalize_or_zero(),
-                );
-                Self::point_importance(s, position, radius, f, r)
+                let l = &self.lights[i];
+                let f = l.emission_factor((r.x - position).normalize_or_zero());
+                let peak = crate::photometry::luminance(intensity).max(0.0);
+                Self::point_importance(peak, position, radius, f, r)
             }
             Light::EmissiveSurfaces => {
                 let Some((lo, hi)) = self.emitter_box else {
@@ -610,17 +652,20 @@ mod tests {
                     position: Vec3::new(0.0, 0.0, 1.0),
                     intensity: Vec3::splat(10.0),
                     radius: 0.0,
+                    profile: None,
                 },
                 Light::Point {
                     position: Vec3::new(5.0, 0.0, 1.0),
                     intensity: Vec3::splat(10.0),
                     radius: 0.5,
+                    profile: None,
                 },
                 // Below the plane z = 0 and tiny: cannot light its upper side.
                 Light::Point {
                     position: Vec3::new(0.0, 0.0, -1.0),
                     intensity: Vec3::splat(100.0),
                     radius: 0.1,
+                    profile: None,
                 },
                 // Points away from the origin: its cone does not contain it.
                 Light::Spot {
@@ -630,6 +675,7 @@ mod tests {
                     radius: 0.0,
                     cos_outer: 0.9,
                     smooth: 0.0,
+                    profile: None,
                 },
                 Light::Sun {
                     to_sun: Vec3::new(0.0, 0.6, 0.8),
@@ -705,12 +751,14 @@ mod tree_tests {
                     radius: 0.0,
                     cos_outer: 0.8,
                     smooth: 0.1,
+                    profile: None,
                 }
             } else {
                 Light::Point {
                     position,
                     intensity,
                     radius: 0.05,
+                    profile: None,
                 }
             });
         }

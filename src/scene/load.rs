@@ -1,12 +1,11 @@
 //! Building a [`Scene`] from a scene file, or from a bare `.vdb` with every default:
 //! volumes, surfaces, lights, render and output settings, then the camera.
 
-use super::file::{self, LightSpec, Rgb, SceneFile, VolumeSpec};
+use super::file::{self, Rgb, SceneFile, VolumeSpec};
+use super::light_spec::{build_light, photometric_value};
 use super::media::build_medium;
 use super::transform::object_transform;
-use super::validate::{
-    check_camera_outside_solids, check_dir, check_input_file, check_point, check_rgb,
-};
+use super::validate::{check_camera_outside_solids, check_input_file, check_point};
 use super::{
     AovKind, Camera, DEFAULT_AUTO_TARGET, DEFAULT_MAX_SPP, DEFAULT_STEP_VOXELS, Light, Lights,
     MIN_STEP_VOXELS, Method, MethodSpec, OutputSettings, RenderSettings, Scene, SceneError, auto,
@@ -69,8 +68,12 @@ impl Scene {
                 .map_err(|m| invalid(source, m))?;
             inputs.push(file.clone());
             inputs.extend(crate::surface::referenced_files(&file));
+            let mut loaded = Surfaces::load(&file)?;
+            if s.emission_unit.unwrap_or_default() == file::EmissionUnit::Luminance {
+                loaded.scale_emission(1.0 / crate::photometry::LUMENS_PER_WATT);
+            }
             parts.push((
-                Surfaces::load(&file)?,
+                loaded,
                 Affine3A::from_mat3_translation(m.matrix3.as_mat3(), m.translation.as_vec3()),
             ));
         }
@@ -80,7 +83,34 @@ impl Scene {
             for (n, q) in spec.quads.iter().enumerate() {
                 let what = format!("quad[{n}]");
                 let albedo = q.albedo.map(Rgb::vec3).unwrap_or(Vec3::splat(0.8));
-                let emission = q.emission.map(Rgb::vec3).unwrap_or(Vec3::ZERO);
+                let emission = match (q.emission, q.luminance) {
+                    (Some(_), Some(_)) => {
+                        return Err(invalid(
+                            source,
+                            format!(
+                                "{what}: give emission (W/(m²·sr)) or luminance (cd/m²), not both"
+                            ),
+                        ));
+                    }
+                    (e, None) => {
+                        if q.emission_colour.is_some() {
+                            return Err(invalid(
+                                source,
+                                format!(
+                                    "{what}.emission_colour is the colour of luminance (cd/m²), which is not given; emission is already RGB"
+                                ),
+                            ));
+                        }
+                        e.map(Rgb::vec3).unwrap_or(Vec3::ZERO)
+                    }
+                    (None, Some(l)) => photometric_value(
+                        source,
+                        &format!("{what}.luminance"),
+                        l,
+                        q.emission_colour,
+                        &format!("{what}.emission_colour"),
+                    )?,
+                };
                 Material::check_values(albedo.to_array(), emission.to_array()).map_err(
                     |(field, reason)| invalid(source, format!("{what}.{field} {reason}")),
                 )?;
@@ -128,9 +158,9 @@ impl Scene {
             }
             Some(list) => {
                 for (n, l) in list.iter().enumerate() {
-                    lights
-                        .lights
-                        .push(build_light(source, &format!("light[{n}]"), l)?);
+                    let (light, files) = build_light(source, &base, &format!("light[{n}]"), l)?;
+                    inputs.extend(files);
+                    lights.lights.push(light);
                 }
             }
         }
@@ -375,105 +405,6 @@ fn target_settings(r: &file::RenderSpec) -> Result<(Option<f32>, u32), String> {
         }
     }
     Ok((target, r.max_spp.unwrap_or(DEFAULT_MAX_SPP)))
-}
-
-/// The light of `[[light]]` table `l`; `what` names the table in messages, which name
-/// `source` (the scene file).
-fn build_light(source: &Path, what: &str, l: &LightSpec) -> Result<Light, SceneError> {
-    let intensity = |power: Option<Rgb>, intensity: Option<Rgb>| -> Result<Vec3, SceneError> {
-        match (power, intensity) {
-            (Some(p), None) => {
-                Ok(
-                    check_rgb(source, &format!("{what}.power"), p.vec3(), 0.0, 1e12)?
-                        / (4.0 * std::f32::consts::PI),
-                )
-            }
-            (None, Some(i)) => check_rgb(source, &format!("{what}.intensity"), i.vec3(), 0.0, 1e12),
-            _ => Err(invalid(
-                source,
-                format!("{what}: give exactly one of power (W) or intensity (W/sr)"),
-            )),
-        }
-    };
-    let radius = |r: Option<f32>| -> Result<f32, SceneError> {
-        let r = r.unwrap_or(0.0);
-        if !r.is_finite() || !(0.0..=1e4).contains(&r) {
-            return Err(invalid(
-                source,
-                format!("{what}.radius must be within [0, 1e4] m (got {r})"),
-            ));
-        }
-        Ok(r)
-    };
-    Ok(match l {
-        LightSpec::Sun(s) => {
-            let angle = s.angle_deg.unwrap_or(0.0);
-            if !angle.is_finite() || !(0.0..=90.0).contains(&angle) {
-                return Err(invalid(
-                    source,
-                    format!("{what}.angle_deg must be within [0, 90] (got {angle})"),
-                ));
-            }
-            Light::Sun {
-                to_sun: check_dir(
-                    source,
-                    &format!("{what}.direction_to_sun"),
-                    s.direction_to_sun,
-                )?,
-                irradiance: check_rgb(
-                    source,
-                    &format!("{what}.irradiance"),
-                    s.irradiance.vec3(),
-                    0.0,
-                    1e9,
-                )?,
-                cos_half: if angle > 0.0 {
-                    (angle.to_radians() / 2.0).cos()
-                } else {
-                    1.0
-                },
-            }
-        }
-        LightSpec::Point(p) => Light::Point {
-            position: check_point(source, &format!("{what}.position"), p.position)?,
-            intensity: intensity(p.power, p.intensity)?,
-            radius: radius(p.radius)?,
-        },
-        LightSpec::Spot(s) => {
-            let cone = s.cone_deg.unwrap_or(45.0);
-            if !cone.is_finite() || cone <= 0.0 || cone > 180.0 {
-                return Err(invalid(
-                    source,
-                    format!("{what}.cone_deg must be in (0, 180] (got {cone})"),
-                ));
-            }
-            let blend = s.blend.unwrap_or(0.15);
-            if !blend.is_finite() || !(0.0..=1.0).contains(&blend) {
-                return Err(invalid(
-                    source,
-                    format!("{what}.blend must be in [0, 1] (got {blend})"),
-                ));
-            }
-            let cos_outer = (cone.to_radians() / 2.0).cos();
-            Light::Spot {
-                position: check_point(source, &format!("{what}.position"), s.position)?,
-                axis: check_dir(source, &format!("{what}.direction"), s.direction)?,
-                intensity: intensity(s.power, s.intensity)?,
-                radius: radius(s.radius)?,
-                cos_outer,
-                smooth: (1.0 - cos_outer) * blend,
-            }
-        }
-        LightSpec::Environment(e) => Light::Environment {
-            radiance: check_rgb(
-                source,
-                &format!("{what}.radiance"),
-                e.radiance.vec3(),
-                0.0,
-                1e9,
-            )?,
-        },
-    })
 }
 
 /// Parses a scene file: a `.toml`, or a bare `.vdb` standing for a scene with only that

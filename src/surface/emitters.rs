@@ -5,10 +5,7 @@ use super::{Surfaces, Texture};
 use glam::{Vec2, Vec3};
 use std::sync::Arc;
 
-/// Rec. 709 / sRGB luminance `0.2126 R + 0.7152 G + 0.0722 B` of linear RGB.
-pub fn luminance(rgb: Vec3) -> f32 {
-    0.2126 * rgb.x + 0.7152 * rgb.y + 0.0722 * rgb.z
-}
+pub use crate::photometry::luminance;
 
 /// One emissive triangle.
 #[derive(Clone, Debug)]

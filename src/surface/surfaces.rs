@@ -165,6 +165,15 @@ impl Surfaces {
         Ok(())
     }
 
+    /// Multiplies every material's emission by `k` (e.g. `1/683` to read values given in
+    /// cd/m² as radiance W/(m²·sr)) and rebuilds the emitter table.
+    pub fn scale_emission(&mut self, k: f32) {
+        for m in &mut self.materials {
+            m.emission = m.emission.map(|e| e * k);
+        }
+        self.emitters = EmitterTable::new(self);
+    }
+
     /// Rebuilds the BVH and the emitter table from the triangles.
     fn rebuild(&mut self) {
         let positions: Vec<[Vec3; 3]> = self.triangles.iter().map(|t| t.positions).collect();
