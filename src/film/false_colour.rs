@@ -60,11 +60,22 @@ pub fn legend_width(h: usize) -> usize {
 /// Draws the legend into `out` starting at column `x0`: a vertical bar whose row at
 /// fraction `t` (0 = bottom, 1 = top) has `viridis(t)`, and for each `(t, label)` a tick
 /// across the bar and the label; labels that would overlap an already drawn one are skipped.
-fn draw_legend(out: &mut Image8, x0: usize, labels: &[(f32, String)], h: usize) {
+/// A `unit` is written above the bar, which then starts one text line lower.
+fn draw_legend(
+    out: &mut Image8,
+    x0: usize,
+    labels: &[(f32, String)],
+    h: usize,
+    unit: Option<&str>,
+) {
     let g = Legend::new(h);
     let s = g.scale;
     let half_text = GLYPH_HEIGHT * s / 2 + 1;
-    let y_top = g.margin + half_text;
+    let mut y_top = g.margin + half_text;
+    if let Some(u) = unit {
+        draw_text(out, x0 + g.margin, g.margin, u, s, INK);
+        y_top += (GLYPH_HEIGHT + 3) * s;
+    }
     let y_bot = out
         .height
         .saturating_sub(g.margin + half_text + 1)
@@ -132,12 +143,22 @@ fn percentile(sorted: &[f32], q: f64) -> f32 {
     sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
-/// The luminance range `[lo, hi]` used by [`false_colour_luminance`]: each bound given is
-/// used as is; a missing `lo` is the 1st and a missing `hi` the 99th percentile (nearest
-/// rank) of the positive finite luminances (`1e-3` and `1` if there are none). If then
-/// `hi <= lo`, the range is widened to `[lo / √10, lo · √10]` (a constant image lands
-/// mid-scale). Fails for a given bound that is not positive and finite.
+/// The luminance range `[lo, hi]` used by [`false_colour_luminance`]: [`log_range_of`]
+/// the image's luminances.
 pub fn log_range(image: &Image, lo: Option<f32>, hi: Option<f32>) -> Result<(f32, f32), FilmError> {
+    log_range_of(&image.luminances(), lo, hi)
+}
+
+/// The range `[lo, hi]` of a log-scale map of `values`: each bound given is used as is; a
+/// missing `lo` is the 1st and a missing `hi` the 99th percentile (nearest rank) of the
+/// positive finite values (`1e-3` and `1` if there are none). If then `hi <= lo`, the
+/// range is widened to `[lo / √10, lo · √10]` (a constant image lands mid-scale). Fails
+/// for a given bound that is not positive and finite.
+pub fn log_range_of(
+    values: &[f32],
+    lo: Option<f32>,
+    hi: Option<f32>,
+) -> Result<(f32, f32), FilmError> {
     for v in [lo, hi].into_iter().flatten() {
         if !(v > 0.0 && v.is_finite()) {
             return Err(FilmError::Invalid(format!(
@@ -148,9 +169,9 @@ pub fn log_range(image: &Image, lo: Option<f32>, hi: Option<f32>) -> Result<(f32
     let (lo, hi) = if let (Some(l), Some(h)) = (lo, hi) {
         (l, h)
     } else {
-        let mut l: Vec<f32> = image
-            .luminances()
-            .into_iter()
+        let mut l: Vec<f32> = values
+            .iter()
+            .copied()
             .filter(|v| *v > 0.0 && v.is_finite())
             .collect();
         l.sort_by(f32::total_cmp);
@@ -168,31 +189,51 @@ pub fn log_range(image: &Image, lo: Option<f32>, hi: Option<f32>) -> Result<(f32
     Ok((lo, hi))
 }
 
-/// False-colour map of luminance on a log scale, with a legend.
-///
-/// Each pixel of luminance `L` ([`luminance`](super::luminance)) gets `viridis(t)` with
-/// `t = clamp((log10 L − log10 lo) / (log10 hi − log10 lo), 0, 1)` (`L <= 0` or NaN →
-/// `t = 0`), where `[lo, hi]` comes from [`log_range`] (`None` = automatic). The legend
-/// labels every decade inside the range (thinned out if crowded), plus the two ends when
-/// fewer than two decades fall inside. See the module doc for the layout.
+/// False-colour map of luminance on a log scale, with a legend: [`false_colour_log`] of
+/// the image's luminances ([`luminance`](super::luminance)), without a unit.
 pub fn false_colour_luminance(
     image: &Image,
     lo: Option<f32>,
     hi: Option<f32>,
 ) -> Result<Image8, FilmError> {
-    let (lo, hi) = log_range(image, lo, hi)?;
+    false_colour_log(&image.luminances(), image.width, image.height, lo, hi, None)
+}
+
+/// False-colour map of positive `values` (a `w × h` image, row-major) on a log scale,
+/// with a legend headed by `unit`.
+///
+/// Each pixel of value `L` gets `viridis(t)` with
+/// `t = clamp((log10 L − log10 lo) / (log10 hi − log10 lo), 0, 1)` (`L <= 0` or NaN →
+/// `t = 0`), where `[lo, hi]` comes from [`log_range_of`] (`None` = automatic). The legend
+/// labels every decade inside the range (thinned out if crowded), plus the two ends when
+/// fewer than two decades fall inside. See the module doc for the layout. Fails when
+/// `values` is not `w × h` long.
+pub fn false_colour_log(
+    values: &[f32],
+    w: usize,
+    h: usize,
+    lo: Option<f32>,
+    hi: Option<f32>,
+    unit: Option<&str>,
+) -> Result<Image8, FilmError> {
+    if values.len() != w * h {
+        return Err(FilmError::Invalid(format!(
+            "false-colour map of {} values for a {w}x{h} image",
+            values.len()
+        )));
+    }
+    let (lo, hi) = log_range_of(values, lo, hi)?;
     let (a, b) = (f64::from(lo).log10(), f64::from(hi).log10());
     let t_of = |l: f64| ((l.log10() - a) / (b - a)) as f32;
-    let lum = image.luminances();
-    let mut out = compose(image.width, image.height, |i| {
-        let l = f64::from(lum[i]);
+    let mut out = compose(w, h, |i| {
+        let l = f64::from(values[i]);
         viridis(if l > 0.0 { t_of(l) } else { 0.0 })
     });
 
     let mut labels: Vec<(f32, String)> = Vec::new();
     let (k0, k1) = (a.ceil() as i32, b.floor() as i32);
     let decades = (k1 - k0 + 1).max(0) as usize;
-    let g = Legend::new(image.height);
+    let g = Legend::new(h);
     let room = (out.height / ((GLYPH_HEIGHT + 3) * g.scale)).max(2);
     let step = decades.div_ceil(room).max(1);
     for k in (k0..=k1).step_by(step) {
@@ -202,7 +243,7 @@ pub fn false_colour_luminance(
         labels.push((1.0, format!("{hi:.1e}")));
         labels.push((0.0, format!("{lo:.1e}")));
     }
-    draw_legend(&mut out, image.width, &labels, image.height);
+    draw_legend(&mut out, w, &labels, h, unit);
     Ok(out)
 }
 
@@ -254,7 +295,7 @@ pub fn false_colour_relative_difference(
     for q in [0.0f32, 0.25, 0.5, 0.75] {
         labels.push((q, format!("{} %", pct_label(q * max_pct))));
     }
-    draw_legend(&mut out, a.width, &labels, a.height);
+    draw_legend(&mut out, a.width, &labels, a.height, None);
     Ok(out)
 }
 

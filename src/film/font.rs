@@ -1,5 +1,5 @@
 //! A tiny built-in 5x7 bitmap font for legend labels (digits, `.`, `e`, `-`, `+`, `%`,
-//! `>`, `=`, `<` and space).
+//! `>`, `=`, `<`, space, and for units `c`, `d`, `m`, `/` and `²`).
 
 use super::image8::Image8;
 
@@ -60,6 +60,13 @@ const LESS: Glyph = [
 ];
 const EQUALS: Glyph = [0, 0, 0b11111, 0, 0b11111, 0, 0];
 const SPACE: Glyph = [0; GLYPH_HEIGHT];
+const C: Glyph = [0, 0, 0b01110, 0b10000, 0b10000, 0b10001, 0b01110];
+const D: Glyph = [
+    0b00001, 0b00001, 0b01101, 0b10011, 0b10001, 0b10001, 0b01111,
+];
+const M: Glyph = [0, 0, 0b11010, 0b10101, 0b10101, 0b10101, 0b10101];
+const SLASH: Glyph = [0, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0];
+const SQUARED: Glyph = [0b01100, 0b10010, 0b00100, 0b01000, 0b11110, 0, 0];
 /// Drawn for characters the font lacks: a hollow box.
 const UNKNOWN: Glyph = [
     0b11111, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b11111,
@@ -77,6 +84,11 @@ fn glyph(c: char) -> &'static Glyph {
         '<' => &LESS,
         '=' => &EQUALS,
         ' ' => &SPACE,
+        'c' => &C,
+        'd' => &D,
+        'm' => &M,
+        '/' => &SLASH,
+        '²' => &SQUARED,
         _ => &UNKNOWN,
     }
 }

@@ -397,12 +397,27 @@ pub fn write_outputs(
             .unwrap_or_default();
         meta.extend(d.metadata(&name));
     }
+    if out.luminance {
+        meta.push((
+            "fumee.luminance".to_string(),
+            "layer luminance.Y: 683 lm/W x (0.2126 R + 0.7152 G + 0.0722 B) of the radiance, cd/m2"
+                .to_string(),
+        ));
+    }
     let mut batch = crate::film::OutputBatch::new();
     for (kind, path) in out.files(s) {
         use crate::scene::OutputKind;
         let bytes = match kind {
-            OutputKind::Exr => crate::film::encode_exr(&path, image, &meta)?,
-            OutputKind::Noisy => crate::film::encode_exr(&path, noisy, &meta)?,
+            OutputKind::Exr => crate::film::encode_exr(
+                &path,
+                with_luminance(image, out.luminance)?.as_ref(),
+                &meta,
+            )?,
+            OutputKind::Noisy => crate::film::encode_exr(
+                &path,
+                with_luminance(noisy, out.luminance)?.as_ref(),
+                &meta,
+            )?,
             OutputKind::Png => {
                 crate::film::encode_png8(&path, &crate::film::tonemap_srgb8(image, out.exposure))?
             }
@@ -418,10 +433,48 @@ pub fn write_outputs(
                 let fc = crate::film::false_colour_luminance(image, None, None)?;
                 crate::film::encode_png8(&path, &fc)?
             }
+            OutputKind::Luminance => {
+                let l = luminance_cd_m2(image);
+                let fc = crate::film::false_colour_log(
+                    &l,
+                    image.width,
+                    image.height,
+                    None,
+                    None,
+                    Some("cd/m²"),
+                )?;
+                crate::film::encode_png8(&path, &fc)?
+            }
         };
         batch.add(path, bytes);
     }
     batch.commit()
+}
+
+/// `img`, with the layer [`LUMINANCE_LAYER`] of its luminance in cd/m² when `on`.
+fn with_luminance(
+    img: &Image,
+    on: bool,
+) -> Result<std::borrow::Cow<'_, Image>, crate::film::FilmError> {
+    if !on {
+        return Ok(std::borrow::Cow::Borrowed(img));
+    }
+    let mut copy = img.clone();
+    copy.add_aov(Aov::new(LUMINANCE_LAYER, &["Y"], luminance_cd_m2(img)))?;
+    Ok(std::borrow::Cow::Owned(copy))
+}
+
+/// Name of the EXR layer of luminance in cd/m² (channel `Y`).
+pub const LUMINANCE_LAYER: &str = "luminance";
+
+/// Per-pixel luminance in cd/m² of an image of radiance W/(m²·sr):
+/// `683 · (0.2126 R + 0.7152 G + 0.0722 B)` ([`crate::photometry::photometric`]).
+pub fn luminance_cd_m2(image: &Image) -> Vec<f32> {
+    image
+        .pixels
+        .iter()
+        .map(|p| crate::photometry::photometric(Vec3::from_array(*p)))
+        .collect()
 }
 
 /// The thesis' diagnostic picture: the render in grey, darkened, with each record's

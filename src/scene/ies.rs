@@ -142,9 +142,9 @@ impl IesProfile {
             ));
         };
         let tilt_line = lines[tilt_at].trim();
-        let value = tilt_line
+        let raw = tilt_line
             .split_once('=')
-            .map(|(_, v)| v.trim().to_ascii_uppercase())
+            .map(|(_, v)| v.trim().to_string())
             .ok_or_else(|| {
                 format!(
                     "{source} line {}: expected TILT=NONE or TILT=INCLUDE (got {tilt_line:?})",
@@ -167,7 +167,7 @@ impl IesProfile {
                 }
             }
         }
-        match value.as_str() {
+        match raw.to_ascii_uppercase().as_str() {
             "NONE" => {}
             "INCLUDE" => {
                 let geometry = tokens.count("the TILT lamp-to-luminaire geometry", 1, 3)?;
@@ -182,9 +182,9 @@ impl IesProfile {
                     ));
                 }
             }
-            other => {
+            _ => {
                 return Err(format!(
-                    "{source} line {}: TILT={other}: a tilt file beside the profile is not read; give TILT=NONE or TILT=INCLUDE with the tilt data in the file",
+                    "{source} line {}: TILT={raw}: a tilt file beside the profile is not read; give TILT=NONE or TILT=INCLUDE with the tilt data in the file",
                     tilt_at + 1
                 ));
             }

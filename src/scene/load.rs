@@ -273,6 +273,7 @@ impl Scene {
             png: r.png.unwrap_or(true),
             exposure,
             false_colour: r.false_colour.unwrap_or(false),
+            luminance: r.luminance.unwrap_or(false),
             aovs,
         };
         if let Some(o) = &r.output {

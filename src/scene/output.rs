@@ -10,6 +10,9 @@ pub struct OutputSettings {
     pub png: bool,
     pub exposure: f32,
     pub false_colour: bool,
+    /// Write the luminance in cd/m²: a `luminance.Y` layer in the EXR and the
+    /// false-colour map `<stem>_luminance.png`.
+    pub luminance: bool,
     pub aovs: Vec<AovKind>,
 }
 
@@ -56,8 +59,9 @@ impl OutputSettings {
     /// Every file a render with `settings` writes: the EXR; the PNG (same stem) when
     /// `png` is on; `<stem>_records.png` and `<stem>_surface_records.png` (the cached
     /// method's record pictures, when asked for); `<stem>_false.png` (false-colour
-    /// luminance) when `false_colour` is on; `<stem>_noisy.exr` (the undenoised image)
-    /// with `denoise` on.
+    /// luminance) when `false_colour` is on; `<stem>_luminance.png` (false-colour
+    /// luminance in cd/m²) when `luminance` is on; `<stem>_noisy.exr` (the undenoised
+    /// image) with `denoise` on.
     pub fn files(&self, settings: &RenderSettings) -> Vec<(OutputKind, PathBuf)> {
         let mut v = vec![(OutputKind::Exr, self.exr.clone())];
         if settings.denoise {
@@ -77,6 +81,9 @@ impl OutputSettings {
         }
         if self.false_colour {
             v.push((OutputKind::FalseColour, self.beside("_false.png")));
+        }
+        if self.luminance {
+            v.push((OutputKind::Luminance, self.beside("_luminance.png")));
         }
         v
     }
@@ -106,6 +113,8 @@ pub enum OutputKind {
     SurfaceRecords,
     /// False-colour luminance with a legend.
     FalseColour,
+    /// False-colour luminance in cd/m² on a log scale, with a legend in cd/m².
+    Luminance,
 }
 
 impl Scene {

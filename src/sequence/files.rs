@@ -5,8 +5,8 @@ use super::Plan;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The files a frame's render writes (EXR, and PNG / false-colour PNG / the undenoised
-/// `_noisy.exr` if enabled).
+/// The files a frame's render writes (EXR, and PNG / false-colour PNG / luminance PNG /
+/// the undenoised `_noisy.exr` if enabled).
 pub fn frame_outputs(plan: &Plan, frame: i64) -> Vec<PathBuf> {
     let exr = plan.output.path_for(frame).expect("numbered output");
     let r = plan.spec.render.clone().unwrap_or_default();
@@ -20,6 +20,9 @@ pub fn frame_outputs(plan: &Plan, frame: i64) -> Vec<PathBuf> {
         .unwrap_or_default();
     if r.false_colour.unwrap_or(false) {
         v.push(exr.with_file_name(format!("{stem}_false.png")));
+    }
+    if r.luminance.unwrap_or(false) {
+        v.push(exr.with_file_name(format!("{stem}_luminance.png")));
     }
     if r.denoise.unwrap_or(false) {
         v.push(exr.with_file_name(format!("{stem}_noisy.exr")));
