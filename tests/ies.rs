@@ -337,7 +337,8 @@ fn isotropic_profile_renders_as_a_point_light_of_the_same_intensity() {
 /// Alone (delta light, 1 sample, exact up to the table's chord error ≤ 1e-3 away from the
 /// horizon, pixels with cos θ > 0.2), and beside a sun, where next-event estimation picks
 /// one light per sample by its importance: the ratio to `ρ(E_ies + E_sun cos θ_s)/π` has
-/// mean 1 within 4.5 SE over the pixels (512 samples), by the path and single methods.
+/// mean 1 within 4.5 SE over the pixels (512 samples), by the path, single and cached
+/// methods.
 #[test]
 fn cosine_profile_lights_a_plane_as_the_closed_form() {
     let cos = ies_text(HEADER_2002, &range(0.0, 90.0, 1.0), &[0.0], |t, _| {
@@ -375,7 +376,7 @@ fn cosine_profile_lights_a_plane_as_the_closed_form() {
     let sun = format!(
         "{lamp}[[light]]\ntype = \"sun\"\ndirection_to_sun = [0, 0.5, 0.866025]\nirradiance = {sun_e}\n"
     );
-    for method in ["path", "single"] {
+    for method in ["path", "single", "cached"] {
         let img = plane(&sun, &[("cos.ies", cos.clone())], method, 512);
         let mut ratios = Vec::new();
         for j in 0..18 {

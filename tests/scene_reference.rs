@@ -404,6 +404,7 @@ fn code_defaults() -> BTreeMap<&'static str, Map<String, Value>> {
     render.insert("png".into(), json!(empty.output.png));
     render.insert("exposure".into(), json!(empty.output.exposure));
     render.insert("false_colour".into(), json!(empty.output.false_colour));
+    render.insert("luminance".into(), json!(empty.output.luminance));
     render.insert("aovs".into(), js(&empty.output.aovs));
     out.insert("`[render]`", render);
     let placed = build(d, "[camera]\nposition = [0, -5, 1]\nlook_at = [0, 0, 0]\n").unwrap();

@@ -265,6 +265,17 @@ pub enum LightSpec {
     Environment(EnvironmentSpec),
 }
 
+impl LightSpec {
+    /// The IES profile a point or spot light reads, if any.
+    pub fn ies_file(&self) -> Option<&std::path::Path> {
+        match self {
+            LightSpec::Point(p) => p.ies.as_deref(),
+            LightSpec::Spot(s) => s.ies.as_deref(),
+            _ => None,
+        }
+    }
+}
+
 /// A distant light: irradiance `irradiance` W/m² (or illuminance `lux` lx) on a surface
 /// facing it.
 #[derive(Clone, Debug, Deserialize)]

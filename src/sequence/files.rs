@@ -31,7 +31,8 @@ pub fn frame_outputs(plan: &Plan, frame: i64) -> Vec<PathBuf> {
 }
 
 /// Every file a sequence reads: the scene file, every step of every series found on disk
-/// (not only this run's), the other volumes' files, the glTF files and what they reference.
+/// (not only this run's), the other volumes' files, the glTF files and what they
+/// reference, and the lights' IES profiles.
 pub fn sequence_inputs(plan: &Plan) -> Vec<PathBuf> {
     let base = plan.scene_path.parent().unwrap_or(Path::new(""));
     let mut inputs = vec![plan.scene_path.clone()];
@@ -45,6 +46,11 @@ pub fn sequence_inputs(plan: &Plan) -> Vec<PathBuf> {
         let file = base.join(&s.file);
         inputs.extend(crate::surface::referenced_files(&file));
         inputs.push(file);
+    }
+    for l in plan.spec.lights.iter().flatten() {
+        if let Some(ies) = l.ies_file() {
+            inputs.push(base.join(ies));
+        }
     }
     inputs
 }
