@@ -420,3 +420,31 @@ fn symmetric_profile_renders_as_its_full_table() {
     }
     assert!(lit > 100);
 }
+
+/// The scene notes what a profile light emits: an isotropic 150 cd file has 4π · 150 =
+/// 1885.0 lm; rescaled to `lumens = 1000` its peak is 1000 / (4π) = 79.6 cd.
+#[test]
+fn the_scene_notes_the_profile_peak_and_flux() {
+    let dir = tempfile::tempdir().unwrap();
+    let iso = ies_text(HEADER_2002, &range(0.0, 180.0, 30.0), &[0.0], |_, _| 150.0);
+    std::fs::write(dir.path().join("iso.ies"), iso).unwrap();
+    let scene = write_scene(
+        dir.path(),
+        "[[light]]\ntype = \"point\"\nposition = [0, 0, 1]\nies = \"iso.ies\"\nlumens = 1000\n",
+    );
+    let s = Scene::load(&scene).unwrap();
+    let note = s
+        .notes
+        .iter()
+        .find(|n| n.starts_with("light[0]: IES profile"))
+        .expect("a note");
+    assert!(
+        note.contains("the file gives a peak of 150.0 cd and 1885.0 lm")
+            && note.contains("the light emits a peak of 79.6 cd and 1000.0 lm"),
+        "{note}"
+    );
+    assert!(
+        s.inputs.iter().any(|p| p.ends_with("iso.ies")),
+        "the profile is an input"
+    );
+}

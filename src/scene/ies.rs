@@ -133,10 +133,12 @@ impl IesProfile {
     /// Parses the text of an LM-63 file; `source` names it in messages.
     pub fn parse(text: &str, source: &str) -> Result<IesProfile, String> {
         let lines: Vec<&str> = text.lines().collect();
-        let Some(tilt_at) = lines
-            .iter()
-            .position(|l| l.trim_start().to_ascii_uppercase().starts_with("TILT"))
-        else {
+        let is_tilt = |l: &str| {
+            let u = l.trim_start().to_ascii_uppercase();
+            u.strip_prefix("TILT")
+                .is_some_and(|r| r.trim_start().starts_with('='))
+        };
+        let Some(tilt_at) = lines.iter().position(|l| is_tilt(l)) else {
             return Err(format!(
                 "{source}: no TILT= line: not an IES LM-63 file, or its header is cut (a TILT=NONE or TILT=INCLUDE line must end the keywords)"
             ));

@@ -113,23 +113,31 @@ impl Light {
         }
     }
 
-    /// The fraction `spot(ω) · I_profile(ω)/I_peak` of a point or spot light's intensity
-    /// emitted toward the unit direction `dir` from the light (1 for a plain point light,
-    /// 0 for the other lights).
-    pub fn emission_factor(&self, dir: Vec3) -> f32 {
-        match self {
-            Light::Point { profile, .. } => profile.as_ref().map_or(1.0, |p| p.factor(dir)),
+    /// The spot's cone factor toward the unit direction `dir` from the light (1 for a
+    /// point light, 0 for the other lights).
+    pub fn cone_factor(&self, dir: Vec3) -> f32 {
+        match *self {
+            Light::Point { .. } => 1.0,
             Light::Spot {
                 axis,
                 cos_outer,
                 smooth,
-                profile,
                 ..
-            } => {
-                let f = Self::spot_factor(*axis, *cos_outer, *smooth, dir);
-                if f <= 0.0 {
-                    return 0.0;
-                }
+            } => Self::spot_factor(axis, cos_outer, smooth, dir),
+            _ => 0.0,
+        }
+    }
+
+    /// The fraction `spot(ω) · I_profile(ω)/I_peak` of a point or spot light's intensity
+    /// emitted toward the unit direction `dir` from the light (1 for a plain point light,
+    /// 0 for the other lights).
+    pub fn emission_factor(&self, dir: Vec3) -> f32 {
+        let f = self.cone_factor(dir);
+        if f <= 0.0 {
+            return 0.0;
+        }
+        match self {
+            Light::Point { profile, .. } | Light::Spot { profile, .. } => {
                 f * profile.as_ref().map_or(1.0, |p| p.factor(dir))
             }
             _ => 0.0,

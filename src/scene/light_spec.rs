@@ -177,6 +177,33 @@ impl Strength {
     }
 }
 
+/// For a point or spot light with an IES profile, what it emits: the file's peak and
+/// flux, and the light's (after `lumens`, `candela` and a spot's cone), in cd and lm
+/// (`683 · Y` of the RGB intensity); `None` for the other lights.
+pub(super) fn profile_note(what: &str, light: &Light) -> Option<String> {
+    let (Light::Point {
+        intensity,
+        profile: Some(p),
+        ..
+    }
+    | Light::Spot {
+        intensity,
+        profile: Some(p),
+        ..
+    }) = light
+    else {
+        return None;
+    };
+    let peak = f64::from(crate::photometry::photometric(*intensity));
+    let flux = peak * p.relative_flux(|d| f64::from(light.cone_factor(d)));
+    Some(format!(
+        "{what}: IES profile {}: the file gives a peak of {:.1} cd and {:.1} lm; the light emits a peak of {peak:.1} cd and {flux:.1} lm",
+        p.profile.source,
+        p.profile.peak_cd,
+        p.profile.flux()
+    ))
+}
+
 /// The profile of `ies` (relative to `base`) oriented with nadir `nadir`, turned by
 /// `rotate` degrees; `what` names the light.
 fn load_profile(
@@ -387,7 +414,7 @@ pub(super) fn build_light(
                     strength.rgb(source, what, f / omega)?
                 }
                 (Given::Lumens(f), Some(pr)) => {
-                    let spot = Light::Spot {
+                    let cone = Light::Spot {
                         position: Vec3::ZERO,
                         axis,
                         intensity: Vec3::ONE,
@@ -396,7 +423,7 @@ pub(super) fn build_light(
                         smooth,
                         profile: None,
                     };
-                    let rel = pr.relative_flux(|d| f64::from(spot.emission_factor(d))) as f32;
+                    let rel = pr.relative_flux(|d| f64::from(cone.cone_factor(d))) as f32;
                     if rel <= 0.0 {
                         return Err(invalid(
                             source,

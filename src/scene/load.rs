@@ -2,7 +2,7 @@
 //! volumes, surfaces, lights, render and output settings, then the camera.
 
 use super::file::{self, Rgb, SceneFile, VolumeSpec};
-use super::light_spec::{build_light, photometric_value};
+use super::light_spec::{build_light, photometric_value, profile_note};
 use super::media::build_medium;
 use super::transform::object_transform;
 use super::validate::{check_camera_outside_solids, check_input_file, check_point};
@@ -158,8 +158,10 @@ impl Scene {
             }
             Some(list) => {
                 for (n, l) in list.iter().enumerate() {
-                    let (light, files) = build_light(source, &base, &format!("light[{n}]"), l)?;
+                    let what = format!("light[{n}]");
+                    let (light, files) = build_light(source, &base, &what, l)?;
                     inputs.extend(files);
+                    notes.extend(profile_note(&what, &light));
                     lights.lights.push(light);
                 }
             }
