@@ -448,3 +448,25 @@ fn the_scene_notes_the_profile_peak_and_flux() {
         "the profile is an input"
     );
 }
+
+/// `fumee cycles` refuses a profile light, naming the light and the file, rather than
+/// export an isotropic light in its place.
+#[test]
+fn cycles_export_refuses_profile_lights() {
+    let dir = tempfile::tempdir().unwrap();
+    let iso = ies_text(HEADER_2002, &range(0.0, 180.0, 30.0), &[0.0], |_, _| 150.0);
+    std::fs::write(dir.path().join("iso.ies"), iso).unwrap();
+    let scene = write_scene(
+        dir.path(),
+        "[[light]]\ntype = \"spot\"\nposition = [0, 0, 1]\ndirection = [0, 0, -1]\nies = \"iso.ies\"\n\
+         [[quad]]\ncorner = [-1, -1, 0]\nedge_u = [2, 0, 0]\nedge_v = [0, 2, 0]\n",
+    );
+    let Err(err) = fumee::cycles::generate(&scene, &Default::default()) else {
+        panic!("a profile light is exported");
+    };
+    let err = err.to_string();
+    assert!(
+        err.contains("light[0] has the IES profile") && err.contains("iso.ies"),
+        "{err}"
+    );
+}
