@@ -5,8 +5,8 @@ use super::Plan;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The files a frame's render writes (EXR, and PNG / false-colour PNG / the undenoised
-/// `_noisy.exr` if enabled).
+/// The files a frame's render writes (EXR, and PNG / false-colour PNG / luminance PNG /
+/// the undenoised `_noisy.exr` if enabled).
 pub fn frame_outputs(plan: &Plan, frame: i64) -> Vec<PathBuf> {
     let exr = plan.output.path_for(frame).expect("numbered output");
     let r = plan.spec.render.clone().unwrap_or_default();
@@ -21,6 +21,9 @@ pub fn frame_outputs(plan: &Plan, frame: i64) -> Vec<PathBuf> {
     if r.false_colour.unwrap_or(false) {
         v.push(exr.with_file_name(format!("{stem}_false.png")));
     }
+    if r.luminance.unwrap_or(false) {
+        v.push(exr.with_file_name(format!("{stem}_luminance.png")));
+    }
     if r.denoise.unwrap_or(false) {
         v.push(exr.with_file_name(format!("{stem}_noisy.exr")));
     }
@@ -28,7 +31,8 @@ pub fn frame_outputs(plan: &Plan, frame: i64) -> Vec<PathBuf> {
 }
 
 /// Every file a sequence reads: the scene file, every step of every series found on disk
-/// (not only this run's), the other volumes' files, the glTF files and what they reference.
+/// (not only this run's), the other volumes' files, the glTF files and what they
+/// reference, and the lights' IES profiles.
 pub fn sequence_inputs(plan: &Plan) -> Vec<PathBuf> {
     let base = plan.scene_path.parent().unwrap_or(Path::new(""));
     let mut inputs = vec![plan.scene_path.clone()];
@@ -42,6 +46,11 @@ pub fn sequence_inputs(plan: &Plan) -> Vec<PathBuf> {
         let file = base.join(&s.file);
         inputs.extend(crate::surface::referenced_files(&file));
         inputs.push(file);
+    }
+    for l in plan.spec.lights.iter().flatten() {
+        if let Some(ies) = l.ies_file() {
+            inputs.push(base.join(ies));
+        }
     }
     inputs
 }
