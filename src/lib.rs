@@ -27,4 +27,5 @@ pub mod surface;
 pub mod sweep;
 pub mod transport;
 pub mod vdb;
+pub mod visibility;
 pub mod volume;

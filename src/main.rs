@@ -46,6 +46,8 @@ enum Command {
     Sweep(Box<fumee::sweep::SweepArgs>),
     /// Compare image A with the reference B (EXR or PNG): metrics and difference pictures.
     Compare(fumee::cycles::cli::CompareArgs),
+    /// Visibility through the smoke (S = C/K along view rays, and a slice), no rendering.
+    Visibility(fumee::visibility::cli::VisibilityArgs),
 }
 
 /// Exit code 0 for `Ok`; for an error, prints it and returns `code`.
@@ -87,5 +89,6 @@ fn main() -> ExitCode {
         Command::Sequence(a) => ExitCode::from(fumee::sequence::run(&a)),
         Command::Flicker(a) => exit(fumee::sequence::flicker::run(&a), EXIT_BAD_INPUT),
         Command::Compare(a) => ExitCode::from(fumee::cycles::cli::compare_command(&a)),
+        Command::Visibility(a) => exit(fumee::visibility::cli::command(&a), EXIT_BAD_INPUT),
     }
 }

@@ -11,8 +11,9 @@ mod common;
 use fumee::scene::CacheSettings;
 use fumee::scene::file::{CameraKeySpec, LightKeySpec, SequenceSpec, TimeMap};
 use fumee::scene::file::{
-    CameraSpec, EmissionSpec, EnvironmentSpec, PointSpec, QuadSpec, RenderSpec, SceneFile,
-    SpotSpec, SunSpec, SurfaceSpec, TransformSpec, UpAxis, VolumeSpec, VoxelCentreSpec,
+    CameraSpec, EmissionSpec, EnvironmentSpec, LegibilitySpec, PointSpec, QuadSpec, RenderSpec,
+    SceneFile, SpotSpec, SunSpec, SurfaceSpec, TransformSpec, UpAxis, VisibilitySpec, VolumeSpec,
+    VoxelCentreSpec,
 };
 use fumee::scene::{Light, Scene};
 use serde::Deserialize;
@@ -125,6 +126,16 @@ fn sections() -> Vec<Section> {
         ),
         section("`[[quad]]`", keys_of::<QuadSpec>(), &["[[quad]]\n"]),
         section("`[sequence]`", keys_of::<SequenceSpec>(), &["[sequence]\n"]),
+        section(
+            "`[visibility]`",
+            keys_of::<VisibilitySpec>(),
+            &["[visibility]\n"],
+        ),
+        section(
+            "`[legibility]`",
+            keys_of::<LegibilitySpec>(),
+            &["[legibility]\n"],
+        ),
         section(
             "`[[sequence.camera]]`",
             keys_of::<CameraKeySpec>(),
@@ -521,7 +532,30 @@ fn code_defaults() -> BTreeMap<&'static str, Map<String, Value>> {
     let mat = &quad.surfaces.materials()[0];
     out.insert(
         "`[[quad]]`",
-        obj(json!({ "albedo": mat.albedo, "emission": mat.emission })),
+        obj(json!({ "albedo": mat.albedo, "emission": mat.emission, "sign": quad.legibility.is_some() })),
+    );
+    let soot = build(d, "[[volume]]\nfile = \"box.vdb\"\nsoot_density = true\n").unwrap();
+    let v = out.get_mut("`[[volume]]`").unwrap();
+    // Without the key the grid is not read as soot: its σ_t scale is not the soot one.
+    v.insert(
+        "soot_density".into(),
+        json!(smoke.media[0].sigma_t_scale == soot.media[0].sigma_t_scale),
+    );
+    v.insert(
+        "mass_extinction".into(),
+        json!(soot.media[0].sigma_t_scale.to_array()),
+    );
+    let vis = build(d, "[visibility]\n").unwrap();
+    out.insert("`[visibility]`", obj(js(vis.visibility.as_ref().unwrap())));
+    let signed = build(
+        d,
+        "[[quad]]\ncorner = [0, 0, 0]\nedge_u = [1, 0, 0]\nedge_v = [0, 1, 0]\nsign = true\n",
+    )
+    .unwrap();
+    let l = signed.legibility.as_ref().unwrap();
+    out.insert(
+        "`[legibility]`",
+        obj(json!({ "threshold": l.threshold, "ring_px": l.ring_px, "gap_px": l.gap_px })),
     );
 
     // A sequence of three steps on disk.

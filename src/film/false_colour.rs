@@ -182,18 +182,44 @@ pub fn false_colour_luminance(
     hi: Option<f32>,
 ) -> Result<Image8, FilmError> {
     let (lo, hi) = log_range(image, lo, hi)?;
+    false_colour_log(&image.luminances(), image.width, image.height, lo, hi)
+}
+
+/// False-colour map of any positive quantity `values` (row-major, `w x h`) on a log
+/// scale over `[lo, hi]`, with a legend: pixel value `v` gets `viridis(t)`,
+/// `t = clamp((log10 v − log10 lo) / (log10 hi − log10 lo), 0, 1)` (`v <= 0` or NaN →
+/// `t = 0`; `+inf` → 1), labelled as [`false_colour_luminance`]. Fails unless
+/// `0 < lo < hi` are finite and `values.len() == w·h`.
+pub fn false_colour_log(
+    values: &[f32],
+    w: usize,
+    h: usize,
+    lo: f32,
+    hi: f32,
+) -> Result<Image8, FilmError> {
+    if !(lo > 0.0 && lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Err(FilmError::Invalid(format!(
+            "false-colour range [{lo}, {hi}] must be positive, finite and increasing"
+        )));
+    }
+    if values.len() != w * h {
+        return Err(FilmError::Invalid(format!(
+            "false-colour map of {w}x{h} needs {} values, got {}",
+            w * h,
+            values.len()
+        )));
+    }
     let (a, b) = (f64::from(lo).log10(), f64::from(hi).log10());
     let t_of = |l: f64| ((l.log10() - a) / (b - a)) as f32;
-    let lum = image.luminances();
-    let mut out = compose(image.width, image.height, |i| {
-        let l = f64::from(lum[i]);
+    let mut out = compose(w, h, |i| {
+        let l = f64::from(values[i]);
         viridis(if l > 0.0 { t_of(l) } else { 0.0 })
     });
 
     let mut labels: Vec<(f32, String)> = Vec::new();
     let (k0, k1) = (a.ceil() as i32, b.floor() as i32);
     let decades = (k1 - k0 + 1).max(0) as usize;
-    let g = Legend::new(image.height);
+    let g = Legend::new(h);
     let room = (out.height / ((GLYPH_HEIGHT + 3) * g.scale)).max(2);
     let step = decades.div_ceil(room).max(1);
     for k in (k0..=k1).step_by(step) {
@@ -203,7 +229,7 @@ pub fn false_colour_luminance(
         labels.push((1.0, format!("{hi:.1e}")));
         labels.push((0.0, format!("{lo:.1e}")));
     }
-    draw_legend(&mut out, image.width, &labels, image.height);
+    draw_legend(&mut out, w, &labels, h);
     Ok(out)
 }
 

@@ -29,7 +29,8 @@ pub use colour_map::viridis;
 pub use error::FilmError;
 pub use exr_io::{encode_exr, read_exr, read_exr_metadata, write_exr};
 pub use false_colour::{
-    false_colour_luminance, false_colour_relative_difference, legend_width, log_range, side_by_side,
+    false_colour_log, false_colour_luminance, false_colour_relative_difference, legend_width,
+    log_range, side_by_side,
 };
 pub use font::{GLYPH_HEIGHT, GLYPH_WIDTH, draw_text, text_width};
 pub use image::{Aov, Image, luminance};

@@ -397,11 +397,54 @@ pub fn write_outputs(
             .unwrap_or_default();
         meta.extend(d.metadata(&name));
     }
+    // The visibility layer rides in the render's EXR; its PNG and the slice beside it.
+    let vis_layer = match &scene.visibility {
+        Some(v) if out.visibility_map => Some(crate::visibility::visibility_layer(scene, v)),
+        _ => None,
+    };
+    let with_layer;
+    let image = match &vis_layer {
+        Some(layer) => {
+            let mut im = image.clone();
+            im.add_aov(layer.clone())?;
+            meta.push((
+                "fumee.visibility".to_string(),
+                "visibility.K: mean extinction coefficient (1/m) along the pixel-centre ray to the first surface, else to the exit of the last medium's box; visibility.S_emitting = 8/K, visibility.S_reflecting = 3/K (m, Jin), capped; visibility.tau, visibility.length (m)".to_string(),
+            ));
+            with_layer = im;
+            &with_layer
+        }
+        None => image,
+    };
+    let mut slice_bytes = None;
     let mut batch = crate::film::OutputBatch::new();
     for (kind, path) in out.files(s) {
         use crate::scene::OutputKind;
         let bytes = match kind {
             OutputKind::Exr => crate::film::encode_exr(&path, image, &meta)?,
+            OutputKind::VisibilityPng => {
+                let v = scene.visibility.as_ref().expect("visibility settings");
+                let layer = vis_layer.as_ref().expect("visibility layer");
+                let fc = crate::visibility::visibility_png(layer, image.width, image.height, v)?;
+                crate::film::encode_png8(&path, &fc)?
+            }
+            OutputKind::SliceExr => {
+                let v = scene.visibility.as_ref().expect("visibility settings");
+                let png = out.beside("_slice.png");
+                let (exr, png) = crate::visibility::encode_slice(scene, v, &path, &png)?;
+                slice_bytes = Some(png);
+                exr
+            }
+            OutputKind::SlicePng => slice_bytes.take().expect("slice encoded with its EXR"),
+            OutputKind::Legibility => {
+                let l = crate::visibility::legibility::measure(scene, image).map_err(|m| {
+                    crate::film::FilmError::Invalid(format!("{}: {m}", path.display()))
+                })?;
+                eprintln!("{}", l.summary());
+                let mut text = serde_json::to_string_pretty(&l).expect("legibility serialises");
+                text.push('\n');
+                text.into_bytes()
+            }
             OutputKind::Noisy => crate::film::encode_exr(&path, noisy, &meta)?,
             OutputKind::Png => {
                 crate::film::encode_png8(&path, &crate::film::tonemap_srgb8(image, out.exposure))?

@@ -88,6 +88,75 @@ pub struct SceneFile {
     /// `[sequence]`: frames, time mapping, camera and light keyframes (`fumee sequence`;
     /// ignored by `fumee render`). See [`SequenceSpec`].
     pub sequence: Option<SequenceSpec>,
+    /// `[visibility]`: the visibility map (S = C/K along the view rays) and the FDS-style
+    /// slice of C/K(x). See [`VisibilitySpec`].
+    pub visibility: Option<VisibilitySpec>,
+    /// `[legibility]`: the luminance contrast of a marked sign. See [`LegibilitySpec`].
+    pub legibility: Option<LegibilitySpec>,
+}
+
+impl SceneFile {
+    /// Whether renders of this scene write the visibility outputs (`[visibility]` given).
+    pub fn visibility_on(&self) -> bool {
+        self.visibility.is_some()
+    }
+
+    /// Whether renders of this scene write the sign legibility (`[legibility]` given, or
+    /// a `[[quad]]` with `sign = true`).
+    pub fn legibility_on(&self) -> bool {
+        self.legibility.is_some() || self.quads.iter().any(|q| q.sign == Some(true))
+    }
+}
+
+/// Which sign Jin's visibility constant is for: C = 8 for a light-emitting sign, 3 for a
+/// light-reflecting one.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SignKind {
+    #[default]
+    Emitting,
+    Reflecting,
+}
+
+/// A world axis.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+/// `[visibility]`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VisibilitySpec {
+    /// Write the per-pixel visibility map (default true).
+    pub map: Option<bool>,
+    /// The sign kind whose visibility S = C/K the PNG shows (default "emitting").
+    pub sign_kind: Option<SignKind>,
+    /// Cap of S, m (default 30, FDS' `MAXIMUM_VISIBILITY`).
+    pub max_visibility: Option<f32>,
+    /// Normal axis of the slice of C/K(x) (default: no slice).
+    pub slice_axis: Option<Axis>,
+    /// Coordinate of the slice plane along `slice_axis`, m (default 1.8: eye height).
+    pub slice_at: Option<f32>,
+    /// Pixel size of the slice, m (default: the finest voxel of the media).
+    pub slice_step: Option<f32>,
+}
+
+/// `[legibility]`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LegibilitySpec {
+    /// The glTF material or mesh that is the sign (else the `[[quad]]` with `sign = true`).
+    pub sign: Option<String>,
+    /// Weber contrast at or above which the sign is legible (default 0.05).
+    pub threshold: Option<f32>,
+    /// Width of the surround ring, pixels (default 4).
+    pub ring_px: Option<u32>,
+    /// Pixels left out between the sign's outline and the ring (default 1).
+    pub gap_px: Option<u32>,
 }
 
 /// A `[cache]` table read: the settings and the keys it writes.
@@ -236,8 +305,16 @@ pub struct VolumeSpec {
     /// chosen from the grid so the median optical depth through the smoke is 1
     /// ([`crate::scene::auto::auto_density_scale`]), printed and recorded in the EXR.
     pub density_scale: Option<f32>,
-    /// Single-scattering albedo σ_s/σ_t (default 0.8).
+    /// Single-scattering albedo σ_s/σ_t (default 0.8; with `soot_density`,
+    /// [`crate::scene::SOOT_ALBEDO`]).
     pub albedo: Option<Rgb>,
+    /// The grid is a soot mass density ρ_s in kg/m³ (as FDS writes it): σ_t =
+    /// `mass_extinction` · ρ_s, grey, albedo [`crate::scene::SOOT_ALBEDO`] unless given.
+    /// Not with `density_scale`, `sigma_s` or `sigma_a`.
+    pub soot_density: Option<bool>,
+    /// Mass-specific extinction coefficient K_m of the soot, m²/kg (default
+    /// [`crate::scene::SOOT_MASS_EXTINCTION`], FDS' default); only with `soot_density`.
+    pub mass_extinction: Option<f32>,
     /// Explicit σ_s and σ_a per unit grid value (1/m); replace density_scale and albedo.
     pub sigma_s: Option<Rgb>,
     pub sigma_a: Option<Rgb>,
@@ -345,6 +422,8 @@ pub struct QuadSpec {
     pub albedo: Option<Rgb>,
     /// Emitted radiance W/(m²·sr) from both sides, as a Cycles emission shader on a plane (default 0).
     pub emission: Option<Rgb>,
+    /// This quad is the sign whose legibility is measured (default false).
+    pub sign: Option<bool>,
 }
 
 // The `[sequence]` section: frames, time mapping, output pattern, and camera and light

@@ -244,6 +244,9 @@ impl Scene {
             exposure,
             false_colour: r.false_colour.unwrap_or(false),
             aovs,
+            visibility_map: false,
+            slice: false,
+            legibility: false,
         };
         if let Some(o) = &r.output {
             if o.as_os_str().is_empty() {
@@ -315,6 +318,11 @@ impl Scene {
         };
         check_camera_outside_solids(source, &camera, &surfaces)?;
 
+        let visibility = super::fire::visibility_settings(source, spec.visibility.as_ref())?;
+        let legibility = super::fire::legibility_settings(source, &spec, &surfaces)?;
+        output.visibility_map = visibility.as_ref().is_some_and(|v| v.map);
+        output.slice = visibility.as_ref().is_some_and(|v| v.slice.is_some());
+        output.legibility = legibility.is_some();
         let cache_keys = spec.cache.as_ref().map_or(Vec::new(), |c| c.keys.clone());
         let mut scene = Scene {
             camera,
@@ -328,6 +336,8 @@ impl Scene {
             notes,
             framing,
             cache_keys,
+            visibility,
+            legibility,
         };
         scene.check_memory().map_err(|m| invalid(source, m))?;
         scene.derive_cache_settings();
@@ -489,6 +499,8 @@ pub fn read_scene_file(path: &Path) -> Result<SceneFile, SceneError> {
                 grid: None,
                 density_scale: None,
                 albedo: None,
+                soot_density: None,
+                mass_extinction: None,
                 sigma_s: None,
                 sigma_a: None,
                 anisotropy: None,

@@ -56,6 +56,18 @@ fn format_scale(k: f32) -> String {
     }
 }
 const DEFAULT_ALBEDO: f32 = 0.8;
+/// Mass-specific extinction coefficient K_m of smoke soot, m²/kg: FDS' default
+/// (`MASS_EXTINCTION_COEFFICIENT`, FDS User's Guide), the value Mulholland and Croarkin
+/// measured for post-flame soot of many fuels (Fire and Materials 24 (2000) 227–230:
+/// 8700 ± 1100 m²/kg at 633 nm).
+pub const SOOT_MASS_EXTINCTION: f32 = 8700.0;
+/// Single-scattering albedo σ_s/σ_t of flaming soot: the middle of the 0.2–0.3 that Bond
+/// and Bergstrom give for freshly emitted light-absorbing carbon at 550 nm (Aerosol
+/// Science and Technology 40 (2006) 27–67).
+pub const SOOT_ALBEDO: f32 = 0.25;
+/// A soot density above this (kg/m³; σ_t = 87 /m at K_m = 8700 m²/kg, a visibility
+/// under 0.1 m) is far beyond any fire's smoke: the grid is likely not in kg/m³.
+const SOOT_DENSITY_PLAUSIBLE: f32 = 0.01;
 /// Largest accepted σ_t·voxel: beyond it a voxel is opaque to 4000 orders of magnitude.
 const MAX_OPTICAL_DEPTH_PER_VOXEL: f32 = 1e4;
 
@@ -123,7 +135,61 @@ pub(super) fn build_medium(
     }
     check_precision(source, what, &density)?;
 
+    let soot = v.soot_density.unwrap_or(false);
+    if soot {
+        for (given, key) in [
+            (v.density_scale.is_some(), "density_scale"),
+            (v.sigma_s.is_some(), "sigma_s"),
+            (v.sigma_a.is_some(), "sigma_a"),
+        ] {
+            if given {
+                return Err(invalid(
+                    source,
+                    format!(
+                        "{what}: soot_density = true sets σ_t = mass_extinction × ρ_soot; {key} cannot be given with it (set mass_extinction and albedo instead)"
+                    ),
+                ));
+            }
+        }
+    } else if let Some(k) = v.mass_extinction {
+        return Err(invalid(
+            source,
+            format!(
+                "{what}.mass_extinction = {k} applies to a soot density grid: set soot_density = true (or give density_scale for a dimensionless grid)"
+            ),
+        ));
+    }
     let (sigma_t, sigma_s) = match (v.sigma_s, v.sigma_a) {
+        _ if soot => {
+            let k = v.mass_extinction.unwrap_or(SOOT_MASS_EXTINCTION);
+            if !k.is_finite() || !(0.0..=1e6).contains(&k) || k == 0.0 {
+                return Err(invalid(
+                    source,
+                    format!("{what}.mass_extinction must be within (0, 1e6] m²/kg (got {k})"),
+                ));
+            }
+            let albedo = check_rgb(
+                source,
+                &format!("{what}.albedo"),
+                v.albedo.map(Rgb::vec3).unwrap_or(Vec3::splat(SOOT_ALBEDO)),
+                0.0,
+                1.0,
+            )?;
+            if let Some((_, vmax)) = density.active_range()
+                && vmax > SOOT_DENSITY_PLAUSIBLE
+            {
+                warnings.push(format!(
+                    "{what}: soot_density = true but grid '{grid_name}' reaches {vmax:e} kg/m³ (σ_t {:e} /m): fire smoke stays below {SOOT_DENSITY_PLAUSIBLE} kg/m³; is the grid a dimensionless density (Mantaflow, Houdini, EmberGen)? Then use density_scale",
+                    vmax * k
+                ));
+            }
+            notes.push(format!(
+                "{what}: soot density grid: σ_t = {} m²/kg × ρ_soot, albedo {:?}",
+                format_scale(k),
+                albedo.to_array()
+            ));
+            (Vec3::splat(k), albedo * k)
+        }
         (Some(s), Some(a)) => {
             if v.density_scale.is_some() || v.albedo.is_some() {
                 return Err(invalid(

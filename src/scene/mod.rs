@@ -16,10 +16,12 @@ pub mod cache_auto;
 pub mod cache_settings;
 pub mod camera;
 pub mod file;
+pub mod fire;
 pub mod light;
 pub mod light_tree;
 mod load;
 mod media;
+pub use media::{SOOT_ALBEDO, SOOT_MASS_EXTINCTION};
 mod output;
 pub mod receiver;
 mod settings;
@@ -34,7 +36,7 @@ pub use camera::Camera;
 pub use file::{CacheTable, PixelFilter, SceneFile};
 pub use light::{Light, LightSample, Lights, Receiver};
 pub use load::read_scene_file;
-pub use output::{OutputKind, OutputSettings};
+pub use output::{OutputKind, OutputSettings, fire_outputs};
 pub use settings::{
     AovKind, DEFAULT_AUTO_TARGET, DEFAULT_MAX_SPP, DEFAULT_STEP_VOXELS, FIRST_ROUND_SPP,
     MAX_THREADS, MIN_STEP_VOXELS, Method, MethodSpec, RenderSettings, TARGET_ERROR_RANGE,
@@ -91,6 +93,10 @@ pub struct Scene {
     /// The keys the scene file writes in `[cache]`: [`Scene::derive_cache_settings`]
     /// leaves them as written.
     pub cache_keys: Vec<String>,
+    /// `[visibility]`: the visibility map and slice written with every render.
+    pub visibility: Option<fire::VisibilitySettings>,
+    /// `[legibility]`: the sign whose contrast every render measures.
+    pub legibility: Option<fire::LegibilitySettings>,
 }
 
 /// The start of the note saying the image size was chosen from the smoke's shape.

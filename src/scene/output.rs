@@ -11,6 +11,12 @@ pub struct OutputSettings {
     pub exposure: f32,
     pub false_colour: bool,
     pub aovs: Vec<AovKind>,
+    /// `[visibility] map`: the `visibility` layer in the EXR and `<stem>_visibility.png`.
+    pub visibility_map: bool,
+    /// `[visibility] slice_axis`: `<stem>_slice.exr` and `<stem>_slice.png`.
+    pub slice: bool,
+    /// `[legibility]`: `<stem>_legibility.json`.
+    pub legibility: bool,
 }
 
 impl OutputSettings {
@@ -39,7 +45,7 @@ impl OutputSettings {
     }
 
     /// The stem-derived path `<stem><suffix>` beside the EXR (e.g. `_false.png`).
-    fn beside(&self, suffix: &str) -> PathBuf {
+    pub fn beside(&self, suffix: &str) -> PathBuf {
         let stem = self
             .exr
             .file_stem()
@@ -78,6 +84,9 @@ impl OutputSettings {
         if self.false_colour {
             v.push((OutputKind::FalseColour, self.beside("_false.png")));
         }
+        for (kind, suffix) in fire_outputs(self.visibility_map, self.slice, self.legibility) {
+            v.push((kind, self.beside(suffix)));
+        }
         v
     }
 
@@ -89,6 +98,24 @@ impl OutputSettings {
             .map(|(_, p)| (key.to_string(), p))
             .collect()
     }
+}
+
+/// The fire-safety files of a render beside its EXR, as `(kind, suffix)`: the
+/// visibility map's PNG, the slice's EXR and PNG, the legibility sidecar, for the
+/// outputs switched on.
+pub fn fire_outputs(map: bool, slice: bool, legibility: bool) -> Vec<(OutputKind, &'static str)> {
+    let mut v = Vec::new();
+    if map {
+        v.push((OutputKind::VisibilityPng, "_visibility.png"));
+    }
+    if slice {
+        v.push((OutputKind::SliceExr, "_slice.exr"));
+        v.push((OutputKind::SlicePng, "_slice.png"));
+    }
+    if legibility {
+        v.push((OutputKind::Legibility, "_legibility.json"));
+    }
+    v
 }
 
 /// One kind of file a render writes ([`OutputSettings::files`]).
@@ -106,6 +133,14 @@ pub enum OutputKind {
     SurfaceRecords,
     /// False-colour luminance with a legend.
     FalseColour,
+    /// False-colour visibility distance S = C/K with a legend.
+    VisibilityPng,
+    /// The slice of K(x) and C/K(x) (EXR layers).
+    SliceExr,
+    /// The slice's visibility C/K(x) in false colour.
+    SlicePng,
+    /// The sign legibility (JSON).
+    Legibility,
 }
 
 impl Scene {

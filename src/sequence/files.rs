@@ -24,7 +24,31 @@ pub fn frame_outputs(plan: &Plan, frame: i64) -> Vec<PathBuf> {
     if r.denoise.unwrap_or(false) {
         v.push(exr.with_file_name(format!("{stem}_noisy.exr")));
     }
+    let map = plan
+        .spec
+        .visibility
+        .as_ref()
+        .is_some_and(|v| v.map.unwrap_or(true));
+    let slice = plan
+        .spec
+        .visibility
+        .as_ref()
+        .is_some_and(|v| v.slice_axis.is_some());
+    for (_, suffix) in crate::scene::fire_outputs(map, slice, plan.spec.legibility_on()) {
+        v.push(exr.with_file_name(format!("{stem}{suffix}")));
+    }
     v
+}
+
+/// The files the legibility curve of a sequence is written to: `legibility.csv` and
+/// `legibility.png` in the frames' folder (`None` when the scene marks no sign).
+pub fn legibility_outputs(plan: &Plan) -> Option<(PathBuf, PathBuf)> {
+    if !plan.spec.legibility_on() {
+        return None;
+    }
+    let any = plan.output.path_for(0).expect("numbered output");
+    let dir = any.parent().map(Path::to_path_buf).unwrap_or_default();
+    Some((dir.join("legibility.csv"), dir.join("legibility.png")))
 }
 
 /// Every file a sequence reads: the scene file, every step of every series found on disk

@@ -25,7 +25,9 @@ pub mod signal;
 mod video;
 
 pub use crate::scene::file::{CameraKeySpec, LightKeySpec, SequenceSpec, TimeMap};
-pub use files::{frame_done, frame_outputs, remove_stale_temps, sequence_inputs};
+pub use files::{
+    frame_done, frame_outputs, legibility_outputs, remove_stale_temps, sequence_inputs,
+};
 pub use frame::build_frame;
 pub use plan::{FrameSteps, Plan, plan, steps_for};
 pub use run::{Summary, run};

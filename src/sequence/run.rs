@@ -4,8 +4,8 @@
 
 use super::video::assemble_video;
 use super::{
-    EXIT_BAD_INPUT, EXIT_OK, SequenceArgs, build_frame, ffmpeg_available, frame_done,
-    frame_outputs, plan, remove_stale_temps, sequence_inputs, signal,
+    EXIT_BAD_INPUT, EXIT_OK, Plan, SequenceArgs, build_frame, ffmpeg_available, frame_done,
+    frame_outputs, legibility_outputs, plan, remove_stale_temps, sequence_inputs, signal,
 };
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -158,6 +158,11 @@ pub fn run(args: &SequenceArgs) -> u8 {
     if let Some(v) = &args.video {
         keyed.push(("--video".to_string(), v.clone()));
     }
+    let curve = legibility_outputs(&plan);
+    if let Some((csv, png)) = &curve {
+        keyed.push(("[legibility] curve".to_string(), csv.clone()));
+        keyed.push(("[legibility] curve".to_string(), png.clone()));
+    }
     if let Err(e) = crate::film::check_outputs(&keyed, &sequence_inputs(&plan)) {
         if let Some(dir) = created {
             let _ = std::fs::remove_dir(dir);
@@ -271,6 +276,12 @@ pub fn run(args: &SequenceArgs) -> u8 {
     }
     sum.seconds = start.elapsed().as_secs_f64();
     eprintln!("{}", summary_line(&sum));
+    if let Some((csv, png)) = &curve {
+        match write_legibility_curve(&plan, csv, png) {
+            Ok(n) => eprintln!("wrote {} and {} ({n} frames)", csv.display(), png.display()),
+            Err(e) => return fail(e),
+        }
+    }
     if let Some(video) = &args.video {
         match assemble_video(&plan, video) {
             Ok(n) => eprintln!("wrote {} ({n} frames at {} fps)", video.display(), plan.fps),
@@ -290,4 +301,44 @@ fn summary_line(s: &Summary) -> String {
         "summary: {} rendered, {} skipped, {} failed, {:.2} s",
         s.rendered, s.skipped, s.failed, s.seconds
     )
+}
+
+/// Writes the legibility curve of every frame of the sequence whose sidecar
+/// (`<stem>_legibility.json`) exists, from this run or an earlier one or another shard:
+/// the CSV and the chart ([`crate::visibility::chart`]), each atomically. Returns the
+/// number of frames in it.
+fn write_legibility_curve(plan: &Plan, csv: &Path, png: &Path) -> Result<usize, String> {
+    use crate::visibility::legibility::Legibility;
+    let mut rows = Vec::new();
+    for &f in &plan.all_frames {
+        let exr = plan.output.path_for(f).expect("numbered output");
+        let stem = exr
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let side = exr.with_file_name(format!("{stem}_legibility.json"));
+        let Ok(text) = std::fs::read_to_string(&side) else {
+            continue;
+        };
+        let l: Legibility = serde_json::from_str(&text)
+            .map_err(|e| format!("{}: not a legibility sidecar: {e}", side.display()))?;
+        rows.push((f, l));
+    }
+    let body = crate::visibility::chart::csv(&rows);
+    crate::film::write_atomic(csv, |out: &mut dyn std::io::Write| {
+        out.write_all(body.as_bytes())
+            .map_err(|e| crate::film::FilmError::io(csv, "write", e))
+    })
+    .map_err(|e| e.to_string())?;
+    let title = format!(
+        "sign {} through the smoke: {}",
+        rows.first().map_or("-".to_string(), |r| r.1.sign.clone()),
+        plan.scene_path.display()
+    );
+    let (img, warning) = crate::visibility::chart::chart(&rows, &title)?;
+    if let Some(w) = warning {
+        eprintln!("warning: {w}");
+    }
+    crate::film::write_png8(png, &img).map_err(|e| e.to_string())?;
+    Ok(rows.len())
 }

@@ -1,0 +1,206 @@
+//! Sign legibility: the luminance contrast of a marked sign against its surround, as the
+//! rendered image shows it through the smoke.
+//!
+//! * Sign pixels: pixels whose 3×3 sub-pixel rays (at 1/6, 1/2, 5/6 of the pixel) all
+//!   hit the sign first. Pixels where only some do are the outline, left out.
+//! * Surround: the ring of pixels none of whose sub-pixel rays hit the sign, at a
+//!   Chebyshev distance of more than `gap_px` and at most `gap_px + ring_px` from the
+//!   sign and its outline.
+//! * Luminance: Rec.709 Y of the linear rendered RGB ([`crate::film::luminance`]), mean
+//!   over each set: `L_sign`, `L_surround`.
+//! * Contrast (Weber): `C = |L_sign − L_surround| / L_surround`; legible when
+//!   `C ≥ threshold`. A black surround with a lit sign has C = ∞.
+//!
+//! Beside it, Jin's estimate along the sign pixels' rays: K̄ the mean over them of the
+//! mean extinction to the sign, and S = C_J / K̄ with C_J = 8 for an emissive sign, 3 for
+//! a reflecting one, against the mean distance to the sign.
+
+use super::{view_ray, visibility_distance};
+use crate::film::{Image, luminance};
+use crate::scene::Scene;
+use crate::scene::fire::{C_EMITTING, C_REFLECTING, DEFAULT_MAX_VISIBILITY, LegibilitySettings};
+
+/// The legibility of the sign in one rendered image (the JSON sidecar).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Legibility {
+    /// What the sign is (`quad[2]`, `'ExitSign'`).
+    pub sign: String,
+    pub sign_pixels: usize,
+    pub surround_pixels: usize,
+    /// Mean Rec.709 luminance of the sign pixels (the renderer's radiance units).
+    pub luminance_sign: f64,
+    /// Mean Rec.709 luminance of the surround ring.
+    pub luminance_surround: f64,
+    /// Weber contrast |L_sign − L_surround| / L_surround (`null` in JSON when infinite).
+    pub contrast: Option<f64>,
+    pub threshold: f64,
+    /// `contrast ≥ threshold` (an infinite contrast is legible).
+    pub legible: bool,
+    /// Mean distance from the eye to the sign over the sign pixels, m.
+    pub distance: f64,
+    /// Mean over the sign pixels of the mean extinction coefficient to the sign, 1/m.
+    pub mean_extinction: f64,
+    /// Jin's visibility distance of the sign, `C_J / K̄`, capped at 30 m.
+    pub jin_visibility: f64,
+    /// C_J used: 8 for an emissive sign, 3 for a reflecting one.
+    pub jin_constant: f64,
+}
+
+/// Which pixels see the sign: 2 = all nine sub-pixel rays, 1 = some, 0 = none.
+fn coverage(scene: &Scene, s: &LegibilitySettings) -> Vec<u8> {
+    use rayon::prelude::*;
+    let cam = &scene.camera;
+    let (w, h) = (cam.width, cam.height);
+    (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = ((i % w) as f32, (i / w) as f32);
+            let mut n = 0;
+            for a in [1.0 / 6.0, 0.5, 5.0 / 6.0] {
+                for b in [1.0 / 6.0, 0.5, 5.0 / 6.0] {
+                    let d = cam.direction(x + a, y + b);
+                    if let Some(hit) =
+                        scene
+                            .surfaces
+                            .closest_hit(cam.position, d, 0.0, f32::INFINITY)
+                        && s.is_sign[hit.triangle as usize]
+                    {
+                        n += 1;
+                    }
+                }
+            }
+            match n {
+                9 => 2,
+                0 => 0,
+                _ => 1,
+            }
+        })
+        .collect()
+}
+
+/// `touched` dilated by `r` pixels (Chebyshev distance ≤ r).
+fn dilate(touched: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
+    let mut rows = vec![false; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            if touched[y * w + x] {
+                for xx in x.saturating_sub(r)..=(x + r).min(w - 1) {
+                    rows[y * w + xx] = true;
+                }
+            }
+        }
+    }
+    let mut out = vec![false; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            if rows[y * w + x] {
+                for yy in y.saturating_sub(r)..=(y + r).min(h - 1) {
+                    out[yy * w + x] = true;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The legibility of `scene`'s sign in `image` (rendered from `scene`'s camera); `Err`
+/// when no pixel is fully covered by the sign or the ring holds no pixel.
+pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
+    let s = scene
+        .legibility
+        .as_ref()
+        .ok_or("the scene marks no sign ([legibility] or sign = true on a [[quad]])")?;
+    let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
+    if image.size() != (w, h) {
+        return Err(format!(
+            "legibility: the image is {}x{}, the camera {w}x{h}",
+            image.width, image.height
+        ));
+    }
+    let cover = coverage(scene, s);
+    let touched: Vec<bool> = cover.iter().map(|&c| c > 0).collect();
+    let inner = dilate(&touched, w, h, s.gap_px as usize);
+    let outer = dilate(&touched, w, h, (s.gap_px + s.ring_px) as usize);
+    let (mut ls, mut ns, mut lb, mut nb) = (0.0f64, 0usize, 0.0f64, 0usize);
+    let (mut dist, mut kbar) = (0.0f64, 0.0f64);
+    let cam = &scene.camera;
+    for i in 0..w * h {
+        let l = f64::from(luminance(image.pixels[i]));
+        if cover[i] == 2 {
+            ls += l;
+            ns += 1;
+            let d = cam.direction((i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
+            let r = view_ray(scene, cam.position, d);
+            dist += f64::from(r.length);
+            kbar += r.k;
+        } else if outer[i] && !inner[i] {
+            lb += l;
+            nb += 1;
+        }
+    }
+    if ns == 0 {
+        return Err(format!(
+            "legibility: the sign {} covers no whole pixel of the {w}x{h} image (outside the view, hidden, or smaller than a pixel): move the camera or raise the resolution",
+            s.sign
+        ));
+    }
+    if nb == 0 {
+        return Err(format!(
+            "legibility: the sign {} fills the view: no surround pixel is left around it",
+            s.sign
+        ));
+    }
+    let (ls, lb) = (ls / ns as f64, lb / nb as f64);
+    let contrast = if lb > 0.0 {
+        Some((ls - lb).abs() / lb)
+    } else if ls > 0.0 {
+        None
+    } else {
+        Some(0.0)
+    };
+    let emissive = scene
+        .surfaces
+        .triangles()
+        .iter()
+        .zip(&s.is_sign)
+        .any(|(t, &is)| is && scene.surfaces.materials()[t.material as usize].is_emissive());
+    let c_j = if emissive { C_EMITTING } else { C_REFLECTING };
+    let kbar = kbar / ns as f64;
+    Ok(Legibility {
+        sign: s.sign.clone(),
+        sign_pixels: ns,
+        surround_pixels: nb,
+        luminance_sign: ls,
+        luminance_surround: lb,
+        contrast,
+        threshold: f64::from(s.threshold),
+        legible: contrast.is_none_or(|c| c >= f64::from(s.threshold)),
+        distance: dist / ns as f64,
+        mean_extinction: kbar,
+        jin_visibility: f64::from(visibility_distance(kbar, c_j, DEFAULT_MAX_VISIBILITY)),
+        jin_constant: f64::from(c_j),
+    })
+}
+
+impl Legibility {
+    /// One line for the log: contrast, threshold, verdict and Jin's estimate.
+    pub fn summary(&self) -> String {
+        format!(
+            "sign {}: L_sign {:.4}, L_surround {:.4}, Weber contrast {} (threshold {}): {}; Jin S = {:.0}/K = {:.2} m at a distance of {:.2} m",
+            self.sign,
+            self.luminance_sign,
+            self.luminance_surround,
+            self.contrast
+                .map_or("inf".to_string(), |c| format!("{c:.4}")),
+            self.threshold,
+            if self.legible {
+                "legible"
+            } else {
+                "NOT legible"
+            },
+            self.jin_constant,
+            self.jin_visibility,
+            self.distance
+        )
+    }
+}
