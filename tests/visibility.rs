@@ -381,3 +381,62 @@ fn the_visibility_command_writes_its_files() {
     assert!(common::stderr(&bad).contains("misses the smoke"));
     assert!(!d.join("x.exr").exists() && !d.join("x.png").exists());
 }
+
+/// `fumee sequence` writes each frame's legibility sidecar and, from them, the CSV and
+/// chart of the sign's contrast per frame. The smoke only absorbs and the sign (4) and
+/// the wall behind it (1) only emit, so there is no airlight: both dim by the same
+/// e^{−τ} (τ = ρ · 2.1 m, the rays within 6° of the axis: equal to 0.6 %), the
+/// luminances fall by e^{−(ρ₂−ρ₁)·2.1} from one step to the next and the Weber contrast
+/// stays (4 − 1)/1 = 3. Tolerance 10 %: with 64 spp, a pixel's estimate is binomial
+/// with relative error √((1 − T)/(64 T)) ≤ 0.17 at T = e^{−1.05}, 1.7 % over ≥ 60 sign
+/// pixels.
+#[test]
+fn a_sequence_writes_the_legibility_curve() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (n, rho) in [(1, 0.2f32), (2, 0.5)] {
+        let g =
+            fumee::samples::constant_box("density", 0.1, [0.0, -1.0, -1.0], [0; 3], [20; 3], rho);
+        fumee::vdb::write_float_grids(d.join(format!("step_{n:04}.vdb")), &[g]).unwrap();
+    }
+    let scene = write_scene(
+        d,
+        "[camera]\nposition = [-1, 0, 0]\nlook_at = [1, 0, 0]\nfov = 12\nresolution = [24, 24]\n\
+         [render]\nspp = 64\n\
+         [[volume]]\nfile = \"step_####.vdb\"\ndensity_scale = 1\nalbedo = 0\n\
+         [[light]]\ntype = \"environment\"\nradiance = 0\n\
+         [[quad]]\ncorner = [2.5, -0.15, -0.15]\nedge_u = [0, 0.3, 0]\nedge_v = [0, 0, 0.3]\nemission = 4\nalbedo = 0\nsign = true\n\
+         [[quad]]\ncorner = [2.6, -2, -2]\nedge_u = [0, 4, 0]\nedge_v = [0, 0, 4]\nemission = 1\nalbedo = 0\n\
+         [sequence]\noutput = \"out/f_####.exr\"\n",
+    );
+    let o = common::fumee_in(d, &["sequence", scene.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    for f in [
+        "f_0001_legibility.json",
+        "f_0002_legibility.json",
+        "legibility.png",
+    ] {
+        assert!(d.join("out").join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(d.join("out/legibility.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    assert_eq!((rows[0][0], rows[1][0]), ("1", "2"));
+    let num = |r: usize, c: usize| rows[r][c].parse::<f64>().unwrap();
+    for r in 0..2 {
+        assert!((num(r, 1) - 3.0).abs() < 0.3, "contrast, {csv}");
+        assert!(num(r, 7) >= 60.0, "sign pixels, {csv}");
+    }
+    let want = (-(0.5f64 - 0.2) * 2.1).exp();
+    for c in [5, 6] {
+        let ratio = num(1, c) / num(0, c);
+        assert!(
+            (ratio / want - 1.0).abs() < 0.1,
+            "column {c}: {ratio} against {want}, {csv}"
+        );
+    }
+}

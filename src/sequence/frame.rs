@@ -15,8 +15,12 @@ pub fn build_frame(plan: &Plan, args: &SequenceArgs, fs: &FrameSteps) -> Result<
             }
         }
         if !surfaces {
+            // The second step of a blend gives its media only: no surfaces, so neither a
+            // sign to find nor visibility outputs of its own.
             spec.surfaces.clear();
             spec.quads.clear();
+            spec.legibility = None;
+            spec.visibility = None;
         }
         Scene::build(spec, &plan.scene_path).map_err(|e| e.to_string())
     };

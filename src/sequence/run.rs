@@ -333,7 +333,9 @@ fn write_legibility_curve(plan: &Plan, csv: &Path, png: &Path) -> Result<usize, 
     let title = format!(
         "sign {} through the smoke: {}",
         rows.first().map_or("-".to_string(), |r| r.1.sign.clone()),
-        plan.scene_path.display()
+        plan.scene_path
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned())
     );
     let (img, warning) = crate::visibility::chart::chart(&rows, &title)?;
     if let Some(w) = warning {

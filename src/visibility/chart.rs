@@ -1,6 +1,6 @@
 //! The legibility curve of a sequence: the sign's Weber contrast (log scale) per frame,
 //! the threshold as a dashed line, legible frames as filled dots and the others as open
-//! circles; drawn with plotters as the sweep charts are ([`crate::sweep::chart`], whose
+//! circles, ± one standard error as bars; drawn with plotters as the sweep charts are ([`crate::sweep::chart`], whose
 //! font it uses), and its CSV.
 
 use super::legibility::Legibility;
@@ -10,17 +10,18 @@ use plotters::prelude::*;
 /// One frame's row: the frame number and its legibility.
 pub type Row = (i64, Legibility);
 
-/// The CSV of the rows: `frame,contrast,threshold,legible,luminance_sign,
+/// The CSV of the rows: `frame,contrast,contrast_se,threshold,legible,luminance_sign,
 /// luminance_surround,sign_pixels,surround_pixels,distance_m,mean_extinction_per_m,
 /// jin_visibility_m` (an infinite contrast written `inf`).
 pub fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
-        "frame,contrast,threshold,legible,luminance_sign,luminance_surround,sign_pixels,surround_pixels,distance_m,mean_extinction_per_m,jin_visibility_m\n",
+        "frame,contrast,contrast_se,threshold,legible,luminance_sign,luminance_surround,sign_pixels,surround_pixels,distance_m,mean_extinction_per_m,jin_visibility_m\n",
     );
     for (f, l) in rows {
         s.push_str(&format!(
-            "{f},{},{},{},{},{},{},{},{},{},{}\n",
+            "{f},{},{},{},{},{},{},{},{},{},{},{}\n",
             l.contrast.map_or("inf".to_string(), |c| format!("{c:.6}")),
+            l.contrast_se.map_or(String::new(), |e| format!("{e:.6}")),
             l.threshold,
             l.legible,
             l.luminance_sign,
@@ -86,7 +87,14 @@ where
             .x_desc("frame")
             .y_desc("Weber contrast of the sign (log)")
             .label_style(("sans-serif", 14))
-            .x_label_formatter(&|v| format!("{v:.0}"))
+            .x_labels(((x1 - x0).round() as usize + 1).min(12))
+            .x_label_formatter(&|v| {
+                if (v - v.round()).abs() < 1e-6 {
+                    format!("{}", v.round())
+                } else {
+                    String::new()
+                }
+            })
             .y_label_formatter(&|v| format!("{v}"))
             .draw()
             .map_err(e)?;
@@ -115,9 +123,20 @@ where
         .draw_series(LineSeries::new(pts.iter().copied(), BLUE.stroke_width(2)))
         .map_err(e)?;
     if text {
-        s.label("contrast (filled: legible)")
+        s.label("contrast ± s.e. (filled: legible)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
     }
+    // ± one standard error.
+    chart
+        .draw_series(rows.iter().zip(&pts).filter_map(|((_, l), &(x, y))| {
+            let e = l.contrast_se?;
+            l.contrast?;
+            Some(PathElement::new(
+                vec![(x, (y - e).max(y0)), (x, (y + e).min(y1))],
+                BLUE.stroke_width(1),
+            ))
+        }))
+        .map_err(e)?;
     chart
         .draw_series(rows.iter().zip(&pts).map(|((_, l), &p)| {
             if l.legible {
@@ -130,7 +149,7 @@ where
     if text {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::MiddleRight)
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 14))

@@ -33,6 +33,10 @@ pub struct Legibility {
     pub luminance_surround: f64,
     /// Weber contrast |L_sign − L_surround| / L_surround (`null` in JSON when infinite).
     pub contrast: Option<f64>,
+    /// Standard error of the contrast from the pixels' spread (each set's standard
+    /// error of the mean, `s/√n`, propagated to first order); an upper bound of the
+    /// Monte Carlo error where the sign or surround is not uniform.
+    pub contrast_se: Option<f64>,
     pub threshold: f64,
     /// `contrast ≥ threshold` (an infinite contrast is legible).
     pub legible: bool,
@@ -40,7 +44,8 @@ pub struct Legibility {
     pub distance: f64,
     /// Mean over the sign pixels of the mean extinction coefficient to the sign, 1/m.
     pub mean_extinction: f64,
-    /// Jin's visibility distance of the sign, `C_J / K̄`, capped at 30 m.
+    /// Jin's visibility distance of the sign, `C_J / K̄`, capped at `max_visibility`
+    /// (30 m without `[visibility]`).
     pub jin_visibility: f64,
     /// C_J used: 8 for an emissive sign, 3 for a reflecting one.
     pub jin_constant: f64,
@@ -122,12 +127,14 @@ pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
     let inner = dilate(&touched, w, h, s.gap_px as usize);
     let outer = dilate(&touched, w, h, (s.gap_px + s.ring_px) as usize);
     let (mut ls, mut ns, mut lb, mut nb) = (0.0f64, 0usize, 0.0f64, 0usize);
+    let (mut ls2, mut lb2) = (0.0f64, 0.0f64);
     let (mut dist, mut kbar) = (0.0f64, 0.0f64);
     let cam = &scene.camera;
     for i in 0..w * h {
         let l = f64::from(luminance(image.pixels[i]));
         if cover[i] == 2 {
             ls += l;
+            ls2 += l * l;
             ns += 1;
             let d = cam.direction((i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
             let r = view_ray(scene, cam.position, d);
@@ -135,6 +142,7 @@ pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
             kbar += r.k;
         } else if outer[i] && !inner[i] {
             lb += l;
+            lb2 += l * l;
             nb += 1;
         }
     }
@@ -150,6 +158,13 @@ pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
             s.sign
         ));
     }
+    // Standard error of a mean from the sum and the sum of squares of n values.
+    let se = |sum: f64, sum2: f64, n: usize| {
+        let n = n as f64;
+        let var = ((sum2 - sum * sum / n) / (n - 1.0).max(1.0)).max(0.0);
+        (var / n).sqrt()
+    };
+    let (se_s, se_b) = (se(ls, ls2, ns), se(lb, lb2, nb));
     let (ls, lb) = (ls / ns as f64, lb / nb as f64);
     let contrast = if lb > 0.0 {
         Some((ls - lb).abs() / lb)
@@ -166,6 +181,10 @@ pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
         .any(|(t, &is)| is && scene.surfaces.materials()[t.material as usize].is_emissive());
     let c_j = if emissive { C_EMITTING } else { C_REFLECTING };
     let kbar = kbar / ns as f64;
+    let cap = scene
+        .visibility
+        .as_ref()
+        .map_or(DEFAULT_MAX_VISIBILITY, |v| v.max_visibility);
     Ok(Legibility {
         sign: s.sign.clone(),
         sign_pixels: ns,
@@ -173,11 +192,15 @@ pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
         luminance_sign: ls,
         luminance_surround: lb,
         contrast,
-        threshold: f64::from(s.threshold),
-        legible: contrast.is_none_or(|c| c >= f64::from(s.threshold)),
+        // dC/dL_sign = ±1/L_b, dC/dL_b = ∓L_s/L_b².
+        contrast_se: (lb > 0.0)
+            .then(|| ((se_s / lb).powi(2) + (ls * se_b / (lb * lb)).powi(2)).sqrt()),
+        // The f32 setting as the decimal it was written as (0.05, not 0.0500000007).
+        threshold: s.threshold.to_string().parse().expect("a float's own text"),
+        legible: contrast.is_none_or(|c| c as f32 >= s.threshold),
         distance: dist / ns as f64,
         mean_extinction: kbar,
-        jin_visibility: f64::from(visibility_distance(kbar, c_j, DEFAULT_MAX_VISIBILITY)),
+        jin_visibility: f64::from(visibility_distance(kbar, c_j, cap)),
         jin_constant: f64::from(c_j),
     })
 }
@@ -190,8 +213,11 @@ impl Legibility {
             self.sign,
             self.luminance_sign,
             self.luminance_surround,
-            self.contrast
-                .map_or("inf".to_string(), |c| format!("{c:.4}")),
+            match (self.contrast, self.contrast_se) {
+                (Some(c), Some(e)) => format!("{c:.4} ± {e:.4}"),
+                (Some(c), None) => format!("{c:.4}"),
+                _ => "inf".to_string(),
+            },
             self.threshold,
             if self.legible {
                 "legible"
