@@ -440,3 +440,32 @@ fn a_sequence_writes_the_legibility_curve() {
         );
     }
 }
+
+/// A sign the camera does not see is refused before rendering: exit code 2, no file.
+#[test]
+fn a_sign_out_of_view_is_refused_before_rendering() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = write_scene(
+        d,
+        "[camera]\nposition = [-1, 0, 0]\nlook_at = [1, 0, 0]\nresolution = [16, 16]\n\
+         [[quad]]\ncorner = [-3, -0.1, -0.1]\nedge_u = [0, 0.2, 0]\nedge_v = [0, 0, 0.2]\nemission = 1\nsign = true\n",
+    );
+    let out = d.join("r.exr");
+    let o = common::fumee(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", common::stderr(&o));
+    let e = common::stderr(&o);
+    assert!(
+        e.contains("scene.toml") && e.contains("quad[0] covers no whole pixel"),
+        "{e}"
+    );
+    assert!(
+        std::fs::read_dir(d).unwrap().count() == 1,
+        "only the scene file"
+    );
+}

@@ -196,6 +196,10 @@ pub fn render(a: &RenderArgs) -> Result<(), String> {
         };
         crate::denoise::library().map_err(|m| format!("{key}: {m}"))?;
     }
+    if scene.legibility.is_some() {
+        crate::visibility::legibility::sign_pixels(&scene)
+            .map_err(|m| format!("{}: {m}", a.scene.display()))?;
+    }
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }

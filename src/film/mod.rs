@@ -13,6 +13,7 @@
 //! * [`FilmError`] — every error names the file (or the images) and the problem.
 
 mod atomic;
+mod chart_font;
 mod colour_map;
 mod error;
 mod exr_io;
@@ -25,6 +26,7 @@ mod output;
 mod png_io;
 
 pub use atomic::{Staged, stage_file, temp_path_for, write_atomic};
+pub use chart_font::chart_font;
 pub use colour_map::viridis;
 pub use error::FilmError;
 pub use exr_io::{encode_exr, read_exr, read_exr_metadata, write_exr};

@@ -205,6 +205,14 @@ pub fn run(args: &SequenceArgs) -> u8 {
             eprintln!("{tag}: FAILED: {e}");
             continue;
         }
+        if scene.legibility.is_some()
+            && let Err(m) = crate::visibility::legibility::sign_pixels(&scene)
+        {
+            sum.failed += 1;
+            carry = Some(FrameCache::start());
+            eprintln!("{tag}: FAILED: {m}");
+            continue;
+        }
         for w in &scene.warnings {
             eprintln!("{tag}: warning: {w}");
         }

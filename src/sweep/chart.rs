@@ -13,42 +13,9 @@ use super::{SweepError, SweepReport, curve};
 use crate::film::Image8;
 use plotters::prelude::*;
 use std::path::Path;
-use std::sync::OnceLock;
 
-/// Where DejaVu Sans is on Debian (fonts-dejavu-core) and a few other systems.
-const FONT_CANDIDATES: [&str; 3] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-];
-
-/// Registers the chart font once; `Err(why)` when there is none.
-pub(crate) fn font() -> Result<(), String> {
-    static FONT: OnceLock<Result<(), String>> = OnceLock::new();
-    FONT.get_or_init(|| {
-        let choice = std::env::var("FUMEE_CHART_FONT").ok();
-        if choice.as_deref() == Some("none") {
-            return Err("FUMEE_CHART_FONT=none: charts drawn without text".into());
-        }
-        let paths: Vec<String> = match &choice {
-            Some(p) => vec![p.clone()],
-            None => FONT_CANDIDATES.iter().map(|s| s.to_string()).collect(),
-        };
-        for p in &paths {
-            if let Ok(bytes) = std::fs::read(p) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                    return Ok(());
-                }
-            }
-        }
-        Err(format!(
-            "no chart font ({}): charts drawn without text; install fonts-dejavu-core or set FUMEE_CHART_FONT=FILE.ttf",
-            paths.join(", ")
-        ))
-    })
-    .clone()
-}
+/// The chart font, registered once ([`crate::film::chart_font`]).
+pub(crate) use crate::film::chart_font as font;
 
 /// Curve colours, in method order.
 const COLOURS: [RGBColor; 6] = [

@@ -1,7 +1,7 @@
 //! The legibility curve of a sequence: the sign's Weber contrast (log scale) per frame,
 //! the threshold as a dashed line, legible frames as filled dots and the others as open
-//! circles, ± one standard error as bars; drawn with plotters as the sweep charts are ([`crate::sweep::chart`], whose
-//! font it uses), and its CSV.
+//! circles, ± one standard error as bars; drawn with plotters as the sweep charts are,
+//! with their font ([`crate::film::chart_font`]), and its CSV.
 
 use super::legibility::Legibility;
 use crate::film::Image8;
@@ -166,7 +166,7 @@ pub const CHART_SIZE: (u32, u32) = (800, 480);
 /// The legibility chart of `rows` as an image, and a warning when it is drawn without
 /// text (no font, see [`crate::sweep::chart`]).
 pub fn chart(rows: &[Row], title: &str) -> Result<(Image8, Option<String>), String> {
-    let (text, warning) = match crate::sweep::chart::font() {
+    let (text, warning) = match crate::film::chart_font() {
         Ok(()) => (true, None),
         Err(w) => (false, Some(w)),
     };

@@ -108,13 +108,41 @@ fn dilate(touched: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
     out
 }
 
-/// The legibility of `scene`'s sign in `image` (rendered from `scene`'s camera); `Err`
-/// when no pixel is fully covered by the sign or the ring holds no pixel.
-pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
+/// The sign's pixels and its surround ring in `scene`'s camera: `(cover, ring)` with
+/// `cover[i]` = 2 for a pixel entirely on the sign, 1 for its outline, 0 elsewhere, and
+/// `ring[i]` for a surround pixel; `Err` (naming the sign) when no pixel is entirely on
+/// the sign or the ring is empty. Cheap: run it before rendering.
+pub fn sign_pixels(scene: &Scene) -> Result<(Vec<u8>, Vec<bool>), String> {
     let s = scene
         .legibility
         .as_ref()
         .ok_or("the scene marks no sign ([legibility] or sign = true on a [[quad]])")?;
+    let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
+    let cover = coverage(scene, s);
+    let touched: Vec<bool> = cover.iter().map(|&c| c > 0).collect();
+    let inner = dilate(&touched, w, h, s.gap_px as usize);
+    let outer = dilate(&touched, w, h, (s.gap_px + s.ring_px) as usize);
+    let ring: Vec<bool> = (0..w * h).map(|i| outer[i] && !inner[i]).collect();
+    if !cover.contains(&2) {
+        return Err(format!(
+            "legibility: the sign {} covers no whole pixel of the {w}x{h} image (outside the view, hidden, or smaller than a pixel): move the camera or raise the resolution",
+            s.sign
+        ));
+    }
+    if !ring.contains(&true) {
+        return Err(format!(
+            "legibility: the sign {} fills the view: no surround pixel is left around it",
+            s.sign
+        ));
+    }
+    Ok((cover, ring))
+}
+
+/// The legibility of `scene`'s sign in `image` (rendered from `scene`'s camera); `Err`
+/// as [`sign_pixels`], or when the image is not the camera's size.
+pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
+    let (cover, ring) = sign_pixels(scene)?;
+    let s = scene.legibility.as_ref().expect("checked by sign_pixels");
     let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
     if image.size() != (w, h) {
         return Err(format!(
@@ -122,10 +150,6 @@ pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
             image.width, image.height
         ));
     }
-    let cover = coverage(scene, s);
-    let touched: Vec<bool> = cover.iter().map(|&c| c > 0).collect();
-    let inner = dilate(&touched, w, h, s.gap_px as usize);
-    let outer = dilate(&touched, w, h, (s.gap_px + s.ring_px) as usize);
     let (mut ls, mut ns, mut lb, mut nb) = (0.0f64, 0usize, 0.0f64, 0usize);
     let (mut ls2, mut lb2) = (0.0f64, 0.0f64);
     let (mut dist, mut kbar) = (0.0f64, 0.0f64);
@@ -140,23 +164,11 @@ pub fn measure(scene: &Scene, image: &Image) -> Result<Legibility, String> {
             let r = view_ray(scene, cam.position, d);
             dist += f64::from(r.length);
             kbar += r.k;
-        } else if outer[i] && !inner[i] {
+        } else if ring[i] {
             lb += l;
             lb2 += l * l;
             nb += 1;
         }
-    }
-    if ns == 0 {
-        return Err(format!(
-            "legibility: the sign {} covers no whole pixel of the {w}x{h} image (outside the view, hidden, or smaller than a pixel): move the camera or raise the resolution",
-            s.sign
-        ));
-    }
-    if nb == 0 {
-        return Err(format!(
-            "legibility: the sign {} fills the view: no surround pixel is left around it",
-            s.sign
-        ));
     }
     // Standard error of a mean from the sum and the sum of squares of n values.
     let se = |sum: f64, sum2: f64, n: usize| {
