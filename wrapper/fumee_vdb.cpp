@@ -8,6 +8,11 @@
 
 #include <openvdb/openvdb.h>
 #include <openvdb/io/File.h>
+#include <openvdb/io/GridDescriptor.h>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <cstring>
@@ -108,6 +113,8 @@ struct FvFile {
     std::vector<openvdb::GridBase::Ptr> meta;     // metadata-only grids
     mutable std::mutex read_mutex;                // io::File is not thread safe
     std::unique_ptr<openvdb::io::File> file;
+    fumee_check::Summary summary;                 // layout of every grid, from the check
+    uint64_t size = 0;                            // the file's size when it was checked
 };
 
 template <typename V>
@@ -121,11 +128,26 @@ struct SparseCopy {
     std::vector<V> tile_values;
 };
 
+// A grid's tree as laid out in its file, decoded leaf by leaf on request (fumee's reader).
+struct FvTree {
+    fumee_check::TreeLayout tree;
+    int fd = -1;
+    uint64_t size = 0;
+    ~FvTree() {
+        if (fd >= 0) ::close(fd);
+    }
+};
 struct FvScalarGrid {
-    SparseCopy<float> data;
+    FvTree t;
 };
 struct FvVec3Grid {
-    SparseCopy<openvdb::Vec3f> data;
+    FvTree t;
+};
+// A grid read by OpenVDB itself and copied out (the reference reader).
+struct FvReferenceGrid {
+    SparseCopy<openvdb::Vec3f> data;  // scalars in component 0
+    uint32_t comps = 1;
+    uint64_t mem_usage = 0;
 };
 
 namespace {
@@ -184,6 +206,86 @@ openvdb::GridBase::Ptr read_grid(const FvFile *file, size_t index) {
     return file->file->readGrid(file->unique_names[index]);
 }
 
+// The layout of grid `index` (following an instance to the grid whose tree it shares).
+const fumee_check::GridLayout *layout_of(const FvFile *file, size_t index) {
+    const std::string &name = file->unique_names[index];
+    const fumee_check::GridLayout *found = nullptr;
+    for (const auto &g : file->summary.grids)
+        if (openvdb::io::GridDescriptor::nameAsString(g.unique_name) == name ||
+            g.unique_name == name)
+            found = &g;
+    for (int hops = 0; found && !found->parent.empty() && hops < 16; ++hops) {
+        const fumee_check::GridLayout *parent = nullptr;
+        for (const auto &g : file->summary.grids)
+            if (g.unique_name == found->parent) parent = &g;
+        found = parent;
+    }
+    return found;
+}
+
+// Opens grid `index`'s tree for fumee's reader: its layout walked, the file open for pread.
+FvStatus open_tree(const FvFile *file, size_t index, uint32_t comps, FvTree &t, FvError *err) {
+    const fumee_check::GridLayout *g = layout_of(file, index);
+    if (!g || !g->walkable || !g->real || g->comps != comps) {
+        set_message(err, "grid '" + file->unique_names[index] + "' has tree type '" +
+                             file->meta[index]->type() + "', which fumee does not read");
+        return FV_ERR_WRONG_TYPE;
+    }
+    t.fd = ::open(file->path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    struct stat st;
+    if (t.fd < 0 || ::fstat(t.fd, &st) != 0 || !S_ISREG(st.st_mode) ||
+        static_cast<uint64_t>(st.st_size) != file->size) {
+        set_message(err, "the file changed or vanished while it was being read");
+        return FV_ERR_IO;
+    }
+    t.size = file->size;
+    const std::string problem = fumee_check::read_tree_layout(t.fd, t.size, *g, t.tree);
+    if (!problem.empty()) {
+        set_message(err, problem);
+        return FV_ERR_IO;
+    }
+    return FV_OK;
+}
+
+size_t leaf_count(const FvTree &t) { return t.tree.leaf_origins.size() / 3; }
+
+FvStatus copy_leaves(const FvTree &t, int32_t *origins, uint64_t *masks, FvError *err) {
+    if (leaf_count(t) == 0) return FV_OK;
+    if (!origins || !masks) {
+        set_message(err, "null argument");
+        return FV_ERR_INVALID;
+    }
+    copy_out(origins, t.tree.leaf_origins);
+    copy_out(masks, t.tree.leaf_masks);
+    return FV_OK;
+}
+
+FvStatus decode(const FvTree &t, size_t first, size_t count, float *values, FvError *err) {
+    if (count == 0) return FV_OK;
+    if (!values) {
+        set_message(err, "null argument");
+        return FV_ERR_INVALID;
+    }
+    const std::string problem = fumee_check::decode_leaves(t.fd, t.size, t.tree, first, count, values);
+    if (!problem.empty()) {
+        set_message(err, problem);
+        return FV_ERR_IO;
+    }
+    return FV_OK;
+}
+
+FvStatus copy_tiles(const FvTree &t, int32_t *origins, int32_t *sizes, float *values, FvError *err) {
+    if (t.tree.tile_sizes.empty()) return FV_OK;
+    if (!origins || !sizes || !values) {
+        set_message(err, "null argument");
+        return FV_ERR_INVALID;
+    }
+    copy_out(origins, t.tree.tile_origins);
+    copy_out(sizes, t.tree.tile_sizes);
+    copy_out(values, t.tree.tile_values);
+    return FV_OK;
+}
+
 }  // namespace
 
 extern "C" {
@@ -223,6 +325,8 @@ FvStatus fv_file_open(const char *path, FvFile **out, FvError *err) {
             set_message(err, "the file changed while it was being read");
             return FV_ERR_IO;
         }
+        f->size = summary.file_size;
+        f->summary = std::move(summary);
         *out = f.release();
         return FV_OK;
     });
@@ -321,73 +425,152 @@ FvStatus fv_file_grid_metadata(const FvFile *file, size_t grid_index, size_t met
 FvStatus fv_read_scalar_grid(const FvFile *file, size_t index, FvScalarGrid **out, FvError *err) {
     if (FvStatus s = check_file(file, err)) return s;
     if (FvStatus s = check_index(file, index, err)) return s;
+    if (!out) {
+        set_message(err, "null output");
+        return FV_ERR_INVALID;
+    }
     *out = nullptr;
     return guarded(err, [&]() -> FvStatus {
-        openvdb::GridBase::Ptr base = read_grid(file, index);
-        auto result = std::make_unique<FvScalarGrid>();
-        if (auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) {
-            copy_sparse(g->tree(), result->data, [](float v) { return v; });
-        } else if (auto g = openvdb::gridPtrCast<openvdb::DoubleGrid>(base)) {
-            copy_sparse(g->tree(), result->data, [](double v) { return static_cast<float>(v); });
-        } else {
-            set_message(err, "grid has value type '" + base->valueType() +
+        const FvValueType t = value_type_of(*file->meta[index]);
+        if (t != FV_TYPE_FLOAT && t != FV_TYPE_DOUBLE) {
+            set_message(err, "grid has value type '" + file->meta[index]->valueType() +
                                  "', not a scalar float or double grid");
             return FV_ERR_WRONG_TYPE;
         }
+        auto result = std::make_unique<FvScalarGrid>();
+        if (FvStatus s = open_tree(file, index, 1, result->t, err)) return s;
         *out = result.release();
         return FV_OK;
     });
 }
 
 void fv_scalar_grid_free(FvScalarGrid *grid) { delete grid; }
-float fv_scalar_grid_background(const FvScalarGrid *grid) { return grid ? grid->data.background : 0.f; }
-size_t fv_scalar_grid_leaf_count(const FvScalarGrid *grid) {
-    return grid ? grid->data.leaf_origins.size() / 3 : 0;
+float fv_scalar_grid_background(const FvScalarGrid *grid) {
+    return grid ? grid->t.tree.background[0] : 0.f;
 }
-size_t fv_scalar_grid_tile_count(const FvScalarGrid *grid) { return grid ? grid->data.tile_sizes.size() : 0; }
+size_t fv_scalar_grid_leaf_count(const FvScalarGrid *grid) { return grid ? leaf_count(grid->t) : 0; }
+size_t fv_scalar_grid_tile_count(const FvScalarGrid *grid) {
+    return grid ? grid->t.tree.tile_sizes.size() : 0;
+}
 
-FvStatus fv_scalar_grid_copy_leaves(const FvScalarGrid *grid, int32_t *origins, float *values,
-                                    uint64_t *masks, FvError *err) {
-    if (!grid || !origins || !values || !masks) {
-        if (grid && grid->data.leaf_origins.empty()) return FV_OK;
+FvStatus fv_scalar_grid_copy_leaves(const FvScalarGrid *grid, int32_t *origins, uint64_t *masks,
+                                    FvError *err) {
+    if (!grid) {
         set_message(err, "null argument");
         return FV_ERR_INVALID;
     }
-    const auto &d = grid->data;
-    copy_out(origins, d.leaf_origins);
-    copy_out(values, d.leaf_values);
-    copy_out(masks, d.leaf_masks);
-    return FV_OK;
+    return copy_leaves(grid->t, origins, masks, err);
+}
+
+FvStatus fv_scalar_grid_decode_leaves(const FvScalarGrid *grid, size_t first, size_t count,
+                                      float *values, FvError *err) {
+    if (!grid) {
+        set_message(err, "null argument");
+        return FV_ERR_INVALID;
+    }
+    return decode(grid->t, first, count, values, err);
 }
 
 FvStatus fv_scalar_grid_copy_tiles(const FvScalarGrid *grid, int32_t *origins, int32_t *sizes,
                                    float *values, FvError *err) {
-    if (!grid || !origins || !sizes || !values) {
-        if (grid && grid->data.tile_sizes.empty()) return FV_OK;
+    if (!grid) {
         set_message(err, "null argument");
         return FV_ERR_INVALID;
     }
-    const auto &d = grid->data;
-    copy_out(origins, d.tile_origins);
-    copy_out(sizes, d.tile_sizes);
-    copy_out(values, d.tile_values);
-    return FV_OK;
+    return copy_tiles(grid->t, origins, sizes, values, err);
 }
 
 FvStatus fv_read_vec3_grid(const FvFile *file, size_t index, FvVec3Grid **out, FvError *err) {
     if (FvStatus s = check_file(file, err)) return s;
     if (FvStatus s = check_index(file, index, err)) return s;
+    if (!out) {
+        set_message(err, "null output");
+        return FV_ERR_INVALID;
+    }
     *out = nullptr;
     return guarded(err, [&]() -> FvStatus {
-        openvdb::GridBase::Ptr base = read_grid(file, index);
+        const FvValueType t = value_type_of(*file->meta[index]);
+        if (t != FV_TYPE_VEC3F && t != FV_TYPE_VEC3D) {
+            set_message(err, "grid has value type '" + file->meta[index]->valueType() +
+                                 "', not a vec3s or vec3d grid");
+            return FV_ERR_WRONG_TYPE;
+        }
         auto result = std::make_unique<FvVec3Grid>();
-        if (auto g = openvdb::gridPtrCast<openvdb::Vec3SGrid>(base)) {
-            copy_sparse(g->tree(), result->data, [](const openvdb::Vec3f &v) { return v; });
-        } else if (auto g = openvdb::gridPtrCast<openvdb::Vec3DGrid>(base)) {
+        if (FvStatus s = open_tree(file, index, 3, result->t, err)) return s;
+        *out = result.release();
+        return FV_OK;
+    });
+}
+
+void fv_vec3_grid_free(FvVec3Grid *grid) { delete grid; }
+size_t fv_vec3_grid_leaf_count(const FvVec3Grid *grid) { return grid ? leaf_count(grid->t) : 0; }
+size_t fv_vec3_grid_tile_count(const FvVec3Grid *grid) {
+    return grid ? grid->t.tree.tile_sizes.size() : 0;
+}
+void fv_vec3_grid_background(const FvVec3Grid *grid, float *xyz) {
+    if (!grid || !xyz) return;
+    for (int i = 0; i < 3; ++i) xyz[i] = grid->t.tree.background[i];
+}
+
+FvStatus fv_vec3_grid_copy_leaves(const FvVec3Grid *grid, int32_t *origins, uint64_t *masks,
+                                  FvError *err) {
+    if (!grid) {
+        set_message(err, "null argument");
+        return FV_ERR_INVALID;
+    }
+    return copy_leaves(grid->t, origins, masks, err);
+}
+
+FvStatus fv_vec3_grid_decode_leaves(const FvVec3Grid *grid, size_t first, size_t count, float *values,
+                                    FvError *err) {
+    if (!grid) {
+        set_message(err, "null argument");
+        return FV_ERR_INVALID;
+    }
+    return decode(grid->t, first, count, values, err);
+}
+
+FvStatus fv_vec3_grid_copy_tiles(const FvVec3Grid *grid, int32_t *origins, int32_t *sizes, float *values,
+                                 FvError *err) {
+    if (!grid) {
+        set_message(err, "null argument");
+        return FV_ERR_INVALID;
+    }
+    return copy_tiles(grid->t, origins, sizes, values, err);
+}
+
+FvStatus fv_reference_read(const FvFile *file, size_t index, FvReferenceGrid **out, FvError *err) {
+    if (FvStatus s = check_file(file, err)) return s;
+    if (FvStatus s = check_index(file, index, err)) return s;
+    if (!out) {
+        set_message(err, "null output");
+        return FV_ERR_INVALID;
+    }
+    *out = nullptr;
+    return guarded(err, [&]() -> FvStatus {
+        // OpenVDB trusts the leaf buffers: walk them first, as fumee's reader does.
+        FvTree checked;
+        const FvValueType t = value_type_of(*file->meta[index]);
+        const uint32_t comps = (t == FV_TYPE_VEC3F || t == FV_TYPE_VEC3D) ? 3 : 1;
+        if (FvStatus s = open_tree(file, index, comps, checked, err)) return s;
+        openvdb::GridBase::Ptr base = read_grid(file, index);
+        auto result = std::make_unique<FvReferenceGrid>();
+        result->mem_usage = base->memUsage();
+        using V = openvdb::Vec3f;
+        if (auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) {
+            copy_sparse(g->tree(), result->data, [](float v) { return V(v, 0, 0); });
+        } else if (auto g = openvdb::gridPtrCast<openvdb::DoubleGrid>(base)) {
             copy_sparse(g->tree(), result->data,
-                        [](const openvdb::Vec3d &v) { return openvdb::Vec3f(v); });
+                        [](double v) { return V(static_cast<float>(v), 0, 0); });
+        } else if (auto g = openvdb::gridPtrCast<openvdb::Vec3SGrid>(base)) {
+            result->comps = 3;
+            copy_sparse(g->tree(), result->data, [](const V &v) { return v; });
+        } else if (auto g = openvdb::gridPtrCast<openvdb::Vec3DGrid>(base)) {
+            result->comps = 3;
+            copy_sparse(g->tree(), result->data, [](const openvdb::Vec3d &v) { return V(v); });
         } else {
-            set_message(err, "grid has value type '" + base->valueType() + "', not a vec3s or vec3d grid");
+            set_message(err, "grid has value type '" + base->valueType() +
+                                 "', not a float, double, vec3s or vec3d grid");
             return FV_ERR_WRONG_TYPE;
         }
         *out = result.release();
@@ -395,42 +578,63 @@ FvStatus fv_read_vec3_grid(const FvFile *file, size_t index, FvVec3Grid **out, F
     });
 }
 
-void fv_vec3_grid_free(FvVec3Grid *grid) { delete grid; }
-size_t fv_vec3_grid_leaf_count(const FvVec3Grid *grid) { return grid ? grid->data.leaf_origins.size() / 3 : 0; }
-size_t fv_vec3_grid_tile_count(const FvVec3Grid *grid) { return grid ? grid->data.tile_sizes.size() : 0; }
-void fv_vec3_grid_background(const FvVec3Grid *grid, float *xyz) {
-    if (!grid || !xyz) return;
-    for (int i = 0; i < 3; ++i) xyz[i] = grid->data.background[i];
+void fv_reference_free(FvReferenceGrid *grid) { delete grid; }
+
+void fv_reference_info(const FvReferenceGrid *grid, FvReferenceInfo *out) {
+    if (!grid || !out) return;
+    out->comps = grid->comps;
+    out->leaf_count = grid->data.leaf_origins.size() / 3;
+    out->tile_count = grid->data.tile_sizes.size();
+    out->mem_usage = grid->mem_usage;
+    for (int i = 0; i < 3; ++i) out->background[i] = grid->data.background[i];
 }
 
-FvStatus fv_vec3_grid_copy_leaves(const FvVec3Grid *grid, int32_t *origins, float *values,
-                                  uint64_t *masks, FvError *err) {
-    if (!grid || !origins || !values || !masks) {
-        if (grid && grid->data.leaf_origins.empty()) return FV_OK;
+FvStatus fv_reference_copy(const FvReferenceGrid *grid, int32_t *origins, float *values,
+                           uint64_t *masks, int32_t *tile_origins, int32_t *tile_sizes,
+                           float *tile_values, FvError *err) {
+    if (!grid) {
         set_message(err, "null argument");
         return FV_ERR_INVALID;
     }
     const auto &d = grid->data;
+    const size_t n = d.leaf_origins.size() / 3, t = d.tile_sizes.size();
+    if ((n && (!origins || !values || !masks)) || (t && (!tile_origins || !tile_sizes || !tile_values))) {
+        set_message(err, "null argument");
+        return FV_ERR_INVALID;
+    }
+    const uint32_t c = grid->comps;
     copy_out(origins, d.leaf_origins);
-    for (size_t n = 0; n < d.leaf_values.size(); ++n)
-        for (int c = 0; c < 3; ++c) values[3 * n + c] = d.leaf_values[n][c];
     copy_out(masks, d.leaf_masks);
+    for (size_t i = 0; i < d.leaf_values.size(); ++i)
+        for (uint32_t k = 0; k < c; ++k) values[c * i + k] = d.leaf_values[i][k];
+    copy_out(tile_origins, d.tile_origins);
+    copy_out(tile_sizes, d.tile_sizes);
+    for (size_t i = 0; i < t; ++i)
+        for (uint32_t k = 0; k < c; ++k) tile_values[c * i + k] = d.tile_values[i][k];
     return FV_OK;
 }
 
-FvStatus fv_vec3_grid_copy_tiles(const FvVec3Grid *grid, int32_t *origins, int32_t *sizes, float *values,
-                                 FvError *err) {
-    if (!grid || !origins || !sizes || !values) {
-        if (grid && grid->data.tile_sizes.empty()) return FV_OK;
+FvStatus fv_openvdb_plain_read(const char *path, uint64_t *mem_usage, uint64_t *active_voxels,
+                               FvError *err) {
+    if (!path) {
         set_message(err, "null argument");
         return FV_ERR_INVALID;
     }
-    const auto &d = grid->data;
-    copy_out(origins, d.tile_origins);
-    copy_out(sizes, d.tile_sizes);
-    for (size_t n = 0; n < d.tile_values.size(); ++n)
-        for (int c = 0; c < 3; ++c) values[3 * n + c] = d.tile_values[n][c];
-    return FV_OK;
+    return guarded(err, [&]() -> FvStatus {
+        ensure_initialized();
+        openvdb::io::File file(path);
+        file.open(/*delayLoad=*/false);
+        openvdb::GridPtrVecPtr grids = file.getGrids();
+        file.close();
+        uint64_t mem = 0, active = 0;
+        for (const auto &g : *grids) {
+            mem += g->memUsage();
+            active += g->activeVoxelCount();
+        }
+        if (mem_usage) *mem_usage = mem;
+        if (active_voxels) *active_voxels = active;
+        return FV_OK;
+    });
 }
 
 FvStatus fv_write_float_grids(const char *path, const FvFloatGridDesc *grids, size_t count,

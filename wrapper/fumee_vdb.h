@@ -109,34 +109,69 @@ FvStatus fv_file_grid_metadata(const FvFile *file, size_t grid_index, size_t met
                                FvMetadata *out, FvError *err);
 
 /* ---- sparse scalar grids (float, double converted to float, half read as float) ----
- * A grid is handed over as its leaf nodes (8^3 bricks: origin, 512 values in
- * OpenVDB's x-major order offset = (x*8 + y)*8 + z, and an active mask of 512 bits
- * as 8 words), plus its active tiles (origin, edge length in voxels, value).
+ * A grid is handed over as its leaf nodes (8^3 bricks: origin, an active mask of 512 bits
+ * as 8 words, and 512 values in OpenVDB's x-major order offset = (x*8 + y)*8 + z), plus its
+ * active tiles (origin, edge length in voxels, value).
+ *
+ * fv_read_scalar_grid walks the grid's topology in the file (checked when it was opened)
+ * and decodes its tiles; the leaf values are decoded from the file on request by
+ * fv_scalar_grid_decode_leaves, as OpenVDB's reader would (inactive values restored, half
+ * and double converted to float), for any range of leaves. Decoding reads the file with
+ * pread only: several threads may decode disjoint ranges of one grid at the same time.
  */
 FvStatus fv_read_scalar_grid(const FvFile *file, size_t index, FvScalarGrid **out, FvError *err);
 void fv_scalar_grid_free(FvScalarGrid *grid);
 float fv_scalar_grid_background(const FvScalarGrid *grid);
 size_t fv_scalar_grid_leaf_count(const FvScalarGrid *grid);
 size_t fv_scalar_grid_tile_count(const FvScalarGrid *grid);
-/* origins: 3*leaf_count, values: 512*leaf_count, masks: 8*leaf_count. */
-FvStatus fv_scalar_grid_copy_leaves(const FvScalarGrid *grid, int32_t *origins, float *values,
-                                    uint64_t *masks, FvError *err);
+/* origins: 3*leaf_count, masks: 8*leaf_count. */
+FvStatus fv_scalar_grid_copy_leaves(const FvScalarGrid *grid, int32_t *origins, uint64_t *masks,
+                                    FvError *err);
+/* values: 512*count, the values of leaves first .. first+count-1. Fails (FV_ERR_IO, with the
+ * leaf and its file offset) on a block that does not decompress to the size its leaf needs. */
+FvStatus fv_scalar_grid_decode_leaves(const FvScalarGrid *grid, size_t first, size_t count,
+                                      float *values, FvError *err);
 /* origins: 3*tile_count, sizes: tile_count, values: tile_count. */
 FvStatus fv_scalar_grid_copy_tiles(const FvScalarGrid *grid, int32_t *origins, int32_t *sizes,
                                    float *values, FvError *err);
 
-/* ---- sparse vec3 grids (vec3s, vec3d converted to float) ---- */
+/* ---- sparse vec3 grids (vec3s, vec3d converted to float), as the scalar grids ---- */
 FvStatus fv_read_vec3_grid(const FvFile *file, size_t index, FvVec3Grid **out, FvError *err);
 void fv_vec3_grid_free(FvVec3Grid *grid);
 size_t fv_vec3_grid_leaf_count(const FvVec3Grid *grid);
 size_t fv_vec3_grid_tile_count(const FvVec3Grid *grid);
 void fv_vec3_grid_background(const FvVec3Grid *grid, float *xyz);
-/* origins: 3*n, values: 3*512*n (xyz interleaved per voxel), masks: 8*n. */
-FvStatus fv_vec3_grid_copy_leaves(const FvVec3Grid *grid, int32_t *origins, float *values,
-                                  uint64_t *masks, FvError *err);
+/* origins: 3*n, masks: 8*n. */
+FvStatus fv_vec3_grid_copy_leaves(const FvVec3Grid *grid, int32_t *origins, uint64_t *masks,
+                                  FvError *err);
+/* values: 3*512*count (xyz interleaved per voxel). */
+FvStatus fv_vec3_grid_decode_leaves(const FvVec3Grid *grid, size_t first, size_t count,
+                                    float *values, FvError *err);
 /* origins: 3*n, sizes: n, values: 3*n. */
 FvStatus fv_vec3_grid_copy_tiles(const FvVec3Grid *grid, int32_t *origins, int32_t *sizes,
                                  float *values, FvError *err);
+
+/* ---- OpenVDB's own reader, for comparison ---- */
+typedef struct FvReferenceGrid FvReferenceGrid;
+typedef struct FvReferenceInfo {
+    uint32_t comps;       /* 1 for float and double grids, 3 for vec3s and vec3d */
+    size_t leaf_count;
+    size_t tile_count;
+    uint64_t mem_usage;   /* the grid's memUsage() in OpenVDB, bytes */
+    float background[3];
+} FvReferenceInfo;
+/* Reads grid `index` with OpenVDB's io::File::readGrid and copies it out as above. */
+FvStatus fv_reference_read(const FvFile *file, size_t index, FvReferenceGrid **out, FvError *err);
+void fv_reference_free(FvReferenceGrid *grid);
+void fv_reference_info(const FvReferenceGrid *grid, FvReferenceInfo *out);
+/* origins 3*n, values comps*512*n, masks 8*n, tile_origins 3*t, tile_sizes t, tile_values comps*t. */
+FvStatus fv_reference_copy(const FvReferenceGrid *grid, int32_t *origins, float *values,
+                           uint64_t *masks, int32_t *tile_origins, int32_t *tile_sizes,
+                           float *tile_values, FvError *err);
+/* A plain OpenVDB read of a whole file (io::File open, getGrids, close; none of fumee's
+ * checks): the grids' total memUsage() and active voxel count. For timing. */
+FvStatus fv_openvdb_plain_read(const char *path, uint64_t *mem_usage, uint64_t *active_voxels,
+                               FvError *err);
 
 /* ---- writing float grids ---- */
 typedef struct FvFloatGridDesc {

@@ -21,6 +21,7 @@
 
 #include "fumee_vdb_check.h"
 
+#include <Imath/half.h>
 #include <blosc.h>
 #include <zlib.h>
 
@@ -55,10 +56,26 @@ struct Bad : std::runtime_error {
 
 std::string num(uint64_t v) { return std::to_string(v); }
 
-// Reads a file through pread with every request bounded by the file's size.
+// pread of exactly n bytes at offset `at`, retried on interruption.
+void pread_all(int fd, void *dst, uint64_t n, uint64_t at) {
+    char *p = static_cast<char *>(dst);
+    uint64_t done = 0;
+    while (done < n) {
+        const ssize_t r = ::pread(fd, p + done, n - done, static_cast<off_t>(at + done));
+        if (r < 0 && errno == EINTR) continue;
+        if (r <= 0)
+            throw Bad("read error at offset " + num(at + done) + " (" +
+                      (r < 0 ? std::string(std::strerror(errno)) : std::string("end of file")) + ")");
+        done += static_cast<uint64_t>(r);
+    }
+}
+
+// Reads a file through pread with every request bounded by the file's size, through a
+// read-ahead window so that the many small fields of a large tree cost no system call each.
 class Input {
 public:
-    Input(int fd, uint64_t size) : fd_(fd), size_(size) {}
+    Input(int fd, uint64_t size, uint64_t window = 1u << 20)
+        : window_(std::max<uint64_t>(window, 64)), fd_(fd), size_(size) {}
 
     uint64_t pos() const { return pos_; }
     uint64_t size() const { return size_; }
@@ -74,15 +91,16 @@ public:
     void read(void *dst, uint64_t n, const std::string &what) {
         need(n, what);
         char *p = static_cast<char *>(dst);
-        uint64_t done = 0;
-        while (done < n) {
-            const ssize_t r = ::pread(fd_, p + done, n - done, static_cast<off_t>(pos_ + done));
-            if (r < 0 && errno == EINTR) continue;
-            if (r <= 0)
-                throw Bad("read error at offset " + num(pos_ + done) + " (" +
-                          (r < 0 ? std::string(std::strerror(errno)) : std::string("end of file")) +
-                          ")");
-            done += static_cast<uint64_t>(r);
+        if (pos_ >= win_pos_ && pos_ + n <= win_pos_ + win_.size()) {
+            if (n) std::memcpy(p, win_.data() + (pos_ - win_pos_), n);
+        } else if (n >= window_ / 4) {
+            pread_all(fd_, p, n, pos_);
+        } else {
+            const uint64_t len = std::min<uint64_t>(window_, size_ - pos_);
+            win_.resize(len);
+            win_pos_ = pos_;
+            pread_all(fd_, win_.data(), len, pos_);
+            std::memcpy(p, win_.data(), n);
         }
         pos_ += n;
     }
@@ -98,6 +116,15 @@ public:
     T get(const std::string &what) {
         T v{};
         read(&v, sizeof(T), what);
+        return v;
+    }
+
+    // get() for the per-leaf fields: the description is built only on failure.
+    template <typename T, typename What>
+    T get_lazy(What what) {
+        if (sizeof(T) > left()) need(sizeof(T), what());
+        T v{};
+        read(&v, sizeof(T), std::string());
         return v;
     }
 
@@ -120,9 +147,12 @@ public:
     }
 
 private:
+    uint64_t window_;
     int fd_;
     uint64_t size_;
     uint64_t pos_ = 0;
+    std::vector<uint8_t> win_;
+    uint64_t win_pos_ = 0;
 };
 
 // Size in bytes of the fixed-size metadata types OpenVDB registers, 0 if not one.
@@ -137,39 +167,64 @@ uint32_t fixed_meta_size(const std::string &type) {
     return 0;
 }
 
-// Decompresses a Blosc block, requiring exactly `expected` bytes out; with `padded`,
-// also a block padded to 128 bytes (how OpenVDB compresses small metadata arrays).
-void check_blosc(const std::vector<uint8_t> &src, uint64_t expected, const std::string &what,
-                 bool padded = false) {
-    if (src.size() < BLOSC_MIN_HEADER_LENGTH)
-        throw Bad("corrupt: " + what + ": Blosc block of " + num(src.size()) +
+// Decompresses a Blosc block of n bytes at src, requiring exactly `expected` bytes out, into
+// out (or a scratch buffer when out is null); with `padded`, also a block padded to 128 bytes
+// (how OpenVDB compresses small metadata arrays).
+void check_blosc(const uint8_t *src, uint64_t n, uint64_t expected, const std::string &what,
+                 bool padded = false, uint8_t *out = nullptr) {
+    if (n < BLOSC_MIN_HEADER_LENGTH)
+        throw Bad("corrupt: " + what + ": Blosc block of " + num(n) +
                   " bytes is shorter than its header");
     size_t nbytes = 0, cbytes = 0, blocksize = 0;
-    blosc_cbuffer_sizes(src.data(), &nbytes, &cbytes, &blocksize);
+    blosc_cbuffer_sizes(src, &nbytes, &cbytes, &blocksize);
     const bool pad_ok = padded && nbytes == 128 && expected <= 128;
-    if (cbytes != src.size() || (nbytes != expected && !pad_ok))
+    if (cbytes != n || (nbytes != expected && !pad_ok))
         throw Bad("corrupt: " + what + ": Blosc block header claims " + num(nbytes) +
-                  " bytes from " + num(cbytes) + ", but the block has " + num(src.size()) +
+                  " bytes from " + num(cbytes) + ", but the block has " + num(n) +
                   " bytes and must give " + num(expected));
-    std::vector<uint8_t> out(nbytes ? nbytes : 1);
-    const int got = blosc_decompress_ctx(src.data(), out.data(), nbytes, 1);
+    std::vector<uint8_t> scratch;
+    if (!out || nbytes != expected) {
+        scratch.resize(nbytes ? nbytes : 1);
+        out = scratch.data();
+    }
+    const int got = blosc_decompress_ctx(src, out, nbytes, 1);
     if (got < 0 || static_cast<uint64_t>(got) != nbytes)
         throw Bad("corrupt: " + what + ": Blosc block decompresses to " +
                   (got < 0 ? std::string("an error") : num(static_cast<uint64_t>(got)) + " bytes") +
                   ", expected " + num(expected));
 }
 
-// Inflates a zlib block, requiring a complete stream of exactly `expected` bytes.
-void check_zip(const std::vector<uint8_t> &src, uint64_t expected, const std::string &what) {
-    std::vector<uint8_t> out(expected + 1);
+void check_blosc(const std::vector<uint8_t> &src, uint64_t expected, const std::string &what,
+                 bool padded = false) {
+    check_blosc(src.data(), src.size(), expected, what, padded);
+}
+
+// Inflates a zlib block of n bytes at src, requiring a complete stream of exactly `expected`
+// bytes, into out (or a scratch buffer when out is null).
+void check_zip(const uint8_t *src, uint64_t n, uint64_t expected, const std::string &what,
+               uint8_t *out = nullptr) {
+    // One byte more than expected, so that a longer stream is seen as one.
+    std::vector<uint8_t> scratch;
+    uint8_t extra = 0;
     z_stream z;
     std::memset(&z, 0, sizeof(z));
     if (inflateInit(&z) != Z_OK) throw Bad("zlib could not start");
-    z.next_in = const_cast<Bytef *>(src.data());
-    z.avail_in = static_cast<uInt>(src.size());
-    z.next_out = out.data();
-    z.avail_out = static_cast<uInt>(out.size());
-    const int rc = inflate(&z, Z_FINISH);
+    z.next_in = const_cast<Bytef *>(src);
+    z.avail_in = static_cast<uInt>(n);
+    if (!out) {
+        scratch.resize(expected + 1);
+        z.next_out = scratch.data();
+        z.avail_out = static_cast<uInt>(scratch.size());
+    } else {
+        z.next_out = out;
+        z.avail_out = static_cast<uInt>(expected);
+    }
+    int rc = inflate(&z, Z_FINISH);
+    if (out && rc != Z_STREAM_END && z.avail_out == 0) {
+        z.next_out = &extra;
+        z.avail_out = 1;
+        rc = inflate(&z, Z_FINISH);
+    }
     const uint64_t got = z.total_out;
     inflateEnd(&z);
     if (rc != Z_STREAM_END || got != expected)
@@ -181,9 +236,13 @@ void check_zip(const std::vector<uint8_t> &src, uint64_t expected, const std::st
 }
 
 // One value block as OpenVDB's io::readData reads it: raw, or a sized zlib/Blosc block.
-void check_data(Input &in, uint32_t compression, uint64_t bytes, const std::string &what) {
+// With `out`, its `bytes` bytes are stored there; with `decompress` false (and no out), a
+// Blosc block's header is checked against the sizes but its content is not decompressed.
+void check_data(Input &in, uint32_t compression, uint64_t bytes, const std::string &what,
+                uint8_t *out = nullptr, bool decompress = true) {
     if (!(compression & (kZip | kBlosc))) {
-        in.skip(bytes, what + " values");
+        if (out) in.read(out, bytes, what + " values");
+        else in.skip(bytes, what + " values");
         return;
     }
     const uint64_t at = in.pos();
@@ -192,30 +251,45 @@ void check_data(Input &in, uint32_t compression, uint64_t bytes, const std::stri
         if (n == INT64_MIN || static_cast<uint64_t>(-n) != bytes)
             throw Bad("corrupt: " + what + ": stored block of " + std::to_string(-n) +
                       " bytes at offset " + num(at) + ", expected " + num(bytes));
-        in.skip(bytes, what + " values");
+        if (out) in.read(out, bytes, what + " values");
+        else in.skip(bytes, what + " values");
         return;
     }
     in.need(static_cast<uint64_t>(n), what + " compressed block");
+    if (!decompress && !out) {
+        if (compression & kBlosc) {
+            uint8_t head[BLOSC_MIN_HEADER_LENGTH];
+            if (static_cast<uint64_t>(n) < BLOSC_MIN_HEADER_LENGTH)
+                throw Bad("corrupt: " + what + " at offset " + num(at) + ": Blosc block of " +
+                          num(static_cast<uint64_t>(n)) + " bytes is shorter than its header");
+            in.read(head, sizeof(head), what);
+            size_t nbytes = 0, cbytes = 0, blocksize = 0;
+            blosc_cbuffer_sizes(head, &nbytes, &cbytes, &blocksize);
+            if (cbytes != static_cast<uint64_t>(n) || nbytes != bytes)
+                throw Bad("corrupt: " + what + " at offset " + num(at) +
+                          ": Blosc block header claims " + num(nbytes) + " bytes from " +
+                          num(cbytes) + ", but the block has " + num(static_cast<uint64_t>(n)) +
+                          " bytes and must give " + num(bytes));
+            in.skip(static_cast<uint64_t>(n) - sizeof(head), what);
+        } else {
+            in.skip(static_cast<uint64_t>(n), what);
+        }
+        return;
+    }
     const std::vector<uint8_t> src = in.bytes(static_cast<uint64_t>(n), what);
     if (compression & kBlosc)
-        check_blosc(src, bytes, what + " at offset " + num(at));
+        check_blosc(src.data(), src.size(), bytes, what + " at offset " + num(at), false, out);
     else
-        check_zip(src, bytes, what + " at offset " + num(at));
+        check_zip(src.data(), src.size(), bytes, what + " at offset " + num(at), out);
 }
-
-int popcount_bytes(const std::vector<uint8_t> &mask) {
-    int n = 0;
-    for (uint8_t b : mask) n += __builtin_popcount(b);
-    return n;
-}
-
-bool bit(const std::vector<uint8_t> &mask, uint32_t i) { return (mask[i >> 3] >> (i & 7)) & 1; }
 
 // The value type of a tree, as stored.
 struct ValueLayout {
     uint32_t full = 0;  // bytes of one value in root tiles, backgrounds, inactive values
     uint32_t disk = 0;  // bytes of one value in node and leaf value blocks
     bool half = false;  // real values stored as half: an empty block is omitted entirely
+    uint32_t comps = 1; // components of one value (3 for vectors)
+    bool real = false;  // float or double components (the types fumee reads as float)
 };
 
 // Checks one MetaMap; with `leaf_count_out`, records the delayed-load leaf count.
@@ -307,22 +381,111 @@ void check_map(Input &in, const std::string &where, bool allow_frustum) {
         throw Bad("corrupt: " + where + " has unknown transform type '" + type + "'");
 }
 
+int popcount_words(const uint64_t *mask, uint32_t words) {
+    int n = 0;
+    for (uint32_t i = 0; i < words; ++i) n += __builtin_popcountll(mask[i]);
+    return n;
+}
+
+// Converts `count` stored components at src (half, float or double; `bytes` each) to float.
+void to_float(const uint8_t *src, uint32_t bytes, bool half, uint64_t count, float *dst) {
+    if (half) {
+        for (uint64_t i = 0; i < count; ++i) {
+            uint16_t h;
+            std::memcpy(&h, src + 2 * i, 2);
+            dst[i] = imath_half_to_float(h);
+        }
+    } else if (bytes == 8) {
+        for (uint64_t i = 0; i < count; ++i) {
+            double d;
+            std::memcpy(&d, src + 8 * i, 8);
+            dst[i] = static_cast<float>(d);
+        }
+    } else {
+        std::memcpy(dst, src, count * 4);
+    }
+}
+
+// Scratch buffers of one decoding thread.
+struct Scratch {
+    std::vector<uint8_t> disk;
+    std::vector<float> active;
+};
+
 // One node's value block (readCompressedValues): tag, inactive values, selection mask, values.
-void check_values(Input &in, uint32_t compression, const ValueLayout &v,
-                  const std::vector<uint8_t> &value_mask, uint32_t num_values,
-                  const std::string &what) {
-    const int8_t tag = in.get<int8_t>(what + " compression tag");
+// value_mask holds num_values/64 words. With `out` (num_values * comps floats) the values are
+// decoded as OpenVDB does: the stored ones, and the inactive ones restored from the tag's
+// inactive values (background, its negative, or stored ones, chosen by the selection mask);
+// bg is the background's comps floats. Without `out`, the block is checked and skipped, its
+// data decompressed only when `decompress`.
+template <typename What>
+void check_values(Input &in, uint32_t compression, const ValueLayout &v, const uint64_t *value_mask,
+                  uint32_t num_values, What what, bool decompress = true, float *out = nullptr,
+                  const float *bg = nullptr, Scratch *scratch = nullptr) {
+    const int8_t tag = in.get_lazy<int8_t>([&] { return what() + " compression tag"; });
     if (tag < 0 || tag > kAllValues)
-        throw Bad("corrupt: " + what + " has unknown compression tag " + std::to_string(tag) +
+        throw Bad("corrupt: " + what() + " has unknown compression tag " + std::to_string(tag) +
                   " at offset " + num(in.pos() - 1));
-    if (tag == 2 || tag == 4 || tag == 5) in.skip(v.full, what + " inactive value");
-    if (tag == 5) in.skip(v.full, what + " second inactive value");
-    if (tag == 3 || tag == 4 || tag == 5) in.skip(num_values / 8, what + " selection mask");
+    const uint32_t c = v.comps;
+    float inactive0[3] = {0, 0, 0}, inactive1[3] = {0, 0, 0};
+    if (out) {
+        for (uint32_t k = 0; k < c; ++k) {
+            inactive1[k] = bg[k];
+            inactive0[k] = tag == 0 ? bg[k] : -bg[k];
+        }
+    }
+    auto inactive = [&](float *dst) {
+        uint8_t raw[24];
+        if (v.full > sizeof(raw)) throw Bad("corrupt: value too large");
+        if (out) {
+            in.read(raw, v.full, what() + " inactive value");
+            to_float(raw, v.full / c, false, c, dst);
+        } else {
+            in.skip(v.full, what() + " inactive value");
+        }
+    };
+    if (tag == 2 || tag == 4 || tag == 5) inactive(inactive0);
+    if (tag == 5) inactive(inactive1);
+    uint64_t selection[512] = {};
+    const uint32_t words = num_values / 64;
+    if (tag == 3 || tag == 4 || tag == 5) {
+        if (out) in.read(selection, num_values / 8, what() + " selection mask");
+        else in.skip(num_values / 8, what() + " selection mask");
+    }
     const uint64_t count = ((compression & kActiveMask) && tag != kAllValues)
-                               ? static_cast<uint64_t>(popcount_bytes(value_mask))
+                               ? static_cast<uint64_t>(popcount_words(value_mask, words))
                                : num_values;
-    if (v.half && count == 0) return;  // io::HalfReader reads nothing for no values
-    check_data(in, compression, count * v.disk, what);
+    if (!out) {
+        if (v.half && count == 0) return;  // io::HalfReader reads nothing for no values
+        check_data(in, compression, count * v.disk, what(), nullptr, decompress);
+        return;
+    }
+    Scratch local;
+    Scratch &s = scratch ? *scratch : local;
+    const uint64_t n = count * c;
+    float *active = out;
+    if (count != num_values) {
+        s.active.resize(n ? n : 1);
+        active = s.active.data();
+    }
+    if (!(v.half && count == 0)) {
+        if (!v.half && v.disk == 4 * c) {
+            check_data(in, compression, count * v.disk, what(), reinterpret_cast<uint8_t *>(active));
+        } else {
+            s.disk.resize(count * v.disk > 0 ? count * v.disk : 1);
+            check_data(in, compression, count * v.disk, what(), s.disk.data());
+            to_float(s.disk.data(), v.disk / c, v.half, n, active);
+        }
+    }
+    if (count != num_values) {
+        uint64_t a = 0;
+        for (uint32_t i = 0; i < num_values; ++i) {
+            const float *src;
+            if ((value_mask[i >> 6] >> (i & 63)) & 1) src = active + c * a++;
+            else src = ((selection[i >> 6] >> (i & 63)) & 1) ? inactive1 : inactive0;
+            for (uint32_t k = 0; k < c; ++k) out[c * i + k] = src[k];
+        }
+    }
 }
 
 struct TreeWalk {
@@ -330,34 +493,65 @@ struct TreeWalk {
     uint32_t compression;
     ValueLayout v;
     std::string where;
-    std::vector<std::vector<uint8_t>> leaf_masks;
-    unsigned __int128 active = 0;  // active voxels: leaf voxels and active tiles
+    // With a layout, the tree's leaves, tiles and leaf buffer offsets are recorded there.
+    TreeLayout *layout = nullptr;
+    std::vector<uint64_t> leaf_masks;  // 8 words per leaf, in buffer order
+    unsigned __int128 active = 0;      // active voxels: leaf voxels and active tiles
+    float bg[3] = {0, 0, 0};
 
-    // Internal node of 2^(3*log2dim) entries whose children span child_total bits.
-    void internal(int log2dim, int child_total, int level) {
+    // Internal node of 2^(3*log2dim) entries whose children span child_total bits, at origin o.
+    void internal(int log2dim, int child_total, int level, const int32_t o[3]) {
         const uint32_t n = 1u << (3 * log2dim);
         const std::string what = where + " internal node";
-        const std::vector<uint8_t> child_mask = in.bytes(n / 8, what + " child mask");
-        const std::vector<uint8_t> value_mask = in.bytes(n / 8, what + " value mask");
-        for (uint32_t i = 0; i < n / 8; ++i)
+        std::vector<uint64_t> child_mask(n / 64), value_mask(n / 64);
+        in.read(child_mask.data(), n / 8, what + " child mask");
+        in.read(value_mask.data(), n / 8, what + " value mask");
+        for (uint32_t i = 0; i < n / 64; ++i)
             if (child_mask[i] & value_mask[i])
                 throw Bad("corrupt: " + what + " marks entries both child and active value");
-        check_values(in, compression, v, value_mask, n, what);
+        auto describe = [&] { return what; };
+        const int mask = (1 << log2dim) - 1;
+        auto origin_of = [&](uint32_t i, int32_t c[3]) {
+            c[0] = o[0] + (static_cast<int32_t>(i >> (2 * log2dim)) << child_total);
+            c[1] = o[1] + (static_cast<int32_t>((i >> log2dim) & mask) << child_total);
+            c[2] = o[2] + (static_cast<int32_t>(i & mask) << child_total);
+        };
+        if (layout) {
+            std::vector<float> values(static_cast<size_t>(n) * v.comps);
+            check_values(in, compression, v, value_mask.data(), n, describe, true, values.data(), bg);
+            for (uint32_t i = 0; i < n; ++i) {
+                if (!((value_mask[i >> 6] >> (i & 63)) & 1)) continue;
+                int32_t c[3];
+                origin_of(i, c);
+                layout->tile_origins.insert(layout->tile_origins.end(), c, c + 3);
+                layout->tile_sizes.push_back(1 << child_total);
+                for (uint32_t k = 0; k < v.comps; ++k)
+                    layout->tile_values.push_back(values[v.comps * i + k]);
+            }
+        } else {
+            check_values(in, compression, v, value_mask.data(), n, describe);
+        }
         // An active tile covers a whole child: 8^3 voxels below level 1, 128^3 below level 2.
-        active += static_cast<unsigned __int128>(popcount_bytes(value_mask)) << (3 * child_total);
-        const uint64_t children = static_cast<uint64_t>(popcount_bytes(child_mask));
+        active += static_cast<unsigned __int128>(popcount_words(value_mask.data(), n / 64))
+                  << (3 * child_total);
+        const uint64_t children = static_cast<uint64_t>(popcount_words(child_mask.data(), n / 64));
         // Each child holds at least its masks.
         const uint64_t min_child = level == 1 ? 64 : 2 * 512 + 1;
         if (children * min_child > in.left())
             throw Bad("truncated or corrupt: " + what + " has " + num(children) +
                       " children, more than the " + num(in.left()) + " bytes left can hold");
         for (uint32_t i = 0; i < n; ++i) {
-            if (!bit(child_mask, i)) continue;
+            if (!((child_mask[i >> 6] >> (i & 63)) & 1)) continue;
+            int32_t c[3];
+            origin_of(i, c);
             if (level == 1) {
-                leaf_masks.push_back(in.bytes(64, where + " leaf mask"));
-                active += static_cast<unsigned>(popcount_bytes(leaf_masks.back()));
+                const size_t at = leaf_masks.size();
+                leaf_masks.resize(at + 8);
+                in.read(&leaf_masks[at], 64, where + " leaf mask");
+                active += static_cast<unsigned>(popcount_words(&leaf_masks[at], 8));
+                if (layout) layout->leaf_origins.insert(layout->leaf_origins.end(), c, c + 3);
             } else {
-                internal(4, 3, 1);
+                internal(4, 3, 1, c);
             }
         }
     }
@@ -367,7 +561,14 @@ struct TreeWalk {
         if (buffers != 1)
             throw Bad("corrupt: " + where + " has buffer count " + std::to_string(buffers) +
                       ", expected 1");
-        in.skip(v.full, where + " background");
+        if (layout) {
+            uint8_t raw[24];
+            in.read(raw, v.full, where + " background");
+            if (v.real) to_float(raw, v.full / v.comps, false, v.comps, bg);
+            for (uint32_t k = 0; k < v.comps; ++k) layout->background[k] = bg[k];
+        } else {
+            in.skip(v.full, where + " background");
+        }
         const uint32_t tiles = in.get<uint32_t>(where + " root tile count");
         const uint32_t children = in.get<uint32_t>(where + " root child count");
         const uint64_t tile_bytes = 12 + uint64_t(v.full) + 1;
@@ -392,10 +593,18 @@ struct TreeWalk {
             int32_t c[3];
             in.read(c, 12, where + " root tile origin");
             key_of(c, "tile");
-            in.skip(v.full, where + " root tile value");
+            uint8_t raw[24];
+            in.read(raw, v.full, where + " root tile value");
             const uint8_t on = in.get<uint8_t>(where + " root tile state");
             if (on > 1) throw Bad("corrupt: " + where + " root tile state byte " + num(on));
             if (on) active += static_cast<unsigned __int128>(1) << 36;  // 4096^3 voxels
+            if (on && layout) {
+                float value[3] = {0, 0, 0};
+                if (v.real) to_float(raw, v.full / v.comps, false, v.comps, value);
+                layout->tile_origins.insert(layout->tile_origins.end(), c, c + 3);
+                layout->tile_sizes.push_back(4096);
+                layout->tile_values.insert(layout->tile_values.end(), value, value + v.comps);
+            }
         }
         bool first = true;
         std::tuple<int32_t, int32_t, int32_t> last{};
@@ -408,17 +617,28 @@ struct TreeWalk {
                 throw Bad("corrupt: " + where + " root children are not in origin order");
             first = false;
             last = key;
-            internal(5, 7, 2);
+            internal(5, 7, 2, c);
         }
     }
 
+    // The leaf buffers: each leaf's mask (equal to its topology mask) and value block,
+    // checked (Blosc headers against the sizes) without decompressing the values.
     void buffers() {
-        for (size_t i = 0; i < leaf_masks.size(); ++i) {
-            const std::string what = where + " leaf " + num(i);
-            const std::vector<uint8_t> mask = in.bytes(64, what + " mask");
-            if (mask != leaf_masks[i])
-                throw Bad("corrupt: " + what + " buffer mask differs from its topology mask");
-            check_values(in, compression, v, mask, 512, what);
+        const size_t leaves = leaf_masks.size() / 8;
+        if (layout) layout->leaf_pos.reserve(leaves + 1);
+        for (size_t i = 0; i < leaves; ++i) {
+            auto what = [&] { return where + " leaf " + num(i); };
+            if (layout) layout->leaf_pos.push_back(in.pos());
+            uint64_t mask[8];
+            if (64 > in.left()) in.need(64, what() + " mask");
+            in.read(mask, 64, std::string());
+            if (std::memcmp(mask, &leaf_masks[8 * i], 64) != 0)
+                throw Bad("corrupt: " + what() + " buffer mask differs from its topology mask");
+            check_values(in, compression, v, mask, 512, what, false);
+        }
+        if (layout) {
+            layout->leaf_pos.push_back(in.pos());
+            layout->leaf_masks = std::move(leaf_masks);
         }
     }
 };
@@ -427,17 +647,23 @@ struct TreeWalk {
 bool value_layout(const std::string &tree, bool half, ValueLayout &out) {
     struct T {
         const char *name;
-        uint32_t size, half_size;
+        uint32_t size, half_size, comps;
+        bool real;
     };
-    static const T types[] = {{"Tree_float_5_4_3", 4, 2},   {"Tree_double_5_4_3", 8, 2},
-                              {"Tree_int32_5_4_3", 4, 4},   {"Tree_int64_5_4_3", 8, 8},
-                              {"Tree_vec3s_5_4_3", 12, 6},  {"Tree_vec3d_5_4_3", 24, 6},
-                              {"Tree_vec3i_5_4_3", 12, 12}};
+    static const T types[] = {{"Tree_float_5_4_3", 4, 2, 1, true},
+                              {"Tree_double_5_4_3", 8, 2, 1, true},
+                              {"Tree_int32_5_4_3", 4, 4, 1, false},
+                              {"Tree_int64_5_4_3", 8, 8, 1, false},
+                              {"Tree_vec3s_5_4_3", 12, 6, 3, true},
+                              {"Tree_vec3d_5_4_3", 24, 6, 3, true},
+                              {"Tree_vec3i_5_4_3", 12, 12, 3, false}};
     for (const T &t : types) {
         if (tree == t.name) {
             out.full = t.size;
             out.disk = half ? t.half_size : t.size;
             out.half = half && t.half_size != t.size;
+            out.comps = t.comps;
+            out.real = t.real;
             return true;
         }
     }
@@ -517,20 +743,23 @@ void check_file(Input &in, Summary &summary) {
         if (in.pos() > static_cast<uint64_t>(block_pos))
             throw Bad("corrupt: " + where + " metadata and transform run past its block offset");
         ValueLayout v;
-        if (parent.empty() && value_layout(tree, half, v)) {
-            TreeWalk walk{in, compression, v, where, {}};
+        const bool walkable = parent.empty() && value_layout(tree, half, v);
+        summary.grids.push_back(GridLayout{unique, parent, walkable, compression, v.full, v.disk,
+                                           v.half, v.comps, v.real, in.pos(),
+                                           static_cast<uint64_t>(block_pos),
+                                           static_cast<uint64_t>(end_pos)});
+        if (walkable) {
+            TreeWalk walk{in, compression, v, where, nullptr, {}};
             walk.topology();
             if (in.pos() != static_cast<uint64_t>(block_pos))
                 throw Bad("corrupt: " + where + " topology ends at offset " + num(in.pos()) +
                           ", its block offset is " + std::to_string(block_pos));
-            walk.buffers();
-            if (in.pos() != static_cast<uint64_t>(end_pos))
-                throw Bad("corrupt: " + where + " voxel data ends at offset " + num(in.pos()) +
-                          ", its end offset is " + std::to_string(end_pos));
-            if (delayed >= 0 && static_cast<uint64_t>(delayed) != walk.leaf_masks.size())
+            // The leaf buffers (block offset to end offset) are walked when the grid's
+            // voxels are read (read_tree_layout), by fumee's reader, not OpenVDB's.
+            if (delayed >= 0 && static_cast<uint64_t>(delayed) != walk.leaf_masks.size() / 8)
                 throw Bad("corrupt: " + where + " delayed-load metadata counts " +
                           std::to_string(delayed) + " leaves, the tree has " +
-                          num(walk.leaf_masks.size()));
+                          num(walk.leaf_masks.size() / 8));
             if (voxels >= 0 && static_cast<unsigned __int128>(voxels) != walk.active)
                 throw Bad("corrupt: " + where + " metadata counts " + std::to_string(voxels) +
                           " active voxels, its tree has " +
@@ -552,10 +781,84 @@ void check_file(Input &in, Summary &summary) {
 
 }  // namespace
 
+std::string read_tree_layout(int fd, uint64_t size, const GridLayout &grid, TreeLayout &out) {
+    try {
+        out = TreeLayout{};
+        if (!grid.walkable || !grid.real)
+            throw Bad("grid '" + visible(grid.unique_name) + "' holds no float or vector tree");
+        const ValueLayout v{grid.full, grid.disk, grid.half, grid.comps, grid.real};
+        out.compression = grid.compression;
+        out.full = grid.full;
+        out.disk = grid.disk;
+        out.half = grid.half;
+        out.comps = grid.comps;
+        Input in(fd, size);
+        in.seek(grid.topology_pos);
+        const std::string where = "grid '" + visible(grid.unique_name) + "'";
+        TreeWalk walk{in, grid.compression, v, where, &out, {}};
+        walk.topology();
+        if (in.pos() != grid.block_pos)
+            throw Bad("corrupt: " + where + " topology ends at offset " + num(in.pos()) +
+                      ", its block offset is " + num(grid.block_pos));
+        walk.buffers();
+        if (in.pos() != grid.end_pos)
+            throw Bad("corrupt: " + where + " voxel data ends at offset " + num(in.pos()) +
+                      ", its end offset is " + num(grid.end_pos));
+        return "";
+    } catch (const Bad &e) {
+        return e.what();
+    } catch (const std::bad_alloc &) {
+        return "out of memory while reading the tree";
+    } catch (const std::exception &e) {
+        return std::string("reading the tree failed: ") + e.what();
+    } catch (...) {
+        return "reading the tree failed";
+    }
+}
+
+std::string decode_leaves(int fd, uint64_t size, const TreeLayout &tree, size_t first, size_t count,
+                          float *out) {
+    try {
+        const size_t leaves = tree.leaf_pos.empty() ? 0 : tree.leaf_pos.size() - 1;
+        if (first > leaves || count > leaves - first) throw Bad("leaf range out of bounds");
+        if (count == 0) return "";
+        const ValueLayout v{tree.full, tree.disk, tree.half, tree.comps, true};
+        const uint64_t start = tree.leaf_pos[first], end = tree.leaf_pos[first + count];
+        if (end < start || end > size) throw Bad("the file changed while it was being read");
+        Input in(fd, end, end - start);
+        Scratch scratch;
+        for (size_t i = first; i < first + count; ++i) {
+            auto what = [&] { return "leaf " + num(i) + " at offset " + num(tree.leaf_pos[i]); };
+            in.seek(tree.leaf_pos[i]);
+            uint64_t mask[8];
+            if (64 > in.left()) in.need(64, what() + " mask");
+            in.read(mask, 64, std::string());
+            if (std::memcmp(mask, &tree.leaf_masks[8 * i], 64) != 0)
+                throw Bad("corrupt: " + what() + ": buffer mask differs from its topology mask");
+            float *dst = out + (i - first) * 512 * tree.comps;
+            check_values(in, tree.compression, v, mask, 512, what, true, dst, tree.background,
+                         &scratch);
+            if (in.pos() != tree.leaf_pos[i + 1])
+                throw Bad("corrupt: " + what() + ": its values end at offset " + num(in.pos()) +
+                          ", the next leaf starts at " + num(tree.leaf_pos[i + 1]));
+        }
+        return "";
+    } catch (const Bad &e) {
+        return e.what();
+    } catch (const std::bad_alloc &) {
+        return "out of memory while decoding leaves";
+    } catch (const std::exception &e) {
+        return std::string("decoding leaves failed: ") + e.what();
+    } catch (...) {
+        return "decoding leaves failed";
+    }
+}
+
 std::string check_vdb(int fd, uint64_t size, Summary &summary) {
     try {
         Input in(fd, size);
         check_file(in, summary);
+        summary.file_size = size;
         return "";
     } catch (const Bad &e) {
         return e.what();

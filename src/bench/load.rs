@@ -1,6 +1,8 @@
-//! `fumee bench load`: time to load every grid of every file with fumee against OpenVDB's
-//! own read of the same files (`vdb_print -l`, which reads every tree), measured in the
-//! same run; memory of each grid against its sparse content; peak RSS.
+//! `fumee bench load`: time to load every grid of every file with fumee against a plain
+//! OpenVDB read of the same files in the same process (`io::File::getGrids`, none of
+//! fumee's checks) and against `vdb_print -l` (which reads every tree and computes its
+//! statistics), measured in the same run; memory of each grid against its sparse content;
+//! peak RSS against the grids' float data and OpenVDB's own in-memory footprint.
 
 use super::{BenchError, locate, which};
 use crate::vdb::VdbFile;
@@ -12,6 +14,12 @@ use std::time::Instant;
 /// Bytes of bookkeeping OpenVDB needs per leaf besides its values: the 512-bit
 /// value mask (64 B) and the origin (12 B).
 pub const BRICK_OVERHEAD: usize = 64 + 12;
+
+/// Target of the load time: fumee's load ≤ this × a plain OpenVDB read of the same files.
+pub const LOAD_TIME_TARGET: f64 = 1.2;
+/// Target of the memory: growth of peak RSS while loading ≤ this × the float data
+/// (active voxels × value size), or ≤ OpenVDB's own `memUsage()`, whichever is larger.
+pub const PEAK_RSS_TARGET: f64 = 1.3;
 
 /// Options of `fumee bench load`.
 #[derive(Clone, Debug, clap::Args)]
@@ -117,6 +125,56 @@ fn load_file(file: &Path) -> Result<Vec<(String, Loaded)>, BenchError> {
     Ok(out)
 }
 
+/// Seconds spent in each stage of loading every grid of `files` as a render does
+/// (non-finite values refused): opening (descriptors and the structural check), reading
+/// the voxels (tree layout and the parallel decoding of the leaves), building the grid
+/// (brick ranges, active bounds, brick table) and the non-finite scan (scalar grids).
+fn load_stages(files: &[PathBuf]) -> Result<[f64; 4], BenchError> {
+    let mut s = [0.0f64; 4];
+    for f in files {
+        let t = Instant::now();
+        let vdb = VdbFile::open(f).map_err(volume::LoadError::from)?;
+        s[0] += t.elapsed().as_secs_f64();
+        for d in vdb.grids() {
+            if !d.value_type.is_scalar() && !d.value_type.is_vec3() {
+                continue;
+            }
+            let transform = volume::transform_of(&vdb, d)?;
+            let err = |e| BenchError::from(volume::LoadError::from(e));
+            if d.value_type.is_scalar() {
+                let t = Instant::now();
+                let data = vdb.read_scalar_grid(&d.unique_name).map_err(err)?;
+                s[1] += t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                let g = volume::ScalarGrid::from_sparse(
+                    &d.unique_name,
+                    data,
+                    transform,
+                    VoxelCentre::OpenVdb,
+                );
+                s[2] += t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                std::hint::black_box(volume::NonFiniteReport::of(&g));
+                s[3] += t.elapsed().as_secs_f64();
+            } else {
+                let t = Instant::now();
+                let data = vdb.read_vec3_grid(&d.unique_name).map_err(err)?;
+                s[1] += t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                let g = volume::Vec3Grid::from_sparse_xyz(
+                    &d.unique_name,
+                    data,
+                    transform,
+                    VoxelCentre::OpenVdb,
+                );
+                s[2] += t.elapsed().as_secs_f64();
+                std::hint::black_box(&g);
+            }
+        }
+    }
+    Ok(s)
+}
+
 /// Voxels covered by active tiles.
 fn tile_voxels<T>(tiles: &[volume::Tile<T>]) -> u64 {
     tiles.iter().map(|t| (t.size as u64).pow(3)).sum()
@@ -154,13 +212,23 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
         }
     }
     let repeat = opts.repeat.max(1);
-    // Warm the page cache so both readers measure decoding, not the disk.
+    // Warm the page cache so both readers measure decoding, not the disk (read in
+    // chunks, so that the warming adds nothing to this process's peak RSS).
     let mut bytes = 0u64;
+    let mut chunk = vec![0u8; 8 << 20];
     for f in files {
-        bytes += std::fs::read(f)
-            .map_err(|e| BenchError::Input(format!("{}: {e}", f.display())))?
-            .len() as u64;
+        use std::io::Read;
+        let err = |e: std::io::Error| BenchError::Input(format!("{}: {e}", f.display()));
+        let mut file = std::fs::File::open(f).map_err(err)?;
+        loop {
+            let n = file.read(&mut chunk).map_err(err)?;
+            if n == 0 {
+                break;
+            }
+            bytes += n as u64;
+        }
     }
+    drop(chunk);
     crate::outln!(
         "bench load: {} files, {:.2} MiB on disk, {repeat} timed passes (minimum reported)",
         files.len(),
@@ -228,6 +296,22 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
         }
         fumee_best = fumee_best.min(t.elapsed().as_secs_f64());
     }
+    let stages = load_stages(files)?;
+    // The same files read by OpenVDB alone, in this process (after the memory figures:
+    // OpenVDB's trees raise the peak RSS).
+    let mut plain_best = f64::INFINITY;
+    let mut openvdb_memory = 0u64;
+    for _ in 0..repeat {
+        let t = Instant::now();
+        let mut mem = 0u64;
+        for f in files {
+            mem += crate::vdb::openvdb_plain_read(f)
+                .map_err(volume::LoadError::from)?
+                .memory_bytes;
+        }
+        plain_best = plain_best.min(t.elapsed().as_secs_f64());
+        openvdb_memory = mem;
+    }
     let vdb_print = which("vdb_print");
     let mut openvdb: Option<(f64, f64)> = None;
     if let Some(vp) = &vdb_print {
@@ -263,6 +347,27 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
         fumee_best,
         1e3 * fumee_best / files.len() as f64
     );
+    crate::outln!(
+        "  OpenVDB plain read (io::File::getGrids)         {:8.3} s   {:7.2} ms/file",
+        plain_best,
+        1e3 * plain_best / files.len() as f64
+    );
+    crate::outln!(
+        "  stages of one fumee load with the non-finite scan: open + check {:.3} s, read voxels (layout + parallel decode) {:.3} s, build grid {:.3} s, non-finite scan {:.3} s",
+        stages[0],
+        stages[1],
+        stages[2],
+        stages[3]
+    );
+    let time_ratio = fumee_best / plain_best.max(1e-9);
+    crate::outln!(
+        "  ratio fumee / OpenVDB plain read: {time_ratio:.2}x; target ≤ {LOAD_TIME_TARGET}x: {}",
+        if time_ratio <= LOAD_TIME_TARGET {
+            "met"
+        } else {
+            "not met"
+        }
+    );
     if let Some((ov, startup)) = openvdb {
         let n = files.len() as f64;
         let ov_read = (ov - n * startup).max(1e-9);
@@ -278,7 +383,7 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
             ov_read
         );
         crate::outln!(
-            "  ratio fumee / OpenVDB: {:.2}x (whole processes), {:.2}x (start-up subtracted); target ≤ 1.5x",
+            "  ratio fumee / vdb_print -l: {:.2}x (whole processes), {:.2}x (start-up subtracted)",
             fumee_best / ov,
             fumee_best / ov_read
         );
@@ -308,7 +413,7 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
         "content",
         "ratio"
     );
-    let (mut sum_mem, mut sum_content) = (0usize, 0usize);
+    let (mut sum_mem, mut sum_content, mut float_data) = (0usize, 0usize, 0u64);
     let mut worst: Option<(f64, String)> = None;
     let show_all = files.len() <= 2;
     for m in &mems {
@@ -317,6 +422,7 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
             + m.tiles * (16 + m.value_size);
         sum_mem += m.memory;
         sum_content += content;
+        float_data += m.active * m.value_size as u64;
         let ratio = m.memory as f64 / content.max(1) as f64;
         if content > 0 && worst.as_ref().is_none_or(|w| ratio > w.0) {
             worst = Some((ratio, format!("{} {}", m.file, m.name)));
@@ -355,7 +461,7 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
     match (hwm_before, hwm_after, rss_before, rss_after) {
         (Some(hb), Some(ha), Some(rb), Some(ra)) => {
             crate::outln!(
-                "peak RSS (VmHWM) before loading {:.1} MiB, after loading all {} files (kept in memory) {:.1} MiB",
+                "peak RSS (VmHWM) before loading {:.1} MiB (fixed overhead), after loading all {} files (kept in memory) {:.1} MiB",
                 mib(hb as f64),
                 files.len(),
                 mib(ha as f64)
@@ -368,7 +474,21 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
                 mib(ra as f64 - rb as f64),
                 (ra as f64 - rb as f64) / sum_mem.max(1) as f64
             );
-            crate::outln!("  peak RSS after / before: {:.2}", ha as f64 / hb as f64);
+            let growth = (ha - hb) as f64;
+            let allowed = (PEAK_RSS_TARGET * float_data as f64).max(openvdb_memory as f64);
+            crate::outln!(
+                "  float data (active voxels × value size) {:.1} MiB; OpenVDB's memUsage() {:.1} MiB = {:.2} × float data",
+                mib(float_data as f64),
+                mib(openvdb_memory as f64),
+                openvdb_memory as f64 / float_data.max(1) as f64
+            );
+            crate::outln!(
+                "  growth of VmHWM / float data: {:.2}; / OpenVDB memUsage(): {:.2}; target ≤ max({PEAK_RSS_TARGET} × float data, OpenVDB memUsage()) = {:.1} MiB: {}",
+                growth / float_data.max(1) as f64,
+                growth / openvdb_memory.max(1) as f64,
+                mib(allowed),
+                if growth <= allowed { "met" } else { "not met" }
+            );
         }
         _ => crate::outln!("peak RSS: /proc/self/status is not readable here"),
     }

@@ -19,4 +19,5 @@ pub use file::VdbFile;
 pub use grid::{
     FloatGridSpec, GridClass, GridDescriptor, GridTransform, Metadata, SparseData, ValueType,
 };
+pub use read::{OpenVdbRead, openvdb_plain_read};
 pub use write::write_float_grids;

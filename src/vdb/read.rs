@@ -1,10 +1,143 @@
 //! Reading a grid's voxels (leaf bricks and tiles) from an open VDB file.
+//!
+//! The shim walks the grid's tree in the file and hands over its leaf origins, masks
+//! and tiles; the leaf values are then decoded from the file in parallel (rayon),
+//! chunk by chunk, straight into the final value array: no intermediate copy of the
+//! grid exists at any time, and OpenVDB's own tree is never built.
 
 use super::ffi;
-use super::file::{message_of, new_error};
+use super::file::{message_of, new_error, path_string};
 use super::{SparseData, VdbError, VdbFile};
+use rayon::prelude::*;
+use std::ffi::CString;
+use std::path::Path;
+
+/// Leaves decoded per parallel task (64 leaves: 128 KiB of float values).
+const LEAVES_PER_TASK: usize = 64;
+
+/// The handle of a grid opened by the shim's reader; decoding only reads it.
+struct Grid<G> {
+    raw: *mut G,
+    free: unsafe extern "C" fn(*mut G),
+}
+
+// SAFETY: the shim documents that disjoint leaf ranges of one grid may be decoded
+// from several threads at once (pread only, the layout is read-only after opening).
+unsafe impl<G> Sync for Grid<G> {}
+
+impl<G> Drop for Grid<G> {
+    fn drop(&mut self) {
+        // SAFETY: raw came from the matching fv_read_*_grid and is freed once.
+        unsafe { (self.free)(self.raw) }
+    }
+}
+
+/// The shim's accessors of one grid kind (scalar or vec3).
+struct Api<G> {
+    comps: usize,
+    leaf_count: unsafe extern "C" fn(*const G) -> usize,
+    tile_count: unsafe extern "C" fn(*const G) -> usize,
+    copy_leaves:
+        unsafe extern "C" fn(*const G, *mut i32, *mut u64, *mut ffi::FvError) -> ffi::FvStatus,
+    decode:
+        unsafe extern "C" fn(*const G, usize, usize, *mut f32, *mut ffi::FvError) -> ffi::FvStatus,
+    copy_tiles: unsafe extern "C" fn(
+        *const G,
+        *mut i32,
+        *mut i32,
+        *mut f32,
+        *mut ffi::FvError,
+    ) -> ffi::FvStatus,
+}
+
+/// Leaves and tiles of an opened grid; `V` is `f32` or `[f32; 3]` (`Api::comps` floats).
+struct Raw<V> {
+    leaf_origins: Vec<[i32; 3]>,
+    leaf_masks: Vec<[u64; 8]>,
+    /// 512 values per leaf.
+    values: Vec<V>,
+    tiles: Vec<([i32; 3], i32)>,
+    tile_values: Vec<V>,
+}
 
 impl VdbFile {
+    /// Copies topology and tiles, then decodes every leaf in parallel into one array.
+    fn read_raw<G, V: Copy + Default + Send>(
+        &self,
+        d: &super::GridDescriptor,
+        grid: &Grid<G>,
+        api: &Api<G>,
+    ) -> Result<Raw<V>, VdbError> {
+        debug_assert_eq!(std::mem::size_of::<V>(), 4 * api.comps);
+        let g = grid.raw as *const G;
+        // SAFETY: g is valid while `grid` lives.
+        let (n, t) = unsafe { ((api.leaf_count)(g), (api.tile_count)(g)) };
+        let mut leaf_origins = vec![[0i32; 3]; n];
+        let mut leaf_masks = vec![[0u64; 8]; n];
+        let mut tile_origins = vec![[0i32; 3]; t];
+        let mut tile_sizes = vec![0i32; t];
+        let mut tile_values = vec![V::default(); t];
+        let mut err = new_error();
+        // SAFETY: [i32; 3], [u64; 8] and V (comps f32) arrays are contiguous i32 / u64 /
+        // f32 buffers of the sizes the header documents (3, 8 and comps per leaf or tile).
+        let ok = unsafe {
+            (api.copy_leaves)(
+                g,
+                leaf_origins.as_mut_ptr().cast(),
+                leaf_masks.as_mut_ptr().cast(),
+                &mut err,
+            ) == ffi::FvStatus::FV_OK
+                && (api.copy_tiles)(
+                    g,
+                    tile_origins.as_mut_ptr().cast(),
+                    tile_sizes.as_mut_ptr(),
+                    tile_values.as_mut_ptr().cast(),
+                    &mut err,
+                ) == ffi::FvStatus::FV_OK
+        };
+        if !ok {
+            return Err(self.grid_error(d, format!("cannot copy voxels: {}", message_of(&err))));
+        }
+        let per_leaf = 512;
+        // Zeroed pages cost nothing until the decoder writes them.
+        let mut values = vec![V::default(); per_leaf * n];
+        let failure = values
+            .par_chunks_mut(per_leaf * LEAVES_PER_TASK)
+            .enumerate()
+            .filter_map(|(c, chunk)| {
+                let mut err = new_error();
+                let first = c * LEAVES_PER_TASK;
+                // SAFETY: chunk holds exactly per_leaf floats for each of its leaves.
+                let status = unsafe {
+                    (api.decode)(
+                        grid.raw as *const G,
+                        first,
+                        chunk.len() / per_leaf,
+                        chunk.as_mut_ptr().cast(),
+                        &mut err,
+                    )
+                };
+                (status != ffi::FvStatus::FV_OK).then(|| (c, message_of(&err)))
+            })
+            .min_by_key(|(c, _)| *c);
+        if let Some((_, message)) = failure {
+            let size = std::fs::metadata(self.path()).map(|m| m.len()).unwrap_or(0);
+            return Err(self.grid_error(
+                d,
+                format!(
+                    "cannot read voxels (file of {size} bytes truncated or corrupt?): {message}"
+                ),
+            ));
+        }
+        Ok(Raw {
+            leaf_origins,
+            leaf_masks,
+            values,
+            tiles: tile_origins.into_iter().zip(tile_sizes).collect(),
+            tile_values,
+        })
+    }
+
     /// Reads a float or double grid (half on disk arrives as float) as leaves and tiles.
     pub fn read_scalar_grid(&self, name: &str) -> Result<SparseData<f32>, VdbError> {
         let d = self.find_grid(name)?;
@@ -19,71 +152,31 @@ impl VdbFile {
         if status != ffi::FvStatus::FV_OK || raw.is_null() {
             return Err(self.read_error(d, &err));
         }
-        struct Guard(*mut ffi::FvScalarGrid);
-        impl Drop for Guard {
-            fn drop(&mut self) {
-                // SAFETY: pointer from fv_read_scalar_grid, freed once.
-                unsafe { ffi::fv_scalar_grid_free(self.0) }
-            }
-        }
-        let guard = Guard(raw);
-        // SAFETY: guard.0 is a valid grid until the guard drops.
-        let (n, t, background) = unsafe {
-            (
-                ffi::fv_scalar_grid_leaf_count(guard.0),
-                ffi::fv_scalar_grid_tile_count(guard.0),
-                ffi::fv_scalar_grid_background(guard.0),
-            )
+        let grid = Grid {
+            raw,
+            free: ffi::fv_scalar_grid_free,
         };
-        let mut origins = vec![0i32; 3 * n];
-        let mut values = vec![0f32; 512 * n];
-        let mut masks = vec![0u64; 8 * n];
-        let mut tile_origins = vec![0i32; 3 * t];
-        let mut tile_sizes = vec![0i32; t];
-        let mut tile_values = vec![0f32; t];
-        // SAFETY: buffers have the sizes the header documents.
-        let ok = unsafe {
-            ffi::fv_scalar_grid_copy_leaves(
-                guard.0,
-                origins.as_mut_ptr(),
-                values.as_mut_ptr(),
-                masks.as_mut_ptr(),
-                &mut err,
-            ) == ffi::FvStatus::FV_OK
-                && ffi::fv_scalar_grid_copy_tiles(
-                    guard.0,
-                    tile_origins.as_mut_ptr(),
-                    tile_sizes.as_mut_ptr(),
-                    tile_values.as_mut_ptr(),
-                    &mut err,
-                ) == ffi::FvStatus::FV_OK
+        // SAFETY: grid.raw is valid until `grid` drops.
+        let background = unsafe { ffi::fv_scalar_grid_background(grid.raw) };
+        let api = Api {
+            comps: 1,
+            leaf_count: ffi::fv_scalar_grid_leaf_count,
+            tile_count: ffi::fv_scalar_grid_tile_count,
+            copy_leaves: ffi::fv_scalar_grid_copy_leaves,
+            decode: ffi::fv_scalar_grid_decode_leaves,
+            copy_tiles: ffi::fv_scalar_grid_copy_tiles,
         };
-        if !ok {
-            return Err(self.grid_error(d, format!("cannot copy voxels: {}", message_of(&err))));
-        }
+        let r = self.read_raw::<_, f32>(d, &grid, &api)?;
         Ok(SparseData {
             background,
-            leaf_origins: origins
-                .chunks_exact(3)
-                .map(|c| [c[0], c[1], c[2]])
-                .collect(),
-            leaf_values: values,
-            leaf_masks: masks
-                .chunks_exact(8)
-                .map(|c| c.try_into().expect("8 words"))
-                .collect(),
-            tiles: (0..t)
-                .map(|i| {
-                    (
-                        [
-                            tile_origins[3 * i],
-                            tile_origins[3 * i + 1],
-                            tile_origins[3 * i + 2],
-                        ],
-                        tile_sizes[i],
-                        tile_values[i],
-                    )
-                })
+            leaf_origins: r.leaf_origins,
+            leaf_values: r.values,
+            leaf_masks: r.leaf_masks,
+            tiles: r
+                .tiles
+                .into_iter()
+                .zip(r.tile_values)
+                .map(|((o, s), v)| (o, s, v))
                 .collect(),
         })
     }
@@ -102,77 +195,133 @@ impl VdbFile {
         if status != ffi::FvStatus::FV_OK || raw.is_null() {
             return Err(self.read_error(d, &err));
         }
-        struct Guard(*mut ffi::FvVec3Grid);
-        impl Drop for Guard {
-            fn drop(&mut self) {
-                // SAFETY: pointer from fv_read_vec3_grid, freed once.
-                unsafe { ffi::fv_vec3_grid_free(self.0) }
-            }
-        }
-        let guard = Guard(raw);
+        let grid = Grid {
+            raw,
+            free: ffi::fv_vec3_grid_free,
+        };
         let mut background = [0f32; 3];
-        // SAFETY: guard.0 is valid; background has 3 floats.
-        let (n, t) = unsafe {
-            ffi::fv_vec3_grid_background(guard.0, background.as_mut_ptr());
-            (
-                ffi::fv_vec3_grid_leaf_count(guard.0),
-                ffi::fv_vec3_grid_tile_count(guard.0),
-            )
+        // SAFETY: grid.raw is valid; background has 3 floats.
+        unsafe { ffi::fv_vec3_grid_background(grid.raw, background.as_mut_ptr()) };
+        let api = Api {
+            comps: 3,
+            leaf_count: ffi::fv_vec3_grid_leaf_count,
+            tile_count: ffi::fv_vec3_grid_tile_count,
+            copy_leaves: ffi::fv_vec3_grid_copy_leaves,
+            decode: ffi::fv_vec3_grid_decode_leaves,
+            copy_tiles: ffi::fv_vec3_grid_copy_tiles,
         };
-        let mut origins = vec![0i32; 3 * n];
-        let mut values = vec![0f32; 3 * 512 * n];
-        let mut masks = vec![0u64; 8 * n];
-        let mut tile_origins = vec![0i32; 3 * t];
-        let mut tile_sizes = vec![0i32; t];
-        let mut tile_values = vec![0f32; 3 * t];
-        // SAFETY: buffers have the sizes the header documents.
-        let ok = unsafe {
-            ffi::fv_vec3_grid_copy_leaves(
-                guard.0,
-                origins.as_mut_ptr(),
-                values.as_mut_ptr(),
-                masks.as_mut_ptr(),
-                &mut err,
-            ) == ffi::FvStatus::FV_OK
-                && ffi::fv_vec3_grid_copy_tiles(
-                    guard.0,
-                    tile_origins.as_mut_ptr(),
-                    tile_sizes.as_mut_ptr(),
-                    tile_values.as_mut_ptr(),
-                    &mut err,
-                ) == ffi::FvStatus::FV_OK
-        };
-        if !ok {
-            return Err(self.grid_error(d, format!("cannot copy voxels: {}", message_of(&err))));
-        }
+        let r = self.read_raw::<_, [f32; 3]>(d, &grid, &api)?;
         Ok(SparseData {
             background,
-            leaf_origins: origins
-                .chunks_exact(3)
-                .map(|c| [c[0], c[1], c[2]])
-                .collect(),
-            leaf_values: values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
-            leaf_masks: masks
-                .chunks_exact(8)
-                .map(|c| c.try_into().expect("8 words"))
-                .collect(),
-            tiles: (0..t)
-                .map(|i| {
-                    (
-                        [
-                            tile_origins[3 * i],
-                            tile_origins[3 * i + 1],
-                            tile_origins[3 * i + 2],
-                        ],
-                        tile_sizes[i],
-                        [
-                            tile_values[3 * i],
-                            tile_values[3 * i + 1],
-                            tile_values[3 * i + 2],
-                        ],
-                    )
-                })
+            leaf_origins: r.leaf_origins,
+            leaf_values: r.values,
+            leaf_masks: r.leaf_masks,
+            tiles: r
+                .tiles
+                .into_iter()
+                .zip(r.tile_values)
+                .map(|((o, s), v)| (o, s, v))
                 .collect(),
         })
     }
+
+    /// Reads grid `name` with OpenVDB's own reader (`io::File::readGrid`) instead of
+    /// fumee's: the reference the decoder is tested against. Scalars come back as
+    /// `[v, 0, 0]`. Also returns OpenVDB's `memUsage()` of the grid in bytes.
+    pub fn read_grid_openvdb(&self, name: &str) -> Result<(SparseData<[f32; 3]>, u64), VdbError> {
+        let d = self.find_grid(name)?;
+        let mut err = new_error();
+        let mut raw: *mut ffi::FvReferenceGrid = std::ptr::null_mut();
+        // SAFETY: valid handle and index; raw is a valid out pointer.
+        let status =
+            unsafe { ffi::fv_reference_read(self.handle.as_ptr(), d.index, &mut raw, &mut err) };
+        if status != ffi::FvStatus::FV_OK || raw.is_null() {
+            return Err(self.read_error(d, &err));
+        }
+        let grid = Grid {
+            raw,
+            free: ffi::fv_reference_free,
+        };
+        let mut info = ffi::FvReferenceInfo::default();
+        // SAFETY: grid.raw is valid; info is a valid out struct.
+        unsafe { ffi::fv_reference_info(grid.raw, &mut info) };
+        let (n, t, c) = (info.leaf_count, info.tile_count, info.comps as usize);
+        let mut origins = vec![[0i32; 3]; n];
+        let mut masks = vec![[0u64; 8]; n];
+        let mut values = vec![0f32; c * 512 * n];
+        let mut tile_origins = vec![[0i32; 3]; t];
+        let mut tile_sizes = vec![0i32; t];
+        let mut tile_values = vec![0f32; c * t];
+        // SAFETY: buffers have the sizes the header documents.
+        let status = unsafe {
+            ffi::fv_reference_copy(
+                grid.raw,
+                origins.as_mut_ptr().cast(),
+                values.as_mut_ptr(),
+                masks.as_mut_ptr().cast(),
+                tile_origins.as_mut_ptr().cast(),
+                tile_sizes.as_mut_ptr(),
+                tile_values.as_mut_ptr(),
+                &mut err,
+            )
+        };
+        if status != ffi::FvStatus::FV_OK {
+            return Err(self.grid_error(d, format!("cannot copy voxels: {}", message_of(&err))));
+        }
+        let vec3 = |s: &[f32]| {
+            if c == 3 {
+                [s[0], s[1], s[2]]
+            } else {
+                [s[0], 0.0, 0.0]
+            }
+        };
+        Ok((
+            SparseData {
+                background: vec3(&info.background[..c.max(1)]),
+                leaf_origins: origins,
+                leaf_values: values.chunks_exact(c).map(vec3).collect(),
+                leaf_masks: masks,
+                tiles: tile_origins
+                    .into_iter()
+                    .zip(tile_sizes)
+                    .zip(tile_values.chunks_exact(c))
+                    .map(|((o, s), v)| (o, s, vec3(v)))
+                    .collect(),
+            },
+            info.mem_usage,
+        ))
+    }
+}
+
+/// What a plain OpenVDB read of a file found: total `memUsage()` and active voxels of its grids.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct OpenVdbRead {
+    pub memory_bytes: u64,
+    pub active_voxels: u64,
+}
+
+/// Reads every grid of `path` with OpenVDB alone (`io::File::open`, `getGrids`, none of
+/// fumee's checks or conversions): the baseline `fumee bench load` times fumee's load against.
+pub fn openvdb_plain_read(path: impl AsRef<Path>) -> Result<OpenVdbRead, VdbError> {
+    let path = path.as_ref();
+    let p = path_string(path);
+    let c_path = CString::new(path.as_os_str().as_encoded_bytes()).map_err(|_| VdbError::Io {
+        path: p.clone(),
+        message: "path contains a NUL byte".into(),
+    })?;
+    let mut err = new_error();
+    let (mut mem, mut active) = (0u64, 0u64);
+    // SAFETY: valid C string and out pointers.
+    let status =
+        unsafe { ffi::fv_openvdb_plain_read(c_path.as_ptr(), &mut mem, &mut active, &mut err) };
+    if status != ffi::FvStatus::FV_OK {
+        return Err(VdbError::Io {
+            path: p,
+            message: format!("OpenVDB cannot read it: {}", message_of(&err)),
+        });
+    }
+    Ok(OpenVdbRead {
+        memory_bytes: mem,
+        active_voxels: active,
+    })
 }

@@ -4,6 +4,7 @@
 use super::{IndexTransform, ScalarGrid, SparseGrid, Vec3Grid, VoxelCentre};
 use crate::vdb::{GridDescriptor, GridTransform, VdbError, VdbFile};
 use glam::IVec3;
+use rayon::prelude::*;
 
 /// Why a grid could not be loaded. Every message names the file and the grid.
 #[derive(Debug, thiserror::Error)]
@@ -49,24 +50,67 @@ impl NonFiniteReport {
         self.nan + self.pos_inf + self.neg_inf == 0
     }
 
-    /// Counts the non-finite active values of a scalar grid.
+    /// Counts the non-finite active values of a scalar grid; the first voxel of each kind
+    /// is the first in brick order, then tile order (as [`SparseGrid::for_each_active`]).
+    /// Bricks are scanned in parallel; only a brick holding a non-finite value, active or
+    /// not, is looked at voxel by voxel.
     pub fn of(grid: &ScalarGrid) -> Self {
+        let bricks: Vec<NonFiniteReport> = (0..grid.brick_count())
+            .into_par_iter()
+            .filter_map(|b| {
+                let values = grid.brick_values(b);
+                // Exponent bits all set: NaN or ±inf (a branch-free count that vectorises).
+                let non_finite: u32 = values
+                    .iter()
+                    .map(|v| u32::from(v.to_bits() & 0x7f80_0000 == 0x7f80_0000))
+                    .sum();
+                if non_finite == 0 {
+                    return None;
+                }
+                let mut r = NonFiniteReport::default();
+                let origin = grid.brick_origin(b);
+                for (w, word) in grid.brick_mask(b).iter().enumerate() {
+                    let mut bits = *word;
+                    while bits != 0 {
+                        let n = w * 64 + bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        let local =
+                            IVec3::new((n >> 6) as i32, ((n >> 3) & 7) as i32, (n & 7) as i32);
+                        r.add(origin + local, 1, values[n]);
+                    }
+                }
+                Some(r)
+            })
+            .collect();
         let mut r = NonFiniteReport::default();
-        grid.for_each_active(|ijk: IVec3, edge, v: f32| {
-            let n = (edge as u64).pow(3);
-            let at = Some(ijk.to_array());
-            if v.is_nan() {
-                r.nan += n;
-                r.first_nan = r.first_nan.or(at);
-            } else if v == f32::INFINITY {
-                r.pos_inf += n;
-                r.first_pos_inf = r.first_pos_inf.or(at);
-            } else if v == f32::NEG_INFINITY {
-                r.neg_inf += n;
-                r.first_neg_inf = r.first_neg_inf.or(at);
-            }
-        });
+        for b in bricks {
+            r.nan += b.nan;
+            r.pos_inf += b.pos_inf;
+            r.neg_inf += b.neg_inf;
+            r.first_nan = r.first_nan.or(b.first_nan);
+            r.first_pos_inf = r.first_pos_inf.or(b.first_pos_inf);
+            r.first_neg_inf = r.first_neg_inf.or(b.first_neg_inf);
+        }
+        for t in grid.tiles() {
+            r.add(t.min, t.size, t.value);
+        }
         r
+    }
+
+    /// Counts one active cube of `edge`³ voxels from `ijk` holding `v`.
+    fn add(&mut self, ijk: IVec3, edge: i32, v: f32) {
+        let n = (edge as u64).pow(3);
+        let at = Some(ijk.to_array());
+        if v.is_nan() {
+            self.nan += n;
+            self.first_nan = self.first_nan.or(at);
+        } else if v == f32::INFINITY {
+            self.pos_inf += n;
+            self.first_pos_inf = self.first_pos_inf.or(at);
+        } else if v == f32::NEG_INFINITY {
+            self.neg_inf += n;
+            self.first_neg_inf = self.first_neg_inf.or(at);
+        }
     }
 }
 
@@ -110,7 +154,11 @@ pub enum NonFinitePolicy {
     Keep,
 }
 
-fn transform_of(file: &VdbFile, d: &GridDescriptor) -> Result<IndexTransform, LoadError> {
+/// The index↔world transform of grid `d`, refused when it is not affine.
+pub(crate) fn transform_of(
+    file: &VdbFile,
+    d: &GridDescriptor,
+) -> Result<IndexTransform, LoadError> {
     let path = file.path().display().to_string();
     match &d.transform {
         GridTransform::Affine { index_to_world } => {

@@ -19,10 +19,12 @@ mod load;
 mod transform;
 
 pub use blend::{BlendError, MAX_BLEND_TILE, blend};
+pub(crate) use load::transform_of;
 pub use load::{LoadError, NonFinitePolicy, NonFiniteReport, load_scalar, load_vec3};
 pub use transform::{IndexTransform, TransformError};
 
 use glam::{DVec3, IVec3, Vec3};
+use rayon::prelude::*;
 use std::collections::HashMap;
 
 /// Where a voxel's value sits in index space; see the module documentation.
@@ -136,6 +138,50 @@ fn brick_of(ijk: IVec3) -> IVec3 {
     IVec3::new(ijk.x >> 3, ijk.y >> 3, ijk.z >> 3)
 }
 
+/// What [`SparseGrid::from_sparse`] needs of one brick: its value range, active count and
+/// the inclusive index bounds of its active voxels.
+struct BrickSummary {
+    range: (f32, f32),
+    active: u64,
+    bounds: Option<(IVec3, IVec3)>,
+}
+
+impl BrickSummary {
+    /// Range over all 512 stored values (magnitudes); bounds from the mask alone: bit
+    /// `n = x·64 + y·8 + z` is bit `y·8 + z` of word `x`, so the x extent is that of the
+    /// non-zero words, and with `w` = the OR of the words, the y extent that of the non-zero
+    /// bytes of `w` and the z extent that of the set bits of the OR of its bytes.
+    fn of<T: GridValue>(origin: IVec3, mask: &[u64; 8], values: &[T]) -> Self {
+        let mut range = (f32::INFINITY, f32::NEG_INFINITY);
+        for v in values {
+            let m = v.magnitude();
+            range.0 = range.0.min(m);
+            range.1 = range.1.max(m);
+        }
+        let active = mask.iter().map(|w| w.count_ones() as u64).sum();
+        let bounds = (active > 0).then(|| {
+            let x0 = mask.iter().position(|&w| w != 0).unwrap_or(0) as i32;
+            let x1 = mask.iter().rposition(|&w| w != 0).unwrap_or(0) as i32;
+            let w = mask.iter().fold(0u64, |a, &b| a | b);
+            let bytes = w.to_le_bytes();
+            let y0 = bytes.iter().position(|&b| b != 0).unwrap_or(0) as i32;
+            let y1 = bytes.iter().rposition(|&b| b != 0).unwrap_or(0) as i32;
+            let z = bytes.iter().fold(0u8, |a, &b| a | b);
+            let z0 = z.trailing_zeros() as i32;
+            let z1 = 7 - z.leading_zeros() as i32;
+            (
+                origin + IVec3::new(x0, y0, z0),
+                origin + IVec3::new(x1, y1, z1),
+            )
+        });
+        BrickSummary {
+            range,
+            active,
+            bounds,
+        }
+    }
+}
+
 impl<T: GridValue> SparseGrid<T> {
     /// Builds the grid from OpenVDB's leaves and tiles (see [`crate::vdb::SparseData`]).
     pub fn from_sparse(
@@ -161,35 +207,27 @@ impl<T: GridValue> SparseGrid<T> {
             })
             .collect();
 
-        // Exact active bounds and count: from the masks, then the tiles.
+        // Exact active bounds and count from the masks, and each brick's value range,
+        // brick by brick in parallel (bricks are independent), then the tiles.
+        let per_brick: Vec<BrickSummary> = leaf_origins
+            .par_iter()
+            .zip(leaf_masks.par_iter())
+            .zip(leaf_values.par_chunks(BRICK_VOXELS))
+            .map(|((origin, mask), values)| BrickSummary::of(*origin, mask, values))
+            .collect();
         let mut active_voxels = 0u64;
         let mut lo = IVec3::splat(i32::MAX);
         let mut hi = IVec3::splat(i32::MIN);
         let mut leaf_ranges = Vec::with_capacity(leaf_origins.len());
-        for (l, origin) in leaf_origins.iter().enumerate() {
-            let mask = &leaf_masks[l];
-            let values = &leaf_values[l * BRICK_VOXELS..(l + 1) * BRICK_VOXELS];
-            let mut range = (f32::INFINITY, f32::NEG_INFINITY);
-            for v in values {
-                let m = v.magnitude();
-                range.0 = range.0.min(m);
-                range.1 = range.1.max(m);
-            }
-            leaf_ranges.push(range);
-            for (w, word) in mask.iter().enumerate() {
-                let mut bits = *word;
-                active_voxels += bits.count_ones() as u64;
-                while bits != 0 {
-                    let b = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    let n = w * 64 + b;
-                    let local = IVec3::new((n >> 6) as i32, ((n >> 3) & 7) as i32, (n & 7) as i32);
-                    let ijk = *origin + local;
-                    lo = lo.min(ijk);
-                    hi = hi.max(ijk);
-                }
+        for b in &per_brick {
+            leaf_ranges.push(b.range);
+            active_voxels += b.active;
+            if let Some((a, c)) = b.bounds {
+                lo = lo.min(a);
+                hi = hi.max(c);
             }
         }
+        drop(per_brick);
         for t in &tiles {
             active_voxels += (t.size as u64).pow(3);
             lo = lo.min(t.min);
@@ -333,6 +371,10 @@ impl<T: GridValue> SparseGrid<T> {
     pub fn brick_values(&self, b: usize) -> &[T] {
         &self.leaf_values[b * BRICK_VOXELS..(b + 1) * BRICK_VOXELS]
     }
+    /// The active mask of brick `b`: voxel `n` (in brick order) is bit `n % 64` of word `n / 64`.
+    pub fn brick_mask(&self, b: usize) -> &[u64; 8] {
+        &self.leaf_masks[b]
+    }
     /// Whether voxel `n` (in brick order) of brick `b` is active.
     pub fn brick_voxel_active(&self, b: usize, n: usize) -> bool {
         self.leaf_masks[b][n / 64] >> (n % 64) & 1 == 1
@@ -365,14 +407,17 @@ impl<T: GridValue> SparseGrid<T> {
         for t in &mut self.tiles {
             t.value = f(t.value);
         }
-        for (l, range) in self.leaf_ranges.iter_mut().enumerate() {
-            let mut r = (f32::INFINITY, f32::NEG_INFINITY);
-            for v in &self.leaf_values[l * BRICK_VOXELS..(l + 1) * BRICK_VOXELS] {
-                r.0 = r.0.min(v.magnitude());
-                r.1 = r.1.max(v.magnitude());
-            }
-            *range = r;
-        }
+        self.leaf_ranges
+            .par_iter_mut()
+            .zip(self.leaf_values.par_chunks(BRICK_VOXELS))
+            .for_each(|(range, values)| {
+                let mut r = (f32::INFINITY, f32::NEG_INFINITY);
+                for v in values {
+                    r.0 = r.0.min(v.magnitude());
+                    r.1 = r.1.max(v.magnitude());
+                }
+                *range = r;
+            });
     }
 
     #[inline]
