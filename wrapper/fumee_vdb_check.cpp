@@ -37,6 +37,7 @@
 #include <stdexcept>
 #include <string>
 #include <tuple>
+#include <type_traits>
 #include <vector>
 
 namespace fumee_check {
@@ -55,6 +56,14 @@ struct Bad : std::runtime_error {
 };
 
 std::string num(uint64_t v) { return std::to_string(v); }
+
+// The text of a description given as a string or as a callable that builds it (so that
+// the per-leaf descriptions are built only when something is wrong).
+template <typename W>
+std::string describe(const W &what) {
+    if constexpr (std::is_convertible_v<const W &, std::string>) return what;
+    else return what();
+}
 
 // pread of exactly n bytes at offset `at`, retried on interruption.
 void pread_all(int fd, void *dst, uint64_t n, uint64_t at) {
@@ -110,6 +119,27 @@ public:
         pos_ += n;
     }
 
+    // The next n bytes (which must exist), in the window when they fit, else in a buffer
+    // of their own; valid until the next read.
+    const uint8_t *view(uint64_t n) {
+        const uint8_t *p;
+        if (pos_ >= win_pos_ && pos_ + n <= win_pos_ + win_.size()) {
+            p = win_.data() + (pos_ - win_pos_);
+        } else if (n <= window_) {
+            const uint64_t len = std::min<uint64_t>(window_, size_ - pos_);
+            win_.resize(len);
+            win_pos_ = pos_;
+            pread_all(fd_, win_.data(), len, pos_);
+            p = win_.data();
+        } else {
+            big_.resize(n);
+            pread_all(fd_, big_.data(), n, pos_);
+            p = big_.data();
+        }
+        pos_ += n;
+        return p;
+    }
+
     void seek(uint64_t p) { pos_ = p; }
 
     template <typename T>
@@ -153,6 +183,7 @@ private:
     uint64_t pos_ = 0;
     std::vector<uint8_t> win_;
     uint64_t win_pos_ = 0;
+    std::vector<uint8_t> big_;
 };
 
 // Size in bytes of the fixed-size metadata types OpenVDB registers, 0 if not one.
@@ -170,16 +201,18 @@ uint32_t fixed_meta_size(const std::string &type) {
 // Decompresses a Blosc block of n bytes at src, requiring exactly `expected` bytes out, into
 // out (or a scratch buffer when out is null); with `padded`, also a block padded to 128 bytes
 // (how OpenVDB compresses small metadata arrays).
-void check_blosc(const uint8_t *src, uint64_t n, uint64_t expected, const std::string &what,
+template <typename W>
+void check_blosc(const uint8_t *src, uint64_t n, uint64_t expected, const W &w,
                  bool padded = false, uint8_t *out = nullptr) {
+    auto what = [&] { return describe(w); };
     if (n < BLOSC_MIN_HEADER_LENGTH)
-        throw Bad("corrupt: " + what + ": Blosc block of " + num(n) +
+        throw Bad("corrupt: " + what() + ": Blosc block of " + num(n) +
                   " bytes is shorter than its header");
     size_t nbytes = 0, cbytes = 0, blocksize = 0;
     blosc_cbuffer_sizes(src, &nbytes, &cbytes, &blocksize);
     const bool pad_ok = padded && nbytes == 128 && expected <= 128;
     if (cbytes != n || (nbytes != expected && !pad_ok))
-        throw Bad("corrupt: " + what + ": Blosc block header claims " + num(nbytes) +
+        throw Bad("corrupt: " + what() + ": Blosc block header claims " + num(nbytes) +
                   " bytes from " + num(cbytes) + ", but the block has " + num(n) +
                   " bytes and must give " + num(expected));
     std::vector<uint8_t> scratch;
@@ -189,7 +222,7 @@ void check_blosc(const uint8_t *src, uint64_t n, uint64_t expected, const std::s
     }
     const int got = blosc_decompress_ctx(src, out, nbytes, 1);
     if (got < 0 || static_cast<uint64_t>(got) != nbytes)
-        throw Bad("corrupt: " + what + ": Blosc block decompresses to " +
+        throw Bad("corrupt: " + what() + ": Blosc block decompresses to " +
                   (got < 0 ? std::string("an error") : num(static_cast<uint64_t>(got)) + " bytes") +
                   ", expected " + num(expected));
 }
@@ -201,8 +234,10 @@ void check_blosc(const std::vector<uint8_t> &src, uint64_t expected, const std::
 
 // Inflates a zlib block of n bytes at src, requiring a complete stream of exactly `expected`
 // bytes, into out (or a scratch buffer when out is null).
-void check_zip(const uint8_t *src, uint64_t n, uint64_t expected, const std::string &what,
+template <typename W>
+void check_zip(const uint8_t *src, uint64_t n, uint64_t expected, const W &w,
                uint8_t *out = nullptr) {
+    auto what = [&] { return describe(w); };
     // One byte more than expected, so that a longer stream is seen as one.
     std::vector<uint8_t> scratch;
     uint8_t extra = 0;
@@ -228,7 +263,7 @@ void check_zip(const uint8_t *src, uint64_t n, uint64_t expected, const std::str
     const uint64_t got = z.total_out;
     inflateEnd(&z);
     if (rc != Z_STREAM_END || got != expected)
-        throw Bad("corrupt: " + what + ": zlib block " +
+        throw Bad("corrupt: " + what() + ": zlib block " +
                   (rc == Z_STREAM_END ? "decompresses to " + num(got) + " bytes"
                                       : std::string("does not decompress (") +
                                             (z.msg ? z.msg : "incomplete or damaged") + ")") +
@@ -238,49 +273,55 @@ void check_zip(const uint8_t *src, uint64_t n, uint64_t expected, const std::str
 // One value block as OpenVDB's io::readData reads it: raw, or a sized zlib/Blosc block.
 // With `out`, its `bytes` bytes are stored there; with `decompress` false (and no out), a
 // Blosc block's header is checked against the sizes but its content is not decompressed.
-void check_data(Input &in, uint32_t compression, uint64_t bytes, const std::string &what,
+template <typename W>
+void check_data(Input &in, uint32_t compression, uint64_t bytes, const W &w,
                 uint8_t *out = nullptr, bool decompress = true) {
+    auto what = [&] { return describe(w); };
+    auto raw = [&] {
+        if (bytes > in.left()) in.need(bytes, what() + " values");
+        if (out) in.read(out, bytes, std::string());
+        else in.skip(bytes, std::string());
+    };
     if (!(compression & (kZip | kBlosc))) {
-        if (out) in.read(out, bytes, what + " values");
-        else in.skip(bytes, what + " values");
+        raw();
         return;
     }
     const uint64_t at = in.pos();
-    const int64_t n = in.get<int64_t>(what + " block size");
+    const int64_t n = in.get_lazy<int64_t>([&] { return what() + " block size"; });
     if (n <= 0) {
         if (n == INT64_MIN || static_cast<uint64_t>(-n) != bytes)
-            throw Bad("corrupt: " + what + ": stored block of " + std::to_string(-n) +
+            throw Bad("corrupt: " + what() + ": stored block of " + std::to_string(-n) +
                       " bytes at offset " + num(at) + ", expected " + num(bytes));
-        if (out) in.read(out, bytes, what + " values");
-        else in.skip(bytes, what + " values");
+        raw();
         return;
     }
-    in.need(static_cast<uint64_t>(n), what + " compressed block");
+    if (static_cast<uint64_t>(n) > in.left())
+        in.need(static_cast<uint64_t>(n), what() + " compressed block");
+    auto where = [&] { return what() + " at offset " + num(at); };
     if (!decompress && !out) {
         if (compression & kBlosc) {
-            uint8_t head[BLOSC_MIN_HEADER_LENGTH];
             if (static_cast<uint64_t>(n) < BLOSC_MIN_HEADER_LENGTH)
-                throw Bad("corrupt: " + what + " at offset " + num(at) + ": Blosc block of " +
+                throw Bad("corrupt: " + where() + ": Blosc block of " +
                           num(static_cast<uint64_t>(n)) + " bytes is shorter than its header");
-            in.read(head, sizeof(head), what);
+            uint8_t head[BLOSC_MIN_HEADER_LENGTH];
+            in.read(head, sizeof(head), std::string());
             size_t nbytes = 0, cbytes = 0, blocksize = 0;
             blosc_cbuffer_sizes(head, &nbytes, &cbytes, &blocksize);
             if (cbytes != static_cast<uint64_t>(n) || nbytes != bytes)
-                throw Bad("corrupt: " + what + " at offset " + num(at) +
-                          ": Blosc block header claims " + num(nbytes) + " bytes from " +
-                          num(cbytes) + ", but the block has " + num(static_cast<uint64_t>(n)) +
-                          " bytes and must give " + num(bytes));
-            in.skip(static_cast<uint64_t>(n) - sizeof(head), what);
+                throw Bad("corrupt: " + where() + ": Blosc block header claims " + num(nbytes) +
+                          " bytes from " + num(cbytes) + ", but the block has " +
+                          num(static_cast<uint64_t>(n)) + " bytes and must give " + num(bytes));
+            in.skip(static_cast<uint64_t>(n) - sizeof(head), std::string());
         } else {
-            in.skip(static_cast<uint64_t>(n), what);
+            in.skip(static_cast<uint64_t>(n), std::string());
         }
         return;
     }
-    const std::vector<uint8_t> src = in.bytes(static_cast<uint64_t>(n), what);
+    const uint8_t *src = in.view(static_cast<uint64_t>(n));
     if (compression & kBlosc)
-        check_blosc(src.data(), src.size(), bytes, what + " at offset " + num(at), false, out);
+        check_blosc(src, static_cast<uint64_t>(n), bytes, where, false, out);
     else
-        check_zip(src.data(), src.size(), bytes, what + " at offset " + num(at), out);
+        check_zip(src, static_cast<uint64_t>(n), bytes, where, out);
 }
 
 // The value type of a tree, as stored.
@@ -437,11 +478,12 @@ void check_values(Input &in, uint32_t compression, const ValueLayout &v, const u
     auto inactive = [&](float *dst) {
         uint8_t raw[24];
         if (v.full > sizeof(raw)) throw Bad("corrupt: value too large");
+        if (v.full > in.left()) in.need(v.full, what() + " inactive value");
         if (out) {
-            in.read(raw, v.full, what() + " inactive value");
+            in.read(raw, v.full, std::string());
             to_float(raw, v.full / c, false, c, dst);
         } else {
-            in.skip(v.full, what() + " inactive value");
+            in.skip(v.full, std::string());
         }
     };
     if (tag == 2 || tag == 4 || tag == 5) inactive(inactive0);
@@ -449,15 +491,16 @@ void check_values(Input &in, uint32_t compression, const ValueLayout &v, const u
     uint64_t selection[512] = {};
     const uint32_t words = num_values / 64;
     if (tag == 3 || tag == 4 || tag == 5) {
-        if (out) in.read(selection, num_values / 8, what() + " selection mask");
-        else in.skip(num_values / 8, what() + " selection mask");
+        if (num_values / 8 > in.left()) in.need(num_values / 8, what() + " selection mask");
+        if (out) in.read(selection, num_values / 8, std::string());
+        else in.skip(num_values / 8, std::string());
     }
     const uint64_t count = ((compression & kActiveMask) && tag != kAllValues)
                                ? static_cast<uint64_t>(popcount_words(value_mask, words))
                                : num_values;
     if (!out) {
         if (v.half && count == 0) return;  // io::HalfReader reads nothing for no values
-        check_data(in, compression, count * v.disk, what(), nullptr, decompress);
+        check_data(in, compression, count * v.disk, what, nullptr, decompress);
         return;
     }
     Scratch local;
@@ -470,10 +513,10 @@ void check_values(Input &in, uint32_t compression, const ValueLayout &v, const u
     }
     if (!(v.half && count == 0)) {
         if (!v.half && v.disk == 4 * c) {
-            check_data(in, compression, count * v.disk, what(), reinterpret_cast<uint8_t *>(active));
+            check_data(in, compression, count * v.disk, what, reinterpret_cast<uint8_t *>(active));
         } else {
             s.disk.resize(count * v.disk > 0 ? count * v.disk : 1);
-            check_data(in, compression, count * v.disk, what(), s.disk.data());
+            check_data(in, compression, count * v.disk, what, s.disk.data());
             to_float(s.disk.data(), v.disk / c, v.half, n, active);
         }
     }
