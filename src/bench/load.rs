@@ -235,6 +235,13 @@ pub fn load(opts: &LoadBench) -> Result<(), BenchError> {
         mib(bytes as f64)
     );
 
+    // The fixed overhead before the first pass: the thread pool started and OpenVDB's
+    // registries initialised (by opening a file, which reads no voxels).
+    rayon::broadcast(|_| ());
+    for f in files {
+        drop(VdbFile::open(f).map_err(volume::LoadError::from)?);
+    }
+
     // First pass: keep everything loaded to measure memory.
     let hwm_before = peak_rss_bytes();
     let rss_before = rss_bytes();
