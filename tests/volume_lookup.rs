@@ -158,3 +158,30 @@ fn memory_scales_with_active_voxels_not_the_bounding_box() {
     assert_eq!(grid.value(IVec3::new(4096 + 3, 2, 1)), 2.0);
     assert_eq!(grid.value(IVec3::new(2048, 2, 1)), 0.0);
 }
+
+/// The active range and the count of active values at least a threshold are those of
+/// the field over the active box [-12, 19]³ (bricks reduced in parallel): max at
+/// (19, −12, 19) = 7.9375, min at (−12, 19, −12) = −5.625; the inactive zeros around the
+/// box are not counted (a threshold of 0 counts the active voxels with f ≥ 0 only).
+#[test]
+fn active_range_and_counts_cover_the_active_voxels_only() {
+    let g = linear_grid(VoxelCentre::OpenVdb);
+    let (lo, hi) = g.active_range().expect("active voxels");
+    assert_eq!((lo, hi), (-5.625, 7.9375));
+    for threshold in [-6.0f32, 0.0, 3.3, 7.0, 8.0] {
+        let mut expected = 0usize;
+        for i in -12..=19 {
+            for j in -12..=19 {
+                for k in -12..=19 {
+                    let f = 0.5 + 0.25 * i as f32 - 0.125 * j as f32 + 0.0625 * k as f32;
+                    expected += usize::from(f >= threshold);
+                }
+            }
+        }
+        assert_eq!(
+            g.count_active_at_least(threshold),
+            expected,
+            "threshold {threshold}"
+        );
+    }
+}

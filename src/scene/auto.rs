@@ -138,14 +138,12 @@ const MAX_VISIBLE_POINTS: usize = 50_000;
 /// every n-th voxel when there are more than 50 000 / 8 of them. Empty for a grid with no
 /// positive value.
 pub fn visible_points(grid: &ScalarGrid) -> Vec<Vec3> {
-    let mut vmax = 0.0f32;
-    let mut count = 0usize;
-    grid.for_each_active(|_, _, v| vmax = vmax.max(v));
+    let vmax = grid.active_range().map_or(0.0, |r| r.1.max(0.0));
     if !(vmax > 0.0 && vmax.is_finite()) {
         return Vec::new();
     }
     let threshold = vmax * VISIBLE_FRACTION;
-    grid.for_each_active(|_, _, v| count += usize::from(v >= threshold));
+    let count = grid.count_active_at_least(threshold);
     let stride = (count * 8).div_ceil(MAX_VISIBLE_POINTS).max(1);
     let off = grid.voxel_centre().offset();
     let xf = grid.transform();

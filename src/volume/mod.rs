@@ -563,15 +563,60 @@ impl<T: GridValue> SparseGrid<T> {
 
     /// Min and max of the active values' magnitudes (like `vdb_print`'s), or `None` when empty.
     pub fn active_range(&self) -> Option<(f32, f32)> {
-        let mut r = (f32::INFINITY, f32::NEG_INFINITY);
-        let mut any = false;
-        self.for_each_active(|_, _, v| {
-            any = true;
+        let none = (f32::INFINITY, f32::NEG_INFINITY, false);
+        let join =
+            |a: (f32, f32, bool), b: (f32, f32, bool)| (a.0.min(b.0), a.1.max(b.1), a.2 | b.2);
+        let bricks = self.par_fold_active_bricks(none, |mut r, v| {
             let m = v.magnitude();
-            r.0 = r.0.min(m);
-            r.1 = r.1.max(m);
+            r = (r.0.min(m), r.1.max(m), true);
+            r
         });
-        any.then_some(r)
+        let (lo, hi, any) = bricks.into_iter().fold(none, join);
+        let (lo, hi, any) = self.tiles.iter().fold((lo, hi, any), |r, t| {
+            let m = t.value.magnitude();
+            (r.0.min(m), r.1.max(m), true)
+        });
+        any.then_some((lo, hi))
+    }
+
+    /// The number of active voxels (leaves) plus tiles whose value's magnitude is at
+    /// least `threshold`, each tile counted once whatever its size (as
+    /// [`for_each_active`](Self::for_each_active) visits it once), bricks in parallel.
+    pub fn count_active_at_least(&self, threshold: f32) -> usize {
+        let bricks: usize = self
+            .par_fold_active_bricks(0usize, |n, v| n + usize::from(v.magnitude() >= threshold))
+            .into_iter()
+            .sum();
+        bricks
+            + (self.tiles.iter())
+                .filter(|t| t.value.magnitude() >= threshold)
+                .count()
+    }
+
+    /// `fold` over each brick's active values (mask order), bricks in parallel, one
+    /// result per brick in brick order: the deterministic parallel form of
+    /// [`for_each_active`](Self::for_each_active) over the leaves.
+    fn par_fold_active_bricks<A: Copy + Send + Sync>(
+        &self,
+        init: A,
+        fold: impl Fn(A, T) -> A + Sync,
+    ) -> Vec<A> {
+        self.leaf_masks
+            .par_iter()
+            .zip(self.leaf_values.par_chunks(BRICK_VOXELS))
+            .map(|(mask, values)| {
+                let mut acc = init;
+                for (w, word) in mask.iter().enumerate() {
+                    let mut bits = *word;
+                    while bits != 0 {
+                        let n = w * 64 + bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        acc = fold(acc, values[n]);
+                    }
+                }
+                acc
+            })
+            .collect()
     }
 
     /// Bytes of memory this grid holds (values, masks, tiles, brick table).
