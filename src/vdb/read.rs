@@ -60,6 +60,22 @@ struct Raw<V> {
     tile_values: Vec<V>,
 }
 
+impl<V> Raw<V> {
+    /// The grid's leaves and tiles as [`SparseData`] with `background`.
+    fn into_sparse(self, background: V) -> SparseData<V> {
+        SparseData {
+            background,
+            leaf_origins: self.leaf_origins,
+            leaf_values: self.values,
+            leaf_masks: self.leaf_masks,
+            tiles: (self.tiles.into_iter())
+                .zip(self.tile_values)
+                .map(|((o, s), v)| (o, s, v))
+                .collect(),
+        }
+    }
+}
+
 impl VdbFile {
     /// Copies topology and tiles, then decodes every leaf in parallel into one array.
     fn read_raw<G, V: Copy + Default + Send>(
@@ -166,19 +182,9 @@ impl VdbFile {
             decode: ffi::fv_scalar_grid_decode_leaves,
             copy_tiles: ffi::fv_scalar_grid_copy_tiles,
         };
-        let r = self.read_raw::<_, f32>(d, &grid, &api)?;
-        Ok(SparseData {
-            background,
-            leaf_origins: r.leaf_origins,
-            leaf_values: r.values,
-            leaf_masks: r.leaf_masks,
-            tiles: r
-                .tiles
-                .into_iter()
-                .zip(r.tile_values)
-                .map(|((o, s), v)| (o, s, v))
-                .collect(),
-        })
+        Ok(self
+            .read_raw::<_, f32>(d, &grid, &api)?
+            .into_sparse(background))
     }
 
     /// Reads a vec3s or vec3d grid (e.g. velocity) as leaves and tiles of `[x, y, z]`.
@@ -210,19 +216,9 @@ impl VdbFile {
             decode: ffi::fv_vec3_grid_decode_leaves,
             copy_tiles: ffi::fv_vec3_grid_copy_tiles,
         };
-        let r = self.read_raw::<_, [f32; 3]>(d, &grid, &api)?;
-        Ok(SparseData {
-            background,
-            leaf_origins: r.leaf_origins,
-            leaf_values: r.values,
-            leaf_masks: r.leaf_masks,
-            tiles: r
-                .tiles
-                .into_iter()
-                .zip(r.tile_values)
-                .map(|((o, s), v)| (o, s, v))
-                .collect(),
-        })
+        Ok(self
+            .read_raw::<_, [f32; 3]>(d, &grid, &api)?
+            .into_sparse(background))
     }
 
     /// Reads grid `name` with OpenVDB's own reader (`io::File::readGrid`) instead of

@@ -69,15 +69,8 @@ impl NonFiniteReport {
                 }
                 let mut r = NonFiniteReport::default();
                 let origin = grid.brick_origin(b);
-                for (w, word) in grid.brick_mask(b).iter().enumerate() {
-                    let mut bits = *word;
-                    while bits != 0 {
-                        let n = w * 64 + bits.trailing_zeros() as usize;
-                        bits &= bits - 1;
-                        let local =
-                            IVec3::new((n >> 6) as i32, ((n >> 3) & 7) as i32, (n & 7) as i32);
-                        r.add(origin + local, 1, values[n]);
-                    }
+                for n in super::active_offsets(grid.brick_mask(b)) {
+                    r.add(origin + super::local_of_offset(n), 1, values[n]);
                 }
                 Some(r)
             })

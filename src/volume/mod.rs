@@ -127,6 +127,27 @@ pub struct SparseGrid<T: GridValue> {
     leaf_ranges: Vec<(f32, f32)>,
 }
 
+/// The offsets `n` (voxel `(x*8 + y)*8 + z` of the brick) whose bit is set in a brick's
+/// 512-bit value mask, in increasing order.
+pub(crate) fn active_offsets(mask: &[u64; 8]) -> impl Iterator<Item = usize> + '_ {
+    mask.iter().enumerate().flat_map(|(w, &word)| {
+        let mut bits = word;
+        std::iter::from_fn(move || {
+            (bits != 0).then(|| {
+                let n = w * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                n
+            })
+        })
+    })
+}
+
+/// The voxel (x, y, z) within its brick of offset `n = (x*8 + y)*8 + z`.
+#[inline]
+pub(crate) fn local_of_offset(n: usize) -> IVec3 {
+    IVec3::new((n >> 6) as i32, ((n >> 3) & 7) as i32, (n & 7) as i32)
+}
+
 /// Index of a voxel inside its brick, OpenVDB's order: `(x*8 + y)*8 + z`.
 #[inline]
 fn offset_in_brick(local: IVec3) -> usize {
@@ -384,14 +405,12 @@ impl<T: GridValue> SparseGrid<T> {
     /// each active leaf voxel, the tile's edge length (in voxels) for each tile.
     pub fn for_each_active(&self, mut f: impl FnMut(IVec3, i32, T)) {
         for (l, origin) in self.leaf_origins.iter().enumerate() {
-            for (w, word) in self.leaf_masks[l].iter().enumerate() {
-                let mut bits = *word;
-                while bits != 0 {
-                    let n = w * 64 + bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    let local = IVec3::new((n >> 6) as i32, ((n >> 3) & 7) as i32, (n & 7) as i32);
-                    f(*origin + local, 1, self.leaf_values[l * BRICK_VOXELS + n]);
-                }
+            for n in active_offsets(&self.leaf_masks[l]) {
+                f(
+                    *origin + local_of_offset(n),
+                    1,
+                    self.leaf_values[l * BRICK_VOXELS + n],
+                );
             }
         }
         for t in &self.tiles {
@@ -604,18 +623,7 @@ impl<T: GridValue> SparseGrid<T> {
         self.leaf_masks
             .par_iter()
             .zip(self.leaf_values.par_chunks(BRICK_VOXELS))
-            .map(|(mask, values)| {
-                let mut acc = init;
-                for (w, word) in mask.iter().enumerate() {
-                    let mut bits = *word;
-                    while bits != 0 {
-                        let n = w * 64 + bits.trailing_zeros() as usize;
-                        bits &= bits - 1;
-                        acc = fold(acc, values[n]);
-                    }
-                }
-                acc
-            })
+            .map(|(mask, values)| active_offsets(mask).fold(init, |acc, n| fold(acc, values[n])))
             .collect()
     }
 
