@@ -459,3 +459,46 @@ fn an_automatic_scale_is_chosen_once_for_every_frame() {
     assert!(scales.len() >= 2, "{scales:?}");
     assert!(scales.iter().all(|s| s == &scales[0]), "{scales:?}");
 }
+
+/// The cached method's temporal radiance cache (`[cache] temporal_span`): a frame's
+/// records depend only on the frames of its interval, so two round-robin shards (each
+/// rendering every other frame, so neither sees its frames' neighbours) write the same
+/// frames, pixel for pixel, as one unsharded run.
+#[test]
+fn temporal_cache_frames_are_the_same_in_shards() {
+    let (dir, first) = setup(
+        "[cache]\ntemporal_span = 2\n[sequence]\nsteps_per_frame = 0.5\ntime_map = \"linear\"\n",
+    );
+    let d = dir.path();
+    let last_step = if first == 20 { 22 } else { 40 };
+    let last_frame = first + 2 * (last_step - first);
+    let scene = std::fs::read_to_string(d.join("s.toml")).unwrap();
+    let scene = scene
+        .replace("[render]\n", "[render]\nmethod = \"cached\"\n")
+        .replace(
+            "[sequence]\n",
+            &format!("[sequence]\nframes = [{first}, {last_frame}]\n"),
+        );
+    std::fs::write(d.join("s.toml"), &scene).unwrap();
+    let whole = fumee_in(d, &["sequence", "s.toml"]);
+    assert!(whole.status.success(), "{}", stderr(&whole));
+    assert!(
+        stderr(&whole).contains("temporal cache: frames"),
+        "{}",
+        stderr(&whole)
+    );
+    let pixels = |f: i64| {
+        fumee::film::read_exr(d.join(format!("frames/frame_{f:04}.exr")))
+            .unwrap()
+            .pixels
+    };
+    let unsharded: Vec<_> = (first..=last_frame).map(pixels).collect();
+    std::fs::remove_dir_all(d.join("frames")).unwrap();
+    for i in 0..2 {
+        let out = fumee_in(d, &["sequence", "s.toml", "--shard", &format!("{i}/2")]);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    for (k, f) in (first..=last_frame).enumerate() {
+        assert!(pixels(f) == unsharded[k], "frame {f} differs between runs");
+    }
+}

@@ -2,11 +2,12 @@
 //! with a moving camera.
 
 use super::{BenchError, locate};
-use crate::cache::{CacheStats, FrameCache};
+use crate::cache::{CacheStats, FrameCache, TemporalCache, TemporalStats};
 use crate::film::{Image, compare};
 use crate::integrator::render_with_cache;
 use crate::scene::{Camera, Method, Scene};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// Options of `fumee bench temporal`.
 #[derive(Clone, Debug, clap::Args)]
@@ -41,6 +42,13 @@ pub struct TemporalBench {
     /// temporal_tolerance of the reuse run.
     #[arg(value_parser = crate::args::finite_f32, long, default_value_t = 0.05)]
     pub tolerance: f32,
+    /// temporal_span of the temporal-cache run (records interpolated in time between key
+    /// frames this far apart); 1 skips that run.
+    #[arg(long, default_value_t = 8)]
+    pub span: u32,
+    /// temporal_error of the temporal-cache run.
+    #[arg(value_parser = crate::args::finite_f32, long, default_value_t = 0.05)]
+    pub temporal_error: f32,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -153,6 +161,8 @@ fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
         s.settings.seed = 1;
         s.settings.threads = opts.threads;
         s.settings.cache.temporal_tolerance = opts.tolerance;
+        s.settings.cache.temporal_span = opts.span.max(1);
+        s.settings.cache.temporal_error = opts.temporal_error;
     }
     Ok((scenes, dir))
 }
@@ -187,6 +197,12 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         ));
     }
     let (scenes, dir) = scenes(opts)?;
+    let scenes: Vec<Arc<Scene>> = scenes.into_iter().map(Arc::new).collect();
+    let scene_of =
+        |f: usize| (scenes.get(f).cloned()).ok_or_else(|| format!("the bench has no frame {f}"));
+    let mut spans = (opts.span > 1)
+        .then(|| TemporalCache::new(scenes.len(), &scenes[0].settings.cache, &scene_of));
+    let (mut spn, mut span_stats) = (Run::default(), Vec::<TemporalStats>::new());
     crate::outln!(
         "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
         scenes.len(),
@@ -219,6 +235,30 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         carry = frame(&mut reu, s, carry.take());
         if opts.lattice_baseline {
             frame(&mut lat, s, Some(FrameCache::start()));
+        }
+        if let Some(tc) = &mut spans {
+            let (scene, records, ts) = tc.frame(k).map_err(BenchError::Input)?;
+            frame(&mut spn, &scene, Some(records));
+            if let Some(t) = spn.seconds.last_mut() {
+                *t += ts.fill_seconds + ts.evaluation_seconds;
+            }
+            let m = compare(&spn.frames[k], &ind.frames[k], None).ok();
+            crate::outln!(
+                "        temporal cache: {:.2} s (key fills {} in {:.2} s, evaluations {} in {:.2} s), interval {}-{}, {} records, {:.2} keys/record, uncov. {:.2} %, rel.RMSE vs indep. {:.2} %, mean ratio {:.4}",
+                spn.seconds[k],
+                ts.key_fills,
+                ts.fill_seconds,
+                ts.evaluations,
+                ts.evaluation_seconds,
+                ts.interval.0 + 1,
+                ts.interval.1 + 1,
+                ts.records,
+                ts.keys_per_record,
+                100.0 * spn.stats[k].uncovered_lookups as f64 / spn.stats[k].lookups.max(1) as f64,
+                100.0 * m.as_ref().map_or(f64::NAN, |m| m.relative_rmse),
+                m.as_ref().map_or(f64::NAN, |m| m.mean_ratio),
+            );
+            span_stats.push(ts);
         }
         let (a, b) = (&ind.frames[k], &reu.frames[k]);
         let (ca, cb) = (&ind.stats[k], &reu.stats[k]);
@@ -279,6 +319,21 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         reu.render(),
         pct(reu.render(), ind.render())
     );
+    if spans.is_some() {
+        let fills: f64 = span_stats.iter().map(|t| t.fill_seconds).sum();
+        let evals: f64 = span_stats.iter().map(|t| t.evaluation_seconds).sum();
+        crate::outln!(
+            "  temporal cache (temporal_span {}, temporal_error {}): {:.2} s: {:.1} % of independent (key fills {:.2} s, evaluations {:.2} s, render {:.2} s); {} evaluations",
+            opts.span,
+            opts.temporal_error,
+            spn.total(),
+            pct(spn.total(), ind.total()),
+            fills,
+            evals,
+            spn.total() - fills - evals,
+            span_stats.iter().map(|t| t.evaluations).sum::<usize>()
+        );
+    }
     if opts.lattice_baseline {
         crate::outln!(
             "  independent frames with their own lattice: {:.2} s ({:.1} % of independent; fill {:.2} s, render {:.2} s); reuse costs {:.1} % of them",
@@ -343,6 +398,9 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
     if opts.lattice_baseline {
         crate::out!(", independent with lattice {:.3} %", fl(&lat, &whole));
     }
+    if spans.is_some() {
+        crate::out!(", temporal cache {:.3} %", fl(&spn, &whole));
+    }
     crate::outln!();
     if n_smoke > 0 {
         crate::out!(
@@ -352,6 +410,9 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         );
         if opts.lattice_baseline {
             crate::out!(", independent with lattice {:.3} %", fl(&lat, &smoke));
+        }
+        if spans.is_some() {
+            crate::out!(", temporal cache {:.3} %", fl(&spn, &smoke));
         }
         crate::outln!();
     }

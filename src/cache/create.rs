@@ -33,6 +33,12 @@ const NEAR_SOURCE_VOXELS: f32 = 2.0;
 impl<'a> CachedVolume<'a> {
     /// Computes one record at `x`: its estimate, equivalent sources and zone.
     pub fn create_record(&self, x: Vec3, seed: u64, index: u64) -> VolumeRecord {
+        self.create_record_with_error(x, seed, index).0
+    }
+
+    /// [`create_record`](Self::create_record) and the standard error of its estimate's
+    /// luminance Y(E), from its paths' spread (`Incident::variance`).
+    pub fn create_record_with_error(&self, x: Vec3, seed: u64, index: u64) -> (VolumeRecord, f32) {
         let scene = self.scene;
         let s = &self.settings;
         let mut rng = Rng::for_sample(seed ^ 0x05EC_04D5, u64::MAX - 7, index);
@@ -54,6 +60,7 @@ impl<'a> CachedVolume<'a> {
             sources: srcs,
             channels,
             directions,
+            variance,
         } = self.incident(x, &mut rng, true);
         e += scattered;
         // Anisotropic smoke: the sources model E_4π's variation (the model that holds in
@@ -143,7 +150,10 @@ impl<'a> CachedVolume<'a> {
             max_halvings: s.max_halvings,
             shape: s.zone,
         };
-        VolumeRecord::shape(x, e, e_at, gradient, initial, &params)
+        (
+            VolumeRecord::shape(x, e, e_at, gradient, initial, &params),
+            variance.max(0.0).sqrt(),
+        )
     }
 
     /// Whether any medium emits at `x` or at the 18 axis ends at distance `r`.
@@ -171,6 +181,7 @@ impl<'a> CachedVolume<'a> {
         let s = &self.settings;
         let mut e = Vec3::ZERO;
         let mut e_iso = Vec3::ZERO;
+        let mut y2 = 0.0f64;
         let mut channels: Option<[Vec<Source>; 3]> = self.chromatic.then(Default::default);
         let mut srcs: Vec<Source> = Vec::new();
         let near_limit = NEAR_SOURCE_VOXELS * self.step;
@@ -196,6 +207,7 @@ impl<'a> CachedVolume<'a> {
                 continue;
             }
             e += l * weight;
+            y2 += (luminance(l * weight) as f64).powi(2);
             let ek = l * weight_iso;
             e_iso += ek;
             if !sources {
@@ -245,12 +257,14 @@ impl<'a> CachedVolume<'a> {
                 }
             }
         }
+        let y = luminance(e) as f64;
         Incident {
             view: e,
             isotropic: e_iso,
             sources: srcs,
             channels,
             directions,
+            variance: (y2 - y * y / n as f64).max(0.0) as f32,
         }
     }
 
@@ -374,6 +388,10 @@ pub(super) struct Incident {
     pub(super) channels: Option<[Vec<Source>; 3]>,
     /// The sampled directions.
     pub(super) directions: Vec<Vec3>,
+    /// Estimated variance of Y(view) over the paths taken as independent samples,
+    /// `Var Y(E) ≈ Σ_k Y(e_k)² − (Σ_k Y(e_k))²/N` (conservative for the stratified
+    /// directions).
+    pub(super) variance: f32,
 }
 
 /// Cell `k` of `n` stratified cells of the unit square and a point in it: `rows` bands

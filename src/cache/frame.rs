@@ -20,6 +20,9 @@ pub struct FrameCache {
     /// The surface cache's records (`[cache] surfaces`), validated by their own smoke
     /// test (`CachedSurfaces::reuse`) when the signature still matches.
     pub(super) surface: Option<SurfaceFrame>,
+    /// The records are this frame's whole volume cache (no validation, no fill):
+    /// [`FrameCache::fixed`].
+    pub(super) fixed: bool,
 }
 
 impl FrameCache {
@@ -27,6 +30,21 @@ impl FrameCache {
     /// irradiance lattice (`[cache] temporal_lattice`) that the next frame carries.
     pub fn start() -> FrameCache {
         FrameCache::default()
+    }
+
+    /// A frame's whole volume cache given in advance: the render uses exactly `records`
+    /// (the temporal cache's records evaluated at the frame's time,
+    /// `cache::lifespan`), with no validation and no fill; `next_index` is the first
+    /// record stream index of the records' own numbering the frame may not reuse.
+    pub fn fixed(records: Vec<super::VolumeRecord>, next_index: u64) -> FrameCache {
+        let mut cache = VolumeCache::default();
+        cache.extend(records);
+        FrameCache {
+            cache,
+            next_index,
+            fixed: true,
+            ..FrameCache::default()
+        }
     }
 
     /// Volume records carried.

@@ -14,7 +14,8 @@
 //! - anisotropic smoke: records of the light scattered toward the camera
 //!   ([`view_phase`]);
 //! - temporal reuse in sequences: `temporal.rs` (volume records, what a frame hands to
-//!   the next in `frame.rs`), `surface_temporal.rs`;
+//!   the next in `frame.rs`), `surface_temporal.rs`; temporal radiance caching over
+//!   known frames (records interpolated in time between keys): [`lifespan`];
 //! - the surface cache (ARIC, MDIC, HMDIC, Hessian): [`surface`], records created in
 //!   `surface_create.rs`, zones in [`surface_zone`] and [`surface_record`], the
 //!   Hessian baseline's ellipses in [`surface_hessian`].
@@ -27,6 +28,7 @@ mod estimate;
 pub mod fill;
 mod frame;
 pub mod lattice;
+pub mod lifespan;
 mod lookup;
 pub mod memo;
 pub mod record;
@@ -44,6 +46,7 @@ mod volume;
 pub mod zone;
 
 pub use frame::FrameCache;
+pub use lifespan::{TemporalCache, TemporalStats};
 pub use record::VolumeRecord;
 pub use surface::{CachedSurfaces, SegmentSmoke, SmokeSegments, SurfaceFrame, SurfaceStats};
 pub use surface_create::{RecordSite, shadow_subsets};

@@ -167,6 +167,7 @@ impl<'a> CachedVolume<'a> {
             depths,
             memo: self.memo.take(),
             cache: self.cache,
+            fixed: false,
         }
     }
 }

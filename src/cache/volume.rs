@@ -102,6 +102,79 @@ impl<'a> CachedVolume<'a> {
     /// when `[cache] temporal`), then runs the fill pass over them.
     pub fn fill_from(scene: &'a Scene, progress: bool, previous: Option<FrameCache>) -> Self {
         let start = Instant::now();
+        let mut t = Self::unfilled(scene);
+        let bounds = t.bounds;
+        // Records given whole (`FrameCache::fixed`, the temporal cache's records at this
+        // frame's time): no validation, no fill, no memo.
+        if let Some(prev) = previous.as_ref().filter(|p| p.fixed) {
+            t.index_base = prev.next_index;
+            t.stats.kept = prev.cache.records.len();
+            t.cache = prev.cache.clone();
+            t.finish_fill(progress, None, 0, start);
+            return t;
+        }
+        let mut prev_memo = None;
+        let mut prev_surface = None;
+        let mut surface_dropped_scene = 0;
+        let sequence = previous.is_some() && t.settings.temporal;
+        if let Some(mut prev) = previous
+            && t.settings.temporal
+        {
+            prev_memo = prev.memo.take();
+            let same_scene = prev.signature == scene_signature(scene);
+            match prev.surface.take() {
+                Some(sf) if same_scene => prev_surface = Some(sf),
+                Some(sf) => surface_dropped_scene = sf.len(),
+                None => {}
+            }
+            t.reuse(prev, same_scene);
+        }
+        if bounds.is_some() {
+            t.run_fill(progress);
+        }
+        if sequence && t.settings.temporal_lattice {
+            t.build_memo(prev_memo);
+        }
+        t.finish_fill(progress, prev_surface, surface_dropped_scene, start);
+        t
+    }
+
+    /// After the volume fill: the render lattice, the surface cache (seeded with
+    /// `prev_surface`'s records) and the figures.
+    fn finish_fill(
+        &mut self,
+        progress: bool,
+        prev_surface: Option<super::SurfaceFrame>,
+        surface_dropped_scene: usize,
+        start: Instant,
+    ) {
+        let scene = self.scene;
+        if self.settings.lattice
+            && let Some((lo, hi)) = self.bounds
+        {
+            self.lattice = Lattice::new(lo, hi, self.step);
+        }
+        let surface = CachedSurfaces::fill_with(
+            scene,
+            progress,
+            (self.settings.surface_smoke && self.bounds.is_some())
+                .then_some(&*self as &dyn SmokeSegments),
+            prev_surface,
+        );
+        self.surface = surface;
+        if let Some(s) = &mut self.surface {
+            s.stats.dropped_scene = surface_dropped_scene;
+        }
+        self.stats.surface = self.surface.as_ref().map(|s| s.stats.clone());
+        self.stats.records = self.cache.records.len();
+        self.stats.new_records = self.stats.records - self.stats.kept;
+        self.stats.fill_seconds = start.elapsed().as_secs_f64();
+    }
+
+    /// The method over `scene` with no record yet: the tracer, the media's box and voxel
+    /// step (the state the fill starts from, and what creating records at given points
+    /// needs).
+    pub(super) fn unfilled(scene: &'a Scene) -> Self {
         let path = PathTracer::new(scene);
         let bounds = path.media_box();
         let step = scene
@@ -109,7 +182,7 @@ impl<'a> CachedVolume<'a> {
             .iter()
             .map(|m| m.density.transform().voxel_size().min_element() as f32)
             .fold(f32::INFINITY, f32::min);
-        let mut t = CachedVolume {
+        CachedVolume {
             scene,
             path,
             cache: VolumeCache::default(),
@@ -134,49 +207,7 @@ impl<'a> CachedVolume<'a> {
                     .as_ref()
                     .is_some_and(|e| e.scale.max_element() > 0.0)
             }),
-        };
-        let mut prev_memo = None;
-        let mut prev_surface = None;
-        let mut surface_dropped_scene = 0;
-        let sequence = previous.is_some() && t.settings.temporal;
-        if let Some(mut prev) = previous
-            && t.settings.temporal
-        {
-            prev_memo = prev.memo.take();
-            let same_scene = prev.signature == scene_signature(scene);
-            match prev.surface.take() {
-                Some(sf) if same_scene => prev_surface = Some(sf),
-                Some(sf) => surface_dropped_scene = sf.len(),
-                None => {}
-            }
-            t.reuse(prev, same_scene);
         }
-        if bounds.is_some() {
-            t.run_fill(progress);
-        }
-        if sequence && t.settings.temporal_lattice {
-            t.build_memo(prev_memo);
-        }
-        if t.settings.lattice
-            && let Some((lo, hi)) = bounds
-        {
-            t.lattice = Lattice::new(lo, hi, t.step);
-        }
-        let surface = CachedSurfaces::fill_with(
-            scene,
-            progress,
-            (t.settings.surface_smoke && bounds.is_some()).then_some(&t as &dyn SmokeSegments),
-            prev_surface,
-        );
-        t.surface = surface;
-        if let Some(s) = &mut t.surface {
-            s.stats.dropped_scene = surface_dropped_scene;
-        }
-        t.stats.surface = t.surface.as_ref().map(|s| s.stats.clone());
-        t.stats.records = t.cache.records.len();
-        t.stats.new_records = t.stats.records - t.stats.kept;
-        t.stats.fill_seconds = start.elapsed().as_secs_f64();
-        t
     }
 
     /// `[t_e, t_s]`: the part of `(0, t_max)` inside the media's bounding box.

@@ -176,6 +176,16 @@ pub struct CacheSettings {
     /// Temporal reuse: sequence frames read the records' irradiance from a lattice at the
     /// voxel centres, carried from frame to frame where no record changed (`lattice`).
     pub temporal_lattice: bool,
+    /// Temporal radiance caching in sequences (`cache::lifespan`): the longest lifespan of
+    /// a record, in frames. Records are created at key frames this far apart, evaluated at
+    /// the neighbouring keys and, where their estimate is not linear in time, at the
+    /// frames between (halving the interval), and interpolated in time for every frame.
+    /// 1: every frame builds its own cache (with `temporal` reuse of the previous one).
+    pub temporal_span: u32,
+    /// Temporal radiance caching: largest relative difference (luminance) between a
+    /// record's estimate at the middle of an interval and the linear interpolation of its
+    /// ends for the interval to be interpolated without another key.
+    pub temporal_error: f32,
     /// Halvings of an axis, at most.
     pub max_halvings: u32,
     /// Longest axis before shortening, in voxels of the density grid.
@@ -271,6 +281,8 @@ impl Default for CacheSettings {
             temporal: true,
             temporal_tolerance: 0.05,
             temporal_lattice: true,
+            temporal_span: 8,
+            temporal_error: 0.05,
             max_halvings: 4,
             max_radius_voxels: 6.0,
             anisotropic_radius_voxels: 2.0,
@@ -521,6 +533,18 @@ impl CacheSettings {
             return Err(format!(
                 "temporal_tolerance is out of range (got {})",
                 self.temporal_tolerance
+            ));
+        }
+        if !(1..=1024).contains(&self.temporal_span) {
+            return Err(format!(
+                "temporal_span is out of range: must be within [1, 1024] frames (got {})",
+                self.temporal_span
+            ));
+        }
+        if !(self.temporal_error.is_finite() && self.temporal_error > 0.0) {
+            return Err(format!(
+                "temporal_error is out of range: must be a positive fraction (got {})",
+                self.temporal_error
             ));
         }
         if self.max_halvings > 16 {

@@ -47,6 +47,9 @@ pub struct Plan {
     /// Every frame of the sequence (after `--frames`), and this shard's.
     pub all_frames: Vec<i64>,
     pub frames: Vec<FrameSteps>,
+    /// The steps of every frame of `all_frames` (the temporal cache evaluates its records
+    /// at frames other shards render).
+    pub all_steps: Vec<FrameSteps>,
     pub output: Pattern,
     /// The output pattern as written.
     pub output_text: String,
@@ -285,6 +288,10 @@ pub fn plan(args: &SequenceArgs) -> Result<Plan, String> {
         notes,
         scene_path: args.scene.clone(),
         patterns,
+        all_steps: all
+            .iter()
+            .map(|&f| steps_for(f, first, start_step, per_frame, map))
+            .collect(),
         all_frames: all,
         frames,
         output,

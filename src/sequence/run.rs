@@ -179,8 +179,22 @@ pub fn run(args: &SequenceArgs) -> u8 {
     // Temporal reuse (method = "cached"): the previous frame's records and irradiance
     // lattice, if it was rendered in this run; the first frame, and the one after a
     // skipped or failed frame, start a fresh cache (`FrameCache::start`).
-    use crate::cache::FrameCache;
+    use crate::cache::{FrameCache, TemporalCache};
     let mut carry: Option<FrameCache> = Some(FrameCache::start());
+    // Temporal radiance caching (method = "cached", `[cache] temporal_span` > 1): records
+    // made at key frames and interpolated in time; a frame's records depend only on the
+    // frames of its interval, whichever run or shard renders it.
+    let position: std::collections::HashMap<i64, usize> = (plan.all_frames.iter())
+        .enumerate()
+        .map(|(p, &f)| (f, p))
+        .collect();
+    let scene_of = |p: usize| {
+        let fs = plan.all_steps.get(p).ok_or("no such frame")?;
+        build_frame(&plan, args, fs)
+            .map(std::sync::Arc::new)
+            .map_err(|e| format!("frame {}: {e}", fs.frame))
+    };
+    let mut temporal: Option<TemporalCache> = None;
     for (k, (fs, outs)) in plan.frames.iter().zip(&outputs).enumerate() {
         let tag = format!("frame {}/{total} (#{})", k + 1, fs.frame);
         if !args.force && frame_done(outs) {
@@ -190,7 +204,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
             continue;
         }
         let t0 = Instant::now();
-        let scene = match build_frame(&plan, args, fs) {
+        let built = match build_frame(&plan, args, fs) {
             Ok(s) => s,
             Err(e) => {
                 sum.failed += 1;
@@ -198,6 +212,46 @@ pub fn run(args: &SequenceArgs) -> u8 {
                 eprintln!("{tag}: FAILED: {e}");
                 continue;
             }
+        };
+        let spans = built.settings.method == crate::scene::Method::Cached
+            && built.settings.cache.temporal
+            && built.settings.cache.temporal_span > 1;
+        let mut fixed = None;
+        let mut temporal_note = String::new();
+        let scene = if spans {
+            let tc = temporal.get_or_insert_with(|| {
+                TemporalCache::new(plan.all_frames.len(), &built.settings.cache, &scene_of)
+            });
+            match tc.frame(position[&fs.frame]) {
+                Ok((scene, records, ts)) => {
+                    fixed = Some(records);
+                    temporal_note = format!(
+                        "; temporal cache: frames {}-{}, {} records at {:.1} keys each{}",
+                        plan.all_frames[ts.interval.0],
+                        plan.all_frames[ts.interval.1],
+                        ts.records,
+                        ts.keys_per_record,
+                        if ts.key_fills + ts.evaluations > 0 {
+                            format!(
+                                ", {} key fill(s) and {} record evaluations in {:.2} s",
+                                ts.key_fills,
+                                ts.evaluations,
+                                ts.fill_seconds + ts.evaluation_seconds
+                            )
+                        } else {
+                            String::new()
+                        }
+                    );
+                    scene
+                }
+                Err(e) => {
+                    sum.failed += 1;
+                    eprintln!("{tag}: FAILED: {e}");
+                    continue;
+                }
+            }
+        } else {
+            std::sync::Arc::new(built)
         };
         if let Err(e) = scene.check_outputs("sequence.output") {
             sum.failed += 1;
@@ -216,27 +270,33 @@ pub fn run(args: &SequenceArgs) -> u8 {
         for w in &scene.warnings {
             eprintln!("{tag}: warning: {w}");
         }
-        let (image, stats, next) =
-            crate::integrator::render_with_cache(&scene, false, carry.take());
-        carry = next;
-        let reuse = stats.cache.as_ref().map_or(String::new(), |c| {
-            let surface = c.surface.as_ref().map_or(String::new(), |s| {
+        let (image, stats, next) = match fixed {
+            Some(records) => crate::integrator::render_with_cache(&scene, false, Some(records)),
+            None => crate::integrator::render_with_cache(&scene, false, carry.take()),
+        };
+        carry = if spans { None } else { next };
+        let reuse = stats
+            .cache
+            .as_ref()
+            .filter(|_| !spans)
+            .map_or(temporal_note, |c| {
+                let surface = c.surface.as_ref().map_or(String::new(), |s| {
+                    format!(
+                        "; surface records {} kept {} new {} dropped {}",
+                        s.records,
+                        s.kept,
+                        s.new_records,
+                        s.dropped_smoke + s.dropped_scene
+                    )
+                });
                 format!(
-                    "; surface records {} kept {} new {} dropped {}",
-                    s.records,
-                    s.kept,
-                    s.new_records,
-                    s.dropped_smoke + s.dropped_scene
+                    ", records {} kept {} new {} dropped {}{surface}",
+                    c.records,
+                    c.kept,
+                    c.new_records,
+                    c.dropped_smoke + c.dropped_view + c.dropped_scene
                 )
             });
-            format!(
-                ", records {} kept {} new {} dropped {}{surface}",
-                c.records,
-                c.kept,
-                c.new_records,
-                c.dropped_smoke + c.dropped_view + c.dropped_scene
-            )
-        });
         let denoised = if scene.settings.denoise {
             match crate::denoise::denoise(&scene, &image) {
                 Ok(d) => {
