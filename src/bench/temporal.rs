@@ -39,6 +39,9 @@ pub struct TemporalBench {
     /// Camera orbit per frame, degrees.
     #[arg(value_parser = crate::args::finite_f32, long, default_value_t = 1.0)]
     pub orbit: f32,
+    /// `[cache] directions` (paths per volume record) of every run.
+    #[arg(long, default_value_t = 128)]
+    pub directions: usize,
     /// temporal_tolerance of the reuse run.
     #[arg(value_parser = crate::args::finite_f32, long, default_value_t = 0.05)]
     pub tolerance: f32,
@@ -49,6 +52,10 @@ pub struct TemporalBench {
     /// temporal_error of the temporal-cache run.
     #[arg(value_parser = crate::args::finite_f32, long, default_value_t = 0.05)]
     pub temporal_error: f32,
+    /// Write every run's frames there as EXR (`independent_0001.exr`, `reuse_…`,
+    /// `temporal_…`), to compare them with other renders.
+    #[arg(long)]
+    pub save_frames: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -162,6 +169,7 @@ fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
         s.settings.threads = opts.threads;
         s.settings.cache.temporal_tolerance = opts.tolerance;
         s.settings.cache.temporal_span = opts.span.max(1);
+        s.settings.cache.directions = opts.directions.max(1);
         s.settings.cache.temporal_error = opts.temporal_error;
     }
     Ok((scenes, dir))
@@ -204,7 +212,7 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         .then(|| TemporalCache::new(scenes.len(), &scenes[0].settings.cache, &scene_of));
     let (mut spn, mut span_stats) = (Run::default(), Vec::<TemporalStats>::new());
     crate::outln!(
-        "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
+        "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, {} directions per record, camera orbit {}°/frame, temporal_tolerance {}",
         scenes.len(),
         dir.display(),
         opts.first,
@@ -221,6 +229,7 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         opts.resolution.0,
         opts.resolution.1,
         opts.spp,
+        opts.directions,
         opts.orbit,
         opts.tolerance
     );
@@ -297,6 +306,17 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
                 sa.fill_seconds,
                 sb.fill_seconds
             );
+        }
+    }
+    if let Some(dir) = &opts.save_frames {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| BenchError::Input(format!("{}: {e}", dir.display())))?;
+        for (name, run) in [("independent", &ind), ("reuse", &reu), ("temporal", &spn)] {
+            for (k, img) in run.frames.iter().enumerate() {
+                let p = dir.join(format!("{name}_{:04}.exr", k + 1));
+                crate::film::write_exr(&p, img, &[])
+                    .map_err(|e| BenchError::Input(e.to_string()))?;
+            }
         }
     }
     let pct = |a: f64, b: f64| 100.0 * a / b.max(1e-9);

@@ -33,15 +33,19 @@ const NEAR_SOURCE_VOXELS: f32 = 2.0;
 impl<'a> CachedVolume<'a> {
     /// Computes one record at `x`: its estimate, equivalent sources and zone.
     pub fn create_record(&self, x: Vec3, seed: u64, index: u64) -> VolumeRecord {
-        self.create_record_with_error(x, seed, index).0
+        self.create_record_with_error(x, seed, index).record
     }
 
-    /// [`create_record`](Self::create_record) and the standard error of its estimate's
-    /// luminance Y(E), from its paths' spread (`Incident::variance`).
-    pub fn create_record_with_error(&self, x: Vec3, seed: u64, index: u64) -> (VolumeRecord, f32) {
+    /// [`create_record`](Self::create_record) with the figures of its estimate
+    /// ([`RecordEstimate`]).
+    pub fn create_record_with_error(&self, x: Vec3, seed: u64, index: u64) -> RecordEstimate {
         let scene = self.scene;
         let s = &self.settings;
         let mut rng = Rng::for_sample(seed ^ 0x05EC_04D5, u64::MAX - 7, index);
+        // Paired streams: direction k's path draws from its own stream, so two estimates
+        // of one record over different smoke share each path until the smoke makes it
+        // differ.
+        let paired = self.paired_streams.then_some((seed ^ 0x9A1E_D5EE, index));
         let mut e = Vec3::ZERO;
         // (a) Delta lights, with their exact transmittance (also when shaping the zone:
         // self-shadowing of smoke varies at voxel scale, which average extinction misses).
@@ -61,7 +65,8 @@ impl<'a> CachedVolume<'a> {
             channels,
             directions,
             variance,
-        } = self.incident(x, &mut rng, true);
+            per_direction,
+        } = self.incident(x, &mut rng, true, paired);
         e += scattered;
         // Anisotropic smoke: the sources model E_4π's variation (the model that holds in
         // isotropic smoke), and the scattered light's anisotropy ratio Ẽ/E_4π is held
@@ -150,10 +155,11 @@ impl<'a> CachedVolume<'a> {
             max_halvings: s.max_halvings,
             shape: s.zone,
         };
-        (
-            VolumeRecord::shape(x, e, e_at, gradient, initial, &params),
-            variance.max(0.0).sqrt(),
-        )
+        RecordEstimate {
+            record: VolumeRecord::shape(x, e, e_at, gradient, initial, &params),
+            sigma: variance.max(0.0).sqrt(),
+            per_direction,
+        }
     }
 
     /// Whether any medium emits at `x` or at the 18 axis ends at distance `r`.
@@ -177,7 +183,15 @@ impl<'a> CachedVolume<'a> {
     /// Ẽ) at `x` from `directions` stratified reference paths (all light but the delta
     /// lights' direct part when `direct = "exact"`), and, with `sources`, each path's
     /// equivalent point source of E_4π (METHOD.md §3); last, the sampled directions.
-    pub(super) fn incident(&self, x: Vec3, rng: &mut Rng, sources: bool) -> Incident {
+    /// With `paired = Some((seed, index))` direction k's path draws from the stream
+    /// `(seed, index, k)` and each direction's contribution Y(e_k) is returned.
+    pub(super) fn incident(
+        &self,
+        x: Vec3,
+        rng: &mut Rng,
+        sources: bool,
+        paired: Option<(u64, u64)>,
+    ) -> Incident {
         let s = &self.settings;
         let mut e = Vec3::ZERO;
         let mut e_iso = Vec3::ZERO;
@@ -190,7 +204,17 @@ impl<'a> CachedVolume<'a> {
         // smoke the view-weighted mixture of [`view_direction`](Self::view_direction)).
         let n = s.directions.max(1);
         let mut directions = Vec::with_capacity(n);
+        let mut per_direction = Vec::new();
+        let mut own;
         for k in 0..n {
+            let rng: &mut Rng = match paired {
+                Some((seed, index)) => {
+                    own = Rng::for_sample(seed, index, k as u64);
+                    per_direction.push(0.0);
+                    &mut own
+                }
+                None => &mut *rng,
+            };
             let (w, weight, weight_iso) = match &self.phase {
                 None => {
                     let (u1, u2, cells) = stratum(k, n, rng);
@@ -208,6 +232,9 @@ impl<'a> CachedVolume<'a> {
             }
             e += l * weight;
             y2 += (luminance(l * weight) as f64).powi(2);
+            if let Some(last) = per_direction.last_mut() {
+                *last = luminance(l * weight);
+            }
             let ek = l * weight_iso;
             e_iso += ek;
             if !sources {
@@ -265,6 +292,7 @@ impl<'a> CachedVolume<'a> {
             channels,
             directions,
             variance: (y2 - y * y / n as f64).max(0.0) as f32,
+            per_direction,
         }
     }
 
@@ -392,6 +420,18 @@ pub(super) struct Incident {
     /// `Var Y(E) ≈ Σ_k Y(e_k)² − (Σ_k Y(e_k))²/N` (conservative for the stratified
     /// directions).
     pub(super) variance: f32,
+    /// With paired streams, Y(e_k) of each direction k (0 where its path brought nothing).
+    pub(super) per_direction: Vec<f32>,
+}
+
+/// A record with the figures of its Monte Carlo estimate.
+pub struct RecordEstimate {
+    pub record: VolumeRecord,
+    /// Standard error of Y(E) from the paths' spread (`Incident::variance`).
+    pub sigma: f32,
+    /// With paired streams (`CachedVolume::paired_streams`), each direction's Y(e_k),
+    /// in direction order; empty otherwise.
+    pub per_direction: Vec<f32>,
 }
 
 /// Cell `k` of `n` stratified cells of the unit square and a point in it: `rows` bands

@@ -27,7 +27,7 @@ use super::estimate::ProfilePoint;
 use super::surface::{CachedSurfaces, SmokeSegments, frame};
 use super::surface_record::SurfaceRecord;
 use super::volume::CachedVolume;
-use super::{RecordSite, VolumeRecord};
+use super::RecordSite;
 use crate::sampling::Rng;
 use crate::scene::{FirstRecords, SurfaceMethod};
 use crate::surface::luminance;
@@ -315,12 +315,19 @@ impl<'a> CachedVolume<'a> {
                 positions.truncate(room);
             }
             let base = self.index_base + self.cache.records.len() as u64;
-            let new: Vec<VolumeRecord> = positions
+            let new: Vec<super::create::RecordEstimate> = positions
                 .par_iter()
                 .enumerate()
-                .map(|(n, &x)| self.create_record(x, seed, base + n as u64))
+                .map(|(n, &x)| self.create_record_with_error(x, seed, base + n as u64))
                 .collect();
-            self.cache.extend(new);
+            let mut records = Vec::with_capacity(new.len());
+            for e in new {
+                records.push(e.record);
+                if self.paired_streams {
+                    self.per_direction.push(e.per_direction);
+                }
+            }
+            self.cache.extend(records);
             if self.cache.records.len() >= s.max_records {
                 break;
             }

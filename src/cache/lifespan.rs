@@ -15,10 +15,13 @@
 //!   estimates is mostly the smoke's change, not noise), then halved where its estimate
 //!   is not linear in time: at the middle `m` of an interval `[lo, hi]` of its keys it is
 //!   evaluated again, and while `|Y(E_m) − Y(E_lo + (E_hi − E_lo)(m − lo)/(hi − lo))| >
-//!   temporal_error · Ȳ + 2σ_m` (Y luminance, Ȳ the mean |Y| of the three estimates,
-//!   σ_m the standard error of Y(E_m) from its paths' spread: a difference within the
-//!   estimate's own noise is no evidence of a change) both halves are tested the same
-//!   way, down to adjacent frames. Its lifespan is thus set by how
+//!   temporal_error · Ȳ + 2σ_δ` (Y luminance, Ȳ the mean |Y| of the three estimates,
+//!   σ_δ the standard error of the difference from the paired per-direction
+//!   differences, [`TimedRecord::interpolation_error`]: a difference within its own
+//!   noise is no evidence of a change) both halves are tested the same way, down to
+//!   adjacent frames. The records of the temporal cache draw each direction's path from
+//!   its own stream (`CachedVolume::paired_streams`), so two estimates of one record
+//!   share every path the smoke's change leaves alone. Its lifespan is thus set by how
 //!   much its estimate actually changes; a record whose light varies linearly in time
 //!   keeps two keys per interval.
 //! - **Interpolation.** At frame `t` in `[a, b]` a record's irradiance, per-axis fits and
@@ -38,6 +41,7 @@
 //! key's records at the interval's other end) and the evaluations of the halving; every
 //! frame still runs the render pass.
 
+use super::create::RecordEstimate;
 use super::frame::FrameCache;
 use super::volume::CachedVolume;
 use super::{VolumeCache, VolumeRecord, zone::AXES};
@@ -77,12 +81,15 @@ struct Key {
     g1: [Vec3; AXES],
     g2: [Vec3; AXES],
     lengths: [f32; AXES],
+    /// Y(e_k) of each direction's path (paired streams).
+    per_direction: Vec<f32>,
 }
 
 impl Key {
-    fn of(frame: usize, r: &VolumeRecord) -> Key {
+    fn of(frame: usize, r: &VolumeRecord, per_direction: Vec<f32>) -> Key {
         Key {
             frame,
+            per_direction,
             irradiance: r.irradiance,
             g1: r.g1,
             g2: r.g2,
@@ -103,19 +110,26 @@ pub struct TimedRecord {
 }
 
 impl TimedRecord {
-    fn new(frame: usize, record: VolumeRecord, seed: u64, index: u64) -> TimedRecord {
+    fn new(
+        frame: usize,
+        record: VolumeRecord,
+        per_direction: Vec<f32>,
+        seed: u64,
+        index: u64,
+    ) -> TimedRecord {
         TimedRecord {
-            keys: vec![Key::of(frame, &record)],
+            keys: vec![Key::of(frame, &record, per_direction)],
             record,
             seed,
             index,
         }
     }
 
-    /// Adds the estimate `r` at `frame` (the same point) as a key.
-    fn add(&mut self, frame: usize, r: &VolumeRecord) {
+    /// Adds the estimate `e` at `frame` (the same point) as a key.
+    fn add(&mut self, frame: usize, e: &RecordEstimate) {
         let at = self.keys.partition_point(|k| k.frame < frame);
-        self.keys.insert(at, Key::of(frame, r));
+        self.keys
+            .insert(at, Key::of(frame, &e.record, e.per_direction.clone()));
     }
 
     /// Number of keys.
@@ -150,20 +164,42 @@ impl TimedRecord {
     }
 
     /// Relative difference (luminance) between the estimate `e` at `frame` and the
-    /// current keys' interpolation there, beyond the estimate's noise:
-    /// `max(0, |Y(e) − Y(E(t))| − 2σ) / Ȳ`, σ the standard error of Y(e), Ȳ the mean |Y|
-    /// of `e` and of the two keys around `frame`.
-    fn interpolation_error(&self, frame: usize, e: Vec3, sigma: f32) -> f32 {
+    /// current keys' interpolation there, beyond the difference's noise:
+    /// `max(0, |δ| − 2σ_δ) / Ȳ` with `δ = Y(E) − Y(E(t))`, Ȳ the mean |Y| of `e` and of
+    /// the two keys around `frame`. With paired streams, σ_δ comes from the paired
+    /// per-direction differences `d_k = Y(e_k) − Y(e_k(t))` (interpolated the same way),
+    /// `σ_δ² = Σ d_k² − (Σ d_k)²/N`: paths the smoke left alone differ by nothing, so only
+    /// the change the smoke made counts as noise. Otherwise σ_δ is the standard error of
+    /// Y(E) alone.
+    fn interpolation_error(&self, frame: usize, e: &RecordEstimate) -> f32 {
         let i = self.keys.partition_point(|x| x.frame <= frame);
         let (lo, hi) = (
             &self.keys[i.saturating_sub(1)],
             &self.keys[i.min(self.keys.len() - 1)],
         );
-        let interpolated = luminance(self.at(frame).irradiance);
+        let y = luminance(e.record.irradiance);
+        let delta = y - luminance(self.at(frame).irradiance);
+        let n = e.per_direction.len();
+        let sigma = if n > 0 && lo.per_direction.len() == n && hi.per_direction.len() == n {
+            let w = if hi.frame > lo.frame {
+                (frame - lo.frame) as f64 / (hi.frame - lo.frame) as f64
+            } else {
+                0.0
+            };
+            let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+            for k in 0..n {
+                let (a, b) = (lo.per_direction[k] as f64, hi.per_direction[k] as f64);
+                let d = e.per_direction[k] as f64 - (a + (b - a) * w);
+                sum += d;
+                sum2 += d * d;
+            }
+            (sum2 - sum * sum / n as f64).max(0.0).sqrt() as f32
+        } else {
+            e.sigma
+        };
         let scale =
-            (luminance(e).abs() + luminance(lo.irradiance).abs() + luminance(hi.irradiance).abs())
-                / 3.0;
-        ((luminance(e) - interpolated).abs() - 2.0 * sigma).max(0.0) / scale.max(1e-30)
+            (y.abs() + luminance(lo.irradiance).abs() + luminance(hi.irradiance).abs()) / 3.0;
+        (delta.abs() - 2.0 * sigma).max(0.0) / scale.max(1e-30)
     }
 }
 
@@ -193,7 +229,7 @@ pub struct TemporalCache<'p> {
     tolerance: f32,
     scene_of: &'p SceneOf<'p>,
     scenes: BTreeMap<usize, Arc<Scene>>,
-    fills: BTreeMap<usize, Arc<Vec<VolumeRecord>>>,
+    fills: BTreeMap<usize, Arc<Vec<(VolumeRecord, Vec<f32>)>>>,
     /// `(creation key position, interval index)` → the records over that interval.
     intervals: BTreeMap<(usize, usize), Arc<Vec<TimedRecord>>>,
 }
@@ -248,7 +284,7 @@ impl<'p> TemporalCache<'p> {
         &mut self,
         c: usize,
         stats: &mut TemporalStats,
-    ) -> Result<Arc<Vec<VolumeRecord>>, String> {
+    ) -> Result<Arc<Vec<(VolumeRecord, Vec<f32>)>>, String> {
         if let Some(r) = self.fills.get(&c) {
             return Ok(r.clone());
         }
@@ -256,10 +292,11 @@ impl<'p> TemporalCache<'p> {
         let start = Instant::now();
         let mut v = CachedVolume::unfilled(&scene);
         v.index_base = key_stream_base(c);
+        v.paired_streams = true;
         if v.bounds.is_some() {
             v.run_fill(false);
         }
-        let records = Arc::new(v.cache.records);
+        let records: Arc<Vec<(VolumeRecord, Vec<f32>)>> = Arc::new(v.cache.records.into_iter().zip(v.per_direction).collect());
         stats.key_fills += 1;
         stats.fill_seconds += start.elapsed().as_secs_f64();
         self.fills.insert(c, records.clone());
@@ -274,10 +311,11 @@ impl<'p> TemporalCache<'p> {
         which: &[usize],
         f: usize,
         stats: &mut TemporalStats,
-    ) -> Result<Vec<(VolumeRecord, f32)>, String> {
+    ) -> Result<Vec<RecordEstimate>, String> {
         let scene = self.scene(f)?;
         let start = Instant::now();
-        let v = CachedVolume::unfilled(&scene);
+        let mut v = CachedVolume::unfilled(&scene);
+        v.paired_streams = true;
         let out = which
             .par_iter()
             .map(|&i| {
@@ -309,15 +347,15 @@ impl<'p> TemporalCache<'p> {
         let mut timed: Vec<TimedRecord> = created
             .iter()
             .enumerate()
-            .filter(|(_, r)| covered.is_none_or(|v| v.covering(r.position).is_empty()))
-            .map(|(i, r)| TimedRecord::new(c, r.clone(), seed, base + i as u64))
+            .filter(|(_, (r, _))| covered.is_none_or(|v| v.covering(r.position).is_empty()))
+            .map(|(i, (r, d))| TimedRecord::new(c, r.clone(), d.clone(), seed, base + i as u64))
             .collect();
         let all: Vec<usize> = (0..timed.len()).collect();
         let other = if c == a { b } else { a };
         if other != c {
             let ends = self.evaluate(&timed, &all, other, stats)?;
-            for (t, (r, _)) in timed.iter_mut().zip(&ends) {
-                t.add(other, r);
+            for (t, e) in timed.iter_mut().zip(&ends) {
+                t.add(other, e);
             }
         }
         // Halving: intervals (record, lo, hi) whose middle is still to be tested.
@@ -338,9 +376,9 @@ impl<'p> TemporalCache<'p> {
             for (m, items) in by_middle {
                 let which: Vec<usize> = items.iter().map(|x| x.0).collect();
                 let estimates = self.evaluate(&timed, &which, m, stats)?;
-                for (&(i, lo, hi), (r, sigma)) in items.iter().zip(&estimates) {
-                    let error = timed[i].interpolation_error(m, r.irradiance, *sigma);
-                    timed[i].add(m, r);
+                for (&(i, lo, hi), e) in items.iter().zip(&estimates) {
+                    let error = timed[i].interpolation_error(m, e);
+                    timed[i].add(m, e);
                     if error > self.tolerance {
                         if m - lo >= 2 {
                             next.push((i, lo, m));
@@ -373,7 +411,9 @@ impl<'p> TemporalCache<'p> {
         let mut records: Vec<VolumeRecord> = Vec::new();
         let (mut keys, mut count) = (0usize, 0usize);
         if self.keys.len() == 1 {
-            records = self.fill(self.keys[0], &mut stats)?.to_vec();
+            records = (self.fill(self.keys[0], &mut stats)?.iter())
+                .map(|(r, _)| r.clone())
+                .collect();
             stats.interval = (f, f);
             (keys, count) = (records.len(), records.len());
         } else {

@@ -90,6 +90,13 @@ pub struct CachedVolume<'a> {
     pub(super) chromatic: bool,
     /// Whether any medium has an emission grid with a positive scale.
     pub(super) emissive: bool,
+    /// Each direction of a record's estimate draws from its own random stream
+    /// (`cache::lifespan`, whose paired estimates of one record at two frames share their
+    /// paths until the smoke makes them differ).
+    pub(super) paired_streams: bool,
+    /// With paired streams, each fill record's per-direction contributions
+    /// (`RecordEstimate::per_direction`), in record order.
+    pub(super) per_direction: Vec<Vec<f32>>,
 }
 
 impl<'a> CachedVolume<'a> {
@@ -207,6 +214,8 @@ impl<'a> CachedVolume<'a> {
                     .as_ref()
                     .is_some_and(|e| e.scale.max_element() > 0.0)
             }),
+            paired_streams: false,
+            per_direction: Vec::new(),
         }
     }
 
