@@ -48,7 +48,7 @@ fn scene(gain: f32, directions: usize) -> Scene {
 
 /// Frame `f`'s records from `tc`.
 fn records(tc: &mut TemporalCache, f: usize) -> (Vec<VolumeRecord>, fumee::cache::TemporalStats) {
-    let (_, fc, st) = tc.frame(f).unwrap();
+    let (_, fc, st) = tc.frame(f, None).unwrap();
     (fc.cache.records, st)
 }
 

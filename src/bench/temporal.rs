@@ -211,6 +211,7 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
     let mut spans = (opts.span > 1)
         .then(|| TemporalCache::new(scenes.len(), &scenes[0].settings.cache, &scene_of));
     let (mut spn, mut span_stats) = (Run::default(), Vec::<TemporalStats>::new());
+    let mut span_carry: Option<FrameCache> = None;
     crate::outln!(
         "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, {} directions per record, camera orbit {}°/frame, temporal_tolerance {}",
         scenes.len(),
@@ -246,8 +247,8 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
             frame(&mut lat, s, Some(FrameCache::start()));
         }
         if let Some(tc) = &mut spans {
-            let (scene, records, ts) = tc.frame(k).map_err(BenchError::Input)?;
-            frame(&mut spn, &scene, Some(records));
+            let (scene, records, ts) = tc.frame(k, span_carry.take()).map_err(BenchError::Input)?;
+            span_carry = frame(&mut spn, &scene, Some(records));
             if let Some(t) = spn.seconds.last_mut() {
                 *t += ts.fill_seconds + ts.evaluation_seconds;
             }

@@ -22,12 +22,12 @@
 //! records are created in parallel (each with its own random stream) and appended in
 //! pixel order, then the tree is rebuilt.
 
+use super::RecordSite;
 use super::coverage;
 use super::estimate::ProfilePoint;
 use super::surface::{CachedSurfaces, SmokeSegments, frame};
 use super::surface_record::SurfaceRecord;
 use super::volume::CachedVolume;
-use super::RecordSite;
 use crate::sampling::Rng;
 use crate::scene::{FirstRecords, SurfaceMethod};
 use crate::surface::luminance;

@@ -47,6 +47,21 @@ impl FrameCache {
         }
     }
 
+    /// [`fixed`](Self::fixed), carrying the records' memo of `previous` (the frame
+    /// before, rendered from a fixed cache) when its records are exactly `records`.
+    pub fn fixed_after(
+        records: Vec<super::VolumeRecord>,
+        next_index: u64,
+        previous: Option<FrameCache>,
+    ) -> FrameCache {
+        let memo = previous
+            .filter(|p| p.fixed && p.cache.records == records)
+            .and_then(|p| p.memo);
+        let mut f = FrameCache::fixed(records, next_index);
+        f.memo = memo;
+        f
+    }
+
     /// Volume records carried.
     pub fn len(&self) -> usize {
         self.cache.records.len()

@@ -53,6 +53,9 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Instant;
 
+/// A key's fill: its records, each with its paths' per-direction contributions.
+type KeyFill = Vec<(VolumeRecord, Vec<f32>)>;
+
 /// The scene of a sequence position (0-based), built on demand.
 pub type SceneOf<'p> = dyn Fn(usize) -> Result<Arc<Scene>, String> + Sync + 'p;
 
@@ -214,6 +217,9 @@ pub struct TemporalStats {
     pub evaluations: usize,
     /// Seconds in those evaluations.
     pub evaluation_seconds: f64,
+    /// Evaluations not run because the frame's smoke, lights and settings are the
+    /// creating key's (the creation's estimate copied).
+    pub copied: usize,
     /// Records in this frame's cache (both keys' records).
     pub records: usize,
     /// Mean number of keys per record over this frame's interval.
@@ -229,9 +235,28 @@ pub struct TemporalCache<'p> {
     tolerance: f32,
     scene_of: &'p SceneOf<'p>,
     scenes: BTreeMap<usize, Arc<Scene>>,
-    fills: BTreeMap<usize, Arc<Vec<(VolumeRecord, Vec<f32>)>>>,
+    fills: BTreeMap<usize, Arc<KeyFill>>,
     /// `(creation key position, interval index)` → the records over that interval.
     intervals: BTreeMap<(usize, usize), Arc<Vec<TimedRecord>>>,
+    /// Per position, [`frame_fingerprint`] of its scene.
+    fingerprints: BTreeMap<usize, u64>,
+}
+
+/// A hash of everything a record's estimate depends on in `scene`: the scene signature
+/// (geometry, lights, media coefficients, cache settings, the camera in anisotropic smoke)
+/// and every medium's density and emission grids' content. Two frames with equal
+/// fingerprints give every record the same estimate.
+fn frame_fingerprint(scene: &Scene) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    super::frame::scene_signature(scene).hash(&mut h);
+    for m in &scene.media {
+        m.density.fingerprint().hash(&mut h);
+        if let Some(e) = &m.emission {
+            (e.grid.fingerprint(), format!("{:?}", e.scale)).hash(&mut h);
+        }
+    }
+    h.finish()
 }
 
 impl<'p> TemporalCache<'p> {
@@ -250,7 +275,18 @@ impl<'p> TemporalCache<'p> {
             scenes: BTreeMap::new(),
             fills: BTreeMap::new(),
             intervals: BTreeMap::new(),
+            fingerprints: BTreeMap::new(),
         }
+    }
+
+    /// [`frame_fingerprint`] of position `f`'s scene, computed once.
+    fn fingerprint(&mut self, f: usize) -> Result<u64, String> {
+        if let Some(&h) = self.fingerprints.get(&f) {
+            return Ok(h);
+        }
+        let h = frame_fingerprint(&*self.scene(f)?);
+        self.fingerprints.insert(f, h);
+        Ok(h)
     }
 
     /// Number of frames.
@@ -280,11 +316,7 @@ impl<'p> TemporalCache<'p> {
     }
 
     /// The fill at key position `c` (module doc), with its own record streams.
-    fn fill(
-        &mut self,
-        c: usize,
-        stats: &mut TemporalStats,
-    ) -> Result<Arc<Vec<(VolumeRecord, Vec<f32>)>>, String> {
+    fn fill(&mut self, c: usize, stats: &mut TemporalStats) -> Result<Arc<KeyFill>, String> {
         if let Some(r) = self.fills.get(&c) {
             return Ok(r.clone());
         }
@@ -296,7 +328,8 @@ impl<'p> TemporalCache<'p> {
         if v.bounds.is_some() {
             v.run_fill(false);
         }
-        let records: Arc<Vec<(VolumeRecord, Vec<f32>)>> = Arc::new(v.cache.records.into_iter().zip(v.per_direction).collect());
+        let records: Arc<KeyFill> =
+            Arc::new(v.cache.records.into_iter().zip(v.per_direction).collect());
         stats.key_fills += 1;
         stats.fill_seconds += start.elapsed().as_secs_f64();
         self.fills.insert(c, records.clone());
@@ -304,14 +337,30 @@ impl<'p> TemporalCache<'p> {
     }
 
     /// Evaluates `records[i].record`'s point with its stream at position `f`, for each
-    /// `i` of `which`.
+    /// `i` of `which` (records created at key `c`). Where `f`'s scene has `c`'s
+    /// fingerprint (static smoke and lights) the estimate is the creation's, copied.
     fn evaluate(
         &mut self,
         records: &[TimedRecord],
         which: &[usize],
-        f: usize,
+        (c, f): (usize, usize),
         stats: &mut TemporalStats,
     ) -> Result<Vec<RecordEstimate>, String> {
+        if self.fingerprint(f)? == self.fingerprint(c)? {
+            stats.copied += which.len();
+            return Ok(which
+                .iter()
+                .map(|&i| {
+                    let r = &records[i];
+                    let key = r.keys.iter().find(|k| k.frame == c).unwrap_or(&r.keys[0]);
+                    RecordEstimate {
+                        record: r.record.clone(),
+                        sigma: 0.0,
+                        per_direction: key.per_direction.clone(),
+                    }
+                })
+                .collect());
+        }
         let scene = self.scene(f)?;
         let start = Instant::now();
         let mut v = CachedVolume::unfilled(&scene);
@@ -353,7 +402,7 @@ impl<'p> TemporalCache<'p> {
         let all: Vec<usize> = (0..timed.len()).collect();
         let other = if c == a { b } else { a };
         if other != c {
-            let ends = self.evaluate(&timed, &all, other, stats)?;
+            let ends = self.evaluate(&timed, &all, (c, other), stats)?;
             for (t, e) in timed.iter_mut().zip(&ends) {
                 t.add(other, e);
             }
@@ -375,7 +424,7 @@ impl<'p> TemporalCache<'p> {
             let mut next = Vec::new();
             for (m, items) in by_middle {
                 let which: Vec<usize> = items.iter().map(|x| x.0).collect();
-                let estimates = self.evaluate(&timed, &which, m, stats)?;
+                let estimates = self.evaluate(&timed, &which, (c, m), stats)?;
                 for (&(i, lo, hi), e) in items.iter().zip(&estimates) {
                     let error = timed[i].interpolation_error(m, e);
                     timed[i].add(m, e);
@@ -396,11 +445,16 @@ impl<'p> TemporalCache<'p> {
         Ok(timed)
     }
 
-    /// Frame `f`'s scene and its whole volume cache ([`FrameCache::fixed`]): the records
-    /// of the two keys of its interval at `f`'s time. Drops what earlier positions only
-    /// needed, so frames are best asked for in increasing order (any order gives the
-    /// same records).
-    pub fn frame(&mut self, f: usize) -> Result<(Arc<Scene>, FrameCache, TemporalStats), String> {
+    /// Frame `f`'s scene and its whole volume cache ([`FrameCache::fixed_after`]): the
+    /// records of the two keys of its interval at `f`'s time, with the records' memo of
+    /// `previous` (what the frame before handed on) when its records were the same. Drops
+    /// what earlier positions only needed, so frames are best asked for in increasing
+    /// order (any order gives the same records and image).
+    pub fn frame(
+        &mut self,
+        f: usize,
+        previous: Option<FrameCache>,
+    ) -> Result<(Arc<Scene>, FrameCache, TemporalStats), String> {
         if f >= self.len() {
             return Err(format!(
                 "frame position {f} is past the sequence's {} frames",
@@ -439,9 +493,15 @@ impl<'p> TemporalCache<'p> {
         }
         let scene = self.scene(f)?;
         self.scenes.retain(|&p, _| p >= f);
+        let first_kept = self.keys[self.interval_of(f)];
+        self.fingerprints.retain(|&p, _| p >= first_kept);
         stats.records = records.len();
         stats.keys_per_record = keys as f64 / count.max(1) as f64;
         let next = key_stream_base(self.len());
-        Ok((scene, FrameCache::fixed(records, next), stats))
+        Ok((
+            scene,
+            FrameCache::fixed_after(records, next, previous),
+            stats,
+        ))
     }
 }

@@ -8,7 +8,7 @@ use crate::surface::luminance;
 use glam::Vec3;
 
 /// A volume irradiance record.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct VolumeRecord {
     pub position: Vec3,
     /// E_4π (RGB), W/m².

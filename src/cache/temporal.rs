@@ -154,6 +154,13 @@ impl<'a> CachedVolume<'a> {
     /// The records for the next frame: the kept ones with their creation-frame depths,
     /// the new ones with this frame's.
     pub fn into_frame_cache(mut self) -> FrameCache {
+        if self.from_fixed {
+            // Records given whole: what the next fixed frame may carry is the memo.
+            let memo = self.memo.take();
+            let mut f = FrameCache::fixed(std::mem::take(&mut self.cache.records), self.index_base);
+            f.memo = memo;
+            return f;
+        }
         let mut depths = self.kept_depths.clone();
         let fresh: Vec<[f32; zone::AXES]> = self.cache.records[depths.len()..]
             .par_iter()

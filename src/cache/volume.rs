@@ -97,6 +97,8 @@ pub struct CachedVolume<'a> {
     /// With paired streams, each fill record's per-direction contributions
     /// (`RecordEstimate::per_direction`), in record order.
     pub(super) per_direction: Vec<Vec<f32>>,
+    /// The records were given whole ([`FrameCache::fixed`]).
+    pub(super) from_fixed: bool,
 }
 
 impl<'a> CachedVolume<'a> {
@@ -113,10 +115,26 @@ impl<'a> CachedVolume<'a> {
         let bounds = t.bounds;
         // Records given whole (`FrameCache::fixed`, the temporal cache's records at this
         // frame's time): no validation, no fill, no memo.
-        if let Some(prev) = previous.as_ref().filter(|p| p.fixed) {
+        if let Some(mut prev) = previous.clone().filter(|p| p.fixed) {
             t.index_base = prev.next_index;
             t.stats.kept = prev.cache.records.len();
-            t.cache = prev.cache.clone();
+            t.from_fixed = true;
+            // The records' memo: carried when the previous frame had these very records
+            // (`FrameCache::fixed_after`), else fresh; its values are pure functions of
+            // the records, so both give the same image.
+            if t.settings.temporal_lattice {
+                t.memo = match prev.memo.take() {
+                    Some(m) => {
+                        t.stats.lattice_carried = m.computed();
+                        Some(m)
+                    }
+                    None => scene
+                        .media
+                        .first()
+                        .and_then(|m| RecordMemo::new(&m.density)),
+                };
+            }
+            t.cache = prev.cache;
             t.finish_fill(progress, None, 0, start);
             return t;
         }
@@ -216,6 +234,7 @@ impl<'a> CachedVolume<'a> {
             }),
             paired_streams: false,
             per_direction: Vec::new(),
+            from_fixed: false,
         }
     }
 

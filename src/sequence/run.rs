@@ -222,7 +222,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
             let tc = temporal.get_or_insert_with(|| {
                 TemporalCache::new(plan.all_frames.len(), &built.settings.cache, &scene_of)
             });
-            match tc.frame(position[&fs.frame]) {
+            match tc.frame(position[&fs.frame], carry.take()) {
                 Ok((scene, records, ts)) => {
                     fixed = Some(records);
                     temporal_note = format!(
@@ -274,7 +274,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
             Some(records) => crate::integrator::render_with_cache(&scene, false, Some(records)),
             None => crate::integrator::render_with_cache(&scene, false, carry.take()),
         };
-        carry = if spans { None } else { next };
+        carry = next;
         let reuse = stats
             .cache
             .as_ref()

@@ -15,6 +15,7 @@
 //! far larger than the bricks it holds).
 
 mod blend;
+mod fingerprint;
 mod load;
 mod transform;
 
