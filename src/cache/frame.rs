@@ -23,6 +23,10 @@ pub struct FrameCache {
     /// The records are this frame's whole volume cache (no validation, no fill):
     /// [`FrameCache::fixed`].
     pub(super) fixed: bool,
+    /// Fixed frames: the render lattice, with the fingerprint of the smoke, lights and
+    /// settings its corner values were computed for (`cache::lifespan`).
+    pub(super) lattice: Option<std::sync::Arc<super::lattice::Lattice>>,
+    pub(super) fingerprint: Option<u64>,
 }
 
 impl FrameCache {
@@ -47,18 +51,25 @@ impl FrameCache {
         }
     }
 
-    /// [`fixed`](Self::fixed), carrying the records' memo of `previous` (the frame
-    /// before, rendered from a fixed cache) when its records are exactly `records`.
+    /// [`fixed`](Self::fixed) for a frame whose smoke, lights and settings have the
+    /// fingerprint `fingerprint`, carrying from `previous` (what the frame before,
+    /// rendered from a fixed cache, handed on) the records' memo when its records are
+    /// exactly `records`, and the render lattice when its fingerprint is this one too.
     pub fn fixed_after(
         records: Vec<super::VolumeRecord>,
         next_index: u64,
+        fingerprint: u64,
         previous: Option<FrameCache>,
     ) -> FrameCache {
-        let memo = previous
-            .filter(|p| p.fixed && p.cache.records == records)
-            .and_then(|p| p.memo);
+        let same = previous.filter(|p| p.fixed && p.cache.records == records);
         let mut f = FrameCache::fixed(records, next_index);
-        f.memo = memo;
+        f.fingerprint = Some(fingerprint);
+        if let Some(p) = same {
+            f.memo = p.memo;
+            if p.fingerprint == Some(fingerprint) {
+                f.lattice = p.lattice;
+            }
+        }
         f
     }
 

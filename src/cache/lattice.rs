@@ -360,6 +360,7 @@ pub struct LatticeSample {
 }
 
 /// The render pass's lattice of E values over a box (module doc).
+#[derive(Debug)]
 pub struct Lattice {
     points: SparseLattice<CornerValue>,
 }

@@ -242,14 +242,16 @@ pub struct TemporalCache<'p> {
     fingerprints: BTreeMap<usize, u64>,
 }
 
-/// A hash of everything a record's estimate depends on in `scene`: the scene signature
-/// (geometry, lights, media coefficients, cache settings, the camera in anisotropic smoke)
-/// and every medium's density and emission grids' content. Two frames with equal
-/// fingerprints give every record the same estimate.
+/// A hash of everything a record's estimate and a render-lattice corner depend on in
+/// `scene`: the scene signature (geometry, lights, media coefficients, cache settings,
+/// the camera in anisotropic smoke), the seed and every medium's density and emission
+/// grids' content. Two frames with equal fingerprints give every record the same
+/// estimate and every lattice corner the same value.
 fn frame_fingerprint(scene: &Scene) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut h = std::collections::hash_map::DefaultHasher::new();
     super::frame::scene_signature(scene).hash(&mut h);
+    scene.settings.seed.hash(&mut h);
     for m in &scene.media {
         m.density.fingerprint().hash(&mut h);
         if let Some(e) = &m.emission {
@@ -498,9 +500,10 @@ impl<'p> TemporalCache<'p> {
         stats.records = records.len();
         stats.keys_per_record = keys as f64 / count.max(1) as f64;
         let next = key_stream_base(self.len());
+        let fingerprint = self.fingerprint(f)?;
         Ok((
             scene,
-            FrameCache::fixed_after(records, next, previous),
+            FrameCache::fixed_after(records, next, fingerprint, previous),
             stats,
         ))
     }

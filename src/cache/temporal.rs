@@ -159,6 +159,8 @@ impl<'a> CachedVolume<'a> {
             let memo = self.memo.take();
             let mut f = FrameCache::fixed(std::mem::take(&mut self.cache.records), self.index_base);
             f.memo = memo;
+            f.lattice = self.lattice.take();
+            f.fingerprint = self.fixed_fingerprint;
             return f;
         }
         let mut depths = self.kept_depths.clone();
@@ -175,6 +177,8 @@ impl<'a> CachedVolume<'a> {
             memo: self.memo.take(),
             cache: self.cache,
             fixed: false,
+            lattice: None,
+            fingerprint: None,
         }
     }
 }

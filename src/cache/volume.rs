@@ -74,7 +74,7 @@ pub struct CachedVolume<'a> {
     /// Temporal reuse: creation-frame axis depths of the kept records (a prefix of `cache`).
     pub(super) kept_depths: Vec<[f32; zone::AXES]>,
     /// The render pass's lattice of E values (`[cache] lattice`), built after the fill.
-    pub(super) lattice: Option<Lattice>,
+    pub(super) lattice: Option<std::sync::Arc<Lattice>>,
     /// Temporal reuse: the records' irradiance memoised at voxel centres and carried
     /// from frame to frame (`cache::memo`, `[cache] temporal_lattice`).
     pub(super) memo: Option<RecordMemo>,
@@ -99,6 +99,9 @@ pub struct CachedVolume<'a> {
     pub(super) per_direction: Vec<Vec<f32>>,
     /// The records were given whole ([`FrameCache::fixed`]).
     pub(super) from_fixed: bool,
+    /// With records given whole, the fingerprint of the frame's smoke, lights and
+    /// settings (`cache::lifespan`), handed on with the lattice.
+    pub(super) fixed_fingerprint: Option<u64>,
 }
 
 impl<'a> CachedVolume<'a> {
@@ -134,6 +137,11 @@ impl<'a> CachedVolume<'a> {
                         .and_then(|m| RecordMemo::new(&m.density)),
                 };
             }
+            // The render lattice: carried when the frame before had these records and
+            // this very smoke, lights and settings (`FrameCache::fixed_after`); its
+            // corner values are pure functions of them.
+            t.lattice = prev.lattice.take();
+            t.fixed_fingerprint = prev.fingerprint;
             t.cache = prev.cache;
             t.finish_fill(progress, None, 0, start);
             return t;
@@ -175,9 +183,10 @@ impl<'a> CachedVolume<'a> {
     ) {
         let scene = self.scene;
         if self.settings.lattice
+            && self.lattice.is_none()
             && let Some((lo, hi)) = self.bounds
         {
-            self.lattice = Lattice::new(lo, hi, self.step);
+            self.lattice = Lattice::new(lo, hi, self.step).map(std::sync::Arc::new);
         }
         let surface = CachedSurfaces::fill_with(
             scene,
@@ -235,6 +244,7 @@ impl<'a> CachedVolume<'a> {
             paired_streams: false,
             per_direction: Vec::new(),
             from_fixed: false,
+            fixed_fingerprint: None,
         }
     }
 
