@@ -15,7 +15,8 @@
 //! - [`surface()`]: the surface cache (ARIC, MDIC, HMDIC, Hessian) against the path
 //!   tracer at equal error, the thesis' table 2.1 (`bench/surface.rs`, its scenes in
 //!   `bench/room.rs`).
-//! - [`temporal()`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`).
+//! - [`temporal()`]: the cached method's temporal reuse on a sequence (`bench/temporal.rs`),
+//!   against a converged reference sequence and Cycles 5.0 (`bench/temporal_baselines.rs`).
 //! - [`suite()`]: every fumee method and Cycles 5.0 (with and without OIDN) on nine scene
 //!   families at equal error (`bench/suite/`).
 //! - [`scale()`]: the same picture from ever finer upsampled copies of one frame:
@@ -31,6 +32,7 @@ mod scale;
 pub mod suite;
 mod surface;
 mod temporal;
+pub mod temporal_baselines;
 
 pub use cache::{CacheBench, cache};
 pub use load::{BRICK_OVERHEAD, LoadBench, default_load_files, load, peak_rss_bytes, rss_bytes};

@@ -149,7 +149,7 @@ pub fn upsample(src: &ScalarGrid, k: f64) -> Result<FloatGridSpec, BenchError> {
 }
 
 /// FNV-1a, 64 bits.
-fn fnv(bytes: &[u8], mut h: u64) -> u64 {
+pub(super) fn fnv(bytes: &[u8], mut h: u64) -> u64 {
     for &b in bytes {
         h ^= b as u64;
         h = h.wrapping_mul(0x100_0000_01b3);

@@ -44,6 +44,8 @@ pub struct TemporalBench {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub baselines: super::temporal_baselines::BaselineOptions,
 }
 
 /// `[cache]` keys of the room's surface cache (`--room`): the surface bench's ARIC rung
@@ -186,7 +188,7 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
             "--threads must be at least 1, --frames at least 2, --spp at least 1".into(),
         ));
     }
-    let (scenes, dir) = scenes(opts)?;
+    let (mut scenes, dir) = scenes(opts)?;
     crate::outln!(
         "bench temporal: {} frames of {} from step {}{}{} at {}x{}, {} spp, camera orbit {}°/frame, temporal_tolerance {}",
         scenes.len(),
@@ -355,5 +357,17 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         }
         crate::outln!();
     }
-    Ok(())
+    use super::temporal_baselines::{SequenceRun, run};
+    let mut runs = vec![
+        SequenceRun::new("fumee cached, independent frames", ind.frames, ind.seconds),
+        SequenceRun::new("fumee cached, temporal reuse", reu.frames, reu.seconds),
+    ];
+    if opts.lattice_baseline {
+        runs.push(SequenceRun::new(
+            "fumee cached, own lattice",
+            lat.frames,
+            lat.seconds,
+        ));
+    }
+    run(&opts.baselines, &mut scenes, runs)
 }

@@ -249,7 +249,9 @@ pub struct Reference {
     pub seconds: f64,
 }
 
-fn quadrature(e: f64, n: f64) -> f64 {
+/// An error `e` with a reference's own noise `n` removed in quadrature:
+/// `sqrt(max(0, e² − n²))`.
+pub fn quadrature(e: f64, n: f64) -> f64 {
     (e * e - n * n).max(0.0).sqrt()
 }
 
