@@ -5,8 +5,10 @@
 
 mod common;
 
+use clap::Parser;
 use fumee::bench::temporal_baselines::{
-    check_frame_scene, frame_scene_toml, reference_frames, reference_halves, sequence_figures,
+    BaselineOptions, DEFAULT_REFERENCE_SPP, check_frame_scene, frame_scene_toml, reference_frames,
+    reference_halves, sequence_figures,
 };
 use fumee::film::{Image, write_exr};
 use fumee::scene::{Camera, Scene};
@@ -170,4 +172,34 @@ fn frame_scene_file_builds_the_frame_back() {
     fumee::cycles::generate(&p, &Default::default()).unwrap();
     let other = fumee::bench::load_bench_scene(&vdb).unwrap();
     assert!(check_frame_scene(&p, &other).is_err());
+}
+
+#[derive(clap::Parser)]
+struct Cli {
+    #[command(flatten)]
+    b: BaselineOptions,
+}
+
+/// `--reference-spp` alone asks for the measured default; absent, no reference; the
+/// Cycles sample counts are a comma-separated list.
+#[test]
+fn baseline_flags_parse() {
+    let p = |a: &[&str]| {
+        Cli::try_parse_from(std::iter::once("x").chain(a.iter().copied()))
+            .unwrap()
+            .b
+    };
+    assert_eq!(p(&[]).reference_spp, 0);
+    assert_eq!(p(&["--reference-spp"]).reference_spp, DEFAULT_REFERENCE_SPP);
+    let o = p(&[
+        "--reference-spp",
+        "--reference-dir",
+        "d",
+        "--cycles-samples",
+        "4,16",
+    ]);
+    assert_eq!(o.reference_spp, DEFAULT_REFERENCE_SPP);
+    assert_eq!(o.reference_dir.as_deref(), Some(Path::new("d")));
+    assert_eq!(o.cycles_samples, [4, 16]);
+    assert_eq!(p(&["--reference-spp", "64"]).reference_spp, 64);
 }

@@ -24,11 +24,12 @@ use crate::sweep::{RenderContext, average};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Default `--reference-spp`: at 96×72 on the Mantaflow corridor sequence (σ_t = 10 per
-/// unit density, the orbiting camera), 8192 spp puts the reference's own relative RMSE
-/// over the smoke pixels at 0.33 % on average over the 40 frames (0.37 % at most),
-/// measured as `relrmse(A, B)/2` of two independent halves (docs/BENCHMARKS.md).
-pub const DEFAULT_REFERENCE_SPP: u32 = 8192;
+/// `--reference-spp` without a value. Measured at 96×72 on the first two Mantaflow corridor
+/// steps (σ_t = 10 per unit density), as `relrmse(A, B)/2` of two independent halves over
+/// the smoke pixels: 4.20 % at 512 spp, 1.51 % at 4096 spp (the ratio 2.78 is √8 = 2.83 to
+/// the estimate's own noise: the error falls as 1/√spp). A reference whose noise is well
+/// below 1 % per pixel, ≈ 0.5 %, so needs ≈ 37 000 spp; 32768 gives ≈ 0.53 %.
+pub const DEFAULT_REFERENCE_SPP: u32 = 32768;
 
 /// Seed of every Cycles frame (fumee's frames of the bench use seed 1 too: a renderer's
 /// animation left at its defaults reuses one seed).
@@ -38,8 +39,9 @@ pub const CYCLES_SEED: u64 = 1;
 #[derive(Clone, Debug, clap::Args)]
 pub struct BaselineOptions {
     /// Converged reference: fumee's path tracer at N spp per frame (two independent
-    /// halves of N/2); 0 = no reference (no errors, no flicker floor).
-    #[arg(long, value_name = "N", default_value_t = DEFAULT_REFERENCE_SPP)]
+    /// halves of N/2; without N, 32768: ≈ 0.5 % own noise at 96x72); 0 or absent = no
+    /// reference (no errors, no flicker floor).
+    #[arg(long, value_name = "N", num_args = 0..=1, default_value_t = 0, default_missing_value = "32768")]
     pub reference_spp: u32,
     /// Keep the reference frames in DIR (EXR, named by a hash of scene, camera, step
     /// file, spp and seed) and reuse them on later runs.
