@@ -112,7 +112,8 @@ fn cache_files(dir: &Path) -> Vec<std::path::PathBuf> {
 /// The first run stores the two halves and the background; a later run reads what is
 /// stored (a planted image comes back as it is), renders a damaged entry again (the
 /// same image: the seed fixes it), and a different spp misses. Without a cache the
-/// frames are the cached run's, bit for bit.
+/// frames are the cached run's, bit for bit; a frame whose scene file is gone is
+/// rendered and not cached.
 #[test]
 fn reference_cache_hits_return_what_is_stored() {
     let dir = tempfile::tempdir().unwrap();
@@ -145,6 +146,11 @@ fn reference_cache_hits_return_what_is_stored() {
     assert!(!scenes[0].media.is_empty());
     let fresh = reference_frames(&mut scenes, 8, None).unwrap();
     assert_eq!(fresh[0].pixels, first.frames[0].pixels);
+    // The scene file gone (a frame written to a temporary folder): rendered, not cached.
+    std::fs::remove_file(dir.path().join("scene.toml")).unwrap();
+    let gone = reference_frames(&mut scenes, 8, Some(&cache)).unwrap();
+    assert_eq!(gone[0].pixels, first.frames[0].pixels);
+    assert_eq!(cache_files(&cache).len(), 5);
 }
 
 /// The scene file of a moved frame of a bare .vdb builds that frame back (camera, σ,

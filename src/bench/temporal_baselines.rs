@@ -266,7 +266,8 @@ fn store(path: &Path, img: &Image, scene: &Scene, spp: u32, seed: u64) -> Result
 /// The two path-traced halves A and B (`spp / 2` samples each, seeds 1000003 and
 /// 2000029) of every frame, and the frames' no-smoke backgrounds (the volumes left out,
 /// `max(16, spp/4)` spp). With `cache_dir`, every image is first looked up there under
-/// `STEM_KIND_KEY.exr` ([`frame_key`]) and every one rendered is stored there. Progress
+/// `STEM_KIND_KEY.exr` ([`frame_key`]) and every one rendered is stored there (not for
+/// a frame whose input files are no longer on disk: it has no key). Progress
 /// (one line per frame) goes to stderr. The scenes' settings and media are restored.
 pub fn reference_halves(
     scenes: &mut [Scene],
@@ -292,13 +293,26 @@ pub fn reference_halves(
     for (k, scene) in scenes.iter_mut().enumerate() {
         let t = Instant::now();
         let name = stem(scene);
+        // A frame whose input files are gone (a scene written to a temporary folder and
+        // removed once loaded) has no key: it is rendered and not cached.
+        let uncacheable = cache_dir.is_some() && scene.inputs.iter().any(|f| !f.is_file());
+        if uncacheable && k == 0 {
+            eprintln!(
+                "warning: the frames' input files are not all on disk (e.g. {}): the reference is rendered but not cached",
+                scene
+                    .inputs
+                    .iter()
+                    .find(|f| !f.is_file())
+                    .map_or(String::new(), |f| f.display().to_string())
+            );
+        }
         let path_of = |kind: &str, spp: u32, seed: u64, scene: &Scene| -> Result<_, BenchError> {
             Ok(match cache_dir {
-                Some(d) => Some(d.join(format!(
+                Some(d) if !uncacheable => Some(d.join(format!(
                     "{name}_{kind}_{:016x}.exr",
                     frame_key(scene, kind, spp, seed)?
                 ))),
-                None => None,
+                _ => None,
             })
         };
         let pa = path_of("a", half, HALF_SEEDS[0], scene)?;
@@ -440,7 +454,7 @@ pub fn frame_scene_toml(scene: &Scene) -> Result<String, BenchError> {
     } else {
         let text = std::fs::read_to_string(source).map_err(|e| {
             BenchError::Input(format!(
-                "{}: cannot read the frame's scene file: {e}",
+                "{}: cannot read the frame's scene file ({e}); Cycles renders a frame from its scene file, so the frames must be built from files still on disk (not --room, whose scenes are written to a temporary folder)",
                 source.display()
             ))
         })?;
