@@ -907,7 +907,10 @@ pub fn run(
     let (mask, noise) = match &reference {
         Some(r) => {
             let m = r.smoke();
-            let noise = r.noise(&m).unwrap_or_default();
+            let noise = r.noise(&m).unwrap_or_else(|e| {
+                eprintln!("warning: the reference's own noise cannot be measured ({e}): no errors against it");
+                Vec::new()
+            });
             (m, noise)
         }
         None => {
