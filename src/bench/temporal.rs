@@ -59,6 +59,8 @@ pub struct TemporalBench {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub baselines: super::temporal_baselines::BaselineOptions,
 }
 
 /// `[cache]` keys of the room's surface cache (`--room`): the surface bench's ARIC rung
@@ -437,5 +439,32 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         }
         crate::outln!();
     }
-    Ok(())
+    use super::temporal_baselines::{SequenceRun, run};
+    let mut runs = vec![
+        SequenceRun::new("fumee cached, independent frames", ind.frames, ind.seconds),
+        SequenceRun::new("fumee cached, temporal reuse", reu.frames, reu.seconds),
+    ];
+    if opts.lattice_baseline {
+        runs.push(SequenceRun::new(
+            "fumee cached, own lattice",
+            lat.frames,
+            lat.seconds,
+        ));
+    }
+    if spans.is_some() {
+        runs.push(SequenceRun::new(
+            format!("fumee cached, temporal cache (span {})", opts.span),
+            spn.frames,
+            spn.seconds,
+        ));
+    }
+    drop(spans);
+    let mut scenes: Vec<Scene> = scenes
+        .into_iter()
+        .map(|s| {
+            Arc::try_unwrap(s)
+                .map_err(|_| BenchError::Input("a frame's scene is still in use".into()))
+        })
+        .collect::<Result<_, _>>()?;
+    run(&opts.baselines, &mut scenes, runs)
 }
