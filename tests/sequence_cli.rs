@@ -462,8 +462,8 @@ fn an_automatic_scale_is_chosen_once_for_every_frame() {
 
 /// The cached method's temporal radiance cache (`[cache] temporal_span`): a frame's
 /// records depend only on the frames of its interval, so two round-robin shards (each
-/// rendering every other frame, so neither sees its frames' neighbours) write the same
-/// frames, pixel for pixel, as one unsharded run.
+/// rendering every other frame, so neither sees its frames' neighbours) and a `--frames`
+/// range write the same frames, pixel for pixel, as one unsharded run.
 #[test]
 fn temporal_cache_frames_are_the_same_in_shards() {
     let (dir, first) = setup(
@@ -500,5 +500,17 @@ fn temporal_cache_frames_are_the_same_in_shards() {
     }
     for (k, f) in (first..=last_frame).enumerate() {
         assert!(pixels(f) == unsharded[k], "frame {f} differs between runs");
+    }
+    // A `--frames` range starting after a key frame: the keys stay on the whole
+    // sequence's frames, so its frames are the unbroken run's too.
+    std::fs::remove_dir_all(d.join("frames")).unwrap();
+    let range = format!("{}-{last_frame}", first + 1);
+    let out = fumee_in(d, &["sequence", "s.toml", "--frames", &range]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    for (k, f) in (first..=last_frame).enumerate().skip(1) {
+        assert!(
+            pixels(f) == unsharded[k],
+            "frame {f} differs with --frames {range}"
+        );
     }
 }

@@ -47,8 +47,10 @@ pub struct Plan {
     /// Every frame of the sequence (after `--frames`), and this shard's.
     pub all_frames: Vec<i64>,
     pub frames: Vec<FrameSteps>,
-    /// The steps of every frame of `all_frames` (the temporal cache evaluates its records
-    /// at frames other shards render).
+    /// Every frame of the sequence before `--frames`, and their steps (the temporal
+    /// cache's key frames are laid on this list, and it evaluates its records at frames
+    /// other shards or runs render).
+    pub sequence_frames: Vec<i64>,
     pub all_steps: Vec<FrameSteps>,
     pub output: Pattern,
     /// The output pattern as written.
@@ -121,6 +123,7 @@ pub fn plan(args: &SequenceArgs) -> Result<Plan, String> {
     };
     let step = seq.step.unwrap_or(1);
     let mut all = shard::frame_list(first, last, step).map_err(|e| format!("{src}: {e}"))?;
+    let whole = all.clone();
     if let Some(r) = &args.frames {
         let (a, b) = shard::parse_frames(r)?;
         all.retain(|f| (a..=b).contains(f));
@@ -288,10 +291,11 @@ pub fn plan(args: &SequenceArgs) -> Result<Plan, String> {
         notes,
         scene_path: args.scene.clone(),
         patterns,
-        all_steps: all
+        all_steps: whole
             .iter()
             .map(|&f| steps_for(f, first, start_step, per_frame, map))
             .collect(),
+        sequence_frames: whole,
         all_frames: all,
         frames,
         output,

@@ -184,7 +184,7 @@ pub fn run(args: &SequenceArgs) -> u8 {
     // Temporal radiance caching (method = "cached", `[cache] temporal_span` > 1): records
     // made at key frames and interpolated in time; a frame's records depend only on the
     // frames of its interval, whichever run or shard renders it.
-    let position: std::collections::HashMap<i64, usize> = (plan.all_frames.iter())
+    let position: std::collections::HashMap<i64, usize> = (plan.sequence_frames.iter())
         .enumerate()
         .map(|(p, &f)| (f, p))
         .collect();
@@ -220,15 +220,15 @@ pub fn run(args: &SequenceArgs) -> u8 {
         let mut temporal_note = String::new();
         let scene = if spans {
             let tc = temporal.get_or_insert_with(|| {
-                TemporalCache::new(plan.all_frames.len(), &built.settings.cache, &scene_of)
+                TemporalCache::new(plan.sequence_frames.len(), &built.settings.cache, &scene_of)
             });
             match tc.frame(position[&fs.frame], carry.take()) {
                 Ok((scene, records, ts)) => {
                     fixed = Some(records);
                     temporal_note = format!(
                         "; temporal cache: frames {}-{}, {} records at {:.1} keys each{}",
-                        plan.all_frames[ts.interval.0],
-                        plan.all_frames[ts.interval.1],
+                        plan.sequence_frames[ts.interval.0],
+                        plan.sequence_frames[ts.interval.1],
                         ts.records,
                         ts.keys_per_record,
                         if ts.key_fills + ts.evaluations > 0 {
