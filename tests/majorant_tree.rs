@@ -210,3 +210,31 @@ fn transmittance_matches_quadrature_at_two_resolutions() {
         }
     }
 }
+
+/// The tree is a function of the grid alone: built on 1 and on 3 threads from a grid of
+/// 28 k bricks (more than one parallel batch of the gather, several z-planes of level-0
+/// cells), every node's majorant, control, residual and children are bit-identical.
+#[test]
+fn the_tree_is_the_same_at_any_thread_count() {
+    let k = Vec3::new(6.0, 8.0, 10.0);
+    let g = grid(256);
+    assert!(g.brick_count() > 20_000, "{} bricks", g.brick_count());
+    let build = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool")
+            .install(|| {
+                Medium::new("m".into(), g.clone(), k, k * 0.8, 0.0, None)
+                    .majorants()
+                    .clone()
+            })
+    };
+    let (one, three) = (build(1), build(3));
+    assert!(
+        one == three,
+        "1 thread: {} leaves, 3 threads: {} leaves, or equal counts with different bounds",
+        one.leaf_count(),
+        three.leaf_count()
+    );
+}

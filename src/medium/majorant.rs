@@ -39,7 +39,7 @@ const TOP_CELLS: i32 = 4;
 /// Level 0 holds at most this many cells (its cell edge doubles until it does).
 const MAX_FINE_CELLS: i64 = 8_000_000;
 /// Bricks scattered per parallel batch (bounds the batch's transient contributions).
-const BATCH: usize = 4096;
+const BATCH: usize = 16_384;
 
 /// How a tentative-collision callback wants the walk to go on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,7 +50,7 @@ pub enum Walk {
 
 /// One octree node: the bounds of σ_t (max over channels) over its box, and its first
 /// child (`0` for a leaf; the 8 children are consecutive, octant `x | y<<1 | z<<2`).
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Node {
     majorant: f32,
     /// The control extinction σ_c of residual ratio tracking: the mean of σ_t (over the
@@ -64,7 +64,7 @@ struct Node {
 }
 
 /// The majorant octree (see the module documentation).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct MajorantTree {
     /// Lookup index of level-0 cell (0,0,0)'s low corner.
     base: IVec3,
@@ -468,6 +468,38 @@ impl MajorantTree {
     }
 }
 
+/// Merges the bricks' contributions `parts` (each a list of `(cell index, stat)` in
+/// increasing cell index) into `fine`, whose cells are `slab` to a z-plane. Planes are
+/// merged in parallel, each cell receiving its contributions in the order of `parts`, so
+/// the float sums are those of a sequential merge in brick order whatever the thread
+/// count: a brick's part is split at plane boundaries (by binary search), and each plane
+/// keeps the list of the parts that reach it, in brick order.
+fn merge_parts(fine: &mut [Stat], parts: &[Vec<(usize, Stat)>], slab: usize) {
+    let planes = fine.len().div_ceil(slab);
+    // For each plane, the bricks reaching it, in brick order.
+    let mut reach: Vec<Vec<u32>> = vec![Vec::new(); planes];
+    for (b, part) in parts.iter().enumerate() {
+        if let (Some(first), Some(last)) = (part.first(), part.last()) {
+            for list in &mut reach[first.0 / slab..=last.0 / slab] {
+                list.push(b as u32);
+            }
+        }
+    }
+    fine.par_chunks_mut(slab)
+        .zip(reach.par_iter())
+        .enumerate()
+        .for_each(|(z, (plane, bricks))| {
+            let (lo, hi) = (z * slab, (z + 1) * slab);
+            for &b in bricks {
+                let part = &parts[b as usize];
+                let start = part.partition_point(|e| e.0 < lo);
+                for (i, s) in part[start..].iter().take_while(|e| e.0 < hi) {
+                    plane[i - lo].merge(s);
+                }
+            }
+        });
+}
+
 /// Adds every brick and tile of `grid` to the level-0 cells that read them: voxel `v` is
 /// read by cell `c` (per axis) when `base + c·F ≤ v ≤ base + (c+1)·F`; a brick's part of
 /// each cell is reduced separably (rows along z, then y, then x).
@@ -568,11 +600,7 @@ fn gather(
                 out
             })
             .collect();
-        for part in parts {
-            for (i, s) in part {
-                fine[i].merge(&s);
-            }
-        }
+        merge_parts(fine, &parts, (dims.x * dims.y) as usize);
     }
     for t in grid.tiles() {
         let tmax = t.min + IVec3::splat(t.size - 1);
@@ -607,6 +635,64 @@ fn gather(
                     }
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The plane-parallel merge gives every cell the bit pattern of a sequential merge of
+    /// the parts in order (float sums are order-dependent, so this fails if any cell
+    /// received its contributions in another order).
+    #[test]
+    fn parallel_merge_equals_the_sequential_one() {
+        let (slab, planes) = (37usize, 23usize);
+        let cells = slab * planes - 5;
+        let mut rng = crate::sampling::Rng::new(5);
+        let mut parts: Vec<Vec<(usize, Stat)>> = Vec::new();
+        for _ in 0..900 {
+            let start = (rng.uniform() * cells as f32) as usize % cells;
+            let len = 1 + (rng.uniform() * 3.0 * slab as f32) as usize;
+            let mut part = Vec::new();
+            for i in start..(start + len).min(cells) {
+                if rng.uniform() < 0.3 {
+                    continue;
+                }
+                let v = rng.uniform() * 1e3 - 10.0;
+                let stat = Stat {
+                    vmax: v,
+                    vmin: v * 0.5,
+                    sum: v * 1.37,
+                    count: 3,
+                    emissive: v > 900.0,
+                };
+                part.push((i, stat));
+            }
+            parts.push(part);
+        }
+        let mut want = vec![Stat::EMPTY; cells];
+        for part in &parts {
+            for (i, s) in part {
+                want[*i].merge(s);
+            }
+        }
+        let mut got = vec![Stat::EMPTY; cells];
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap()
+            .install(|| merge_parts(&mut got, &parts, slab));
+        for (i, (a, b)) in want.iter().zip(&got).enumerate() {
+            assert!(
+                a.vmax.to_bits() == b.vmax.to_bits()
+                    && a.vmin.to_bits() == b.vmin.to_bits()
+                    && a.sum.to_bits() == b.sum.to_bits()
+                    && a.count == b.count
+                    && a.emissive == b.emissive,
+                "cell {i}: {a:?} vs {b:?}"
+            );
         }
     }
 }

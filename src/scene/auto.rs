@@ -1,8 +1,9 @@
 //! Choices made for the user when a scene leaves them open: the smoke's extinction scale
 //! when no `density_scale` (nor σ_s/σ_a) is given, and the default viewing direction.
 
-use crate::volume::ScalarGrid;
-use glam::Vec3;
+use crate::volume::{ScalarGrid, active_offsets, local_of_offset};
+use glam::{IVec3, Vec3};
+use rayon::prelude::*;
 
 /// The default camera direction, from the smoke's centre towards the camera: a
 /// three-quarter view (40° round from the front, −Y, towards +X; 20° above the horizon),
@@ -137,6 +138,12 @@ const MAX_VISIBLE_POINTS: usize = 50_000;
 /// value (the faint tails of a puff and the padding of a simulation box are left out),
 /// every n-th voxel when there are more than 50 000 / 8 of them. Empty for a grid with no
 /// positive value.
+///
+/// Voxels are numbered 1, 2, … in [`ScalarGrid::for_each_active`] order (bricks, then
+/// tiles) among those not below the threshold, and voxel `n` is kept when `n` is a
+/// multiple of the stride (tiles always). Bricks are counted and then visited in
+/// parallel, each from the number of kept-or-skipped voxels before it (a prefix sum of
+/// the counts), so the points and their order are those of the sequential walk.
 pub fn visible_points(grid: &ScalarGrid) -> Vec<Vec3> {
     let vmax = grid.active_range().map_or(0.0, |r| r.1.max(0.0));
     if !(vmax > 0.0 && vmax.is_finite()) {
@@ -147,22 +154,58 @@ pub fn visible_points(grid: &ScalarGrid) -> Vec<Vec3> {
     let stride = (count * 8).div_ceil(MAX_VISIBLE_POINTS).max(1);
     let off = grid.voxel_centre().offset();
     let xf = grid.transform();
-    let mut points = Vec::new();
-    let mut n = 0usize;
-    grid.for_each_active(|min, edge, v| {
-        if v < threshold {
-            return;
-        }
-        n += 1;
-        if !n.is_multiple_of(stride) && edge == 1 {
-            return;
-        }
+    let corners = |min: IVec3, edge: i32, out: &mut Vec<Vec3>| {
         let lo = min.as_vec3() + Vec3::splat(off - 0.5);
         for k in 0..8 {
             let c = Vec3::new((k & 1) as f32, ((k >> 1) & 1) as f32, ((k >> 2) & 1) as f32);
-            points.push(xf.index_to_world_point(lo + c * edge as f32));
+            out.push(xf.index_to_world_point(lo + c * edge as f32));
         }
-    });
+    };
+    // Per brick, the active voxels not below the threshold (NaN included, as the
+    // sequential walk's `v < threshold` test lets NaN through).
+    let shown = |b: usize| {
+        let values = grid.brick_values(b);
+        active_offsets(grid.brick_mask(b))
+            .filter(move |&n| values[n] >= threshold || values[n].is_nan())
+    };
+    let counts: Vec<usize> = (0..grid.brick_count())
+        .into_par_iter()
+        .map(|b| shown(b).count())
+        .collect();
+    let mut before = Vec::with_capacity(counts.len());
+    let mut n = 0usize;
+    for c in &counts {
+        before.push(n);
+        n += c;
+    }
+    let parts: Vec<Vec<Vec3>> = (0..grid.brick_count())
+        .into_par_iter()
+        .map(|b| {
+            let mut out = Vec::new();
+            // No multiple of the stride in (before, before + count]: nothing kept.
+            if (before[b] + counts[b]) / stride == before[b] / stride {
+                return out;
+            }
+            let origin = grid.brick_origin(b);
+            for (j, v) in shown(b).enumerate() {
+                if (before[b] + j + 1).is_multiple_of(stride) {
+                    corners(origin + local_of_offset(v), 1, &mut out);
+                }
+            }
+            out
+        })
+        .collect();
+    let mut points = parts.concat();
+    for t in grid.tiles() {
+        if t.value < threshold {
+            continue;
+        }
+        n += 1;
+        if !n.is_multiple_of(stride) && t.size == 1 {
+            continue;
+        }
+        corners(t.min, t.size, &mut points);
+    }
     points
 }
 
@@ -215,6 +258,87 @@ pub fn default_resolution(aspect: f32) -> (u32, u32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vdb::SparseData;
+    use crate::volume::{IndexTransform, SparseGrid, VoxelCentre};
+
+    /// The sequential walk [`visible_points`] must reproduce: voxels in
+    /// `for_each_active` order, the n-th not below the threshold kept when n is a multiple
+    /// of the stride, tiles always.
+    fn visible_points_sequential(grid: &ScalarGrid) -> Vec<Vec3> {
+        let vmax = grid.active_range().map_or(0.0, |r| r.1.max(0.0));
+        if !(vmax > 0.0 && vmax.is_finite()) {
+            return Vec::new();
+        }
+        let threshold = vmax * VISIBLE_FRACTION;
+        let count = grid.count_active_at_least(threshold);
+        let stride = (count * 8).div_ceil(MAX_VISIBLE_POINTS).max(1);
+        let off = grid.voxel_centre().offset();
+        let xf = grid.transform();
+        let mut points = Vec::new();
+        let mut n = 0usize;
+        grid.for_each_active(|min, edge, v| {
+            if v < threshold {
+                return;
+            }
+            n += 1;
+            if !n.is_multiple_of(stride) && edge == 1 {
+                return;
+            }
+            let lo = min.as_vec3() + Vec3::splat(off - 0.5);
+            for k in 0..8 {
+                let c = Vec3::new((k & 1) as f32, ((k >> 1) & 1) as f32, ((k >> 2) & 1) as f32);
+                points.push(xf.index_to_world_point(lo + c * edge as f32));
+            }
+        });
+        points
+    }
+
+    /// A grid of `bricks` random bricks (about half their voxels active, values in
+    /// [0, 1), a few NaN) and two tiles, one below the visibility threshold.
+    fn random_grid(bricks: usize, seed: u64) -> ScalarGrid {
+        let mut rng = crate::sampling::Rng::new(seed);
+        let mut data = SparseData {
+            background: 0.0f32,
+            leaf_origins: Vec::new(),
+            leaf_values: Vec::new(),
+            leaf_masks: Vec::new(),
+            tiles: vec![([64, 0, -64], 8, 0.9), ([64, 64, -64], 8, 0.01)],
+        };
+        for b in 0..bricks as i32 {
+            data.leaf_origins
+                .push([8 * (b % 7), 8 * (b / 7 % 11), 8 * (b / 77)]);
+            let mut mask = [0u64; 8];
+            for m in 0..512 {
+                let v = rng.uniform();
+                data.leaf_values.push(if v < 0.001 { f32::NAN } else { v });
+                if rng.uniform() < 0.5 {
+                    mask[m / 64] |= 1 << (m % 64);
+                }
+            }
+            data.leaf_masks.push(mask);
+        }
+        let t = IndexTransform::uniform(0.1, glam::DVec3::new(0.3, -0.2, 1.0));
+        SparseGrid::from_sparse("density", data, t, VoxelCentre::Cycles)
+    }
+
+    /// The parallel pass keeps the same points in the same order as the sequential walk,
+    /// with stride 1 (12 bricks) and with strides above 1 (300 and 3000 bricks).
+    #[test]
+    fn visible_points_match_the_sequential_walk() {
+        for (bricks, seed) in [(12, 1), (300, 2), (3000, 3)] {
+            let g = random_grid(bricks, seed);
+            let want = visible_points_sequential(&g);
+            let got = visible_points(&g);
+            assert!(!want.is_empty());
+            assert_eq!(got.len(), want.len(), "{bricks} bricks");
+            for (i, (a, b)) in got.iter().zip(&want).enumerate() {
+                assert!(
+                    a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits),
+                    "{bricks} bricks, point {i}: {a} vs {b}"
+                );
+            }
+        }
+    }
 
     /// 4:3 smoke keeps the 512 × 384 default; a tall plume gets a portrait image, a flat
     /// layer a wide one, at about the same pixel count.

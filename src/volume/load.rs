@@ -135,6 +135,44 @@ impl std::fmt::Display for NonFiniteReport {
     }
 }
 
+/// The number of active voxels of a vector grid with a non-finite component (tiles
+/// counted voxel by voxel) and the first of them in [`SparseGrid::for_each_active`]
+/// order. Bricks are scanned in parallel and only a brick holding a non-finite
+/// component, active or not, voxel by voxel; the per-brick results are combined in brick
+/// order, then the tiles, so the first voxel is the sequential walk's.
+fn vec3_non_finite(grid: &Vec3Grid) -> (u64, Option<[i32; 3]>) {
+    let bricks: Vec<(u64, [i32; 3])> = (0..grid.brick_count())
+        .into_par_iter()
+        .filter_map(|b| {
+            let values = grid.brick_values(b);
+            // Exponent bits all set: NaN or ±inf (a branch-free count that vectorises).
+            let non_finite: u32 = values
+                .iter()
+                .flat_map(|v| v.to_array())
+                .map(|c| u32::from(c.to_bits() & 0x7f80_0000 == 0x7f80_0000))
+                .sum();
+            if non_finite == 0 {
+                return None;
+            }
+            let origin = grid.brick_origin(b);
+            let mut bad = super::active_offsets(grid.brick_mask(b))
+                .filter(|&n| !values[n].is_finite())
+                .map(|n| origin + super::local_of_offset(n));
+            let first = bad.next()?;
+            Some((1 + bad.count() as u64, first.to_array()))
+        })
+        .collect();
+    let mut bad: u64 = bricks.iter().map(|b| b.0).sum();
+    let mut first = bricks.first().map(|b| b.1);
+    for t in grid.tiles() {
+        if !t.value.is_finite() {
+            bad += (t.size as u64).pow(3);
+            first = first.or(Some(t.min.to_array()));
+        }
+    }
+    (bad, first)
+}
+
 /// How to treat non-finite values when loading.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum NonFinitePolicy {
@@ -212,14 +250,7 @@ pub fn load_vec3(
     match policy {
         NonFinitePolicy::Keep => {}
         NonFinitePolicy::Refuse => {
-            let mut bad = 0u64;
-            let mut first = None;
-            grid.for_each_active(|ijk, edge, v| {
-                if !v.is_finite() {
-                    bad += (edge as u64).pow(3);
-                    first = first.or(Some(ijk.to_array()));
-                }
-            });
+            let (bad, first) = vec3_non_finite(&grid);
             if bad > 0 {
                 return Err(LoadError::NonFinite {
                     path: file.path().display().to_string(),
@@ -237,4 +268,60 @@ pub fn load_vec3(
         }
     }
     Ok(grid)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vdb::SparseData;
+
+    /// The parallel scan counts and locates the non-finite vectors as the sequential walk
+    /// over [`SparseGrid::for_each_active`] does: NaN, +inf and −inf components, in active
+    /// and inactive voxels (only active ones count), and in a tile.
+    #[test]
+    fn vec3_scan_matches_the_sequential_walk() {
+        let mut rng = crate::sampling::Rng::new(11);
+        for (bricks, rate) in [(0usize, 0.0f32), (40, 0.0), (40, 0.002), (400, 0.0005)] {
+            let mut data = SparseData {
+                background: [0.0f32; 3],
+                leaf_origins: Vec::new(),
+                leaf_values: Vec::new(),
+                leaf_masks: Vec::new(),
+                tiles: vec![([800, 0, 0], 8, [1.0, 2.0, 3.0])],
+            };
+            if bricks == 400 {
+                data.tiles
+                    .push(([808, 0, 0], 8, [f32::NEG_INFINITY, 0.0, 0.0]));
+            }
+            for b in 0..bricks as i32 {
+                data.leaf_origins.push([8 * (b % 9), 8 * (b / 9), 0]);
+                let mut mask = [0u64; 8];
+                for m in 0..512 {
+                    let mut v = [rng.uniform(), rng.uniform(), rng.uniform()];
+                    if rng.uniform() < rate {
+                        let c = (rng.uniform() * 3.0) as usize % 3;
+                        v[c] = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][m % 3];
+                    }
+                    data.leaf_values.push(v);
+                    if rng.uniform() < 0.6 {
+                        mask[m / 64] |= 1 << (m % 64);
+                    }
+                }
+                data.leaf_masks.push(mask);
+            }
+            let t = IndexTransform::uniform(0.1, glam::DVec3::ZERO);
+            let grid = Vec3Grid::from_sparse_xyz("v", data, t, VoxelCentre::OpenVdb);
+            let (mut bad, mut first) = (0u64, None);
+            grid.for_each_active(|ijk, edge, v| {
+                if !v.is_finite() {
+                    bad += (edge as u64).pow(3);
+                    first = first.or(Some(ijk.to_array()));
+                }
+            });
+            if rate > 0.0 {
+                assert!(bad > 0);
+            }
+            assert_eq!(vec3_non_finite(&grid), (bad, first), "{bricks} bricks");
+        }
+    }
 }

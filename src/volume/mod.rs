@@ -418,11 +418,10 @@ impl<T: GridValue> SparseGrid<T> {
         }
     }
 
-    /// Mutable access to every stored value (leaves and tiles), e.g. to sanitise.
-    pub fn map_values(&mut self, mut f: impl FnMut(T) -> T) {
-        for v in &mut self.leaf_values {
-            *v = f(*v);
-        }
+    /// Replaces every stored value `v` (leaves and tiles) by `f(v)`, e.g. to sanitise;
+    /// leaf values in parallel.
+    pub fn map_values(&mut self, f: impl Fn(T) -> T + Sync) {
+        self.leaf_values.par_iter_mut().for_each(|v| *v = f(*v));
         for t in &mut self.tiles {
             t.value = f(t.value);
         }
