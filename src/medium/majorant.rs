@@ -7,9 +7,11 @@
 //!   more than 8 M cells). Each cell gathers, over the `(F+1)³` voxels that trilinear
 //!   interpolation reads inside it (the cell dilated by one voxel on the high side), the
 //!   max, min and sum of the density and whether the emission grid is non-zero there.
-//!   Bricks (OpenVDB leaves) are independent: each adds its 512 values to the cells that
-//!   read them, in parallel; tiles add their constant analytically; reads that fall
-//!   in no brick nor tile read the background.
+//!   Bricks (OpenVDB leaves) are independent: each reduces its 512 values over the cells
+//!   that read them, in parallel; the results are merged into level 0 in parallel by
+//!   z-planes of cells, each cell taking its bricks' results in brick order, so the tree
+//!   is the same at any thread count. Tiles add their constant analytically; reads that
+//!   fall in no brick nor tile read the background.
 //! - Level ℓ + 1 merges 2×2×2 cells of level ℓ (max of maxima, min of minima, sum of
 //!   sums), up to a top level of at most [`TOP_CELLS`] cells per axis.
 //! - A node of edge `a` (world length) with majorant σ̄ and residual bound μ costs a ray
@@ -468,6 +470,86 @@ impl MajorantTree {
     }
 }
 
+/// At most this many level-0 cells along an axis read one brick: cells are at least 4
+/// voxels, and a cell reads `F + 1` voxels, so a brick's 8 voxels reach 3 cells at most.
+const MAX_SPAN: usize = 3;
+
+/// The [`Stat`] (max, min, sum of `max(v, 0)`, count) of each of a brick's cells: cell
+/// `(cx, cy, cz)` (`n` per axis) reads the voxels whose in-brick offsets along axis `a`
+/// are `ranges[a][c_a]` (inclusive); result index `(cz·ny + cy)·nx + cx`.
+///
+/// Separable, as the max, min and sum of a box are those of its rows': rows along z
+/// first (the brick transposed so that its 64 rows are reduced side by side), then
+/// along y, then along x, each sum accumulated in increasing coordinate order; the count
+/// is the product of the three range lengths.
+fn reduce_brick(
+    values: &[f32],
+    ranges: &[[(usize, usize); MAX_SPAN]; 3],
+    n: [usize; 3],
+) -> [Stat; MAX_SPAN * MAX_SPAN * MAX_SPAN] {
+    debug_assert!(n.iter().all(|&k| (1..=MAX_SPAN).contains(&k)));
+    let values: &[f32; 512] = values.try_into().expect("512 values per brick");
+    // t[z·64 + r], row r = x·8 + y.
+    let mut t = [0f32; 512];
+    for r in 0..64 {
+        for z in 0..8 {
+            t[z * 64 + r] = values[r * 8 + z];
+        }
+    }
+    // Along z: per cell cz and row r.
+    let mut zmax = [[f32::NEG_INFINITY; 64]; MAX_SPAN];
+    let mut zmin = [[f32::INFINITY; 64]; MAX_SPAN];
+    let mut zsum = [[0f32; 64]; MAX_SPAN];
+    for cz in 0..n[2] {
+        let (l, h) = ranges[2][cz];
+        for z in l..=h {
+            let plane = &t[z * 64..z * 64 + 64];
+            let (mx, mn, sm) = (&mut zmax[cz], &mut zmin[cz], &mut zsum[cz]);
+            for r in 0..64 {
+                let v = plane[r];
+                mx[r] = mx[r].max(v);
+                mn[r] = mn[r].min(v);
+                sm[r] += v.max(0.0);
+            }
+        }
+    }
+    // Along y: per cell (cy, cz) and x.
+    let mut ymax = [[[f32::NEG_INFINITY; 8]; MAX_SPAN]; MAX_SPAN];
+    let mut ymin = [[[f32::INFINITY; 8]; MAX_SPAN]; MAX_SPAN];
+    let mut ysum = [[[0f32; 8]; MAX_SPAN]; MAX_SPAN];
+    for cy in 0..n[1] {
+        let (l, h) = ranges[1][cy];
+        for cz in 0..n[2] {
+            for y in l..=h {
+                for x in 0..8 {
+                    let r = x * 8 + y;
+                    ymax[cy][cz][x] = ymax[cy][cz][x].max(zmax[cz][r]);
+                    ymin[cy][cz][x] = ymin[cy][cz][x].min(zmin[cz][r]);
+                    ysum[cy][cz][x] += zsum[cz][r];
+                }
+            }
+        }
+    }
+    // Along x.
+    let mut out = [Stat::EMPTY; MAX_SPAN * MAX_SPAN * MAX_SPAN];
+    let len = |(l, h): (usize, usize)| (h - l + 1) as u32;
+    for cz in 0..n[2] {
+        for cy in 0..n[1] {
+            for cx in 0..n[0] {
+                let (l, h) = ranges[0][cx];
+                let s = &mut out[(cz * n[1] + cy) * n[0] + cx];
+                for x in l..=h {
+                    s.vmax = s.vmax.max(ymax[cy][cz][x]);
+                    s.vmin = s.vmin.min(ymin[cy][cz][x]);
+                    s.sum += ysum[cy][cz][x];
+                }
+                s.count = len(ranges[0][cx]) * len(ranges[1][cy]) * len(ranges[2][cz]);
+            }
+        }
+    }
+    out
+}
+
 /// Merges the bricks' contributions `parts` (each a list of `(cell index, stat)` in
 /// increasing cell index) into `fine`, whose cells are `slab` to a z-plane. Planes are
 /// merged in parallel, each cell receiving its contributions in the order of `parts`, so
@@ -530,59 +612,20 @@ fn gather(
                     div_floor(o.z + BRICK - 1 - base.z, cell),
                 );
                 let n = c_hi - c_lo + IVec3::ONE;
-                let values = grid.brick_values(b);
-                // Per axis, the voxel offsets `lo..=hi` (within the brick) local cell i reads.
-                let range = |a: usize, i: i32| -> (usize, usize) {
-                    let r0 = base[a] + (c_lo[a] + i) * cell - o[a];
-                    (r0.max(0) as usize, (r0 + cell).min(BRICK - 1) as usize)
-                };
-                // Separable reduction, z then y then x: max, min, sum and count of a box
-                // are those of its rows' reductions.
                 let nu = n.as_uvec3();
-                let (nx, ny, nz) = (nu.x as usize, nu.y as usize, nu.z as usize);
-                let b8 = BRICK as usize;
-                let mut az = vec![Stat::EMPTY; b8 * b8 * nz];
-                for x in 0..b8 {
-                    for y in 0..b8 {
-                        let row = &values[(x * b8 + y) * b8..(x * b8 + y + 1) * b8];
-                        for cz in 0..nz {
-                            let (l, h) = range(2, cz as i32);
-                            let s = &mut az[(x * b8 + y) * nz + cz];
-                            for &v in row.iter().take(h + 1).skip(l) {
-                                s.vmax = s.vmax.max(v);
-                                s.vmin = s.vmin.min(v);
-                                s.sum += v.max(0.0);
-                                s.count += 1;
-                            }
-                        }
+                let n3 = [nu.x as usize, nu.y as usize, nu.z as usize];
+                // Per axis, the voxel offsets `lo..=hi` (within the brick) local cell i reads.
+                let mut ranges = [[(0usize, 0usize); MAX_SPAN]; 3];
+                for (a, r) in ranges.iter_mut().enumerate() {
+                    for (i, slot) in r.iter_mut().enumerate().take(n3[a]) {
+                        let r0 = base[a] + (c_lo[a] + i as i32) * cell - o[a];
+                        *slot = (r0.max(0) as usize, (r0 + cell).min(BRICK - 1) as usize);
                     }
                 }
-                let mut ay = vec![Stat::EMPTY; b8 * ny * nz];
-                for x in 0..b8 {
-                    for cy in 0..ny {
-                        let (l, h) = range(1, cy as i32);
-                        for cz in 0..nz {
-                            let s = &mut ay[(x * ny + cy) * nz + cz];
-                            for y in l..=h {
-                                s.merge(&az[(x * b8 + y) * nz + cz]);
-                            }
-                        }
-                    }
-                }
-                let mut local = vec![Stat::EMPTY; nx * ny * nz];
-                for cx in 0..nx {
-                    let (l, h) = range(0, cx as i32);
-                    for cy in 0..ny {
-                        for cz in 0..nz {
-                            let s = &mut local[(cz * ny + cy) * nx + cx];
-                            for x in l..=h {
-                                s.merge(&ay[(x * ny + cy) * nz + cz]);
-                            }
-                        }
-                    }
-                }
+                let mut local = reduce_brick(grid.brick_values(b), &ranges, n3);
+                let local = &mut local[..n3[0] * n3[1] * n3[2]];
                 if emissive {
-                    for s in &mut local {
+                    for s in local.iter_mut() {
                         *s = Stat {
                             emissive: s.count > 0 && s.vmax > 0.0,
                             ..Stat::EMPTY
@@ -590,7 +633,7 @@ fn gather(
                     }
                 }
                 let mut out = Vec::with_capacity(local.len());
-                for (i, s) in local.into_iter().enumerate() {
+                for (i, &s) in local.iter().enumerate() {
                     let i = i as i32;
                     let c = c_lo + IVec3::new(i % n.x, i / n.x % n.y, i / (n.x * n.y));
                     if c.cmpge(IVec3::ZERO).all() && c.cmplt(dims).all() {
@@ -643,6 +686,103 @@ fn gather(
 mod tests {
     use super::*;
 
+    /// The reference reduction: each row along z voxel by voxel, rows merged along y, then
+    /// along x ([`Stat::merge`]), the count voxel by voxel.
+    fn reduce_brick_rows(
+        values: &[f32],
+        ranges: &[[(usize, usize); MAX_SPAN]; 3],
+        n: [usize; 3],
+    ) -> Vec<Stat> {
+        let [nx, ny, nz] = n;
+        let mut az = vec![Stat::EMPTY; 64 * nz];
+        for r in 0..64 {
+            for cz in 0..nz {
+                let (l, h) = ranges[2][cz];
+                let s = &mut az[r * nz + cz];
+                for &v in &values[r * 8 + l..=r * 8 + h] {
+                    s.vmax = s.vmax.max(v);
+                    s.vmin = s.vmin.min(v);
+                    s.sum += v.max(0.0);
+                    s.count += 1;
+                }
+            }
+        }
+        let mut ay = vec![Stat::EMPTY; 8 * ny * nz];
+        for x in 0..8 {
+            for cy in 0..ny {
+                let (l, h) = ranges[1][cy];
+                for cz in 0..nz {
+                    for y in l..=h {
+                        ay[(x * ny + cy) * nz + cz].merge(&az[(x * 8 + y) * nz + cz]);
+                    }
+                }
+            }
+        }
+        let mut out = vec![Stat::EMPTY; nx * ny * nz];
+        for cx in 0..nx {
+            let (l, h) = ranges[0][cx];
+            for cy in 0..ny {
+                for cz in 0..nz {
+                    for x in l..=h {
+                        out[(cz * ny + cy) * nx + cx].merge(&ay[(x * ny + cy) * nz + cz]);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn same(a: &Stat, b: &Stat) -> bool {
+        a.vmax.to_bits() == b.vmax.to_bits()
+            && a.vmin.to_bits() == b.vmin.to_bits()
+            && a.sum.to_bits() == b.sum.to_bits()
+            && a.count == b.count
+            && a.emissive == b.emissive
+    }
+
+    /// The transposed brick reduction gives every cell the bits of the row-by-row one
+    /// (same float sums in the same order), for cells of 4, 8 and 16 voxels at every
+    /// alignment against the brick, with negative values and NaN among the voxels.
+    #[test]
+    fn brick_reduction_equals_the_row_by_row_one() {
+        let mut rng = crate::sampling::Rng::new(17);
+        for cell in [4, 8, 16] {
+            for shift in 0..cell {
+                let values: Vec<f32> = (0..512)
+                    .map(|i| {
+                        if i % 97 == 5 {
+                            f32::NAN
+                        } else {
+                            rng.uniform() * 3.0 - 1.0
+                        }
+                    })
+                    .collect();
+                let o = 0;
+                let base = -shift - 1;
+                let c_lo = div_floor(o - base - 1, cell);
+                let c_hi = div_floor(o + BRICK - 1 - base, cell);
+                let k = (c_hi - c_lo + 1) as usize;
+                let mut ranges = [[(0usize, 0usize); MAX_SPAN]; 3];
+                for r in ranges.iter_mut() {
+                    for (i, slot) in r.iter_mut().enumerate().take(k) {
+                        let r0 = base + (c_lo + i as i32) * cell - o;
+                        *slot = (r0.max(0) as usize, (r0 + cell).min(BRICK - 1) as usize);
+                    }
+                }
+                let n = [k, k, k];
+                let want = reduce_brick_rows(&values, &ranges, n);
+                let got = reduce_brick(&values, &ranges, n);
+                for (i, w) in want.iter().enumerate() {
+                    assert!(
+                        same(w, &got[i]),
+                        "cell {cell}, shift {shift}, {i}: {w:?} vs {:?}",
+                        got[i]
+                    );
+                }
+            }
+        }
+    }
+
     /// The plane-parallel merge gives every cell the bit pattern of a sequential merge of
     /// the parts in order (float sums are order-dependent, so this fails if any cell
     /// received its contributions in another order).
@@ -685,14 +825,7 @@ mod tests {
             .unwrap()
             .install(|| merge_parts(&mut got, &parts, slab));
         for (i, (a, b)) in want.iter().zip(&got).enumerate() {
-            assert!(
-                a.vmax.to_bits() == b.vmax.to_bits()
-                    && a.vmin.to_bits() == b.vmin.to_bits()
-                    && a.sum.to_bits() == b.sum.to_bits()
-                    && a.count == b.count
-                    && a.emissive == b.emissive,
-                "cell {i}: {a:?} vs {b:?}"
-            );
+            assert!(same(a, b), "cell {i}: {a:?} vs {b:?}");
         }
     }
 }
