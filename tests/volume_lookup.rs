@@ -185,3 +185,81 @@ fn active_range_and_counts_cover_the_active_voxels_only() {
         );
     }
 }
+
+/// `trilinear_index` is `Σ_d w_d · value(i + d)` over the 8 voxels around `u`, computed
+/// with the same blends (so bit for bit), at random points and at points whose corners
+/// straddle bricks (local coordinate 7), tiles, missing bricks (background) and the
+/// grid's edge, with the brick table dense and hashed (a far brick makes the box sparse).
+#[test]
+fn trilinear_is_the_blend_of_the_eight_voxel_values() {
+    for far in [false, true] {
+        let mut state = 7u64;
+        let mut data = SparseData {
+            background: 0.25f32,
+            leaf_origins: Vec::new(),
+            leaf_values: Vec::new(),
+            leaf_masks: Vec::new(),
+            tiles: vec![([24, 0, 0], 8, 3.0)],
+        };
+        let mut origins: Vec<[i32; 3]> = Vec::new();
+        for bx in 0..3 {
+            for by in 0..3 {
+                for bz in 0..3 {
+                    if (bx + 2 * by + bz) % 5 != 3 {
+                        origins.push([8 * bx, 8 * by, 8 * bz]);
+                    }
+                }
+            }
+        }
+        if far {
+            origins.push([8000, 8000, 0]);
+        }
+        for o in origins {
+            data.leaf_origins.push(o);
+            data.leaf_masks.push([u64::MAX; 8]);
+            for _ in 0..512 {
+                data.leaf_values.push(lcg(&mut state) * 4.0 - 1.0);
+            }
+        }
+        let g = SparseGrid::from_sparse(
+            "d",
+            data,
+            IndexTransform::uniform(1.0, DVec3::ZERO),
+            VoxelCentre::OpenVdb,
+        );
+        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+        for n in 0..20_000 {
+            let mut u = Vec3::new(
+                lcg(&mut state) * 36.0 - 2.0,
+                lcg(&mut state) * 28.0 - 2.0,
+                lcg(&mut state) * 28.0 - 2.0,
+            );
+            if n % 3 == 0 {
+                // Corners on both sides of a brick face along a random axis.
+                let a = n / 3 % 3;
+                u[a] = 8.0 * (u[a] / 8.0).floor() + 7.0 + lcg(&mut state);
+            }
+            let i = u.floor().as_ivec3();
+            let f = u - u.floor();
+            let v = |dx: i32, dy: i32, dz: i32| g.value(i + IVec3::new(dx, dy, dz));
+            let want = lerp(
+                lerp(
+                    lerp(v(0, 0, 0), v(0, 0, 1), f.z),
+                    lerp(v(0, 1, 0), v(0, 1, 1), f.z),
+                    f.y,
+                ),
+                lerp(
+                    lerp(v(1, 0, 0), v(1, 0, 1), f.z),
+                    lerp(v(1, 1, 0), v(1, 1, 1), f.z),
+                    f.y,
+                ),
+                f.x,
+            );
+            let got = g.trilinear_index(u);
+            assert!(
+                got.to_bits() == want.to_bits(),
+                "far={far}, u={u}: {got} vs {want}"
+            );
+        }
+    }
+}

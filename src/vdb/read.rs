@@ -15,6 +15,33 @@ use std::path::Path;
 /// Leaves decoded per parallel task (64 leaves: 128 KiB of float values).
 const LEAVES_PER_TASK: usize = 64;
 
+/// Asks the kernel to back the whole 2 MiB pages inside `buf` with transparent huge
+/// pages (Linux `madvise(MADV_HUGEPAGE)`), before any of them is touched: a render's
+/// random lookups into a grid of hundreds of MB then need one TLB entry per 2 MiB
+/// instead of per 4 KiB. A hint only: where the kernel declines, nothing changes but
+/// speed.
+#[cfg(target_os = "linux")]
+fn advise_huge_pages<V>(buf: &mut [V]) {
+    unsafe extern "C" {
+        fn madvise(addr: *mut std::ffi::c_void, len: usize, advice: i32) -> i32;
+    }
+    const MADV_HUGEPAGE: i32 = 14;
+    const HUGE: usize = 2 << 20;
+    let start = buf.as_mut_ptr() as usize;
+    let end = start + std::mem::size_of_val(buf);
+    let (a, b) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
+    if b > a {
+        // SAFETY: [a, b) lies inside `buf`'s allocation and is page-aligned; the advice
+        // changes no content and no mapping's extent.
+        unsafe {
+            madvise(a as *mut std::ffi::c_void, b - a, MADV_HUGEPAGE);
+        }
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn advise_huge_pages<V>(_: &mut [V]) {}
+
 /// The handle of a grid opened by the shim's reader; decoding only reads it.
 struct Grid<G> {
     raw: *mut G,
@@ -117,6 +144,7 @@ impl VdbFile {
         let per_leaf = 512;
         // Zeroed pages cost nothing until the decoder writes them.
         let mut values = vec![V::default(); per_leaf * n];
+        advise_huge_pages(&mut values);
         let failure = values
             .par_chunks_mut(per_leaf * LEAVES_PER_TASK)
             .enumerate()

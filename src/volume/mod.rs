@@ -219,6 +219,12 @@ impl<T: GridValue> SparseGrid<T> {
             tiles,
         } = data;
         let leaf_origins: Vec<IVec3> = leaf_origins.into_iter().map(IVec3::from_array).collect();
+        assert!(
+            leaf_origins
+                .iter()
+                .all(|o| (o.x | o.y | o.z) & (BRICK - 1) == 0),
+            "grid '{name}': a leaf origin is not a multiple of {BRICK} (OpenVDB leaves are aligned)"
+        );
         let tiles: Vec<Tile<T>> = tiles
             .into_iter()
             .map(|(min, size, value)| Tile {
@@ -465,8 +471,10 @@ impl<T: GridValue> SparseGrid<T> {
         if e & TILE_FLAG != 0 {
             return self.tiles[(e & !TILE_FLAG) as usize].value;
         }
+        // Leaf origins are multiples of the brick edge (OpenVDB's leaf alignment, which
+        // the brick table's `ijk >> 3` relies on too), so the offset needs no origin.
         let l = (e - 1) as usize;
-        let local = ijk - self.leaf_origins[l];
+        let local = IVec3::new(ijk.x & 7, ijk.y & 7, ijk.z & 7);
         self.leaf_values[l * BRICK_VOXELS + offset_in_brick(local)]
     }
 
@@ -530,11 +538,39 @@ impl<T: GridValue> SparseGrid<T> {
         T::lerp(y0, y1, f.x)
     }
 
+    /// The 8 voxels `i + (dx, dy, dz)`, `d ∈ {0,1}³`, in the order `dx·4 + dy·2 + dz`,
+    /// when they straddle bricks: each brick among them is looked up in the table once.
     fn corners(&self, i: IVec3) -> [T; 8] {
+        let b0 = brick_of(i);
+        let local = IVec3::new(i.x & 7, i.y & 7, i.z & 7);
+        // Corner d's brick is b0 + (d & step): the +1 corners leave b0 where local is 7.
+        let step = IVec3::new(
+            i32::from(local.x == 7),
+            i32::from(local.y == 7),
+            i32::from(local.z == 7),
+        );
+        let mut entries = [0 as Entry; 8];
+        for (n, e) in entries.iter_mut().enumerate() {
+            let d = IVec3::new((n >> 2) as i32 & 1, (n >> 1) as i32 & 1, n as i32 & 1);
+            if d & step == d {
+                *e = self.entry(b0 + d);
+            }
+        }
         let mut v = [T::default(); 8];
         for (n, slot) in v.iter_mut().enumerate() {
             let d = IVec3::new((n >> 2) as i32 & 1, (n >> 1) as i32 & 1, n as i32 & 1);
-            *slot = self.value(i + d);
+            let c = i + d;
+            let nb = d & step;
+            let e = entries[(nb.x << 2 | nb.y << 1 | nb.z) as usize];
+            *slot = if e == 0 {
+                self.big_tile_value(c)
+            } else if e & TILE_FLAG != 0 {
+                self.tiles[(e & !TILE_FLAG) as usize].value
+            } else {
+                let l = (e - 1) as usize;
+                let cl = IVec3::new(c.x & 7, c.y & 7, c.z & 7);
+                self.leaf_values[l * BRICK_VOXELS + offset_in_brick(cl)]
+            };
         }
         v
     }
