@@ -5,7 +5,8 @@
 //! change), each copy written once with fumee's VDB writer into a cache folder. The
 //! sun-lit plume is then rendered from each copy by fumee and by Cycles 5.0 (bpy) and,
 //! optionally, Cycles 3.4 (`blender`), each run in its own child process so that its
-//! wall time and peak RSS are its own. The table gives fumee's render-only time and its
+//! wall time and peak RSS are its own. The table gives fumee's render-only time (wall and
+//! CPU time of all its threads, the latter unaffected by other programs holding cores) and its
 //! time per sample relative to the 1× grid, both programs' whole-run times and peak RSS.
 
 use super::BenchError;
@@ -329,6 +330,8 @@ fn run_child(mut cmd: Command, what: &str) -> Result<ChildRun, String> {
 struct Timing {
     wall: f64,
     render: f64,
+    /// fumee's CPU time (all threads) over its render, s.
+    render_cpu: Option<f64>,
     peak_rss: Option<u64>,
 }
 
@@ -353,6 +356,7 @@ fn run_fumee(scene: &Path, out: &Path) -> Result<Timing, BenchError> {
     Ok(Timing {
         wall: r.wall,
         render,
+        render_cpu: json["cpu_seconds"].as_f64(),
         peak_rss: r.peak_rss,
     })
 }
@@ -400,6 +404,7 @@ fn run_cycles(
     Ok(Timing {
         wall: r.wall,
         render: result["render_seconds"].as_f64().unwrap_or(f64::NAN),
+        render_cpu: None,
         peak_rss: r.peak_rss,
     })
 }
@@ -550,14 +555,20 @@ pub fn scale(o: &ScaleBench) -> Result<(), BenchError> {
         src = source.file_name().unwrap_or_default().to_string_lossy(),
         base = o.base
     ));
-    t.push_str("| grid | active voxels | file | fumee render-only | per sample vs 1× | fumee whole run / peak RSS | Cycles 5.0 whole run / peak RSS | fumee / Cycles 5.0 whole run | Cycles 3.4 whole run |\n");
-    t.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    t.push_str("| grid | active voxels | file | fumee render-only | per sample vs 1× | render CPU time | CPU per sample vs 1× | fumee whole run / peak RSS | Cycles 5.0 whole run / peak RSS | fumee / Cycles 5.0 whole run | Cycles 3.4 whole run |\n");
+    t.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
     let cell = |c: &Option<Result<Timing, String>>| match c {
         Some(Ok(c)) => format!("{:.2} s / {}", c.wall, mb(c.peak_rss)),
         Some(Err(_)) => "failed".into(),
         None => "–".into(),
     };
+    let cpu_1 = rows[0].fumee.render_cpu;
+    let cpu_growth = |r: &Timing| r.render_cpu.zip(cpu_1).map(|(c, c1)| c / c1);
     for r in &rows {
+        let (cpu, cpu_ratio) = match (r.fumee.render_cpu, cpu_growth(&r.fumee)) {
+            (Some(c), Some(g)) => (format!("{c:.2} s"), format!("{g:.2}")),
+            _ => ("–".into(), "–".into()),
+        };
         let ratio = match &r.cycles {
             Some(Ok(c)) => format!("{:.2}", r.fumee.wall / c.wall),
             _ => "–".into(),
@@ -568,7 +579,7 @@ pub fn scale(o: &ScaleBench) -> Result<(), BenchError> {
             None => "–".into(),
         };
         t.push_str(&format!(
-            "| {}× | {} | {} | {:.2} s | {:.2} | {:.2} s / {} | {} | {} | {} |\n",
+            "| {}× | {} | {} | {:.2} s | {:.2} | {cpu} | {cpu_ratio} | {:.2} s / {} | {} | {} | {} |\n",
             r.g.factor,
             voxels(r.g.active_voxels),
             mb(Some(r.g.file_bytes)),
@@ -590,6 +601,13 @@ pub fn scale(o: &ScaleBench) -> Result<(), BenchError> {
         voxels(last.g.active_voxels),
         if growth <= 1.3 { "met" } else { "not met" }
     ));
+    if let Some(g) = cpu_growth(&last.fumee) {
+        t.push_str(&format!(
+            "Render CPU time (all threads) per sample, {}× against 1×: {g:.2} (target ≤ 1.3: {}; CPU time does not count the waits for cores other programs hold).\n",
+            last.g.factor,
+            if g <= 1.3 { "met" } else { "not met" }
+        ));
+    }
     match &last.cycles {
         Some(Ok(c)) => {
             let q = last.fumee.wall / c.wall;

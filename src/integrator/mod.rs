@@ -84,6 +84,11 @@ pub fn prepare_method<'a>(
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct RenderStats {
     pub seconds: f64,
+    /// CPU time of the whole process (all threads) over the same span, s
+    /// ([`process_cpu_seconds`]): unlike `seconds`, it does not grow when other programs
+    /// take the cores. `None` where the system does not report it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu_seconds: Option<f64>,
     pub samples: u64,
     /// Samples whose radiance was not finite (set to 0 and counted; should stay 0).
     pub invalid_samples: u64,
@@ -99,6 +104,20 @@ pub struct RenderStats {
     /// How a `target_error` render ended (`target::render_to_target`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub target: Option<target::TargetReport>,
+}
+
+/// User plus system CPU time of this process so far, all threads (Linux:
+/// `/proc/self/stat` fields 14 and 15, in clock ticks of 1/100 s, the kernel's fixed
+/// `USER_HZ`), or `None` elsewhere.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The command name (field 2) is in parentheses and may hold spaces: fields from the
+    // last ')' on, the state (field 3) first.
+    let rest = &s[s.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: u64 = f.get(11)?.parse().ok()?;
+    let stime: u64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) as f64 / 100.0)
 }
 
 impl RenderStats {
@@ -192,6 +211,7 @@ fn render_in_pool(
     previous: Option<FrameCache>,
 ) -> (Image, RenderStats, Option<FrameCache>) {
     let start = Instant::now();
+    let cpu_start = process_cpu_seconds();
     let integrator = prepare(scene, progress, previous);
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
@@ -297,6 +317,7 @@ fn render_in_pool(
     let report = integrator.finish();
     let stats = RenderStats {
         seconds: start.elapsed().as_secs_f64(),
+        cpu_seconds: cpu_start.zip(process_cpu_seconds()).map(|(a, b)| b - a),
         samples: results.iter().map(|r| r.samples).sum(),
         invalid_samples: invalid,
         threads,

@@ -522,6 +522,7 @@ fn render_in_pool(
     log: &mut (dyn FnMut(String) + Send),
 ) -> (Image, RenderStats) {
     let start = Instant::now();
+    let cpu_start = super::process_cpu_seconds();
     let s = &scene.settings;
     let target = f64::from(s.target_error.unwrap_or(crate::scene::DEFAULT_AUTO_TARGET));
     let t2 = target * target;
@@ -790,6 +791,9 @@ fn render_in_pool(
     };
     let stats = RenderStats {
         seconds: start.elapsed().as_secs_f64(),
+        cpu_seconds: cpu_start
+            .zip(super::process_cpu_seconds())
+            .map(|(a, b)| b - a),
         samples: u64::from(buf.spp()) * npix as u64,
         invalid_samples: invalid,
         threads,
