@@ -262,7 +262,20 @@ fn scene_text(grid: &Path, o: &ScaleBench, cycles34: bool) -> String {
 struct ChildRun {
     wall: f64,
     peak_rss: Option<u64>,
+    /// User plus system CPU time of the child (all its threads), s, as last sampled
+    /// from `/proc/<pid>/stat` before it exited (within 5 ms of its end).
+    cpu: Option<f64>,
     stdout: String,
+}
+
+/// CPU time (user + system, all threads) of process `pid` so far, s: fields 14 and 15 of
+/// `/proc/<pid>/stat` in clock ticks of 1/100 s (the kernel's fixed `USER_HZ`).
+fn cpu_of(pid: u32) -> Option<f64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let f: Vec<&str> = s[s.rfind(')')? + 1..].split_whitespace().collect();
+    let utime: u64 = f.get(11)?.parse().ok()?;
+    let stime: u64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) as f64 / 100.0)
 }
 
 /// VmHWM of process `pid`, bytes.
@@ -300,9 +313,13 @@ fn run_child(mut cmd: Command, what: &str) -> Result<ChildRun, String> {
         s
     });
     let mut peak = None;
+    let mut cpu = None;
     let status = loop {
         if let Some(r) = peak_rss_of(pid) {
             peak = Some(peak.map_or(r, |p: u64| p.max(r)));
+        }
+        if let Some(c) = cpu_of(pid) {
+            cpu = Some(c);
         }
         match child.try_wait() {
             Ok(Some(s)) => break s,
@@ -321,6 +338,7 @@ fn run_child(mut cmd: Command, what: &str) -> Result<ChildRun, String> {
     Ok(ChildRun {
         wall,
         peak_rss: peak,
+        cpu,
         stdout,
     })
 }
@@ -332,6 +350,8 @@ struct Timing {
     render: f64,
     /// fumee's CPU time (all threads) over its render, s.
     render_cpu: Option<f64>,
+    /// CPU time of the whole run (all threads), s.
+    cpu: Option<f64>,
     peak_rss: Option<u64>,
 }
 
@@ -357,6 +377,7 @@ fn run_fumee(scene: &Path, out: &Path) -> Result<Timing, BenchError> {
         wall: r.wall,
         render,
         render_cpu: json["cpu_seconds"].as_f64(),
+        cpu: r.cpu,
         peak_rss: r.peak_rss,
     })
 }
@@ -405,6 +426,7 @@ fn run_cycles(
         wall: r.wall,
         render: result["render_seconds"].as_f64().unwrap_or(f64::NAN),
         render_cpu: None,
+        cpu: r.cpu,
         peak_rss: r.peak_rss,
     })
 }
@@ -555,8 +577,8 @@ pub fn scale(o: &ScaleBench) -> Result<(), BenchError> {
         src = source.file_name().unwrap_or_default().to_string_lossy(),
         base = o.base
     ));
-    t.push_str("| grid | active voxels | file | fumee render-only | per sample vs 1× | render CPU time | CPU per sample vs 1× | fumee whole run / peak RSS | Cycles 5.0 whole run / peak RSS | fumee / Cycles 5.0 whole run | Cycles 3.4 whole run |\n");
-    t.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    t.push_str("| grid | active voxels | file | fumee render-only | per sample vs 1× | render CPU time | CPU per sample vs 1× | fumee whole run / peak RSS | Cycles 5.0 whole run / peak RSS | fumee / Cycles 5.0 whole run | whole-run CPU time fumee / Cycles 5.0 | Cycles 3.4 whole run |\n");
+    t.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let cell = |c: &Option<Result<Timing, String>>| match c {
         Some(Ok(c)) => format!("{:.2} s / {}", c.wall, mb(c.peak_rss)),
         Some(Err(_)) => "failed".into(),
@@ -573,13 +595,19 @@ pub fn scale(o: &ScaleBench) -> Result<(), BenchError> {
             Some(Ok(c)) => format!("{:.2}", r.fumee.wall / c.wall),
             _ => "–".into(),
         };
+        let cpu_vs = match (&r.cycles, r.fumee.cpu) {
+            (Some(Ok(Timing { cpu: Some(c), .. })), Some(f)) => {
+                format!("{f:.1} s / {c:.1} s = {:.2}", f / c)
+            }
+            _ => "–".into(),
+        };
         let c34 = match &r.cycles34 {
             Some(Ok(c)) => format!("{:.1} s", c.wall),
             Some(Err(_)) => "failed".into(),
             None => "–".into(),
         };
         t.push_str(&format!(
-            "| {}× | {} | {} | {:.2} s | {:.2} | {cpu} | {cpu_ratio} | {:.2} s / {} | {} | {} | {} |\n",
+            "| {}× | {} | {} | {:.2} s | {:.2} | {cpu} | {cpu_ratio} | {:.2} s / {} | {} | {} | {cpu_vs} | {} |\n",
             r.g.factor,
             voxels(r.g.active_voxels),
             mb(Some(r.g.file_bytes)),
@@ -618,6 +646,13 @@ pub fn scale(o: &ScaleBench) -> Result<(), BenchError> {
                 c.wall,
                 if q <= 1.0 / 3.0 { "met" } else { "not met" }
             ));
+            if let (Some(f), Some(cc)) = (last.fumee.cpu, c.cpu) {
+                t.push_str(&format!(
+                    "Whole-run CPU time at {}× (all threads): fumee {f:.1} s, Cycles 5.0 {cc:.1} s, ratio {:.2}.\n",
+                    last.g.factor,
+                    f / cc
+                ));
+            }
         }
         _ => t.push_str("Whole run against Cycles 5.0: not measured (no Cycles 5.0 run).\n"),
     }
