@@ -4,35 +4,16 @@
 
 use fumee::cache::lifespan::key_frames;
 use fumee::cache::{TemporalCache, VolumeRecord};
-use fumee::scene::{Camera, Light, Method, Scene};
+use fumee::scene::{Light, Scene};
 use fumee::surface::luminance;
-use std::path::PathBuf;
 use std::sync::Arc;
+
+mod common;
 
 /// The bundled Mantaflow step rendered by the cached method at 40x30, every light
 /// scaled by `gain` (sun and sky alike, so the light's shape does not change).
 fn scene(gain: f32, directions: usize) -> Scene {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("volumes/fluid_data_0040.vdb");
-    let spec: fumee::scene::SceneFile = toml::from_str(&format!(
-        "[[volume]]\nfile = {:?}\ndensity_scale = 10\n",
-        path.to_str().unwrap()
-    ))
-    .unwrap();
-    let mut s = Scene::build(spec, &path).unwrap();
-    let c = &s.camera;
-    s.camera = Camera::new(
-        c.position,
-        c.look_at,
-        c.up,
-        c.fov.to_degrees(),
-        40,
-        30,
-        c.filter,
-    )
-    .unwrap();
-    s.settings.method = Method::Cached;
-    s.settings.spp = 1;
-    s.settings.seed = 3;
+    let mut s = common::cached_step_scene("fluid_data_0040.vdb", 40, 30, 1, 3);
     s.settings.cache.temporal_span = 8;
     s.settings.cache.directions = directions;
     for l in &mut s.lights.lights {

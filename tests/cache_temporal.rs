@@ -2,41 +2,19 @@
 //! Bounds are set from measured behaviour, noted at each assertion.
 
 use fumee::film::{Image, compare};
-use fumee::scene::{Camera, Light, Method, Scene};
+use fumee::scene::{Camera, Light, Scene};
 use fumee::{cache::FrameCache, integrator::render_with_cache};
 use std::path::PathBuf;
 
+mod common;
+
 fn volume(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("volumes")
-        .join(name)
+    common::volumes().join(name)
 }
 
-/// The bundled Mantaflow step `name` rendered by the cached method at 48x36, with one
-/// extinction scale (σ_t = 10 /m per unit density) for every step, as a sequence fixes it.
+/// The bundled Mantaflow step `name` rendered by the cached method at 48x36, 2 spp.
 fn scene(name: &str) -> Scene {
-    let path = volume(name);
-    let spec: fumee::scene::SceneFile = toml::from_str(&format!(
-        "[[volume]]\nfile = {:?}\ndensity_scale = 10\n",
-        path.to_str().unwrap()
-    ))
-    .unwrap();
-    let mut s = Scene::build(spec, &path).unwrap();
-    let c = &s.camera;
-    s.camera = Camera::new(
-        c.position,
-        c.look_at,
-        c.up,
-        c.fov.to_degrees(),
-        48,
-        36,
-        c.filter,
-    )
-    .unwrap();
-    s.settings.method = Method::Cached;
-    s.settings.spp = 2;
-    s.settings.seed = 5;
-    s
+    common::cached_step_scene(name, 48, 36, 2, 5)
 }
 
 fn smoke(img: &Image) -> Vec<bool> {
