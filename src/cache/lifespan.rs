@@ -146,6 +146,18 @@ impl TimedRecord {
     /// frame; between two keys the zone moves from one to the other.
     pub fn at(&self, frame: usize) -> VolumeRecord {
         let mut r = self.record.clone();
+        let (lo, hi, w) = self.bracket(frame);
+        r.irradiance = lo.irradiance.lerp(hi.irradiance, w);
+        r.g1 = std::array::from_fn(|a| lo.g1[a].lerp(hi.g1[a], w));
+        r.g2 = std::array::from_fn(|a| lo.g2[a].lerp(hi.g2[a], w));
+        r.lengths = std::array::from_fn(|a| lo.lengths[a] + (hi.lengths[a] - lo.lengths[a]) * w);
+        r.max_length = r.lengths.iter().copied().fold(0.0, f32::max);
+        r
+    }
+
+    /// The keys around `frame` and its weight between them, `(t − t_i)/(t_{i+1} − t_i)`
+    /// (the nearest key twice, weight 0, outside the keys).
+    fn bracket(&self, frame: usize) -> (&Key, &Key, f32) {
         let k = &self.keys;
         let i = k.partition_point(|x| x.frame <= frame);
         let (lo, hi) = match i {
@@ -158,12 +170,7 @@ impl TimedRecord {
         } else {
             0.0
         };
-        r.irradiance = lo.irradiance.lerp(hi.irradiance, w);
-        r.g1 = std::array::from_fn(|a| lo.g1[a].lerp(hi.g1[a], w));
-        r.g2 = std::array::from_fn(|a| lo.g2[a].lerp(hi.g2[a], w));
-        r.lengths = std::array::from_fn(|a| lo.lengths[a] + (hi.lengths[a] - lo.lengths[a]) * w);
-        r.max_length = r.lengths.iter().copied().fold(0.0, f32::max);
-        r
+        (lo, hi, w)
     }
 
     /// Relative difference (luminance) between the estimate `e` at `frame` and the
@@ -175,20 +182,12 @@ impl TimedRecord {
     /// the change the smoke made counts as noise. Otherwise σ_δ is the standard error of
     /// Y(E) alone.
     fn interpolation_error(&self, frame: usize, e: &RecordEstimate) -> f32 {
-        let i = self.keys.partition_point(|x| x.frame <= frame);
-        let (lo, hi) = (
-            &self.keys[i.saturating_sub(1)],
-            &self.keys[i.min(self.keys.len() - 1)],
-        );
+        let (lo, hi, w) = self.bracket(frame);
         let y = luminance(e.record.irradiance);
-        let delta = y - luminance(self.at(frame).irradiance);
+        let delta = y - luminance(lo.irradiance.lerp(hi.irradiance, w));
         let n = e.per_direction.len();
         let sigma = if n > 0 && lo.per_direction.len() == n && hi.per_direction.len() == n {
-            let w = if hi.frame > lo.frame {
-                (frame - lo.frame) as f64 / (hi.frame - lo.frame) as f64
-            } else {
-                0.0
-            };
+            let w = w as f64;
             let (mut sum, mut sum2) = (0.0f64, 0.0f64);
             for k in 0..n {
                 let (a, b) = (lo.per_direction[k] as f64, hi.per_direction[k] as f64);

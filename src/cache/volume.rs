@@ -117,35 +117,38 @@ impl<'a> CachedVolume<'a> {
         let mut t = Self::unfilled(scene);
         let bounds = t.bounds;
         // Records given whole (`FrameCache::fixed`, the temporal cache's records at this
-        // frame's time): no validation, no fill, no memo.
-        if let Some(mut prev) = previous.clone().filter(|p| p.fixed) {
-            t.index_base = prev.next_index;
-            t.stats.kept = prev.cache.records.len();
-            t.from_fixed = true;
-            // The records' memo: carried when the previous frame had these very records
-            // (`FrameCache::fixed_after`), else fresh; its values are pure functions of
-            // the records, so both give the same image.
-            if t.settings.temporal_lattice {
-                t.memo = match prev.memo.take() {
-                    Some(m) => {
-                        t.stats.lattice_carried = m.computed();
-                        Some(m)
-                    }
-                    None => scene
-                        .media
-                        .first()
-                        .and_then(|m| RecordMemo::new(&m.density)),
-                };
+        // frame's time): no validation and no fill.
+        let previous = match previous {
+            Some(mut prev) if prev.fixed => {
+                t.index_base = prev.next_index;
+                t.stats.kept = prev.cache.records.len();
+                t.from_fixed = true;
+                // The records' memo: carried when the previous frame had these very records
+                // (`FrameCache::fixed_after`), else fresh; its values are pure functions of
+                // the records, so both give the same image.
+                if t.settings.temporal_lattice {
+                    t.memo = match prev.memo.take() {
+                        Some(m) => {
+                            t.stats.lattice_carried = m.computed();
+                            Some(m)
+                        }
+                        None => scene
+                            .media
+                            .first()
+                            .and_then(|m| RecordMemo::new(&m.density)),
+                    };
+                }
+                // The render lattice: carried when the frame before had these records and
+                // this very smoke, lights and settings (`FrameCache::fixed_after`); its
+                // corner values are pure functions of them.
+                t.lattice = prev.lattice.take();
+                t.fixed_fingerprint = prev.fingerprint;
+                t.cache = prev.cache;
+                t.finish_fill(progress, None, 0, start);
+                return t;
             }
-            // The render lattice: carried when the frame before had these records and
-            // this very smoke, lights and settings (`FrameCache::fixed_after`); its
-            // corner values are pure functions of them.
-            t.lattice = prev.lattice.take();
-            t.fixed_fingerprint = prev.fingerprint;
-            t.cache = prev.cache;
-            t.finish_fill(progress, None, 0, start);
-            return t;
-        }
+            other => other,
+        };
         let mut prev_memo = None;
         let mut prev_surface = None;
         let mut surface_dropped_scene = 0;
