@@ -112,7 +112,7 @@ pub fn image_mean(img: &fumee::film::Image) -> f64 {
 /// (one scale for every step, as a sequence fixes it), rendered by the cached method at
 /// `w`×`h` with `spp` samples and seed `seed`.
 pub fn cached_step_scene(name: &str, w: u32, h: u32, spp: u32, seed: u64) -> fumee::scene::Scene {
-    use fumee::scene::{Camera, Method, Scene, SceneFile};
+    use fumee::scene::{Method, Scene, SceneFile};
     let path = volumes().join(name);
     let spec: SceneFile = toml::from_str(&format!(
         "[[volume]]\nfile = {:?}\ndensity_scale = 10\n",
@@ -120,17 +120,7 @@ pub fn cached_step_scene(name: &str, w: u32, h: u32, spp: u32, seed: u64) -> fum
     ))
     .unwrap();
     let mut s = Scene::build(spec, &path).unwrap();
-    let c = &s.camera;
-    s.camera = Camera::new(
-        c.position,
-        c.look_at,
-        c.up,
-        c.fov.to_degrees(),
-        w,
-        h,
-        c.filter,
-    )
-    .unwrap();
+    s.camera = s.camera.with_resolution(w, h).unwrap();
     s.settings.method = Method::Cached;
     s.settings.spp = spp;
     s.settings.seed = seed;
