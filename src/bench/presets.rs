@@ -77,7 +77,7 @@ pub struct PresetChoice {
 
 /// Every choice of [`CacheSettings::thesis`] that departs from the default, with the
 /// keys it sets (`temporal_lattice` goes with `lattice`).
-pub const PRESET_CHOICES: [PresetChoice; 11] = [
+pub const PRESET_CHOICES: [PresetChoice; 12] = [
     PresetChoice {
         name: "direct light",
         default: "direct = \"exact\"",
@@ -157,6 +157,13 @@ pub const PRESET_CHOICES: [PresetChoice; 11] = [
         thesis: "surface_shape_shadow_rays = 0",
         scope: ChoiceScope::Aric,
         apply: |s, t| s.surface_shape_shadow_rays = t.surface_shape_shadow_rays,
+    },
+    PresetChoice {
+        name: "ARIC guided paths",
+        default: "surface_guide = 0.25",
+        thesis: "surface_guide = 0",
+        scope: ChoiceScope::Aric,
+        apply: |s, t| s.surface_guide = t.surface_guide,
     },
 ];
 

@@ -35,6 +35,7 @@ pub mod record;
 pub mod sources;
 pub mod surface;
 mod surface_create;
+pub mod surface_guide;
 pub mod surface_hessian;
 pub mod surface_record;
 mod surface_temporal;

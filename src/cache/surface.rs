@@ -60,6 +60,7 @@
 //! glossy materials (the renderer has Lambert surfaces only), visibility retests of the
 //! path (indirect) sources in the equivalent-source model (light sources are retested).
 
+use super::surface_guide::BounceGuide;
 use super::surface_record::{SMOKE_PROBES, SurfaceCache, SurfaceRecord};
 use crate::sampling::Rng;
 use crate::scene::{CacheSettings, Scene, SurfaceMethod};
@@ -160,6 +161,8 @@ pub struct CachedSurfaces<'a> {
     /// prefix of `cache`).
     pub(super) index_base: u64,
     pub(super) kept_depths: Vec<[f32; SMOKE_PROBES]>,
+    /// ARIC with `surface_guide > 0`: the lamps' lit patches its record paths aim at.
+    pub(super) guide: Option<BounceGuide>,
 }
 
 impl<'a> CachedSurfaces<'a> {
@@ -207,7 +210,12 @@ impl<'a> CachedSurfaces<'a> {
             stats: SurfaceStats::default(),
             index_base: 0,
             kept_depths: Vec::new(),
+            guide: None,
         };
+        if t.method == SurfaceMethod::Aric && t.settings.surface_guide > 0.0 {
+            t.guide =
+                Some(BounceGuide::build(scene, scene.settings.seed)).filter(|g| !g.is_empty());
+        }
         if let Some(prev) = previous {
             t.reuse(prev);
         }

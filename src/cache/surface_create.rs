@@ -8,6 +8,7 @@ mod shadow;
 pub use shadow::shadow_subsets;
 
 use super::surface::{CachedSurfaces, SegmentSmoke, SmokeSegments, frame, leave_origin};
+use super::surface_guide::cosine_stratum;
 use super::surface_hessian::{self, HemisphereSample};
 use super::surface_record::{LightShares, ShapeParams, SurfaceRecord, SurfaceSource};
 use super::surface_zone::{SECTORS, sector};
@@ -118,7 +119,12 @@ impl<'a> CachedSurfaces<'a> {
         rng: &mut Rng,
     ) -> PathGather {
         let (ng, ns) = (site.ng, site.ns);
-        let side = (self.settings.surface_directions as f32)
+        let guide = (self.guide.as_ref()).and_then(|g| g.at(site.x, ns, ng));
+        let total = self.settings.surface_directions;
+        let guided = guide.as_ref().map_or(0, |_| {
+            (total as f32 * self.settings.surface_guide).round() as usize
+        });
+        let side = ((total - guided.min(total - 1)) as f32)
             .sqrt()
             .ceil()
             .max(1.0) as usize;
@@ -135,14 +141,29 @@ impl<'a> CachedSurfaces<'a> {
             samples: vec![None; n],
             side,
         };
-        for k in 0..n {
-            let (i, j) = (k % side, k / side);
-            let u1 = (i as f32 + rng.uniform()) / side as f32;
-            let u2 = (j as f32 + rng.uniform()) / side as f32;
-            let w = cosine_hemisphere(ns, u1, u2);
-            if ng.dot(w) <= 0.0 {
+        for k in 0..n + guided {
+            let (w, stratum) = if k < n {
+                let (i, j) = (k % side, k / side);
+                let u1 = (i as f32 + rng.uniform()) / side as f32;
+                let u2 = (j as f32 + rng.uniform()) / side as f32;
+                let stratum = (4 * i / side).min(3) + 4 * (4 * j / side).min(3);
+                (cosine_hemisphere(ns, u1, u2), stratum)
+            } else {
+                let u0 = ((k - n) as f32 + rng.uniform()) / guided as f32;
+                let g = guide.as_ref().expect("guided paths have a guide");
+                let w = g.sample(u0, rng.uniform(), rng.uniform());
+                (w, cosine_stratum(ns, w))
+            };
+            let cos = ns.dot(w);
+            if ng.dot(w) <= 0.0 || cos <= 0.0 {
                 continue;
             }
+            // The combined density's weight `cos θ / (N_c cos θ/π + N_g p_g(ω))`:
+            // `π/N_c` without a guide.
+            let weight = match &guide {
+                Some(g) => cos / (n as f32 * cos / PI + guided as f32 * g.pdf(w)),
+                None => PI / n as f32,
+            };
             let hit = self
                 .scene
                 .surfaces
@@ -157,7 +178,6 @@ impl<'a> CachedSurfaces<'a> {
             let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
             let segment = smoke.and_then(|sm| sm.segment(origin, w, t_hit, rng));
             let (l, vertex) = self.path_radiance(origin, w, hit.as_ref(), segment.is_some(), rng);
-            let stratum = (4 * i / side).min(3) + 4 * (4 * j / side).min(3);
             let mut sample = HemisphereSample {
                 direction: w,
                 distance: t_hit,
@@ -173,7 +193,9 @@ impl<'a> CachedSurfaces<'a> {
                 sample.distance = (v - origin).length();
                 sample.normal = None;
             }
-            g.samples[k] = Some(sample);
+            if k < n {
+                g.samples[k] = Some(sample);
+            }
             // The first segment's smoke: its light (an equivalent source of its own, at
             // the centroid of the in-scattered light along the ray: the shape tests see
             // the smoke's glow where it is, not on the surface behind it), and its
@@ -182,7 +204,7 @@ impl<'a> CachedSurfaces<'a> {
                 && sg.light.is_finite()
                 && sg.light != Vec3::ZERO
             {
-                let eg = sg.light * (PI / n as f32);
+                let eg = sg.light * weight;
                 let at = origin + w * sg.centroid;
                 let source = SurfaceSource::new(site.x, ns, at, None, eg, self.min_r);
                 g.add(eg, stratum, source);
@@ -191,8 +213,8 @@ impl<'a> CachedSurfaces<'a> {
             if !l.is_finite() || l == Vec3::ZERO {
                 continue;
             }
-            let ek = l * (PI / n as f32);
-            if let Some(sm) = &mut g.samples[k] {
+            let ek = l * weight;
+            if let Some(sm) = g.samples.get_mut(k).and_then(Option::as_mut) {
                 sm.e = ek;
             }
             g.add(

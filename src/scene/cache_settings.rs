@@ -265,6 +265,10 @@ pub struct CacheSettings {
     /// `surfaces = "hessian"`: the radiometric Hessian (default) or the occlusion-aware
     /// bound.
     pub surface_hessian: HessianBound,
+    /// ARIC: the share of a record's hemisphere paths aimed at the surfaces that point
+    /// and spot lights light brightly (`cache::surface_guide`), the rest cosine-weighted;
+    /// 0 = all cosine-weighted.
+    pub surface_guide: f32,
 }
 
 impl Default for CacheSettings {
@@ -311,6 +315,7 @@ impl Default for CacheSettings {
             surface_pixel_direct: false,
             surface_shape_shadow_rays: 32,
             surface_hessian: HessianBound::Radiometric,
+            surface_guide: 0.25,
         }
     }
 }
@@ -335,7 +340,8 @@ impl CacheSettings {
     /// - first records uniform on the ray (`first_records = "uniform"`), every pixel's
     ///   ray filled (`fill_skip_covered = false`);
     /// - surfaces by ARIC (`surfaces = "aric"`) with a shadow ray to every light sample
-    ///   when re-estimating E (`surface_shape_shadow_rays = 0`);
+    ///   when re-estimating E (`surface_shape_shadow_rays = 0`) and cosine-weighted
+    ///   record paths only (`surface_guide = 0`);
     /// - nothing derived from the scene (`auto = false`).
     pub fn thesis() -> Self {
         Self {
@@ -353,6 +359,7 @@ impl CacheSettings {
             fill_skip_covered: false,
             surfaces: SurfaceMethod::Aric,
             surface_shape_shadow_rays: 0,
+            surface_guide: 0.0,
             ..Self::default()
         }
     }
@@ -482,7 +489,12 @@ impl CacheSettings {
             }
         }
         let ok_frac = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0;
-        let surface_checks: [(&str, bool, String); 6] = [
+        let surface_checks: [(&str, bool, String); 7] = [
+            (
+                "surface_guide",
+                (0.0..=0.9).contains(&self.surface_guide),
+                format!("[0, 0.9], got {}", self.surface_guide),
+            ),
             (
                 "surface_directions",
                 (1..=MAX_SURFACE_SAMPLES).contains(&self.surface_directions),
