@@ -31,7 +31,10 @@
 //! in `surface_temporal`.
 //!
 //! **Render**: a camera ray's diffuse hit covered by records is shaded as
-//! `L_e + albedo/π · E`; an uncovered hit (or a non-diffuse one) uses the path tracer.
+//! `L_e + albedo/π · E`; an uncovered diffuse hit, with ARIC and cache reuse, as one
+//! record path: a sample of every light and one hemisphere ray of the records' density
+//! taking the cache where it lands (`CachedSurfaces::shade_uncovered`); other uncovered
+//! or non-diffuse hits use the path tracer.
 //! **Smoke from the volume cache** (`surface_smoke`, with `method = "cached"`'s volume
 //! records): a record's hemisphere ray takes its first segment's smoke as the render
 //! pass does for a camera ray, `∫ T (σ_s E/4π + ε) dt` with the volume records' E on a

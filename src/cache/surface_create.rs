@@ -226,6 +226,63 @@ impl<'a> CachedSurfaces<'a> {
         g
     }
 
+    /// Radiance leaving an uncovered diffuse camera hit `h` toward the camera (ARIC
+    /// with its records holding all the light and cache reuse on), as one record path
+    /// would see it: `L_e + ρ/π (E_d + L(ω) cos θ / p(ω))`, E_d one sample of every
+    /// light ([`pixel_direct`](Self::pixel_direct)), ω one direction of the records'
+    /// density (cosine-weighted, or with probability `surface_guide` toward the lamps'
+    /// lit patches: the mixture `p = (1 − α) cos θ/π + α p_g`), and `L` that ray's
+    /// radiance with the first segment's smoke from `smoke` and the cache where it
+    /// reaches a covered surface ([`path_radiance`](Self::path_radiance)). Against one
+    /// path of the path tracer it removes the light choice's noise, finds the lamps'
+    /// lit spots and takes the records' light past the first bounce; `None` where it does
+    /// not apply (another method, a non-diffuse hit).
+    pub fn shade_uncovered(
+        &self,
+        h: &Hit,
+        d: Vec3,
+        smoke: Option<&dyn SmokeSegments>,
+        rng: &mut Rng,
+    ) -> Option<Vec3> {
+        if !self.reuse || self.method != SurfaceMethod::Aric {
+            return None;
+        }
+        let surfaces = &self.scene.surfaces;
+        let albedo = surfaces.albedo_at(h);
+        if albedo == Vec3::ZERO {
+            return None;
+        }
+        let (x, ng, ns, origin) = frame(h, d);
+        let mut e = self.pixel_direct(x, origin, ns, ng, rng);
+        let guide = (self.guide.as_ref()).and_then(|g| g.at(x, ns, ng));
+        let alpha = guide.as_ref().map_or(0.0, |_| self.settings.surface_guide);
+        let w = match &guide {
+            Some(g) if rng.uniform() < alpha => {
+                g.sample(rng.uniform(), rng.uniform(), rng.uniform())
+            }
+            _ => cosine_hemisphere(ns, rng.uniform(), rng.uniform()),
+        };
+        let cos = ns.dot(w);
+        if ng.dot(w) > 0.0 && cos > 0.0 {
+            let pdf = (1.0 - alpha) * cos / PI + guide.as_ref().map_or(0.0, |g| alpha * g.pdf(w));
+            let hit = surfaces.closest_hit(origin, w, 0.0, f32::INFINITY);
+            let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+            let segment = smoke.and_then(|sm| sm.segment(origin, w, t_hit, rng));
+            let (l, _) = self.path_radiance(origin, w, hit.as_ref(), segment.is_some(), rng);
+            let l = segment.map_or(l, |sg| sg.light + sg.transmittance * l);
+            let ei = l * (cos / pdf);
+            if ei.is_finite() {
+                e += ei;
+            }
+        }
+        let mat = &surfaces.materials()[h.material as usize];
+        let mut l = albedo * e / PI;
+        if (mat.double_sided || h.front_face) && mat.is_emissive() {
+            l += surfaces.emission_at(h);
+        }
+        Some(l)
+    }
+
     /// The radiance `L` of one hemisphere path from `origin` along `w` (first hit `hit`)
     /// and its first vertex: with cache reuse (ARIC; in smoke only when the first
     /// segment's smoke came from the volume cache, `segment_smoke`), a path reaching a

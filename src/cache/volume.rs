@@ -281,10 +281,17 @@ impl<'a> CachedVolume<'a> {
     }
 
     /// Radiance leaving the camera ray's surface hit `h` toward the camera: from the
-    /// surface cache where its records cover the hit, else one path of the reference
+    /// surface cache where its records cover the hit; where they do not, ARIC's one
+    /// record path ([`CachedSurfaces::shade_uncovered`]); else one path of the reference
     /// path tracer.
     pub fn shade_surface(&self, h: &Hit, d: Vec3, rng: &mut Rng) -> Vec3 {
-        let cached = self.surface.as_ref().and_then(|s| s.shade(h, d, rng));
+        let cached = self.surface.as_ref().and_then(|s| {
+            s.shade(h, d, rng).or_else(|| {
+                let smoke = (self.settings.surface_smoke && self.bounds.is_some())
+                    .then_some(self as &dyn SmokeSegments);
+                s.shade_uncovered(h, d, smoke, rng)
+            })
+        });
         cached.unwrap_or_else(|| {
             let start = h.position - d * surface_epsilon(h.position);
             self.path.radiance(start, d, rng, false).0
