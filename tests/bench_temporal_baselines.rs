@@ -187,7 +187,8 @@ struct Cli {
 }
 
 /// `--reference-spp` alone asks for the measured default; absent, no reference; the
-/// Cycles sample counts are a comma-separated list.
+/// Cycles sample counts are a comma-separated list; the table covers all frames unless
+/// `--table-frames` says how many.
 #[test]
 fn baseline_flags_parse() {
     let p = |a: &[&str]| {
@@ -208,4 +209,6 @@ fn baseline_flags_parse() {
     assert_eq!(o.reference_dir.as_deref(), Some(Path::new("d")));
     assert_eq!(o.cycles_samples, [4, 16]);
     assert_eq!(p(&["--reference-spp", "64"]).reference_spp, 64);
+    assert_eq!(p(&[]).table_frames, None);
+    assert_eq!(p(&["--table-frames", "10"]).table_frames, Some(10));
 }

@@ -42,6 +42,13 @@ pub struct TemporalBench {
     /// `[cache] directions` (paths per volume record) of every run.
     #[arg(long, default_value_t = 128)]
     pub directions: usize,
+    /// `[cache] directions` of the temporal-cache run only (default: `--directions`), to
+    /// compare it with independent frames at equal error.
+    #[arg(long)]
+    pub temporal_directions: Option<usize>,
+    /// Camera samples per pixel of the temporal-cache run only (default: `--spp`).
+    #[arg(long)]
+    pub temporal_spp: Option<u32>,
     /// temporal_tolerance of the reuse run.
     #[arg(value_parser = crate::args::finite_f32, long, default_value_t = 0.05)]
     pub tolerance: f32,
@@ -92,8 +99,13 @@ impl Run {
 }
 
 /// The sequence's scenes: Mantaflow steps with the first step's lights and the camera
-/// orbiting the first step's target.
-fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
+/// orbiting the first step's target, rendered at `spp` camera samples per pixel with
+/// `directions` paths per volume record.
+fn load_scenes(
+    opts: &TemporalBench,
+    spp: u32,
+    directions: usize,
+) -> Result<(Vec<Scene>, PathBuf), BenchError> {
     let dir = opts
         .dir
         .clone()
@@ -166,12 +178,12 @@ fn scenes(opts: &TemporalBench) -> Result<(Vec<Scene>, PathBuf), BenchError> {
         .map_err(|e| BenchError::Input(e.to_string()))?;
         s.lights = lights.clone();
         s.settings.method = Method::Cached;
-        s.settings.spp = opts.spp;
+        s.settings.spp = spp;
         s.settings.seed = 1;
         s.settings.threads = opts.threads;
         s.settings.cache.temporal_tolerance = opts.tolerance;
         s.settings.cache.temporal_span = opts.span.max(1);
-        s.settings.cache.directions = opts.directions.max(1);
+        s.settings.cache.directions = directions.max(1);
         s.settings.cache.temporal_error = opts.temporal_error;
     }
     Ok((scenes, dir))
@@ -206,12 +218,43 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
             "--threads must be at least 1, --frames at least 2, --spp at least 1".into(),
         ));
     }
-    let (scenes, dir) = scenes(opts)?;
+    let (scenes, dir) = load_scenes(opts, opts.spp, opts.directions)?;
+    if let Some(n) = opts.baselines.table_frames
+        && !(2..=scenes.len()).contains(&n)
+    {
+        return Err(BenchError::Input(format!(
+            "--table-frames must be between 2 and the sequence's {} frames (got {n})",
+            scenes.len()
+        )));
+    }
     let scenes: Vec<Arc<Scene>> = scenes.into_iter().map(Arc::new).collect();
-    let scene_of =
-        |f: usize| (scenes.get(f).cloned()).ok_or_else(|| format!("the bench has no frame {f}"));
-    let mut spans = (opts.span > 1)
-        .then(|| TemporalCache::new(scenes.len(), &scenes[0].settings.cache, &scene_of));
+    // The temporal-cache run's own scenes when its settings differ from the others'.
+    let (t_spp, t_dirs) = (
+        opts.temporal_spp.unwrap_or(opts.spp),
+        opts.temporal_directions.unwrap_or(opts.directions),
+    );
+    let own: Option<Vec<Arc<Scene>>> = if (t_spp, t_dirs) != (opts.spp, opts.directions) {
+        if t_spp == 0 {
+            return Err(BenchError::Input(
+                "--temporal-spp must be at least 1".into(),
+            ));
+        }
+        let (s, _) = load_scenes(opts, t_spp, t_dirs)?;
+        Some(s.into_iter().map(Arc::new).collect())
+    } else {
+        None
+    };
+    let temporal_scenes = own.as_ref().unwrap_or(&scenes);
+    let scene_of = |f: usize| {
+        (temporal_scenes.get(f).cloned()).ok_or_else(|| format!("the bench has no frame {f}"))
+    };
+    let mut spans = (opts.span > 1).then(|| {
+        TemporalCache::new(
+            temporal_scenes.len(),
+            &temporal_scenes[0].settings.cache,
+            &scene_of,
+        )
+    });
     let (mut spn, mut span_stats) = (Run::default(), Vec::<TemporalStats>::new());
     let mut span_carry: Option<FrameCache> = None;
     crate::outln!(
@@ -346,9 +389,11 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
         let fills: f64 = span_stats.iter().map(|t| t.fill_seconds).sum();
         let evals: f64 = span_stats.iter().map(|t| t.evaluation_seconds).sum();
         crate::outln!(
-            "  temporal cache (temporal_span {}, temporal_error {}): {:.2} s: {:.1} % of independent (key fills {:.2} s, evaluations {:.2} s, render {:.2} s); {} evaluations",
+            "  temporal cache (temporal_span {}, temporal_error {}, {} spp, {} directions per record): {:.2} s: {:.1} % of independent (key fills {:.2} s, evaluations {:.2} s, render {:.2} s); {} evaluations",
             opts.span,
             opts.temporal_error,
+            t_spp,
+            t_dirs,
             spn.total(),
             pct(spn.total(), ind.total()),
             fills,
@@ -453,7 +498,10 @@ pub fn temporal(opts: &TemporalBench) -> Result<(), BenchError> {
     }
     if spans.is_some() {
         runs.push(SequenceRun::new(
-            format!("fumee cached, temporal cache (span {})", opts.span),
+            format!(
+                "fumee cached, temporal cache (span {}, {t_spp} spp, {t_dirs} directions)",
+                opts.span
+            ),
             spn.frames,
             spn.seconds,
         ));

@@ -51,6 +51,11 @@ pub struct BaselineOptions {
     /// with OpenImageDenoise, e.g. 4,16,64 (default: none).
     #[arg(long, value_name = "N,N,...", value_delimiter = ',')]
     pub cycles_samples: Vec<u32>,
+    /// Measure the sequence table (reference, Cycles, errors, flicker, seconds) on the
+    /// first N frames only, e.g. the frames whose reference exists in a longer
+    /// sequence's run (default: all frames).
+    #[arg(long, value_name = "N")]
+    pub table_frames: Option<usize>,
 }
 
 /// One rendering of the sequence for [`print_table`].
@@ -842,12 +847,30 @@ pub fn print_table(
 /// OIDN (left out with the reason when bpy is absent or a render fails), then
 /// [`print_table`] of `runs` and those. The smoke pixels are the reference's
 /// ([`SequenceReference::smoke`]); without a reference, those whose transmittance AOV is
-/// below 0.9 in every frame of the first run.
+/// below 0.9 in every frame of the first run. With `opts.table_frames = Some(n)`, all of
+/// it over the first `n` frames of `scenes` and `runs`.
 pub fn run(
     opts: &BaselineOptions,
     scenes: &mut [Scene],
     mut runs: Vec<SequenceRun>,
 ) -> Result<(), BenchError> {
+    if let Some(n) = opts.table_frames {
+        if n < 2 || n > scenes.len() {
+            return Err(BenchError::Input(format!(
+                "--table-frames must be between 2 and the sequence's {} frames (got {n})",
+                scenes.len()
+            )));
+        }
+        for r in &mut runs {
+            r.frames.truncate(n);
+            r.seconds.truncate(n);
+            if let Some(w) = &mut r.wall_seconds {
+                w.truncate(n);
+            }
+        }
+    }
+    let n = opts.table_frames.unwrap_or(scenes.len()).min(scenes.len());
+    let scenes = &mut scenes[..n];
     if opts.cycles_samples.contains(&0) {
         return Err(BenchError::Input(
             "--cycles-samples: each count must be at least 1".into(),
