@@ -158,10 +158,10 @@ fn a_frame_is_the_same_in_any_order_and_at_any_thread_count() {
 
 /// Static smoke and lights (a fly-through at one instant): every evaluation is the
 /// creation's, copied, so no record is evaluated again; the frames' records are the same
-/// within an interval, and a frame rendered with the memo the frame before handed on is
-/// the same image as one rendered alone.
+/// within an interval, and a frame rendered with the render lattice the frame before
+/// handed on is the same image as one rendered alone.
 #[test]
-fn static_smoke_copies_the_estimates_and_carries_the_memo() {
+fn static_smoke_copies_the_estimates_and_carries_the_lattice() {
     let scenes: Vec<Arc<Scene>> = (0..9).map(|_| Arc::new(scene(1.0, 32))).collect();
     let scene_of = |f: usize| Ok(scenes[f].clone());
     let settings = &scenes[0].settings.cache;
@@ -174,13 +174,13 @@ fn static_smoke_copies_the_estimates_and_carries_the_memo() {
     let (carried, stats, _) = fumee::integrator::render_with_cache(&s3, false, Some(c3));
     assert!(
         stats.cache.unwrap().lattice_carried > 0,
-        "the memo was carried"
+        "the render lattice was carried"
     );
     let mut fresh = TemporalCache::new(9, settings, &scene_of);
     let (s3b, c3b, _) = fresh.frame(3, None).unwrap();
     let (alone, _, _) = fumee::integrator::render_with_cache(&s3b, false, Some(c3b));
     assert!(
         carried.pixels == alone.pixels,
-        "carried memo changed the image"
+        "the carried lattice changed the image"
     );
 }

@@ -53,8 +53,8 @@ impl FrameCache {
 
     /// [`fixed`](Self::fixed) for a frame whose smoke, lights and settings have the
     /// fingerprint `fingerprint`, carrying from `previous` (what the frame before,
-    /// rendered from a fixed cache, handed on) the records' memo when its records are
-    /// exactly `records`, and the render lattice when its fingerprint is this one too.
+    /// rendered from a fixed cache, handed on) the render lattice when its records are
+    /// exactly `records` and its fingerprint is this one.
     pub fn fixed_after(
         records: Vec<super::VolumeRecord>,
         next_index: u64,
@@ -64,11 +64,10 @@ impl FrameCache {
         let same = previous.filter(|p| p.fixed && p.cache.records == records);
         let mut f = FrameCache::fixed(records, next_index);
         f.fingerprint = Some(fingerprint);
-        if let Some(p) = same {
-            f.memo = p.memo;
-            if p.fingerprint == Some(fingerprint) {
-                f.lattice = p.lattice;
-            }
+        if let Some(p) = same
+            && p.fingerprint == Some(fingerprint)
+        {
+            f.lattice = p.lattice;
         }
         f
     }

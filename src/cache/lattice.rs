@@ -235,6 +235,9 @@ impl<T: Copy> SparseLattice<T> {
     /// `w = Π_axis (1 − |u − i|)` (`u` the lattice coordinates of `x`), in a fixed
     /// order, skipping those of weight 0: `f(w, value)`. `None` (after visiting some)
     /// when a point of non-zero weight is outside the lattice.
+    ///
+    /// When the eight points lie in one brick (7 cells in 8 along each axis), the brick
+    /// is found once for all of them; the values and their order are the same either way.
     #[inline]
     pub fn blend(
         &self,
@@ -243,23 +246,49 @@ impl<T: Copy> SparseLattice<T> {
         mut f: impl FnMut(f32, T),
     ) -> Option<()> {
         let u = self.map.lattice(x);
-        let base = u.floor();
-        let frac = u - base;
-        let b = base.as_ivec3();
+        let b = IVec3::new(floor_i32(u.x), floor_i32(u.y), floor_i32(u.z));
+        let frac = u - b.as_vec3();
         if let Some(d) = self.dims
             && (b.cmplt(IVec3::ZERO).any() || (b + IVec3::ONE).cmpge(d).any())
         {
             return None;
         }
-        for corner in 0..8 {
-            let o = IVec3::new(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
-            let w = (if o.x == 1 { frac.x } else { 1.0 - frac.x })
-                * (if o.y == 1 { frac.y } else { 1.0 - frac.y })
-                * (if o.z == 1 { frac.z } else { 1.0 - frac.z });
+        let wx = [1.0 - frac.x, frac.x];
+        let wy = [1.0 - frac.y, frac.y];
+        let wz = [1.0 - frac.z, frac.z];
+        let mask = IVec3::splat(BRICK as i32 - 1);
+        let l = b & mask;
+        if l.cmplt(mask).all()
+            && let Some(c) = self.table_cell(b >> BRICK_LOG2)
+        {
+            let brick =
+                self.bricks[c].get_or_init(|| (0..BRICK_POINTS).map(|_| OnceLock::new()).collect());
+            let first = (l.z as usize * BRICK + l.y as usize) * BRICK + l.x as usize;
+            for corner in 0..8usize {
+                let (ox, oy, oz) = (corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
+                let w = wx[ox] * wy[oy] * wz[oz];
+                if w <= 0.0 {
+                    continue;
+                }
+                let i = b + IVec3::new(ox as i32, oy as i32, oz as i32);
+                let slot = &brick[first + (oz * BRICK + oy) * BRICK + ox];
+                f(
+                    w,
+                    *slot.get_or_init(|| eval(self.point(i), self.point_index(i))),
+                );
+            }
+            return Some(());
+        }
+        for corner in 0..8usize {
+            let (ox, oy, oz) = (corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
+            let w = wx[ox] * wy[oy] * wz[oz];
             if w <= 0.0 {
                 continue;
             }
-            f(w, self.value(b + o, eval)?);
+            f(
+                w,
+                self.value(b + IVec3::new(ox as i32, oy as i32, oz as i32), eval)?,
+            );
         }
         Some(())
     }
@@ -331,6 +360,14 @@ impl<T: Copy> SparseLattice<T> {
     }
 }
 
+/// `⌊v⌋` as an integer (saturating beyond the i32 range, 0 for NaN, as `v.floor() as
+/// i32`), without the library call `f32::floor` compiles to on baseline x86-64.
+#[inline]
+fn floor_i32(v: f32) -> i32 {
+    let t = v as i32;
+    if (t as f32) > v { t - 1 } else { t }
+}
+
 /// Point and spot lights whose transmittance a corner holds (the first ones of a scene;
 /// any further ones are computed per sample by the caller).
 pub const POINT_LIGHTS: usize = 8;
@@ -390,19 +427,28 @@ impl Lattice {
         self.points.bricks_used()
     }
 
-    /// `(D(x), I(x))` by the blends of the module doc; `None` when `x` is outside the
-    /// lattice.
+    /// Number of corners computed so far.
+    pub fn computed(&self) -> usize {
+        self.points.computed()
+    }
+
+    /// `(D(x), I(x))` by the blends of the module doc, and the blends of the first
+    /// `point_lights` (at most [`POINT_LIGHTS`]) point lights' `(V, κ)`; the others are
+    /// left at 0 (the corners of a scene with fewer point lights hold 0 there). `None`
+    /// when `x` is outside the lattice.
     pub fn sample(
         &self,
         x: Vec3,
+        point_lights: usize,
         eval: &impl Fn(Vec3, u64) -> CornerValue,
     ) -> Option<LatticeSample> {
         let mut direct = Vec3::ZERO;
         let mut points = [Vec2::ZERO; POINT_LIGHTS];
+        let n = point_lights.min(POINT_LIGHTS);
         let (mut indirect, mut covered_weight) = (Vec3::ZERO, 0.0f32);
         self.points.blend(x, eval, |w, v| {
             direct += w * v.direct;
-            for (p, t) in points.iter_mut().zip(&v.points) {
+            for (p, t) in points[..n].iter_mut().zip(&v.points[..n]) {
                 *p += w * *t;
             }
             if let Some(i) = v.indirect {
@@ -449,7 +495,7 @@ mod tests {
                 direct: d,
                 indirect: i,
                 points,
-            } = lat.sample(p, &eval).unwrap();
+            } = lat.sample(p, POINT_LIGHTS, &eval).unwrap();
             assert!((d - f(p)).abs().max_element() < 1e-4, "{p} {d} {}", f(p));
             assert!((i.unwrap() - 2.0 * f(p)).abs().max_element() < 2e-4);
             assert!((points[3] - f(p).truncate()).abs().max_element() < 1e-4);
@@ -460,7 +506,10 @@ mod tests {
             n <= corners,
             "{n} evaluations for at most {corners} corners"
         );
-        assert!(lat.sample(Vec3::new(-2.0, 1.0, 3.0), &eval).is_none());
+        assert!(
+            lat.sample(Vec3::new(-2.0, 1.0, 3.0), POINT_LIGHTS, &eval)
+                .is_none()
+        );
     }
 
     /// Uncovered corners do not darken the indirect blend; with no covered corner the
@@ -473,7 +522,7 @@ mod tests {
             indirect: (p.x < 0.5).then_some(Vec3::splat(4.0)),
             points: [Vec2::ZERO; POINT_LIGHTS],
         };
-        let s = lat.sample(Vec3::new(0.3, 0.6, 0.2), &eval).unwrap();
+        let s = lat.sample(Vec3::new(0.3, 0.6, 0.2), 0, &eval).unwrap();
         let (d, i) = (s.direct, s.indirect);
         assert!((d - Vec3::ONE).abs().max_element() < 1e-6);
         assert!((i.unwrap() - Vec3::splat(4.0)).abs().max_element() < 1e-5);
@@ -483,6 +532,9 @@ mod tests {
             points: [Vec2::ZERO; POINT_LIGHTS],
         };
         let lat2 = Lattice::new(Vec3::ZERO, Vec3::splat(2.0), 1.0).unwrap();
-        assert_eq!(lat2.sample(Vec3::splat(0.5), &none).unwrap().indirect, None);
+        assert_eq!(
+            lat2.sample(Vec3::splat(0.5), 0, &none).unwrap().indirect,
+            None
+        );
     }
 }

@@ -447,8 +447,9 @@ impl<'p> TemporalCache<'p> {
     }
 
     /// Frame `f`'s scene and its whole volume cache ([`FrameCache::fixed_after`]): the
-    /// records of the two keys of its interval at `f`'s time, with the records' memo of
-    /// `previous` (what the frame before handed on) when its records were the same. Drops
+    /// records of the two keys of its interval at `f`'s time, with the render lattice of
+    /// `previous` (what the frame before handed on) when its records, smoke, lights and
+    /// settings were the same. Drops
     /// what earlier positions only needed, so frames are best asked for in increasing
     /// order (any order gives the same records and image).
     pub fn frame(

@@ -88,7 +88,9 @@ impl<'a> CachedVolume<'a> {
     /// extinction κ toward them.
     pub(super) fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
         if let Some(lattice) = &self.lattice
-            && let Some(s) = lattice.sample(p, &|x, index| self.corner_value(x, index))
+            && let Some(s) = lattice.sample(p, self.lattice_points, &|x, index| {
+                self.corner_value(x, index)
+            })
         {
             return self.lattice_value(&s, p, rng);
         }
@@ -135,7 +137,9 @@ impl<'a> CachedVolume<'a> {
     /// covered, or a zone holding it without the lattice); `None` elsewhere.
     pub(super) fn lookup_covered(&self, p: Vec3, rng: &mut Rng) -> Option<Vec3> {
         if let Some(lattice) = &self.lattice {
-            let s = lattice.sample(p, &|x, index| self.corner_value(x, index))?;
+            let s = lattice.sample(p, self.lattice_points, &|x, index| {
+                self.corner_value(x, index)
+            })?;
             s.indirect?;
             return Some(self.lattice_value(&s, p, rng));
         }

@@ -155,10 +155,8 @@ impl<'a> CachedVolume<'a> {
     /// the new ones with this frame's.
     pub fn into_frame_cache(mut self) -> FrameCache {
         if self.from_fixed {
-            // Records given whole: what the next fixed frame may carry is the memo.
-            let memo = self.memo.take();
+            // Records given whole: what the next fixed frame may carry is the render lattice.
             let mut f = FrameCache::fixed(std::mem::take(&mut self.cache.records), self.index_base);
-            f.memo = memo;
             f.lattice = self.lattice.take();
             f.fingerprint = self.fixed_fingerprint;
             return f;

@@ -47,10 +47,11 @@ pub struct CacheStats {
     pub new_records: usize,
     /// Finest-level fill rays skipped because their neighbours ended fully covered.
     pub fill_rays_skipped: usize,
-    /// Temporal reuse: irradiance-lattice values carried from the previous frame.
+    /// Temporal reuse: irradiance-lattice values carried from the previous frame (the
+    /// records' memo; in a frame given its records whole, the render lattice's corners).
     pub lattice_carried: usize,
     /// Temporal reuse: irradiance-lattice values computed in this frame (and still valid
-    /// at its end).
+    /// at its end; the same two lattices).
     pub lattice_computed: usize,
 }
 
@@ -90,6 +91,9 @@ pub struct CachedVolume<'a> {
     pub(super) chromatic: bool,
     /// Whether any medium has an emission grid with a positive scale.
     pub(super) emissive: bool,
+    /// How many point and spot lights' `(V, κ)` the render lattice's corners hold
+    /// (`CachedVolume::lattice_point_lights`, at most as many as the scene has).
+    pub(super) lattice_points: usize,
     /// Each direction of a record's estimate draws from its own random stream
     /// (`cache::lifespan`, whose paired estimates of one record at two frames share their
     /// paths until the smoke makes them differ).
@@ -123,25 +127,17 @@ impl<'a> CachedVolume<'a> {
                 t.index_base = prev.next_index;
                 t.stats.kept = prev.cache.records.len();
                 t.from_fixed = true;
-                // The records' memo: carried when the previous frame had these very records
-                // (`FrameCache::fixed_after`), else fresh; its values are pure functions of
-                // the records, so both give the same image.
-                if t.settings.temporal_lattice {
-                    t.memo = match prev.memo.take() {
-                        Some(m) => {
-                            t.stats.lattice_carried = m.computed();
-                            Some(m)
-                        }
-                        None => scene
-                            .media
-                            .first()
-                            .and_then(|m| RecordMemo::new(&m.density)),
-                    };
-                }
+                // No records' memo: it pays where part of the records carry over to the
+                // next frame (temporal reuse). A fixed frame's records are either the
+                // frame before's, and then so is its render lattice when the smoke is too
+                // (carried below), or all moved in time (moving smoke), where a memo built
+                // from nothing would add a second interpolation (voxel centres, then the
+                // lattice's corners) to every corner.
                 // The render lattice: carried when the frame before had these records and
                 // this very smoke, lights and settings (`FrameCache::fixed_after`); its
                 // corner values are pure functions of them.
                 t.lattice = prev.lattice.take();
+                t.stats.lattice_carried = t.lattice.as_ref().map_or(0, |l| l.computed());
                 t.fixed_fingerprint = prev.fingerprint;
                 t.cache = prev.cache;
                 t.finish_fill(progress, None, 0, start);
@@ -219,6 +215,11 @@ impl<'a> CachedVolume<'a> {
             .iter()
             .map(|m| m.density.transform().voxel_size().min_element() as f32)
             .fold(f32::INFINITY, f32::min);
+        let chromatic = (scene.media.iter())
+            .any(|m| m.sigma_t_scale.min_element() != m.sigma_t_scale.max_element());
+        let point_lights = (scene.lights.lights.iter())
+            .filter(|l| l.position().is_some())
+            .count();
         CachedVolume {
             scene,
             path,
@@ -237,8 +238,12 @@ impl<'a> CachedVolume<'a> {
             dropped_spheres: Vec::new(),
             complete: Vec::new(),
             phase: ViewPhase::new(&scene.media, scene.camera.position),
-            chromatic: (scene.media.iter())
-                .any(|m| m.sigma_t_scale.min_element() != m.sigma_t_scale.max_element()),
+            chromatic,
+            lattice_points: if chromatic {
+                0
+            } else {
+                point_lights.min(super::lattice::POINT_LIGHTS)
+            },
             emissive: (scene.media.iter()).any(|m| {
                 m.emission
                     .as_ref()
@@ -276,6 +281,10 @@ impl<'a> CachedVolume<'a> {
         s.uncovered_lookups = self.uncovered.load(Ordering::Relaxed);
         if let Some(m) = &self.memo {
             s.lattice_computed = m.computed() - s.lattice_carried;
+        } else if self.from_fixed
+            && let Some(l) = &self.lattice
+        {
+            s.lattice_computed = l.computed() - s.lattice_carried;
         }
         s
     }
