@@ -175,6 +175,8 @@ pub struct CacheSettings {
     pub temporal_tolerance: f32,
     /// Temporal reuse: sequence frames read the records' irradiance from a lattice at the
     /// voxel centres, carried from frame to frame where no record changed (`lattice`).
+    /// The temporal radiance cache's frames (`temporal_span` > 1) read their records
+    /// directly.
     pub temporal_lattice: bool,
     /// Temporal radiance caching in sequences (`cache::lifespan`): the longest lifespan of
     /// a record, in frames. Records are created at key frames this far apart, evaluated at
