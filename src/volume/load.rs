@@ -52,27 +52,19 @@ impl NonFiniteReport {
 
     /// Counts the non-finite active values of a scalar grid; the first voxel of each kind
     /// is the first in brick order, then tile order (as [`SparseGrid::for_each_active`]).
-    /// Bricks are scanned in parallel; only a brick holding a non-finite value, active or
-    /// not, is looked at voxel by voxel.
+    /// Only the bricks the grid found a non-finite value in when it was built
+    /// ([`SparseGrid::non_finite_bricks`]) are looked at, voxel by voxel, in parallel.
     pub fn of(grid: &ScalarGrid) -> Self {
-        let bricks: Vec<NonFiniteReport> = (0..grid.brick_count())
-            .into_par_iter()
-            .filter_map(|b| {
+        let bricks: Vec<NonFiniteReport> = (grid.non_finite_bricks().par_iter())
+            .map(|&b| {
+                let b = b as usize;
                 let values = grid.brick_values(b);
-                // Exponent bits all set: NaN or ±inf (a branch-free count that vectorises).
-                let non_finite: u32 = values
-                    .iter()
-                    .map(|v| u32::from(v.to_bits() & 0x7f80_0000 == 0x7f80_0000))
-                    .sum();
-                if non_finite == 0 {
-                    return None;
-                }
                 let mut r = NonFiniteReport::default();
                 let origin = grid.brick_origin(b);
                 for n in super::active_offsets(grid.brick_mask(b)) {
                     r.add(origin + super::local_of_offset(n), 1, values[n]);
                 }
-                Some(r)
+                r
             })
             .collect();
         let mut r = NonFiniteReport::default();
@@ -137,23 +129,15 @@ impl std::fmt::Display for NonFiniteReport {
 
 /// The number of active voxels of a vector grid with a non-finite component (tiles
 /// counted voxel by voxel) and the first of them in [`SparseGrid::for_each_active`]
-/// order. Bricks are scanned in parallel and only a brick holding a non-finite
-/// component, active or not, voxel by voxel; the per-brick results are combined in brick
-/// order, then the tiles, so the first voxel is the sequential walk's.
+/// order. Only the bricks the grid found a non-finite component in when it was built
+/// ([`SparseGrid::non_finite_bricks`]) are scanned, voxel by voxel, in parallel; the
+/// per-brick results are combined in brick order, then the tiles, so the first voxel is
+/// the sequential walk's.
 fn vec3_non_finite(grid: &Vec3Grid) -> (u64, Option<[i32; 3]>) {
-    let bricks: Vec<(u64, [i32; 3])> = (0..grid.brick_count())
-        .into_par_iter()
-        .filter_map(|b| {
+    let bricks: Vec<(u64, [i32; 3])> = (grid.non_finite_bricks().par_iter())
+        .filter_map(|&b| {
+            let b = b as usize;
             let values = grid.brick_values(b);
-            // Exponent bits all set: NaN or ±inf (a branch-free count that vectorises).
-            let non_finite: u32 = values
-                .iter()
-                .flat_map(|v| v.to_array())
-                .map(|c| u32::from(c.to_bits() & 0x7f80_0000 == 0x7f80_0000))
-                .sum();
-            if non_finite == 0 {
-                return None;
-            }
             let origin = grid.brick_origin(b);
             let mut bad = super::active_offsets(grid.brick_mask(b))
                 .filter(|&n| !values[n].is_finite())
@@ -274,6 +258,60 @@ pub fn load_vec3(
 mod tests {
     use super::*;
     use crate::vdb::SparseData;
+
+    /// The counts and first voxels of the report, and the grid's active range (kept from
+    /// its construction), are those of a sequential walk over
+    /// [`SparseGrid::for_each_active`]: NaN, +inf and −inf in active and inactive voxels
+    /// (only active ones count), bricks without an active voxel, a tile; and again after
+    /// sanitising, which leaves no non-finite brick.
+    #[test]
+    fn scalar_scan_and_active_range_match_the_sequential_walk() {
+        let mut rng = crate::sampling::Rng::new(23);
+        for (bricks, rate) in [(0usize, 0.0f32), (50, 0.0), (50, 0.003), (300, 0.001)] {
+            let mut data = SparseData {
+                background: 0.0f32,
+                leaf_origins: Vec::new(),
+                leaf_values: Vec::new(),
+                leaf_masks: Vec::new(),
+                tiles: vec![([800, 0, 0], 8, 0.25)],
+            };
+            for b in 0..bricks as i32 {
+                data.leaf_origins.push([8 * (b % 7), 8 * (b / 7), 0]);
+                let mut mask = [0u64; 8];
+                let p_active = if b % 5 == 0 { 0.0 } else { 0.6 };
+                for m in 0..512 {
+                    // Values in [−2, 3): the range's ends come from the active voxels.
+                    let mut v = rng.uniform() * 5.0 - 2.0;
+                    if rng.uniform() < rate {
+                        v = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][m % 3];
+                    }
+                    data.leaf_values.push(v);
+                    if rng.uniform() < p_active {
+                        mask[m / 64] |= 1 << (m % 64);
+                    }
+                }
+                data.leaf_masks.push(mask);
+            }
+            let t = IndexTransform::uniform(0.1, glam::DVec3::ZERO);
+            let mut grid = ScalarGrid::from_sparse("d", data, t, VoxelCentre::OpenVdb);
+            for pass in 0..2 {
+                let mut want = NonFiniteReport::default();
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                grid.for_each_active(|ijk, edge, v| {
+                    want.add(ijk, edge, v);
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                });
+                if rate > 0.0 && pass == 0 {
+                    assert!(!want.is_clean());
+                }
+                assert_eq!(NonFiniteReport::of(&grid), want, "{bricks} bricks");
+                assert_eq!(grid.active_range(), Some((lo, hi)), "{bricks} bricks");
+                grid.map_values(|v| if v.is_finite() { v } else { 0.0 });
+                assert!(grid.non_finite_bricks().is_empty());
+            }
+        }
+    }
 
     /// The parallel scan counts and locates the non-finite vectors as the sequential walk
     /// over [`SparseGrid::for_each_active`] does: NaN, +inf and −inf components, in active

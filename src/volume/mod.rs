@@ -56,6 +56,8 @@ pub trait GridValue: Copy + Default + PartialEq + Send + Sync + 'static {
     fn lerp(a: Self, b: Self, t: f32) -> Self;
     /// A scalar magnitude, used for brick ranges (the value itself, or the vector's length).
     fn magnitude(self) -> f32;
+    /// True when the value (or a component of it) is NaN or ±inf: all exponent bits set.
+    fn non_finite(self) -> bool;
 }
 
 impl GridValue for f32 {
@@ -67,6 +69,10 @@ impl GridValue for f32 {
     fn magnitude(self) -> f32 {
         self
     }
+    #[inline]
+    fn non_finite(self) -> bool {
+        self.to_bits() & 0x7f80_0000 == 0x7f80_0000
+    }
 }
 
 impl GridValue for Vec3 {
@@ -77,6 +83,10 @@ impl GridValue for Vec3 {
     #[inline]
     fn magnitude(self) -> f32 {
         self.length()
+    }
+    #[inline]
+    fn non_finite(self) -> bool {
+        self.x.non_finite() | self.y.non_finite() | self.z.non_finite()
     }
 }
 
@@ -126,6 +136,10 @@ pub struct SparseGrid<T: GridValue> {
     active_bounds: Option<(IVec3, IVec3)>,
     /// Per brick (leaf), min and max of the stored values' magnitudes.
     leaf_ranges: Vec<(f32, f32)>,
+    /// Min and max of the active values' magnitudes (leaves and tiles).
+    active_range: Option<(f32, f32)>,
+    /// The bricks holding a non-finite stored value (active or not), in brick order.
+    non_finite_bricks: Vec<u32>,
 }
 
 /// The offsets `n` (voxel `(x*8 + y)*8 + z` of the brick) whose bit is set in a brick's
@@ -160,26 +174,56 @@ fn brick_of(ijk: IVec3) -> IVec3 {
     IVec3::new(ijk.x >> 3, ijk.y >> 3, ijk.z >> 3)
 }
 
-/// What [`SparseGrid::from_sparse`] needs of one brick: its value range, active count and
-/// the inclusive index bounds of its active voxels.
+/// What [`SparseGrid::from_sparse`] needs of one brick, from one pass over its values:
+/// the range of all its stored values, the range of its active ones, whether any stored
+/// value is non-finite, its active count and the inclusive index bounds of its active
+/// voxels.
 struct BrickSummary {
     range: (f32, f32),
+    active_range: (f32, f32),
+    non_finite: bool,
     active: u64,
     bounds: Option<(IVec3, IVec3)>,
 }
 
+/// Lanes of the brick reductions: 8 independent min/max chains the compiler vectorises.
+const LANES: usize = 8;
+
 impl BrickSummary {
-    /// Range over all 512 stored values (magnitudes); bounds from the mask alone: bit
+    /// Ranges of the magnitudes of all 512 stored values and of the active ones (empty,
+    /// `(∞, −∞)`, when none is active), each reduced in [`LANES`] interleaved chains
+    /// (value `n` in chain `n % 8`) combined in chain order; NaN is skipped as by
+    /// `f32::min`/`max`. Bounds from the mask alone: bit
     /// `n = x·64 + y·8 + z` is bit `y·8 + z` of word `x`, so the x extent is that of the
     /// non-zero words, and with `w` = the OR of the words, the y extent that of the non-zero
     /// bytes of `w` and the z extent that of the set bits of the OR of its bytes.
     fn of<T: GridValue>(origin: IVec3, mask: &[u64; 8], values: &[T]) -> Self {
-        let mut range = (f32::INFINITY, f32::NEG_INFINITY);
-        for v in values {
-            let m = v.magnitude();
-            range.0 = range.0.min(m);
-            range.1 = range.1.max(m);
+        let mut lo = [f32::INFINITY; LANES];
+        let mut hi = [f32::NEG_INFINITY; LANES];
+        let (mut alo, mut ahi) = (lo, hi);
+        let mut bad = [false; LANES];
+        for (c, chunk) in values.chunks_exact(LANES).enumerate() {
+            // Bits n = 8c .. 8c + 7 of the mask: byte c % 8 of word c / 8.
+            let bits = (mask[c / 8] >> (8 * (c % 8))) as u8;
+            for k in 0..LANES {
+                let v = chunk[k];
+                let m = v.magnitude();
+                lo[k] = lo[k].min(m);
+                hi[k] = hi[k].max(m);
+                let on = bits >> k & 1 == 1;
+                alo[k] = alo[k].min(if on { m } else { f32::INFINITY });
+                ahi[k] = ahi[k].max(if on { m } else { f32::NEG_INFINITY });
+                bad[k] |= v.non_finite();
+            }
         }
+        let join = |lo: [f32; LANES], hi: [f32; LANES]| {
+            (
+                lo.iter().fold(f32::INFINITY, |a, &b| a.min(b)),
+                hi.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)),
+            )
+        };
+        let range = join(lo, hi);
+        let active_range = join(alo, ahi);
         let active = mask.iter().map(|w| w.count_ones() as u64).sum();
         let bounds = (active > 0).then(|| {
             let x0 = mask.iter().position(|&w| w != 0).unwrap_or(0) as i32;
@@ -198,8 +242,43 @@ impl BrickSummary {
         });
         BrickSummary {
             range,
+            active_range,
+            non_finite: bad.iter().any(|&b| b),
             active,
             bounds,
+        }
+    }
+}
+
+/// The value statistics a grid keeps, from its bricks' summaries and its tiles.
+struct ValueSummary {
+    leaf_ranges: Vec<(f32, f32)>,
+    active_range: Option<(f32, f32)>,
+    non_finite_bricks: Vec<u32>,
+}
+
+impl ValueSummary {
+    /// Brick ranges as summarised; the active range joined over the bricks in order,
+    /// then the tiles (a tile counts as one active value); the bricks with a non-finite value.
+    fn of<T: GridValue>(bricks: &[BrickSummary], tiles: &[Tile<T>]) -> Self {
+        let (mut lo, mut hi, mut any) = (f32::INFINITY, f32::NEG_INFINITY, false);
+        let mut non_finite_bricks = Vec::new();
+        for (b, s) in bricks.iter().enumerate() {
+            lo = lo.min(s.active_range.0);
+            hi = hi.max(s.active_range.1);
+            any |= s.active > 0;
+            if s.non_finite {
+                non_finite_bricks.push(b as u32);
+            }
+        }
+        for t in tiles {
+            let m = t.value.magnitude();
+            (lo, hi, any) = (lo.min(m), hi.max(m), true);
+        }
+        ValueSummary {
+            leaf_ranges: bricks.iter().map(|s| s.range).collect(),
+            active_range: any.then_some((lo, hi)),
+            non_finite_bricks,
         }
     }
 }
@@ -246,15 +325,14 @@ impl<T: GridValue> SparseGrid<T> {
         let mut active_voxels = 0u64;
         let mut lo = IVec3::splat(i32::MAX);
         let mut hi = IVec3::splat(i32::MIN);
-        let mut leaf_ranges = Vec::with_capacity(leaf_origins.len());
         for b in &per_brick {
-            leaf_ranges.push(b.range);
             active_voxels += b.active;
             if let Some((a, c)) = b.bounds {
                 lo = lo.min(a);
                 hi = hi.max(c);
             }
         }
+        let values = ValueSummary::of(&per_brick, &tiles);
         drop(per_brick);
         for t in &tiles {
             active_voxels += (t.size as u64).pow(3);
@@ -343,7 +421,9 @@ impl<T: GridValue> SparseGrid<T> {
             centre,
             active_voxels,
             active_bounds,
-            leaf_ranges,
+            leaf_ranges: values.leaf_ranges,
+            active_range: values.active_range,
+            non_finite_bricks: values.non_finite_bricks,
         }
     }
 
@@ -432,17 +512,15 @@ impl<T: GridValue> SparseGrid<T> {
         for t in &mut self.tiles {
             t.value = f(t.value);
         }
-        self.leaf_ranges
-            .par_iter_mut()
+        let per_brick: Vec<BrickSummary> = (self.leaf_origins.par_iter())
+            .zip(self.leaf_masks.par_iter())
             .zip(self.leaf_values.par_chunks(BRICK_VOXELS))
-            .for_each(|(range, values)| {
-                let mut r = (f32::INFINITY, f32::NEG_INFINITY);
-                for v in values {
-                    r.0 = r.0.min(v.magnitude());
-                    r.1 = r.1.max(v.magnitude());
-                }
-                *range = r;
-            });
+            .map(|((origin, mask), values)| BrickSummary::of(*origin, mask, values))
+            .collect();
+        let values = ValueSummary::of(&per_brick, &self.tiles);
+        self.leaf_ranges = values.leaf_ranges;
+        self.active_range = values.active_range;
+        self.non_finite_bricks = values.non_finite_bricks;
     }
 
     #[inline]
@@ -616,22 +694,15 @@ impl<T: GridValue> SparseGrid<T> {
         Some(self.transform.world_box_of_index_box(a, b))
     }
 
-    /// Min and max of the active values' magnitudes (like `vdb_print`'s), or `None` when empty.
+    /// Min and max of the active values' magnitudes (like `vdb_print`'s), or `None` when
+    /// empty; kept from the grid's construction (NaN is skipped, as by `f32::min`/`max`).
     pub fn active_range(&self) -> Option<(f32, f32)> {
-        let none = (f32::INFINITY, f32::NEG_INFINITY, false);
-        let join =
-            |a: (f32, f32, bool), b: (f32, f32, bool)| (a.0.min(b.0), a.1.max(b.1), a.2 | b.2);
-        let bricks = self.par_fold_active_bricks(none, |mut r, v| {
-            let m = v.magnitude();
-            r = (r.0.min(m), r.1.max(m), true);
-            r
-        });
-        let (lo, hi, any) = bricks.into_iter().fold(none, join);
-        let (lo, hi, any) = self.tiles.iter().fold((lo, hi, any), |r, t| {
-            let m = t.value.magnitude();
-            (r.0.min(m), r.1.max(m), true)
-        });
-        any.then_some((lo, hi))
+        self.active_range
+    }
+
+    /// The bricks holding a NaN or ±inf stored value (active or not), in brick order.
+    pub fn non_finite_bricks(&self) -> &[u32] {
+        &self.non_finite_bricks
     }
 
     /// The number of active voxels (leaves) plus tiles whose value's magnitude is at
@@ -673,6 +744,7 @@ impl<T: GridValue> SparseGrid<T> {
             + self.leaf_origins.capacity() * std::mem::size_of::<IVec3>()
             + self.leaf_masks.capacity() * 64
             + self.leaf_ranges.capacity() * 8
+            + self.non_finite_bricks.capacity() * 4
             + self.tiles.capacity() * std::mem::size_of::<Tile<T>>()
             + self.big_tiles.capacity() * 4
             + table
