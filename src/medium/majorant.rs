@@ -479,9 +479,10 @@ const MAX_SPAN: usize = 3;
 /// are `ranges[a][c_a]` (inclusive); result index `(cz·ny + cy)·nx + cx`.
 ///
 /// Separable, as the max, min and sum of a box are those of its rows': rows along z
-/// first (the brick transposed so that its 64 rows are reduced side by side), then
-/// along y, then along x, each sum accumulated in increasing coordinate order; the count
-/// is the product of the three range lengths.
+/// first (the brick transposed, x and z swapped, so that its 64 rows are reduced side by
+/// side and the rows of one y are contiguous in x), then along y, then along x, each sum
+/// accumulated in increasing coordinate order; the count is the product of the three
+/// range lengths.
 fn reduce_brick(
     values: &[f32],
     ranges: &[[(usize, usize); MAX_SPAN]; 3],
@@ -489,11 +490,13 @@ fn reduce_brick(
 ) -> [Stat; MAX_SPAN * MAX_SPAN * MAX_SPAN] {
     debug_assert!(n.iter().all(|&k| (1..=MAX_SPAN).contains(&k)));
     let values: &[f32; 512] = values.try_into().expect("512 values per brick");
-    // t[z·64 + r], row r = x·8 + y.
+    // t[z·64 + r], row r = y·8 + x.
     let mut t = [0f32; 512];
-    for r in 0..64 {
-        for z in 0..8 {
-            t[z * 64 + r] = values[r * 8 + z];
+    for x in 0..8 {
+        for y in 0..8 {
+            for z in 0..8 {
+                t[z * 64 + y * 8 + x] = values[x * 64 + y * 8 + z];
+            }
         }
     }
     // Along z: per cell cz and row r.
@@ -520,12 +523,17 @@ fn reduce_brick(
     for cy in 0..n[1] {
         let (l, h) = ranges[1][cy];
         for cz in 0..n[2] {
+            let (mx, mn, sm) = (&mut ymax[cy][cz], &mut ymin[cy][cz], &mut ysum[cy][cz]);
             for y in l..=h {
+                let (zx, zn, zs) = (
+                    &zmax[cz][y * 8..y * 8 + 8],
+                    &zmin[cz][y * 8..y * 8 + 8],
+                    &zsum[cz][y * 8..y * 8 + 8],
+                );
                 for x in 0..8 {
-                    let r = x * 8 + y;
-                    ymax[cy][cz][x] = ymax[cy][cz][x].max(zmax[cz][r]);
-                    ymin[cy][cz][x] = ymin[cy][cz][x].min(zmin[cz][r]);
-                    ysum[cy][cz][x] += zsum[cz][r];
+                    mx[x] = mx[x].max(zx[x]);
+                    mn[x] = mn[x].min(zn[x]);
+                    sm[x] += zs[x];
                 }
             }
         }
@@ -556,13 +564,14 @@ fn reduce_brick(
 /// the float sums are those of a sequential merge in brick order whatever the thread
 /// count: a brick's part is split at plane boundaries (by binary search), and each plane
 /// keeps the list of the parts that reach it, in brick order.
-fn merge_parts(fine: &mut [Stat], parts: &[Vec<(usize, Stat)>], slab: usize) {
+fn merge_parts<P: AsRef<[(u32, Stat)]> + Sync>(fine: &mut [Stat], parts: &[P], slab: usize) {
     let planes = fine.len().div_ceil(slab);
     // For each plane, the bricks reaching it, in brick order.
     let mut reach: Vec<Vec<u32>> = vec![Vec::new(); planes];
     for (b, part) in parts.iter().enumerate() {
+        let part = part.as_ref();
         if let (Some(first), Some(last)) = (part.first(), part.last()) {
-            for list in &mut reach[first.0 / slab..=last.0 / slab] {
+            for list in &mut reach[first.0 as usize / slab..=last.0 as usize / slab] {
                 list.push(b as u32);
             }
         }
@@ -573,13 +582,27 @@ fn merge_parts(fine: &mut [Stat], parts: &[Vec<(usize, Stat)>], slab: usize) {
         .for_each(|(z, (plane, bricks))| {
             let (lo, hi) = (z * slab, (z + 1) * slab);
             for &b in bricks {
-                let part = &parts[b as usize];
-                let start = part.partition_point(|e| e.0 < lo);
-                for (i, s) in part[start..].iter().take_while(|e| e.0 < hi) {
-                    plane[i - lo].merge(s);
+                let part = parts[b as usize].as_ref();
+                let start = part.partition_point(|e| (e.0 as usize) < lo);
+                for (i, s) in part[start..].iter().take_while(|e| (e.0 as usize) < hi) {
+                    plane[*i as usize - lo].merge(s);
                 }
             }
         });
+}
+
+/// One brick's contributions to the level-0 cells: `(cell index, stat)` in increasing
+/// cell index, at most [`MAX_SPAN`]³ of them (stored inline: no allocation per brick).
+#[derive(Clone, Copy)]
+struct Part {
+    len: u8,
+    cells: [(u32, Stat); MAX_SPAN * MAX_SPAN * MAX_SPAN],
+}
+
+impl AsRef<[(u32, Stat)]> for Part {
+    fn as_ref(&self) -> &[(u32, Stat)] {
+        &self.cells[..self.len as usize]
+    }
 }
 
 /// Adds every brick and tile of `grid` to the level-0 cells that read them: voxel `v` is
@@ -597,7 +620,7 @@ fn gather(
     let idx = |c: IVec3| ((c.z * dims.y + c.y) * dims.x + c.x) as usize;
     let bricks: Vec<usize> = (0..grid.brick_count()).collect();
     for batch in bricks.chunks(BATCH) {
-        let parts: Vec<Vec<(usize, Stat)>> = batch
+        let parts: Vec<Part> = batch
             .par_iter()
             .map(|&b| {
                 let o = grid.brick_origin(b);
@@ -632,12 +655,21 @@ fn gather(
                         };
                     }
                 }
-                let mut out = Vec::with_capacity(local.len());
-                for (i, &s) in local.iter().enumerate() {
-                    let i = i as i32;
-                    let c = c_lo + IVec3::new(i % n.x, i / n.x % n.y, i / (n.x * n.y));
-                    if c.cmpge(IVec3::ZERO).all() && c.cmplt(dims).all() {
-                        out.push((idx(c), s));
+                let mut out = Part {
+                    len: 0,
+                    cells: [(0, Stat::EMPTY); MAX_SPAN * MAX_SPAN * MAX_SPAN],
+                };
+                let mut stats = local.iter();
+                for z in 0..n.z {
+                    for y in 0..n.y {
+                        for x in 0..n.x {
+                            let s = *stats.next().expect("n.x·n.y·n.z cells");
+                            let c = c_lo + IVec3::new(x, y, z);
+                            if c.cmpge(IVec3::ZERO).all() && c.cmplt(dims).all() {
+                                out.cells[out.len as usize] = (idx(c) as u32, s);
+                                out.len += 1;
+                            }
+                        }
                     }
                 }
                 out
@@ -791,7 +823,7 @@ mod tests {
         let (slab, planes) = (37usize, 23usize);
         let cells = slab * planes - 5;
         let mut rng = crate::sampling::Rng::new(5);
-        let mut parts: Vec<Vec<(usize, Stat)>> = Vec::new();
+        let mut parts: Vec<Vec<(u32, Stat)>> = Vec::new();
         for _ in 0..900 {
             let start = (rng.uniform() * cells as f32) as usize % cells;
             let len = 1 + (rng.uniform() * 3.0 * slab as f32) as usize;
@@ -808,14 +840,14 @@ mod tests {
                     count: 3,
                     emissive: v > 900.0,
                 };
-                part.push((i, stat));
+                part.push((i as u32, stat));
             }
             parts.push(part);
         }
         let mut want = vec![Stat::EMPTY; cells];
         for part in &parts {
             for (i, s) in part {
-                want[*i].merge(s);
+                want[*i as usize].merge(s);
             }
         }
         let mut got = vec![Stat::EMPTY; cells];
