@@ -163,7 +163,7 @@ fn grid_does_not_depend_on_the_decoding_threads() {
     assert!(one.brick_count() > 64, "{} bricks", one.brick_count());
     for b in 0..one.brick_count() {
         assert_eq!(one.brick_origin(b), three.brick_origin(b));
-        assert_eq!(one.brick_range(b), three.brick_range(b));
+        assert_eq!(one.brick_mask(b), three.brick_mask(b));
         let (a, c) = (one.brick_values(b), three.brick_values(b));
         assert!(a.iter().zip(c).all(|(x, y)| x.to_bits() == y.to_bits()));
     }

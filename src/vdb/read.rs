@@ -78,19 +78,21 @@ struct Api<G> {
 }
 
 /// Leaves and tiles of an opened grid; `V` is `f32` or `[f32; 3]` (`Api::comps` floats).
-struct Raw<V> {
+/// `S` is what the caller's function made of each leaf as it was decoded.
+struct Raw<V, S> {
     leaf_origins: Vec<[i32; 3]>,
     leaf_masks: Vec<[u64; 8]>,
     /// 512 values per leaf.
     values: Vec<V>,
     tiles: Vec<([i32; 3], i32)>,
     tile_values: Vec<V>,
+    per_leaf: Vec<S>,
 }
 
-impl<V> Raw<V> {
-    /// The grid's leaves and tiles as [`SparseData`] with `background`.
-    fn into_sparse(self, background: V) -> SparseData<V> {
-        SparseData {
+impl<V, S> Raw<V, S> {
+    /// The grid's leaves and tiles as [`SparseData`] with `background`, and the per-leaf results.
+    fn into_sparse(self, background: V) -> (SparseData<V>, Vec<S>) {
+        let data = SparseData {
             background,
             leaf_origins: self.leaf_origins,
             leaf_values: self.values,
@@ -99,18 +101,22 @@ impl<V> Raw<V> {
                 .zip(self.tile_values)
                 .map(|((o, s), v)| (o, s, v))
                 .collect(),
-        }
+        };
+        (data, self.per_leaf)
     }
 }
 
 impl VdbFile {
-    /// Copies topology and tiles, then decodes every leaf in parallel into one array.
-    fn read_raw<G, V: Copy + Default + Send>(
+    /// Copies topology and tiles, then decodes every leaf in parallel into one array,
+    /// calling `per_leaf(origin, mask, values)` on each leaf right after its task decoded
+    /// it (its values still in cache); the results come back in leaf order.
+    fn read_raw<G, V: Copy + Default + Send + Sync, S: Default + Send>(
         &self,
         d: &super::GridDescriptor,
         grid: &Grid<G>,
         api: &Api<G>,
-    ) -> Result<Raw<V>, VdbError> {
+        per_leaf: &(impl Fn([i32; 3], &[u64; 8], &[V]) -> S + Sync),
+    ) -> Result<Raw<V, S>, VdbError> {
         debug_assert_eq!(std::mem::size_of::<V>(), 4 * api.comps);
         let g = grid.raw as *const G;
         // SAFETY: g is valid while `grid` lives.
@@ -141,27 +147,36 @@ impl VdbFile {
         if !ok {
             return Err(self.grid_error(d, format!("cannot copy voxels: {}", message_of(&err))));
         }
-        let per_leaf = 512;
+        let per_leaf_values = 512;
         // Zeroed pages cost nothing until the decoder writes them.
-        let mut values = vec![V::default(); per_leaf * n];
+        let mut values = vec![V::default(); per_leaf_values * n];
         advise_huge_pages(&mut values);
+        // One result per leaf, written in place by the task that decoded the leaf.
+        let mut results: Vec<S> = std::iter::repeat_with(S::default).take(n).collect();
         let failure = values
-            .par_chunks_mut(per_leaf * LEAVES_PER_TASK)
+            .par_chunks_mut(per_leaf_values * LEAVES_PER_TASK)
+            .zip(results.par_chunks_mut(LEAVES_PER_TASK))
             .enumerate()
-            .filter_map(|(c, chunk)| {
+            .filter_map(|(c, (chunk, out))| {
                 let mut err = new_error();
                 let first = c * LEAVES_PER_TASK;
-                // SAFETY: chunk holds exactly per_leaf floats for each of its leaves.
+                // SAFETY: chunk holds exactly per_leaf_values floats for each of its leaves.
                 let status = unsafe {
                     (api.decode)(
                         grid.raw as *const G,
                         first,
-                        chunk.len() / per_leaf,
+                        chunk.len() / per_leaf_values,
                         chunk.as_mut_ptr().cast(),
                         &mut err,
                     )
                 };
-                (status != ffi::FvStatus::FV_OK).then(|| (c, message_of(&err)))
+                if status != ffi::FvStatus::FV_OK {
+                    return Some((c, message_of(&err)));
+                }
+                for (j, (v, r)) in chunk.chunks_exact(per_leaf_values).zip(out).enumerate() {
+                    *r = per_leaf(leaf_origins[first + j], &leaf_masks[first + j], v);
+                }
+                None
             })
             .min_by_key(|(c, _)| *c);
         if let Some((_, message)) = failure {
@@ -179,11 +194,24 @@ impl VdbFile {
             values,
             tiles: tile_origins.into_iter().zip(tile_sizes).collect(),
             tile_values,
+            per_leaf: results,
         })
     }
 
     /// Reads a float or double grid (half on disk arrives as float) as leaves and tiles.
     pub fn read_scalar_grid(&self, name: &str) -> Result<SparseData<f32>, VdbError> {
+        Ok(self.read_scalar_grid_with(name, |_, _, _| ())?.0)
+    }
+
+    /// Reads a float or double grid as [`read_scalar_grid`](Self::read_scalar_grid) does,
+    /// and returns `per_leaf(origin, mask, values)` of every leaf in leaf order, computed
+    /// by the decoding task right after it decoded the leaf (one pass over the values
+    /// while they are in cache, instead of a second pass over the whole grid).
+    pub fn read_scalar_grid_with<S: Default + Send>(
+        &self,
+        name: &str,
+        per_leaf: impl Fn([i32; 3], &[u64; 8], &[f32]) -> S + Sync,
+    ) -> Result<(SparseData<f32>, Vec<S>), VdbError> {
         let d = self.find_grid(name)?;
         if !d.value_type.is_scalar() {
             return Err(self.wrong_type(d, "scalar (float or double)"));
@@ -211,7 +239,7 @@ impl VdbFile {
             copy_tiles: ffi::fv_scalar_grid_copy_tiles,
         };
         Ok(self
-            .read_raw::<_, f32>(d, &grid, &api)?
+            .read_raw::<_, f32, S>(d, &grid, &api, &per_leaf)?
             .into_sparse(background))
     }
 
@@ -245,8 +273,9 @@ impl VdbFile {
             copy_tiles: ffi::fv_vec3_grid_copy_tiles,
         };
         Ok(self
-            .read_raw::<_, [f32; 3]>(d, &grid, &api)?
-            .into_sparse(background))
+            .read_raw::<_, [f32; 3], ()>(d, &grid, &api, &|_, _, _| ())?
+            .into_sparse(background)
+            .0)
     }
 
     /// Reads grid `name` with OpenVDB's own reader (`io::File::readGrid`) instead of

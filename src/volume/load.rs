@@ -200,8 +200,11 @@ pub fn load_scalar(
 ) -> Result<ScalarGrid, LoadError> {
     let d = file.find_grid(name)?;
     let transform = transform_of(file, d)?;
-    let data = file.read_scalar_grid(&d.unique_name)?;
-    let mut grid = SparseGrid::from_sparse(&d.unique_name, data, transform, centre);
+    // Each brick is summarised by the task that decoded it, while its values are in cache.
+    let (data, per_brick) = file.read_scalar_grid_with(&d.unique_name, |o, mask, values| {
+        super::BrickSummary::of(IVec3::from_array(o), mask, values)
+    })?;
+    let mut grid = SparseGrid::from_summarised(&d.unique_name, data, per_brick, transform, centre);
     match policy {
         NonFinitePolicy::Keep => {}
         NonFinitePolicy::Refuse => {

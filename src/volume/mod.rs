@@ -1,5 +1,5 @@
 //! The renderer's own sparse grid: OpenVDB's 8³ leaf bricks and constant tiles,
-//! an index↔world transform, nearest and trilinear lookups, and per-brick ranges.
+//! an index↔world transform, nearest and trilinear lookups, and the active values' range.
 //!
 //! # Voxel-centre convention
 //! OpenVDB puts the value of voxel (i,j,k) at index coordinate (i,j,k): the
@@ -134,8 +134,6 @@ pub struct SparseGrid<T: GridValue> {
     centre: VoxelCentre,
     active_voxels: u64,
     active_bounds: Option<(IVec3, IVec3)>,
-    /// Per brick (leaf), min and max of the stored values' magnitudes.
-    leaf_ranges: Vec<(f32, f32)>,
     /// Min and max of the active values' magnitudes (leaves and tiles).
     active_range: Option<(f32, f32)>,
     /// The bricks holding a non-finite stored value (active or not), in brick order.
@@ -175,11 +173,10 @@ fn brick_of(ijk: IVec3) -> IVec3 {
 }
 
 /// What [`SparseGrid::from_sparse`] needs of one brick, from one pass over its values:
-/// the range of all its stored values, the range of its active ones, whether any stored
-/// value is non-finite, its active count and the inclusive index bounds of its active
-/// voxels.
-struct BrickSummary {
-    range: (f32, f32),
+/// the range of its active values, whether any stored value is non-finite, its active
+/// count and the inclusive index bounds of its active voxels.
+#[derive(Default)]
+pub(crate) struct BrickSummary {
     active_range: (f32, f32),
     non_finite: bool,
     active: u64,
@@ -190,40 +187,45 @@ struct BrickSummary {
 const LANES: usize = 8;
 
 impl BrickSummary {
-    /// Ranges of the magnitudes of all 512 stored values and of the active ones (empty,
-    /// `(∞, −∞)`, when none is active), each reduced in [`LANES`] interleaved chains
-    /// (value `n` in chain `n % 8`) combined in chain order; NaN is skipped as by
-    /// `f32::min`/`max`. Bounds from the mask alone: bit
-    /// `n = x·64 + y·8 + z` is bit `y·8 + z` of word `x`, so the x extent is that of the
-    /// non-zero words, and with `w` = the OR of the words, the y extent that of the non-zero
-    /// bytes of `w` and the z extent that of the set bits of the OR of its bytes.
-    fn of<T: GridValue>(origin: IVec3, mask: &[u64; 8], values: &[T]) -> Self {
+    /// The range of the active values' magnitudes (empty, `(∞, −∞)`, when none is
+    /// active), reduced in [`LANES`] interleaved chains (value `n` in chain `n % 8`)
+    /// combined in chain order, NaN skipped (`min = if m < lo { m } else { lo }`); whether
+    /// any of the 512 stored values has all exponent bits set (NaN, ±inf). Bounds from the
+    /// mask alone: bit `n = x·64 + y·8 + z` is bit `y·8 + z` of word `x`, so the x extent
+    /// is that of the non-zero words, and with `w` = the OR of the words, the y extent
+    /// that of the non-zero bytes of `w` and the z extent that of the set bits of the OR
+    /// of its bytes.
+    pub(crate) fn of<T: GridValue>(origin: IVec3, mask: &[u64; 8], values: &[T]) -> Self {
+        let non_finite = values.iter().fold(false, |b, v| b | v.non_finite());
         let mut lo = [f32::INFINITY; LANES];
         let mut hi = [f32::NEG_INFINITY; LANES];
-        let (mut alo, mut ahi) = (lo, hi);
-        let mut bad = [false; LANES];
-        for (c, chunk) in values.chunks_exact(LANES).enumerate() {
-            // Bits n = 8c .. 8c + 7 of the mask: byte c % 8 of word c / 8.
-            let bits = (mask[c / 8] >> (8 * (c % 8))) as u8;
-            for k in 0..LANES {
-                let v = chunk[k];
-                let m = v.magnitude();
-                lo[k] = lo[k].min(m);
-                hi[k] = hi[k].max(m);
-                let on = bits >> k & 1 == 1;
-                alo[k] = alo[k].min(if on { m } else { f32::INFINITY });
-                ahi[k] = ahi[k].max(if on { m } else { f32::NEG_INFINITY });
-                bad[k] |= v.non_finite();
+        let full = mask.iter().all(|&w| w == u64::MAX);
+        if full {
+            for chunk in values.chunks_exact(LANES) {
+                for k in 0..LANES {
+                    let m = chunk[k].magnitude();
+                    lo[k] = if m < lo[k] { m } else { lo[k] };
+                    hi[k] = if m > hi[k] { m } else { hi[k] };
+                }
+            }
+        } else if mask.iter().any(|&w| w != 0) {
+            for (c, chunk) in values.chunks_exact(LANES).enumerate() {
+                // Bits n = 8c .. 8c + 7 of the mask: byte c % 8 of word c / 8.
+                let bits = (mask[c / 8] >> (8 * (c % 8))) as u8;
+                for k in 0..LANES {
+                    let m = chunk[k].magnitude();
+                    let on = bits >> k & 1 == 1;
+                    lo[k] = if on && m < lo[k] { m } else { lo[k] };
+                    hi[k] = if on && m > hi[k] { m } else { hi[k] };
+                }
             }
         }
-        let join = |lo: [f32; LANES], hi: [f32; LANES]| {
-            (
-                lo.iter().fold(f32::INFINITY, |a, &b| a.min(b)),
-                hi.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)),
-            )
-        };
-        let range = join(lo, hi);
-        let active_range = join(alo, ahi);
+        let active_range = (
+            lo.iter()
+                .fold(f32::INFINITY, |a, &b| if b < a { b } else { a }),
+            hi.iter()
+                .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a }),
+        );
         let active = mask.iter().map(|w| w.count_ones() as u64).sum();
         let bounds = (active > 0).then(|| {
             let x0 = mask.iter().position(|&w| w != 0).unwrap_or(0) as i32;
@@ -241,9 +243,8 @@ impl BrickSummary {
             )
         });
         BrickSummary {
-            range,
             active_range,
-            non_finite: bad.iter().any(|&b| b),
+            non_finite,
             active,
             bounds,
         }
@@ -252,20 +253,27 @@ impl BrickSummary {
 
 /// The value statistics a grid keeps, from its bricks' summaries and its tiles.
 struct ValueSummary {
-    leaf_ranges: Vec<(f32, f32)>,
     active_range: Option<(f32, f32)>,
     non_finite_bricks: Vec<u32>,
 }
 
 impl ValueSummary {
-    /// Brick ranges as summarised; the active range joined over the bricks in order,
-    /// then the tiles (a tile counts as one active value); the bricks with a non-finite value.
+    /// The active range joined over the bricks in order, then the tiles (a tile counts as
+    /// one active value; NaN skipped); the bricks with a non-finite value.
     fn of<T: GridValue>(bricks: &[BrickSummary], tiles: &[Tile<T>]) -> Self {
         let (mut lo, mut hi, mut any) = (f32::INFINITY, f32::NEG_INFINITY, false);
         let mut non_finite_bricks = Vec::new();
         for (b, s) in bricks.iter().enumerate() {
-            lo = lo.min(s.active_range.0);
-            hi = hi.max(s.active_range.1);
+            lo = if s.active_range.0 < lo {
+                s.active_range.0
+            } else {
+                lo
+            };
+            hi = if s.active_range.1 > hi {
+                s.active_range.1
+            } else {
+                hi
+            };
             any |= s.active > 0;
             if s.non_finite {
                 non_finite_bricks.push(b as u32);
@@ -273,10 +281,11 @@ impl ValueSummary {
         }
         for t in tiles {
             let m = t.value.magnitude();
-            (lo, hi, any) = (lo.min(m), hi.max(m), true);
+            lo = if m < lo { m } else { lo };
+            hi = if m > hi { m } else { hi };
+            any = true;
         }
         ValueSummary {
-            leaf_ranges: bricks.iter().map(|s| s.range).collect(),
             active_range: any.then_some((lo, hi)),
             non_finite_bricks,
         }
@@ -291,6 +300,31 @@ impl<T: GridValue> SparseGrid<T> {
         transform: IndexTransform,
         centre: VoxelCentre,
     ) -> Self {
+        // Each brick's value ranges, non-finite flag, active count and bounds, brick by
+        // brick in parallel (bricks are independent).
+        let per_brick: Vec<BrickSummary> = (data.leaf_origins.par_iter())
+            .zip(data.leaf_masks.par_iter())
+            .zip(data.leaf_values.par_chunks(BRICK_VOXELS))
+            .map(|((o, mask), values)| BrickSummary::of(IVec3::from_array(*o), mask, values))
+            .collect();
+        Self::from_summarised(name, data, per_brick, transform, centre)
+    }
+
+    /// [`from_sparse`](Self::from_sparse) with the bricks' summaries already made
+    /// (`per_brick[b] = BrickSummary::of(origin, mask, values)` of leaf `b`), e.g. by the
+    /// decoder as it decoded each leaf.
+    fn from_summarised(
+        name: &str,
+        data: crate::vdb::SparseData<T>,
+        per_brick: Vec<BrickSummary>,
+        transform: IndexTransform,
+        centre: VoxelCentre,
+    ) -> Self {
+        assert_eq!(
+            per_brick.len(),
+            data.leaf_origins.len(),
+            "one summary per brick"
+        );
         let crate::vdb::SparseData {
             background,
             leaf_origins,
@@ -314,14 +348,7 @@ impl<T: GridValue> SparseGrid<T> {
             })
             .collect();
 
-        // Exact active bounds and count from the masks, and each brick's value range,
-        // brick by brick in parallel (bricks are independent), then the tiles.
-        let per_brick: Vec<BrickSummary> = leaf_origins
-            .par_iter()
-            .zip(leaf_masks.par_iter())
-            .zip(leaf_values.par_chunks(BRICK_VOXELS))
-            .map(|((origin, mask), values)| BrickSummary::of(*origin, mask, values))
-            .collect();
+        // Exact active bounds and count from the bricks' summaries, then the tiles.
         let mut active_voxels = 0u64;
         let mut lo = IVec3::splat(i32::MAX);
         let mut hi = IVec3::splat(i32::MIN);
@@ -421,7 +448,6 @@ impl<T: GridValue> SparseGrid<T> {
             centre,
             active_voxels,
             active_bounds,
-            leaf_ranges: values.leaf_ranges,
             active_range: values.active_range,
             non_finite_bricks: values.non_finite_bricks,
         }
@@ -471,10 +497,6 @@ impl<T: GridValue> SparseGrid<T> {
     pub fn brick_origin(&self, b: usize) -> IVec3 {
         self.leaf_origins[b]
     }
-    /// Min and max of brick `b`'s stored values (magnitudes for vectors), active or not.
-    pub fn brick_range(&self, b: usize) -> (f32, f32) {
-        self.leaf_ranges[b]
-    }
     /// The 512 stored values of brick `b`, in OpenVDB's `(x*8 + y)*8 + z` order.
     pub fn brick_values(&self, b: usize) -> &[T] {
         &self.leaf_values[b * BRICK_VOXELS..(b + 1) * BRICK_VOXELS]
@@ -518,7 +540,6 @@ impl<T: GridValue> SparseGrid<T> {
             .map(|((origin, mask), values)| BrickSummary::of(*origin, mask, values))
             .collect();
         let values = ValueSummary::of(&per_brick, &self.tiles);
-        self.leaf_ranges = values.leaf_ranges;
         self.active_range = values.active_range;
         self.non_finite_bricks = values.non_finite_bricks;
     }
@@ -743,7 +764,6 @@ impl<T: GridValue> SparseGrid<T> {
         self.leaf_values.capacity() * std::mem::size_of::<T>()
             + self.leaf_origins.capacity() * std::mem::size_of::<IVec3>()
             + self.leaf_masks.capacity() * 64
-            + self.leaf_ranges.capacity() * 8
             + self.non_finite_bricks.capacity() * 4
             + self.tiles.capacity() * std::mem::size_of::<Tile<T>>()
             + self.big_tiles.capacity() * 4
