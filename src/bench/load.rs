@@ -125,10 +125,13 @@ fn load_file(file: &Path) -> Result<Vec<(String, Loaded)>, BenchError> {
     Ok(out)
 }
 
-/// Seconds spent in each stage of loading every grid of `files` as a render does
-/// (non-finite values refused): opening (descriptors and the structural check), reading
-/// the voxels (tree layout and the parallel decoding of the leaves), building the grid
-/// (brick ranges, active bounds, brick table) and the non-finite scan (scalar grids).
+/// Seconds spent in each stage of loading every grid of `files` (non-finite values
+/// refused): opening (descriptors and the structural check), reading the voxels (tree
+/// layout and the parallel decoding of the leaves), building the grid (the bricks'
+/// active ranges, non-finite flags and active bounds, the brick table) and the
+/// non-finite scan (scalar grids). Here the bricks are summarised after the read, so that
+/// the stages separate; `load_scalar`, as a render loads, summarises each brick in the
+/// task that decoded it.
 fn load_stages(files: &[PathBuf]) -> Result<[f64; 4], BenchError> {
     let mut s = [0.0f64; 4];
     for f in files {
