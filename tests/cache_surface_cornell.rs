@@ -133,10 +133,10 @@ fn aric_matches_the_path_tracer_on_a_cornell_box() {
         "ARIC mean ratio {}",
         aric.mean_ratio
     );
-    // Reuse takes a covered surface's interpolated E as all the light it reflects, so it
-    // must not apply to records that hold indirect light only (pixel-direct ARIC): it
-    // did, and the record paths lost the direct light of every reused hit (the 128×128
-    // bench box: 1.2 % → 12 %; here the mean ratio 0.940, now 0.998). Its per-pixel
+    // Reuse takes a covered surface's interpolated E as the light it reflects, so with
+    // records that hold indirect light only (pixel-direct ARIC) a reused hit must add its
+    // direct light: without it the record paths lost the direct light of every reused hit
+    // (the 128×128 bench box: 1.2 % → 12 %; here the mean ratio 0.940). Its per-pixel
     // light samples at 16 spp are noisy (mean relative difference 0.22), so the bound is
     // on the mean ratio: ±3 %.
     let pd = &rows[4].2;

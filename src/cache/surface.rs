@@ -49,8 +49,9 @@
 //! the default 1 mfp the room's smoke pixels read +6 % and the walls +3 %).
 //! **Cache reuse** (`surface_reuse`, ARIC; in smoke only with `surface_smoke`): a record's
 //! hemisphere ray whose first hit is a diffuse surface already covered by records takes
-//! `albedo/π · E` there instead of continuing the path (records of the same round do not
-//! see each other, so the fill stays deterministic).
+//! `albedo/π · E` there instead of continuing the path (with `surface_pixel_direct`'s
+//! indirect-only records, `albedo/π · (E + E_d)`, E_d one sample of every light there;
+//! records of the same round do not see each other, so the fill stays deterministic).
 //! **Temporal reuse** (`fumee sequence` with `[cache] temporal`, through the volume
 //! cache's `FrameCache`): when the geometry, lights and settings are unchanged, a frame's
 //! fill starts from the previous frame's records whose light through the smoke has not
@@ -201,11 +202,10 @@ impl<'a> CachedSurfaces<'a> {
             path: PathTracer::new(scene),
             method: settings.surfaces,
             cache: SurfaceCache::default(),
-            // Reuse needs records holding all the light leaving a surface: not with
-            // `surface_pixel_direct` (indirect-only records).
+            // With `surface_pixel_direct` the records hold indirect light only: a reused
+            // hit adds one sample of every light there (`path_radiance`).
             reuse: settings.surface_reuse
                 && settings.surfaces == SurfaceMethod::Aric
-                && !settings.surface_pixel_direct
                 && (scene.media.is_empty() || smoke.is_some()),
             min_r: settings.surface_min_radius * diag,
             max_r: settings.surface_max_radius * diag,

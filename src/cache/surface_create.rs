@@ -286,7 +286,9 @@ impl<'a> CachedSurfaces<'a> {
     /// The radiance `L` of one hemisphere path from `origin` along `w` (first hit `hit`)
     /// and its first vertex: with cache reuse (ARIC; in smoke only when the first
     /// segment's smoke came from the volume cache, `segment_smoke`), a path reaching a
-    /// covered diffuse surface stops there with the interpolated `albedo/π · E`;
+    /// covered diffuse surface stops there with the interpolated `albedo/π · E` (records
+    /// of indirect light only, `surface_pixel_direct`: `albedo/π · (E + E_d)`, E_d one
+    /// sample of every light there);
     /// otherwise the path tracer's path, past the first segment when its smoke is
     /// accounted for.
     fn path_radiance(
@@ -304,8 +306,11 @@ impl<'a> CachedSurfaces<'a> {
         {
             let albedo = surfaces.albedo_at(h);
             if albedo != Vec3::ZERO {
-                let (hx, _, hn, _) = frame(h, w);
-                if let Some(e) = self.cache.interpolate(hx, hn) {
+                let (hx, hng, hn, h_origin) = frame(h, w);
+                if let Some(mut e) = self.cache.interpolate(hx, hn) {
+                    if self.settings.surface_pixel_direct {
+                        e += self.pixel_direct(hx, h_origin, hn, hng, rng);
+                    }
                     return (albedo * e / PI, Some(hx));
                 }
             }

@@ -249,8 +249,9 @@ pub struct CacheSettings {
     pub surface_min_radius: f32,
     pub surface_max_radius: f32,
     /// ARIC: record paths stop at surfaces already covered by records (in smoke only with
-    /// `surface_smoke`; not with `surface_pixel_direct`, whose records miss the direct part):
-    /// the thesis' cache reuse while records are built (default true).
+    /// `surface_smoke`; with `surface_pixel_direct`, whose records miss the direct part,
+    /// adding one sample of every light there): the thesis' cache reuse while records are
+    /// built (default true).
     pub surface_reuse: bool,
     /// Surface records' hemisphere rays take their first segment's smoke from the volume
     /// cache (in-scattered light integrated along it, transmittance as a weight) where the
