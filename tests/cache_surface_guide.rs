@@ -6,8 +6,10 @@ mod common;
 
 use common::write_scene;
 use fumee::cache::{CachedSurfaces, RecordSite};
+use fumee::sampling::Rng;
 use fumee::scene::Scene;
 use fumee::surface::luminance;
+use fumee::transport::PathTracer;
 use glam::Vec3;
 
 /// A 6 × 6 m floor (z = 0) and ceiling (z = 2.6), albedo 0.7, and a 6 W/sr point lamp
@@ -75,4 +77,53 @@ fn guided_record_paths_are_unbiased_and_less_noisy_under_a_lamp_lit_ceiling() {
             "bounces {bounces}: guided spread {s1} against cosine {s0}"
         );
     }
+}
+
+/// An uncovered camera hit shaded as one record path (`CachedSurfaces::shade_uncovered`:
+/// a sample of every light and one hemisphere ray of the records' density) estimates the
+/// same radiance as one path of the path tracer when no record covers what its ray
+/// reaches: two lamps under the ceiling, a floor point 2.2 m from the only record. The
+/// means of 4000 samples each agree within 4 standard errors (measured 0.6), and the
+/// record path's spread is at most 0.6× the path's (measured 0.41×: no choice between the
+/// lamps, the lamps' lit spots found).
+#[test]
+fn an_uncovered_hit_shaded_as_a_record_path_matches_the_path_tracer() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = lamp_scene(0.25, 256, 16).replace("surface_reuse = false", "surface_reuse = true")
+        + "[[light]]\ntype = \"point\"\nposition = [2.4, 1.6, 2.45]\nintensity = 6\nradius = 0.05\n";
+    let scene = Scene::load(&write_scene(dir.path(), &text)).unwrap();
+    let cache = CachedSurfaces::fill(&scene, false).unwrap();
+    let (o, d) = (
+        Vec3::new(1.9, 0.9, 1.3),
+        Vec3::new(0.1, 0.1, -1.3).normalize(),
+    );
+    let hit = scene
+        .surfaces
+        .closest_hit(o, d, 0.0, f32::INFINITY)
+        .unwrap();
+    assert!((hit.position - Vec3::new(2.0, 1.0, 0.0)).length() < 1e-3);
+    let path = PathTracer::new(&scene);
+    let n = 4000u64;
+    let stats = |f: &dyn Fn(&mut Rng) -> f32| {
+        let v: Vec<f64> = (0..n)
+            .map(|i| f(&mut Rng::for_sample(9, 1, i)) as f64)
+            .collect();
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        (mean, var.sqrt())
+    };
+    let (mu, su) = stats(&|rng| {
+        let l = cache
+            .shade_uncovered(&hit, d, None, rng)
+            .expect("an uncovered diffuse hit");
+        luminance(l)
+    });
+    let (mp, sp) = stats(&|rng| luminance(path.radiance(o, d, rng, false).0));
+    println!("record path {mu:.5} ± {su:.5}; path tracer {mp:.5} ± {sp:.5}");
+    let se = ((su * su + sp * sp) / n as f64).sqrt();
+    assert!(
+        (mu - mp).abs() <= 4.0 * se,
+        "{mu} against {mp} (standard error {se})"
+    );
+    assert!(su <= 0.6 * sp, "record path spread {su} against {sp}");
 }
