@@ -242,11 +242,19 @@ impl<'a> CachedSurfaces<'a> {
         if self.method != SurfaceMethod::Aric || self.settings.surface_pixel_direct {
             e += self.pixel_direct(x, origin, ns, ng, rng);
         }
+        Some(self.leaving(h, albedo, e))
+    }
+
+    /// Radiance leaving the diffuse hit `h` of albedo ρ toward the viewer when it
+    /// receives the irradiance `e`: `ρ e/π`, plus its emission where its emitting side
+    /// is seen.
+    pub(super) fn leaving(&self, h: &Hit, albedo: Vec3, e: Vec3) -> Vec3 {
+        let surfaces = &self.scene.surfaces;
         let mat = &surfaces.materials()[h.material as usize];
         let mut l = albedo * e / PI;
         if (mat.double_sided || h.front_face) && mat.is_emissive() {
             l += surfaces.emission_at(h);
         }
-        Some(l)
+        l
     }
 }

@@ -161,7 +161,7 @@ impl<'a> CachedSurfaces<'a> {
             // The combined density's weight `cos θ / (N_c cos θ/π + N_g p_g(ω))`:
             // `π/N_c` without a guide.
             let weight = match &guide {
-                Some(g) => cos / (n as f32 * cos / PI + guided as f32 * g.pdf(w)),
+                Some(g) => cos / g.combined_density(w, cos, n as f32, guided as f32),
                 None => PI / n as f32,
             };
             let hit = self
@@ -226,9 +226,8 @@ impl<'a> CachedSurfaces<'a> {
         g
     }
 
-    /// Radiance leaving an uncovered diffuse camera hit `h` toward the camera (ARIC
-    /// with its records holding all the light and cache reuse on), as one record path
-    /// would see it: `L_e + ρ/π (E_d + L(ω) cos θ / p(ω))`, E_d one sample of every
+    /// Radiance leaving an uncovered diffuse camera hit `h` toward the camera (ARIC with
+    /// cache reuse), as one record path would see it: `L_e + ρ/π (E_d + L(ω) cos θ / p(ω))`, E_d one sample of every
     /// light ([`pixel_direct`](Self::pixel_direct)), ω one direction of the records'
     /// density (cosine-weighted, or with probability `surface_guide` toward the lamps'
     /// lit patches: the mixture `p = (1 − α) cos θ/π + α p_g`), and `L` that ray's
@@ -264,7 +263,9 @@ impl<'a> CachedSurfaces<'a> {
         };
         let cos = ns.dot(w);
         if ng.dot(w) > 0.0 && cos > 0.0 {
-            let pdf = (1.0 - alpha) * cos / PI + guide.as_ref().map_or(0.0, |g| alpha * g.pdf(w));
+            let pdf = guide
+                .as_ref()
+                .map_or(cos / PI, |g| g.combined_density(w, cos, 1.0 - alpha, alpha));
             let hit = surfaces.closest_hit(origin, w, 0.0, f32::INFINITY);
             let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
             let segment = smoke.and_then(|sm| sm.segment(origin, w, t_hit, rng));
@@ -275,12 +276,7 @@ impl<'a> CachedSurfaces<'a> {
                 e += ei;
             }
         }
-        let mat = &surfaces.materials()[h.material as usize];
-        let mut l = albedo * e / PI;
-        if (mat.double_sided || h.front_face) && mat.is_emissive() {
-            l += surfaces.emission_at(h);
-        }
-        Some(l)
+        Some(self.leaving(h, albedo, e))
     }
 
     /// The radiance `L` of one hemisphere path from `origin` along `w` (first hit `hit`)

@@ -230,6 +230,14 @@ impl RecordGuide {
         (t * (sin * phi.cos()) + b * (sin * phi.sin()) + c.axis * (1.0 - h)).normalize()
     }
 
+    /// `a cos θ/π + b p_g(ω)` at the unit direction `w` (`cos` = cos θ to the normal): the
+    /// density of `a` cosine-weighted samples and `b` guided ones together, a sample
+    /// count each (the balance heuristic's denominator) or a probability each (a
+    /// one-sample mixture).
+    pub fn combined_density(&self, w: Vec3, cos: f32, a: f32, b: f32) -> f32 {
+        a * cos / PI + b * self.pdf(w)
+    }
+
     /// `p_g(ω)`, the guide's solid-angle density at the unit direction `w`: the sum of
     /// the densities of the cones holding it (`|w × axis|² ≤ sin²`, which keeps its
     /// precision in cones of a fraction of a degree, where `w · axis ≥ cos` does not).
