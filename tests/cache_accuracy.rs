@@ -5,7 +5,7 @@
 mod common;
 
 use common::{image_mean, render, smoke_mask, write_box, write_scene};
-use fumee::film::compare;
+use fumee::film::{block_means, compare};
 use std::path::{Path, PathBuf};
 
 #[test]
@@ -497,4 +497,53 @@ fn the_lattice_agrees_with_per_sample_point_lights() {
         m.mean_ratio
     );
     assert!(m.relative_rmse < 0.04, "relative RMSE {}", m.relative_rmse);
+}
+
+/// Sun-lit smoke whose voxels are up to 6.8 mean free paths deep (the bundled frame at
+/// σ_t = 120 /m per unit density, 6.25 cm voxels), single scattering only: the cached
+/// method's direct light (through the render lattice) against the single-scattering
+/// preview marched at a quarter voxel with shadow steps of an eighth (its estimand
+/// converged: one step per voxel moves it by 3 % each way). With one reading per voxel
+/// and the sun's transmittance blended trilinearly across voxels where it falls by e^6,
+/// the cache read 1.024 in mean and 6.7 % on 4×4 blocks here; with deep voxels cut into
+/// finer steps and the sun's nearby path marched per sample where the corners disagree,
+/// 0.993 and 2.0 % (the two renders' noise is about 1 % on blocks).
+#[test]
+fn dense_smoke_direct_light_through_the_lattice_is_unbiased() {
+    let dir = tempfile::tempdir().unwrap();
+    let vdb = common::volumes().join("fluid_data_0040.vdb");
+    let text = |method: &str, extra: &str| {
+        format!(
+            r#"
+[camera]
+position = [2.4, -3.9, 2.3]
+look_at = [1.0, 1.45, 1.35]
+fov = 34
+resolution = [36, 48]
+[render]
+method = "{method}"
+spp = 16
+max_bounces = 0
+seed = 3
+{extra}
+[[volume]]
+file = "{}"
+density_scale = 120
+[[light]]
+type = "sun"
+direction_to_sun = [0.4, -0.5, 0.8]
+irradiance = 3.0
+"#,
+            vdb.display()
+        )
+    };
+    let fine = "step_voxels = 0.25\nshadow_step_voxels = 0.125";
+    let (single, _) = render(&write_scene(dir.path(), &text("single", fine)));
+    let (cached, _) = render(&write_scene(dir.path(), &text("cached", "")));
+    let ratio = image_mean(&cached) / image_mean(&single);
+    let (cb, sb) = (block_means(&cached, 4), block_means(&single, 4));
+    let blocks = compare(&cb, &sb, None).unwrap().relative_rmse;
+    eprintln!("dense sun: cached / single mean {ratio:.4}, 4x4 blocks {blocks:.4}");
+    assert!((ratio - 1.0).abs() < 0.015, "mean ratio {ratio}");
+    assert!(blocks < 0.04, "4x4 block relative RMSE {blocks}");
 }

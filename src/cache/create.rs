@@ -268,7 +268,7 @@ impl<'a> CachedVolume<'a> {
                     let kappa = if local {
                         self.local_kappa_rgb(x, w)
                     } else {
-                        self.tau_rgb(x, w, reach) / reach.max(1e-6)
+                        self.tau_rgb(x, w, reach, 0.5) / reach.max(1e-6)
                     };
                     for (c, list) in lists.iter_mut().enumerate() {
                         list.push(source(kappa[c]));
@@ -278,7 +278,7 @@ impl<'a> CachedVolume<'a> {
                     let kappa = if local {
                         self.local_kappa(x, w)
                     } else {
-                        self.tau(x, w, reach).0 / reach.max(1e-6)
+                        self.tau(x, w, reach, 0.5).0 / reach.max(1e-6)
                     };
                     srcs.push(source(kappa));
                 }

@@ -21,7 +21,7 @@ use std::f32::consts::PI;
 /// One step of a ray's voxel-step profile, coefficients held at its sample point.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct ProfilePoint {
-    /// The step's sample point (at the fraction u of its length, `Steps::Jittered`).
+    /// The step's sample point (at the fraction u of its length, `Steps::Dense`).
     pub(super) x: Vec3,
     pub(super) t: f32,
     pub(super) dt: f32,
@@ -88,29 +88,70 @@ impl<'a> CachedVolume<'a> {
         (l, tr)
     }
 
-    /// Optical depth of all media along `[0, t]` (t clipped to the media box), by the
-    /// midpoint rule at one point per voxel.
-    pub(super) fn tau(&self, o: Vec3, d: Vec3, t: f32) -> (f32, f32) {
+    /// Optical depth (luminance) of all media along `[0, t]` (t clipped to the media
+    /// box) toward a light, by `medium::march::shadow_depth` (steps of a voxel, finer
+    /// where a voxel is optically deep, each read at the fraction `u` of its length; the
+    /// march ends past τ = 30, where `e^{−τ}` < 1e−13), and the length it spans.
+    pub(super) fn tau(&self, o: Vec3, d: Vec3, t: f32, u: f32) -> (f32, f32) {
         let Some((a, b)) = self.medium_span(o, d, t) else {
             return (0.0, t.min(1e30));
         };
-        let mut tau = 0.0;
-        for m in &self.scene.media {
-            tau += luminance(m.optical_depth(o, d, a, b, 1.0));
-        }
+        let tau = luminance(self.shadow_depth(o, d, (a, b), u));
         (tau, if t.is_finite() { t } else { b })
     }
 
-    /// Optical depth (RGB) of all media along `[0, t]` (t clipped to the media box), by
-    /// the midpoint rule at one point per voxel: [`tau`](Self::tau) per channel, for
-    /// chromatic extinction.
-    pub(super) fn tau_rgb(&self, o: Vec3, d: Vec3, t: f32) -> Vec3 {
+    /// Optical depth (RGB) of all media along `[0, t]` (t clipped to the media box):
+    /// [`tau`](Self::tau) per channel, for chromatic extinction.
+    pub(super) fn tau_rgb(&self, o: Vec3, d: Vec3, t: f32, u: f32) -> Vec3 {
         let Some((a, b)) = self.medium_span(o, d, t) else {
             return Vec3::ZERO;
         };
-        (self.scene.media.iter())
-            .map(|m| m.optical_depth(o, d, a, b, 1.0))
-            .sum()
+        self.shadow_depth(o, d, (a, b), u)
+    }
+
+    /// Optical depth (per channel; grey, the luminance, without chromatic extinction)
+    /// from `x` toward a sun in direction `wi`, split at `near`: `(τ(x → x + near·wi),
+    /// τ(x + near·wi → ∞))`, each by `medium::march::shadow_depth` at the midpoint.
+    pub(super) fn sun_depths(&self, x: Vec3, wi: Vec3, near: f32) -> (Vec3, Vec3) {
+        let Some((a, b)) = self.medium_span(x, wi, f32::INFINITY) else {
+            return (Vec3::ZERO, Vec3::ZERO);
+        };
+        let cut = near.clamp(a, b);
+        let grey = |t: Vec3| {
+            if self.chromatic {
+                t
+            } else {
+                Vec3::splat(luminance(t))
+            }
+        };
+        let near = if cut > a {
+            grey(self.shadow_depth(x, wi, (a, cut), 0.5))
+        } else {
+            Vec3::ZERO
+        };
+        let far = if b > cut {
+            grey(self.shadow_depth(x, wi, (cut, b), 0.5))
+        } else {
+            Vec3::ZERO
+        };
+        (near, far)
+    }
+
+    /// `medium::march::shadow_depth` over the scene's media with steps of [`step`](
+    /// Self::step) (the smallest voxel).
+    pub(super) fn shadow_depth(&self, o: Vec3, d: Vec3, span: (f32, f32), u: f32) -> Vec3 {
+        let h = self.step / d.length();
+        let media = &self.scene.media;
+        if self.deep_voxels {
+            crate::medium::march::shadow_depth(media, o, d, span, h, u, 30.0)
+        } else {
+            let mut tau = Vec3::ZERO;
+            march(media, o, d, span, Steps::Jittered { h, u }, |s| {
+                tau += s.sigma_t * s.dt;
+                Walk::Continue
+            });
+            tau
+        }
     }
 
     /// Optical depth (RGB) over `[t0, t1]` of the ray, one point per voxel.
@@ -124,9 +165,10 @@ impl<'a> CachedVolume<'a> {
         (tau, t1 - t0)
     }
 
-    /// Voxel-step profile of `[t_e, t_s]`, each step's coefficients taken at the fraction
-    /// `u` ∈ [0, 1) of its length ([`Steps::Jittered`]), and the transmittance through
-    /// the whole span.
+    /// Voxel-step profile of `[t_e, t_s]` (steps of a voxel, finer where a voxel is
+    /// optically deep, none through empty majorant cells: `Steps::Dense`), each step's
+    /// coefficients taken at the fraction `u` ∈ [0, 1) of its length, and the
+    /// transmittance through the whole span (0 once it falls below 1e−9).
     pub(super) fn profile(
         &self,
         o: Vec3,
@@ -153,7 +195,12 @@ impl<'a> CachedVolume<'a> {
     ) -> Vec3 {
         let mut tr = Vec3::ONE;
         let media = &self.scene.media;
-        march(media, o, d, (te, ts), Steps::Jittered { h, u }, |s| {
+        let steps = if self.deep_voxels {
+            Steps::Dense { h, u }
+        } else {
+            Steps::Jittered { h, u }
+        };
+        march(media, o, d, (te, ts), steps, |s| {
             let (st, dt) = (s.sigma_t, s.dt);
             // Grey extinction (smoke usually is): one exponential, not three.
             let step_tr = if st.x == st.y && st.y == st.z {
@@ -175,7 +222,13 @@ impl<'a> CachedVolume<'a> {
                 emission: s.emission,
             });
             tr *= step_tr;
-            Walk::Continue
+            // Past T = 1e−9 nothing further along the ray can show.
+            if tr.max_element() < 1e-9 {
+                tr = Vec3::ZERO;
+                Walk::Stop
+            } else {
+                Walk::Continue
+            }
         });
         tr
     }

@@ -25,13 +25,19 @@
 //! corners some zone covers; undefined when none is), with the trilinear weights
 //! `w_c = Π_axis (1 − |x − c|/h)`.
 //!
+//! Where some voxel is optically deep (`CachedVolume::deep_voxels`), the corners hold
+//! each sun's transmittance `V T` and optical depth τ̂ instead of its E; a sample blends
+//! `V T` where the corners' τ̂ agree ([`SUN_SPREAD_LIMIT`]) and otherwise marches the
+//! first [`SUN_NEAR_VOXELS`] toward the sun itself, times the blend of the corners'
+//! transmittance from as far ahead of them.
+//!
 //! Renormalising over covered corners keeps zone borders from being darkened by the
 //! zeros of uncovered corners. Corner values are pure functions of the corner index
 //! (their random stream is derived from it), so the image does not depend on which
 //! thread evaluated a corner first. Storage is allocated per 8³ brick on first use, so
 //! memory follows the part of the volume the camera sees.
 
-use glam::{IVec3, Vec2, Vec3};
+use glam::{IVec3, Vec2, Vec3, Vec4};
 use std::sync::OnceLock;
 
 /// Points per brick edge (log2).
@@ -227,13 +233,19 @@ impl<T: Copy> SparseLattice<T> {
     /// outside the lattice.
     #[inline]
     pub fn value(&self, i: IVec3, eval: &impl Fn(Vec3, u64) -> T) -> Option<T> {
+        self.value_ref(i, eval).copied()
+    }
+
+    /// [`value`](Self::value) by reference (no copy of a large value).
+    #[inline]
+    fn value_ref(&self, i: IVec3, eval: &impl Fn(Vec3, u64) -> T) -> Option<&T> {
         let s = self.slot(i)?;
-        Some(*s.get_or_init(|| eval(self.point(i), self.point_index(i))))
+        Some(s.get_or_init(|| eval(self.point(i), self.point_index(i))))
     }
 
     /// Visits the eight points around world `x` with their trilinear weights
     /// `w = Π_axis (1 − |u − i|)` (`u` the lattice coordinates of `x`), in a fixed
-    /// order, skipping those of weight 0: `f(w, value)`. `None` (after visiting some)
+    /// order, skipping those of weight 0: `f(w, &value)`. `None` (after visiting some)
     /// when a point of non-zero weight is outside the lattice.
     ///
     /// When the eight points lie in one brick (7 cells in 8 along each axis), the brick
@@ -243,7 +255,7 @@ impl<T: Copy> SparseLattice<T> {
         &self,
         x: Vec3,
         eval: &impl Fn(Vec3, u64) -> T,
-        mut f: impl FnMut(f32, T),
+        mut f: impl FnMut(f32, &T),
     ) -> Option<()> {
         let u = self.map.lattice(x);
         let b = IVec3::new(floor_i32(u.x), floor_i32(u.y), floor_i32(u.z));
@@ -274,7 +286,7 @@ impl<T: Copy> SparseLattice<T> {
                 let slot = &brick[first + (oz * BRICK + oy) * BRICK + ox];
                 f(
                     w,
-                    *slot.get_or_init(|| eval(self.point(i), self.point_index(i))),
+                    slot.get_or_init(|| eval(self.point(i), self.point_index(i))),
                 );
             }
             return Some(());
@@ -287,7 +299,7 @@ impl<T: Copy> SparseLattice<T> {
             }
             f(
                 w,
-                self.value(b + IVec3::new(ox as i32, oy as i32, oz as i32), eval)?,
+                self.value_ref(b + IVec3::new(ox as i32, oy as i32, oz as i32), eval)?,
             );
         }
         Some(())
@@ -372,16 +384,49 @@ fn floor_i32(v: f32) -> i32 {
 /// any further ones are computed per sample by the caller).
 pub const POINT_LIGHTS: usize = 8;
 
-/// One corner: direct E_4π, the records' indirect E_4π when a zone covers it, and
-/// toward each of the first [`POINT_LIGHTS`] point and spot lights `(V, κ)`: the
-/// visibility and the mean extinction `κ = τ/r` of the path to the light. Neither 1/r²
-/// nor `T = e^{−κ r}` is trilinear near a light (T has a cone-shaped kink at it, ~σh/2
-/// within the voxel around it, where 1/r² puts most of the light); κ and V are smooth,
-/// so the caller blends them and applies `V e^{−κ r}/r²` with the exact r of the sample.
+/// Delta suns whose transmittance and optical depth a corner holds (the first ones of a
+/// scene; any further ones are in the corner's direct E).
+pub const SUN_LIGHTS: usize = 2;
+
+/// τ̂ of a corner whose sun a surface occludes: a cell across a surface's shadow edge
+/// then has a large spread, like one across the lit edge of dense smoke.
+pub const OCCLUDED_DEPTH: f32 = 16.0;
+
+/// Largest spread of τ̂ over a cell's corners at which a sample blends the corners' sun
+/// transmittance. If τ varies by Δ across a cell, the trilinear blend of `e^{−τ}` errs by
+/// up to `cosh(Δ/2) − 1` at the cell's middle where τ is affine (1.1 % at Δ = 0.3), and
+/// by more, either way, where the lit edge of dense smoke crosses the cell. A wider
+/// spread gets the sun's transmittance marched exactly over [`SUN_NEAR_VOXELS`] from the
+/// sample, times the blend of the corners' transmittance from as far ahead of them
+/// (`CornerValue::sun_far`).
+pub const SUN_SPREAD_LIMIT: f32 = 0.3;
+
+/// Length, in voxels, of the part of the path to a sun that a sample in a cell of wide
+/// spread marches itself. The lit edge of smoke whose voxels are several mean free
+/// paths deep is a shell about a voxel thick: within two voxels of the sample the march
+/// resolves it, and beyond them the corners' far transmittances either agree (the edge
+/// is behind the sample) or no longer matter (the sample is two voxels deep in dense
+/// smoke).
+pub const SUN_NEAR_VOXELS: f32 = 2.0;
+
+/// One corner: direct E_4π of the suns beyond the first [`SUN_LIGHTS`], the records'
+/// indirect E_4π when a zone covers it, toward each of the first [`SUN_LIGHTS`] delta
+/// suns `(V T_r, V T_g, V T_b, τ̂)`: the visibility times the transmittance of the path
+/// to the sun, and its optical depth τ̂ (luminance; [`OCCLUDED_DEPTH`] where a surface
+/// occludes the sun), whose spread over a cell's corners tells the caller where the
+/// trilinear blend of `T` cannot be trusted, and toward each of the first
+/// [`POINT_LIGHTS`] point and spot lights `(V, κ)`: the visibility and the mean
+/// extinction `κ = τ/r` of the path to the light. Neither 1/r² nor `T = e^{−κ r}` is
+/// trilinear near a light (T has a cone-shaped kink at it, ~σh/2 within the voxel around
+/// it, where 1/r² puts most of the light); κ and V are smooth, so the caller blends them
+/// and applies `V e^{−κ r}/r²` with the exact r of the sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CornerValue {
     pub direct: Vec3,
     pub indirect: Option<Vec3>,
+    pub suns: [Vec4; SUN_LIGHTS],
+    /// Per sun, `V T` from [`SUN_NEAR_VOXELS`] ahead of the corner toward the sun.
+    pub sun_far: [Vec3; SUN_LIGHTS],
     pub points: [Vec2; POINT_LIGHTS],
 }
 
@@ -392,6 +437,12 @@ pub struct LatticeSample {
     pub direct: Vec3,
     /// `I(x)`, over the covered corners; `None` when none is.
     pub indirect: Option<Vec3>,
+    /// `Σ_c w_c (V T)_c,s` per sun s.
+    pub suns: [Vec3; SUN_LIGHTS],
+    /// `max_c τ̂_c,s − min_c τ̂_c,s` over the corners of non-zero weight, per sun s.
+    pub sun_spread: [f32; SUN_LIGHTS],
+    /// `Σ_c w_c (V T_far)_c,s` per sun s.
+    pub sun_far: [Vec3; SUN_LIGHTS],
     /// `Σ_c w_c (V, κ)_c,l` per point light l.
     pub points: [Vec2; POINT_LIGHTS],
 }
@@ -432,22 +483,34 @@ impl Lattice {
         self.points.computed()
     }
 
-    /// `(D(x), I(x))` by the blends of the module doc, and the blends of the first
-    /// `point_lights` (at most [`POINT_LIGHTS`]) point lights' `(V, κ)`; the others are
-    /// left at 0 (the corners of a scene with fewer point lights hold 0 there). `None`
-    /// when `x` is outside the lattice.
+    /// `(D(x), I(x))` by the blends of the module doc, the blends of the first
+    /// `sun_lights` (at most [`SUN_LIGHTS`]) suns' `V T`, far `V T` and τ̂ spread, and of
+    /// the first `point_lights` (at most [`POINT_LIGHTS`]) point lights' `(V, κ)`; the
+    /// others are left at 0 (the corners of a scene with fewer lights hold 0 there).
+    /// `None` when `x` is outside the lattice.
     pub fn sample(
         &self,
         x: Vec3,
-        point_lights: usize,
+        (sun_lights, point_lights): (usize, usize),
         eval: &impl Fn(Vec3, u64) -> CornerValue,
     ) -> Option<LatticeSample> {
+        let suns_used = sun_lights.min(SUN_LIGHTS);
         let mut direct = Vec3::ZERO;
+        let mut suns = [Vec3::ZERO; SUN_LIGHTS];
+        let mut sun_far = [Vec3::ZERO; SUN_LIGHTS];
+        let mut depth_low = [f32::INFINITY; SUN_LIGHTS];
+        let mut depth_high = [f32::NEG_INFINITY; SUN_LIGHTS];
         let mut points = [Vec2::ZERO; POINT_LIGHTS];
         let n = point_lights.min(POINT_LIGHTS);
         let (mut indirect, mut covered_weight) = (Vec3::ZERO, 0.0f32);
         self.points.blend(x, eval, |w, v| {
             direct += w * v.direct;
+            for (k, t) in v.suns[..suns_used].iter().enumerate() {
+                suns[k] += w * t.truncate();
+                sun_far[k] += w * v.sun_far[k];
+                depth_low[k] = depth_low[k].min(t.w);
+                depth_high[k] = depth_high[k].max(t.w);
+            }
             for (p, t) in points[..n].iter_mut().zip(&v.points[..n]) {
                 *p += w * *t;
             }
@@ -457,9 +520,13 @@ impl Lattice {
             }
         })?;
         let indirect = (covered_weight > 0.0).then(|| indirect / covered_weight);
+        let sun_spread = std::array::from_fn(|k| (depth_high[k] - depth_low[k]).max(0.0));
         Some(LatticeSample {
             direct,
             indirect,
+            suns,
+            sun_spread,
+            sun_far,
             points,
         })
     }
@@ -481,6 +548,8 @@ mod tests {
             CornerValue {
                 direct: f(p),
                 indirect: Some(2.0 * f(p)),
+                suns: [f(p).extend(p.x); SUN_LIGHTS],
+                sun_far: [2.0 * f(p); SUN_LIGHTS],
                 points: [f(p).truncate(); POINT_LIGHTS],
             }
         };
@@ -494,11 +563,16 @@ mod tests {
             let LatticeSample {
                 direct: d,
                 indirect: i,
+                suns,
+                sun_far,
                 points,
-            } = lat.sample(p, POINT_LIGHTS, &eval).unwrap();
+                ..
+            } = lat.sample(p, (SUN_LIGHTS, POINT_LIGHTS), &eval).unwrap();
             assert!((d - f(p)).abs().max_element() < 1e-4, "{p} {d} {}", f(p));
             assert!((i.unwrap() - 2.0 * f(p)).abs().max_element() < 2e-4);
             assert!((points[3] - f(p).truncate()).abs().max_element() < 1e-4);
+            assert!((suns[1] - f(p)).abs().max_element() < 1e-4);
+            assert!((sun_far[0] - 2.0 * f(p)).abs().max_element() < 2e-4);
         }
         let n = calls.load(std::sync::atomic::Ordering::Relaxed);
         let corners = 17 * 15 * 13;
@@ -507,7 +581,7 @@ mod tests {
             "{n} evaluations for at most {corners} corners"
         );
         assert!(
-            lat.sample(Vec3::new(-2.0, 1.0, 3.0), POINT_LIGHTS, &eval)
+            lat.sample(Vec3::new(-2.0, 1.0, 3.0), (SUN_LIGHTS, POINT_LIGHTS), &eval)
                 .is_none()
         );
     }
@@ -520,20 +594,26 @@ mod tests {
         let eval = |p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ONE,
             indirect: (p.x < 0.5).then_some(Vec3::splat(4.0)),
+            suns: [Vec4::ZERO; SUN_LIGHTS],
+            sun_far: [Vec3::ZERO; SUN_LIGHTS],
             points: [Vec2::ZERO; POINT_LIGHTS],
         };
-        let s = lat.sample(Vec3::new(0.3, 0.6, 0.2), 0, &eval).unwrap();
+        let s = lat.sample(Vec3::new(0.3, 0.6, 0.2), (0, 0), &eval).unwrap();
         let (d, i) = (s.direct, s.indirect);
         assert!((d - Vec3::ONE).abs().max_element() < 1e-6);
         assert!((i.unwrap() - Vec3::splat(4.0)).abs().max_element() < 1e-5);
         let none = |_p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ZERO,
             indirect: None,
+            suns: [Vec4::ZERO; SUN_LIGHTS],
+            sun_far: [Vec3::ZERO; SUN_LIGHTS],
             points: [Vec2::ZERO; POINT_LIGHTS],
         };
         let lat2 = Lattice::new(Vec3::ZERO, Vec3::splat(2.0), 1.0).unwrap();
         assert_eq!(
-            lat2.sample(Vec3::splat(0.5), 0, &none).unwrap().indirect,
+            lat2.sample(Vec3::splat(0.5), (0, 0), &none)
+                .unwrap()
+                .indirect,
             None
         );
     }

@@ -2,11 +2,15 @@
 //! records' memo, plus the exact direct light of the delta lights when the records hold
 //! indirect light only (`[cache] direct = "exact"`).
 
-use super::lattice::{CornerValue, LatticeSample, POINT_LIGHTS};
+use super::lattice::{
+    CornerValue, LatticeSample, OCCLUDED_DEPTH, POINT_LIGHTS, SUN_LIGHTS, SUN_NEAR_VOXELS,
+    SUN_SPREAD_LIMIT,
+};
 use super::volume::CachedVolume;
 use crate::sampling::Rng;
 use crate::scene::{DirectLight, Light};
-use glam::{Vec2, Vec3};
+use crate::surface::luminance;
+use glam::{Vec2, Vec3, Vec4};
 use std::sync::atomic::Ordering;
 
 impl<'a> CachedVolume<'a> {
@@ -70,9 +74,9 @@ impl<'a> CachedVolume<'a> {
             return Vec3::ZERO;
         }
         let e = if self.chromatic {
-            ls.li * (-self.tau_rgb(p, ls.wi, ls.dist)).exp() / ls.pdf
+            ls.li * (-self.tau_rgb(p, ls.wi, ls.dist, rng.uniform())).exp() / ls.pdf
         } else {
-            let (tau, _) = self.tau(p, ls.wi, ls.dist);
+            let (tau, _) = self.tau(p, ls.wi, ls.dist, rng.uniform());
             ls.li * ((-tau).exp() / ls.pdf)
         };
         match self.phase_weight(p, ls.wi) {
@@ -88,9 +92,11 @@ impl<'a> CachedVolume<'a> {
     /// extinction κ toward them.
     pub(super) fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
         if let Some(lattice) = &self.lattice
-            && let Some(s) = lattice.sample(p, self.lattice_points, &|x, index| {
-                self.corner_value(x, index)
-            })
+            && let Some(s) = lattice.sample(
+                p,
+                (self.lattice_suns().count(), self.lattice_points),
+                &|x, index| self.corner_value(x, index),
+            )
         {
             return self.lattice_value(&s, p, rng);
         }
@@ -114,6 +120,24 @@ impl<'a> CachedVolume<'a> {
     pub(super) fn lattice_value(&self, s: &LatticeSample, p: Vec3, rng: &mut Rng) -> Vec3 {
         let mut near = Vec3::ZERO;
         if self.settings.direct == DirectLight::Exact {
+            let suns = self.lattice_suns().zip(s.suns.iter().zip(&s.sun_spread));
+            for (k, (light, (&blend, &spread))) in suns.enumerate() {
+                let Some(ls) = light.sample(p, &self.scene.surfaces, rng) else {
+                    continue;
+                };
+                let transmittance = if self.deep_voxels && spread > SUN_SPREAD_LIMIT {
+                    self.sun_transmittance_near(p, ls.wi, rng) * s.sun_far[k]
+                } else {
+                    blend
+                };
+                if transmittance.max_element() > 0.0 {
+                    let e = ls.li * transmittance / ls.pdf;
+                    near += match self.phase_weight(p, ls.wi) {
+                        Some(w) => e * w,
+                        None => e,
+                    };
+                }
+            }
             let points = (self.scene.lights.lights.iter()).filter(|l| l.position().is_some());
             for (k, light) in points.enumerate() {
                 if k >= self.lattice_point_lights() {
@@ -137,9 +161,11 @@ impl<'a> CachedVolume<'a> {
     /// covered, or a zone holding it without the lattice); `None` elsewhere.
     pub(super) fn lookup_covered(&self, p: Vec3, rng: &mut Rng) -> Option<Vec3> {
         if let Some(lattice) = &self.lattice {
-            let s = lattice.sample(p, self.lattice_points, &|x, index| {
-                self.corner_value(x, index)
-            })?;
+            let s = lattice.sample(
+                p,
+                (self.lattice_suns().count(), self.lattice_points),
+                &|x, index| self.corner_value(x, index),
+            )?;
             s.indirect?;
             return Some(self.lattice_value(&s, p, rng));
         }
@@ -147,10 +173,46 @@ impl<'a> CachedVolume<'a> {
         Some(self.lookup(p, rng))
     }
 
+    /// A sun's `V T` from `p` over the first [`SUN_NEAR_VOXELS`] of the path toward it
+    /// (direction `wi`), marched exactly (`medium::march::shadow_depth`): the near factor
+    /// of `T(p) = T(p → p + ℓ ω) · T̄_far(p)` where the lattice corners around `p`
+    /// disagree (spread of τ̂ > [`SUN_SPREAD_LIMIT`]).
+    fn sun_transmittance_near(&self, p: Vec3, wi: Vec3, rng: &mut Rng) -> Vec3 {
+        let near = SUN_NEAR_VOXELS * self.step;
+        if self.scene.surfaces.occluded(p, wi, 0.0, near) {
+            return Vec3::ZERO;
+        }
+        let Some((a, b)) = self.medium_span(p, wi, near) else {
+            return Vec3::ONE;
+        };
+        let tau = self.shadow_depth(p, wi, (a, b), rng.uniform());
+        if self.chromatic {
+            (-tau).exp()
+        } else {
+            Vec3::splat((-luminance(tau)).exp())
+        }
+    }
+
+    /// The delta suns whose visibility and optical depth the lattice corners hold: the
+    /// first [`SUN_LIGHTS`] where some voxel is optically deep
+    /// (`CachedVolume::deep_voxels`), none in thinner smoke (every sun's direct E is then
+    /// in the corners' direct light, blended with no work per sample).
+    fn lattice_suns(&self) -> impl Iterator<Item = &'a Light> + use<'a> {
+        let count = if self.deep_voxels { SUN_LIGHTS } else { 0 };
+        self.delta_suns().take(count)
+    }
+
+    /// The scene's delta suns, in order.
+    fn delta_suns(&self) -> impl Iterator<Item = &'a Light> + use<'a> {
+        (self.scene.lights.lights.iter()).filter(|l| matches!(l, Light::Sun { .. }) && l.is_delta())
+    }
+
     /// A lattice corner's value (`cache::lattice`): the records' indirect E_4π (counted as
-    /// a lookup) and, with `direct = "exact"`, the exact direct light of the delta suns
-    /// and, toward the first point and spot lights, the visibility and the mean
-    /// extinction `κ = τ/r` (σ_t at the light itself); r and 1/r² are applied per sample.
+    /// a lookup) and, with `direct = "exact"`, toward the first [`SUN_LIGHTS`] delta suns
+    /// the visibility and the optical depth τ (per channel with chromatic extinction), the
+    /// exact direct light of any further suns, and, toward the first point and spot
+    /// lights, the visibility and the mean extinction `κ = τ/r` (σ_t at the light
+    /// itself); r and 1/r² are applied per sample.
     pub(super) fn corner_value(&self, x: Vec3, index: u64) -> CornerValue {
         self.lookups.fetch_add(1, Ordering::Relaxed);
         let indirect = self.records_at(x);
@@ -158,8 +220,24 @@ impl<'a> CachedVolume<'a> {
             self.uncovered.fetch_add(1, Ordering::Relaxed);
         }
         let mut points = [Vec2::ZERO; POINT_LIGHTS];
+        let mut suns = [Vec4::ZERO; SUN_LIGHTS];
+        let mut sun_far = [Vec3::ZERO; SUN_LIGHTS];
         let direct = if self.settings.direct == DirectLight::Exact {
             let scene = self.scene;
+            let mut rng = Rng::for_sample(self.scene.settings.seed ^ 0x1A77_1CE5, index, 0);
+            for (k, (slot, light)) in suns.iter_mut().zip(self.lattice_suns()).enumerate() {
+                *slot = Vec3::ZERO.extend(OCCLUDED_DEPTH);
+                let Some(ls) = light.sample(x, &scene.surfaces, &mut rng) else {
+                    continue;
+                };
+                if scene.surfaces.occluded(x, ls.wi, 0.0, f32::INFINITY) {
+                    continue;
+                }
+                let (near, far) = self.sun_depths(x, ls.wi, SUN_NEAR_VOXELS * self.step);
+                let tau = near + far;
+                *slot = (-tau).exp().extend(luminance(tau).min(OCCLUDED_DEPTH));
+                sun_far[k] = (-far).exp();
+            }
             let point_lights = (scene.lights.lights.iter())
                 .filter_map(Light::position)
                 .take(self.lattice_point_lights());
@@ -171,20 +249,23 @@ impl<'a> CachedVolume<'a> {
                     if scene.surfaces.occluded(x, wi, 0.0, dist * (1.0 - 1e-4)) {
                         continue;
                     }
-                    self.tau(x, wi, dist).0 / dist
+                    self.tau(x, wi, dist, 0.5).0 / dist
                 } else {
                     self.sigma_t(x)
                 };
                 *slot = Vec2::new(1.0, kappa);
             }
-            let mut rng = Rng::for_sample(self.scene.settings.seed ^ 0x1A77_1CE5, index, 0);
-            self.direct_from(x, &mut rng, |l| matches!(l, Light::Sun { .. }))
+            (self.delta_suns().skip(self.lattice_suns().count()))
+                .map(|l| self.direct_of(l, x, &mut rng))
+                .sum()
         } else {
             Vec3::ZERO
         };
         CornerValue {
             direct,
             indirect,
+            suns,
+            sun_far,
             points,
         }
     }

@@ -57,6 +57,13 @@ pub struct CacheStats {
 
 /// The cached method's volume part over one scene, after its fill pass: the records,
 /// their lattice and memo, and the surface cache (`[cache] surfaces`).
+/// Optical depth of a voxel, in mean free paths, above which the cache's marches and
+/// its lattice's sun light resolve the inside of voxels (`CachedVolume::deep_voxels`).
+/// On the bundled plume at σ_t = 10 /m per unit density (0.56 at most) they would cost
+/// 1.5× the render for an error change within the seeds' spread; at 120 /m (6.8) one
+/// reading per voxel reads its single scattering 3.7 % high.
+pub const DEEP_VOXEL: f32 = 1.0;
+
 pub struct CachedVolume<'a> {
     pub(super) scene: &'a Scene,
     pub(super) path: PathTracer<'a>,
@@ -65,6 +72,12 @@ pub struct CachedVolume<'a> {
     pub(super) bounds: Option<(Vec3, Vec3)>,
     /// World step of the voxel-resolution marches.
     pub(super) step: f32,
+    /// Some voxel is more than [`DEEP_VOXEL`] mean free paths deep (by the majorants):
+    /// the marches then cut deep voxels into finer steps (`Steps::Dense`) and lattice
+    /// cells whose corners' sun depths disagree march the sun's nearby path per sample
+    /// (`cache::lattice::SUN_SPREAD_LIMIT`). Thinner smoke keeps one reading per voxel
+    /// and the corners' blends, whose errors there are below the cache's own.
+    pub(super) deep_voxels: bool,
     pub(super) lookups: AtomicU64,
     pub(super) uncovered: AtomicU64,
     pub stats: CacheStats,
@@ -227,6 +240,10 @@ impl<'a> CachedVolume<'a> {
             settings: scene.settings.cache.clone(),
             bounds,
             step: if step.is_finite() { step } else { 1.0 },
+            deep_voxels: (scene.media.iter()).any(|m| {
+                let voxel = m.density.transform().voxel_size().min_element() as f32;
+                m.majorants().max_majorant() * voxel > DEEP_VOXEL
+            }),
             lookups: AtomicU64::new(0),
             uncovered: AtomicU64::new(0),
             stats: CacheStats::default(),

@@ -339,6 +339,12 @@ impl MajorantTree {
         Some((self.base, self.base + self.dims * self.cell))
     }
 
+    /// The largest majorant of any node: a bound on σ_t over the whole grid (0 when
+    /// empty).
+    pub fn max_majorant(&self) -> f32 {
+        self.nodes.iter().map(|n| n.majorant).fold(0.0, f32::max)
+    }
+
     /// Number of leaves (nodes without children), for diagnostics.
     pub fn leaf_count(&self) -> usize {
         self.nodes.iter().filter(|n| n.child == 0).count()

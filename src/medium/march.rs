@@ -25,6 +25,74 @@ pub enum Steps {
     /// `start + u · dt` (stratified sampling with one jitter `u` ∈ [0, 1) shared by the
     /// steps: unbiased for `∫ f` when u is uniform; `u = ½` is the midpoint rule).
     Jittered { h: f32, u: f32 },
+    /// [`Steps::Jittered`]'s steps of `h` from `t0`, each cut into `n = ⌈σ̄ h / δ⌉` ∈
+    /// [1, [`MAX_SUBSTEPS`]] steps of `h / n` by the media's summed majorant σ̄ where it
+    /// starts (δ = [`STEP_DEPTH`]), and none over majorant cells that are empty in every
+    /// medium (no coefficient there); every step visited at the fraction `u` of its
+    /// length. A step runs on across the majorant cells' borders, so short cells add no
+    /// readings. One reading per voxel is enough where a voxel is optically thin; where
+    /// it is several mean free paths deep, a step's single reading (σ_t held over the
+    /// step, the light read at one point of it) errs by O(1) in the optical depth and in
+    /// where along the step the light is seen: 3 % of the single scattering of a plume
+    /// whose voxels are up to 6.8 mean free paths deep, each way (camera march and
+    /// shadow rays).
+    Dense { h: f32, u: f32 },
+}
+
+/// Optical depth of a [`Steps::Dense`] step, at most, at the majorant (up to
+/// [`MAX_SUBSTEPS`] per step of `h`).
+pub const STEP_DEPTH: f32 = 1.0;
+
+/// Most steps a [`Steps::Dense`] step of `h` is cut into.
+pub const MAX_SUBSTEPS: f32 = 8.0;
+
+/// The media's summed majorant along `o + t d` over `[t0, t1]`, as intervals
+/// `(a, b, Σ σ̄)` in order with the empty ones left out.
+fn majorant_intervals(
+    media: &[Medium],
+    o: Vec3,
+    d: Vec3,
+    t0: f32,
+    t1: f32,
+) -> Vec<(f32, f32, f32)> {
+    let mut lists: Vec<Vec<(f32, f32, f32)>> = Vec::with_capacity(media.len());
+    for m in media {
+        let mut list = Vec::new();
+        m.walk_majorants(o, d, t0, t1, |a, b, sigma| {
+            if sigma > 0.0 && b > a {
+                list.push((a, b, sigma));
+            }
+            Walk::Continue
+        });
+        lists.push(list);
+    }
+    // Several media: cut at every border and sum the majorants that hold each piece.
+    let mut cuts: Vec<f32> = lists
+        .iter()
+        .flatten()
+        .flat_map(|&(a, b, _)| [a, b])
+        .collect();
+    cuts.sort_by(f32::total_cmp);
+    cuts.dedup();
+    let mut out: Vec<(f32, f32, f32)> = Vec::new();
+    let mut next = vec![0usize; lists.len()];
+    for w in cuts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let mid = 0.5 * (a + b);
+        let mut sigma = 0.0;
+        for (list, k) in lists.iter().zip(next.iter_mut()) {
+            while *k < list.len() && list[*k].1 <= mid {
+                *k += 1;
+            }
+            if *k < list.len() && list[*k].0 <= mid {
+                sigma += list[*k].2;
+            }
+        }
+        if sigma > 0.0 {
+            out.push((a, b, sigma));
+        }
+    }
+    out
 }
 
 /// One step of a march: the media's summed coefficients at its midpoint.
@@ -117,7 +185,64 @@ pub fn march(
                 a = b;
             }
         }
+        Steps::Dense { h, u } => {
+            let mut a = t0;
+            let mut interval = |start: f32, end: f32, sigma: f32| {
+                a = a.max(start);
+                let step = h / (sigma * h / STEP_DEPTH).ceil().clamp(1.0, MAX_SUBSTEPS);
+                while a < end {
+                    let b = (a + step).min(t1);
+                    if b <= a || visit(a, b, u) == Walk::Stop {
+                        return Walk::Stop;
+                    }
+                    a = b;
+                }
+                Walk::Continue
+            };
+            if let [m] = media {
+                // One medium (the usual case): its majorant cells as they come.
+                m.walk_majorants(o, d, t0, t1, |start, end, sigma| {
+                    if sigma > 0.0 && end > start {
+                        interval(start, end, sigma)
+                    } else {
+                        Walk::Continue
+                    }
+                });
+            } else {
+                for (start, end, sigma) in majorant_intervals(media, o, d, t0, t1) {
+                    if interval(start, end, sigma) == Walk::Stop {
+                        return;
+                    }
+                }
+            }
+        }
     }
+}
+
+/// The optical depth `∫ σ_t dt` of all media along `[t0, t1]` toward a light, for the
+/// transmittance `e^{−τ}` of a shadow ray: `Σ_k σ_t(x_k) Δ_k` over the steps of
+/// [`Steps::Dense`] (one per voxel `h` where a voxel is optically thin, finer where it is
+/// deep; `e^{−τ}` is convex, so an error of O(1) in τ turns into a bright bias), ending
+/// once τ (luminance) exceeds `tau_max`, where the transmittance no longer matters.
+pub fn shadow_depth(
+    media: &[Medium],
+    o: Vec3,
+    d: Vec3,
+    span: (f32, f32),
+    h: f32,
+    u: f32,
+    tau_max: f32,
+) -> Vec3 {
+    let mut tau = Vec3::ZERO;
+    march(media, o, d, span, Steps::Dense { h, u }, |s| {
+        tau += s.sigma_t * s.dt;
+        if crate::surface::luminance(tau) > tau_max {
+            Walk::Stop
+        } else {
+            Walk::Continue
+        }
+    });
+    tau
 }
 
 /// The optical depth `∫ σ_t dt` of all media along `[t0, t1]` by the midpoint rule on
