@@ -7,10 +7,11 @@
 //!   more than 8 M cells). Each cell gathers, over the `(F+1)³` voxels that trilinear
 //!   interpolation reads inside it (the cell dilated by one voxel on the high side), the
 //!   max, min and sum of the density and whether the emission grid is non-zero there.
-//!   Bricks (OpenVDB leaves) are independent: each reduces its 512 values over the cells
-//!   that read them, in parallel; the results are merged into level 0 in parallel by
-//!   z-planes of cells, each cell taking its bricks' results in brick order, so the tree
-//!   is the same at any thread count. Tiles add their constant analytically; reads that
+//!   Bricks (OpenVDB leaves) of equal origin z form a slab; slabs far enough apart reach
+//!   disjoint z-planes of cells, so they are taken in a few phases, the slabs of one
+//!   phase in parallel, each reducing its bricks' 512 values over the cells that read
+//!   them and merging the results straight into its planes in a fixed order (phase,
+//!   slab, brick), so the tree is the same at any thread count. Tiles add their constant analytically; reads that
 //!   fall in no brick nor tile read the background.
 //! - Level ℓ + 1 merges 2×2×2 cells of level ℓ (max of maxima, min of minima, sum of
 //!   sums), up to a top level of at most [`TOP_CELLS`] cells per axis.
@@ -40,8 +41,6 @@ const C_LOOKUP: f32 = 2.0;
 const TOP_CELLS: i32 = 4;
 /// Level 0 holds at most this many cells (its cell edge doubles until it does).
 const MAX_FINE_CELLS: i64 = 8_000_000;
-/// Bricks scattered per parallel batch (bounds the batch's transient contributions).
-const BATCH: usize = 16_384;
 
 /// How a tentative-collision callback wants the walk to go on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -558,58 +557,17 @@ fn reduce_brick(
     out
 }
 
-/// Merges the bricks' contributions `parts` (each a list of `(cell index, stat)` in
-/// increasing cell index) into `fine`, whose cells are `slab` to a z-plane. Planes are
-/// merged in parallel, each cell receiving its contributions in the order of `parts`, so
-/// the float sums are those of a sequential merge in brick order whatever the thread
-/// count: a brick's part is split at plane boundaries (by binary search), and each plane
-/// keeps the list of the parts that reach it, in brick order.
-fn merge_parts<P: AsRef<[(u32, Stat)]> + Sync>(fine: &mut [Stat], parts: &[P], slab: usize) {
-    let planes = fine.len().div_ceil(slab);
-    // For each plane, the bricks reaching it, in brick order.
-    let mut reach: Vec<Vec<u32>> = vec![Vec::new(); planes];
-    for (b, part) in parts.iter().enumerate() {
-        let part = part.as_ref();
-        if let (Some(first), Some(last)) = (part.first(), part.last()) {
-            for list in &mut reach[first.0 as usize / slab..=last.0 as usize / slab] {
-                list.push(b as u32);
-            }
-        }
-    }
-    fine.par_chunks_mut(slab)
-        .zip(reach.par_iter())
-        .enumerate()
-        .for_each(|(z, (plane, bricks))| {
-            let (lo, hi) = (z * slab, (z + 1) * slab);
-            for &b in bricks {
-                let part = parts[b as usize].as_ref();
-                let start = part.partition_point(|e| (e.0 as usize) < lo);
-                for (i, s) in part[start..].iter().take_while(|e| (e.0 as usize) < hi) {
-                    plane[*i as usize - lo].merge(s);
-                }
-            }
-        });
+/// The level-0 cells `c_lo..=c_hi` (along one axis, unclamped) that read a brick whose
+/// origin is at `o` along it: cell `c` reads voxels `base + c·F ..= base + (c+1)·F`.
+fn span(o: i32, base: i32, cell: i32) -> (i32, i32) {
+    (
+        div_floor(o - base - 1, cell),
+        div_floor(o + BRICK - 1 - base, cell),
+    )
 }
 
-/// One brick's contributions to the level-0 cells: `(cell index, stat)` in increasing
-/// cell index, at most [`MAX_SPAN`]³ of them (stored inline: no allocation per brick).
-#[derive(Clone, Copy)]
-struct Part {
-    len: u8,
-    cells: [(u32, Stat); MAX_SPAN * MAX_SPAN * MAX_SPAN],
-}
-
-impl AsRef<[(u32, Stat)]> for Part {
-    fn as_ref(&self) -> &[(u32, Stat)] {
-        &self.cells[..self.len as usize]
-    }
-}
-
-/// Adds every brick and tile of `grid` to the level-0 cells that read them: voxel `v` is
-/// read by cell `c` (per axis) when `base + c·F ≤ v ≤ base + (c+1)·F`; a brick's part of
-/// each cell is reduced separably (rows along z, then y, then x).
-/// With `emissive`, only marks the cells where `grid` is positive.
-fn gather(
+/// The bricks' part of [`gather`] (see there).
+fn gather_bricks(
     fine: &mut [Stat],
     grid: &ScalarGrid,
     base: IVec3,
@@ -617,23 +575,54 @@ fn gather(
     dims: IVec3,
     emissive: bool,
 ) {
-    let idx = |c: IVec3| ((c.z * dims.y + c.y) * dims.x + c.x) as usize;
-    let bricks: Vec<usize> = (0..grid.brick_count()).collect();
-    for batch in bricks.chunks(BATCH) {
-        let parts: Vec<Part> = batch
-            .par_iter()
-            .map(|&b| {
+    let bricks = grid.brick_count();
+    let span = |o: IVec3, a: usize| span(o[a], base[a], cell);
+    // Slabs of bricks by origin z, from the lowest.
+    let z0 = (0..bricks)
+        .map(|b| grid.brick_origin(b).z)
+        .min()
+        .expect("bricks");
+    let mut slabs: Vec<Vec<u32>> = Vec::new();
+    for b in 0..bricks {
+        let k = ((grid.brick_origin(b).z - z0) / BRICK) as usize;
+        if k >= slabs.len() {
+            slabs.resize_with(k + 1, Vec::new);
+        }
+        slabs[k].push(b as u32);
+    }
+    let plane = (dims.x * dims.y) as usize;
+    let phases = (cell / BRICK + 2) as usize;
+    for phase in 0..phases {
+        // The planes each slab of this phase reaches, carved out of `fine` in order.
+        let mut rest: &mut [Stat] = fine;
+        let mut at = 0i32;
+        let mut tasks: Vec<(&[u32], i32, &mut [Stat])> = Vec::new();
+        for (k, list) in slabs.iter().enumerate().skip(phase).step_by(phases) {
+            if list.is_empty() {
+                continue;
+            }
+            let (lo, hi) = span(IVec3::new(0, 0, z0 + k as i32 * BRICK), 2);
+            let (lo, hi) = (lo.max(0), hi.min(dims.z - 1));
+            if lo > hi {
+                continue;
+            }
+            assert!(lo >= at, "slabs of one phase reach disjoint planes");
+            let skip = std::mem::take(&mut rest)
+                .split_at_mut((lo - at) as usize * plane)
+                .1;
+            let (mine, after) = skip.split_at_mut((hi - lo + 1) as usize * plane);
+            tasks.push((list, lo, mine));
+            rest = after;
+            at = hi + 1;
+        }
+        tasks.into_par_iter().for_each(|(list, lo, planes)| {
+            for &b in list {
+                let b = b as usize;
                 let o = grid.brick_origin(b);
-                let c_lo = IVec3::new(
-                    div_floor(o.x - base.x - 1, cell),
-                    div_floor(o.y - base.y - 1, cell),
-                    div_floor(o.z - base.z - 1, cell),
-                );
-                let c_hi = IVec3::new(
-                    div_floor(o.x + BRICK - 1 - base.x, cell),
-                    div_floor(o.y + BRICK - 1 - base.y, cell),
-                    div_floor(o.z + BRICK - 1 - base.z, cell),
-                );
+                let (c_lo, c_hi): (IVec3, IVec3) = {
+                    let (x, y, z) = (span(o, 0), span(o, 1), span(o, 2));
+                    (IVec3::new(x.0, y.0, z.0), IVec3::new(x.1, y.1, z.1))
+                };
                 let n = c_hi - c_lo + IVec3::ONE;
                 let nu = n.as_uvec3();
                 let n3 = [nu.x as usize, nu.y as usize, nu.z as usize];
@@ -645,37 +634,55 @@ fn gather(
                         *slot = (r0.max(0) as usize, (r0 + cell).min(BRICK - 1) as usize);
                     }
                 }
-                let mut local = reduce_brick(grid.brick_values(b), &ranges, n3);
-                let local = &mut local[..n3[0] * n3[1] * n3[2]];
-                if emissive {
-                    for s in local.iter_mut() {
-                        *s = Stat {
-                            emissive: s.count > 0 && s.vmax > 0.0,
-                            ..Stat::EMPTY
-                        };
-                    }
-                }
-                let mut out = Part {
-                    len: 0,
-                    cells: [(0, Stat::EMPTY); MAX_SPAN * MAX_SPAN * MAX_SPAN],
-                };
+                let local = reduce_brick(grid.brick_values(b), &ranges, n3);
                 let mut stats = local.iter();
-                for z in 0..n.z {
-                    for y in 0..n.y {
-                        for x in 0..n.x {
-                            let s = *stats.next().expect("n.x·n.y·n.z cells");
-                            let c = c_lo + IVec3::new(x, y, z);
-                            if c.cmpge(IVec3::ZERO).all() && c.cmplt(dims).all() {
-                                out.cells[out.len as usize] = (idx(c) as u32, s);
-                                out.len += 1;
+                for z in c_lo.z..=c_hi.z {
+                    for y in c_lo.y..=c_hi.y {
+                        for x in c_lo.x..=c_hi.x {
+                            let s = stats.next().expect("n.x·n.y·n.z cells");
+                            let c = IVec3::new(x, y, z);
+                            if !(c.cmpge(IVec3::ZERO).all() && c.cmplt(dims).all()) {
+                                continue;
+                            }
+                            let i = (z - lo) as usize * plane + (y * dims.x + x) as usize;
+                            let target = &mut planes[i];
+                            if emissive {
+                                target.emissive |= s.count > 0 && s.vmax > 0.0;
+                            } else {
+                                target.merge(s);
                             }
                         }
                     }
                 }
-                out
-            })
-            .collect();
-        merge_parts(fine, &parts, (dims.x * dims.y) as usize);
+            }
+        });
+    }
+}
+
+/// Adds every brick and tile of `grid` to the level-0 cells that read them: voxel `v` is
+/// read by cell `c` (per axis) when `base + c·F ≤ v ≤ base + (c+1)·F`; a brick's part of
+/// each cell is reduced separably (rows along z, then y, then x) and merged straight into
+/// the cell. With `emissive`, only marks the cells where `grid` is positive.
+///
+/// Bricks are grouped in slabs of equal origin z (8 voxels thick). A slab's bricks reach
+/// the z-planes of cells `c_lo..=c_hi` of [`span`]; slabs `P = F/8 + 2` apart reach
+/// disjoint planes (a cell reads `F + 1` voxels, less than the `8P − 7` between them), so
+/// the slabs are taken in `P` phases (slab index mod `P`), the slabs of one phase in
+/// parallel, each merging its bricks in brick order into the planes it alone holds. A
+/// cell thus receives its contributions in (phase, slab, brick) order whatever the thread
+/// count, and every brick's values are read once.
+fn gather(
+    fine: &mut [Stat],
+    grid: &ScalarGrid,
+    base: IVec3,
+    cell: i32,
+    dims: IVec3,
+    emissive: bool,
+) {
+    let idx = |c: IVec3| ((c.z * dims.y + c.y) * dims.x + c.x) as usize;
+    let bricks = grid.brick_count();
+    if bricks > 0 && dims.min_element() > 0 {
+        gather_bricks(fine, grid, base, cell, dims, emissive);
     }
     for t in grid.tiles() {
         let tmax = t.min + IVec3::splat(t.size - 1);
@@ -812,52 +819,6 @@ mod tests {
                     );
                 }
             }
-        }
-    }
-
-    /// The plane-parallel merge gives every cell the bit pattern of a sequential merge of
-    /// the parts in order (float sums are order-dependent, so this fails if any cell
-    /// received its contributions in another order).
-    #[test]
-    fn parallel_merge_equals_the_sequential_one() {
-        let (slab, planes) = (37usize, 23usize);
-        let cells = slab * planes - 5;
-        let mut rng = crate::sampling::Rng::new(5);
-        let mut parts: Vec<Vec<(u32, Stat)>> = Vec::new();
-        for _ in 0..900 {
-            let start = (rng.uniform() * cells as f32) as usize % cells;
-            let len = 1 + (rng.uniform() * 3.0 * slab as f32) as usize;
-            let mut part = Vec::new();
-            for i in start..(start + len).min(cells) {
-                if rng.uniform() < 0.3 {
-                    continue;
-                }
-                let v = rng.uniform() * 1e3 - 10.0;
-                let stat = Stat {
-                    vmax: v,
-                    vmin: v * 0.5,
-                    sum: v * 1.37,
-                    count: 3,
-                    emissive: v > 900.0,
-                };
-                part.push((i as u32, stat));
-            }
-            parts.push(part);
-        }
-        let mut want = vec![Stat::EMPTY; cells];
-        for part in &parts {
-            for (i, s) in part {
-                want[*i as usize].merge(s);
-            }
-        }
-        let mut got = vec![Stat::EMPTY; cells];
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(3)
-            .build()
-            .unwrap()
-            .install(|| merge_parts(&mut got, &parts, slab));
-        for (i, (a, b)) in want.iter().zip(&got).enumerate() {
-            assert!(same(a, b), "cell {i}: {a:?} vs {b:?}");
         }
     }
 }
