@@ -110,6 +110,13 @@ fn values_and_matrices_survive_a_round_trip() {
         )
         .unwrap();
         assert_eq!(grid.active_voxels(), g.voxels.len() as u64, "{}", g.name);
+        // The open's check counts the leaves the reader then decodes: the distinct 8³
+        // bricks holding the written voxels.
+        let bricks: std::collections::HashSet<[i32; 3]> = (g.voxels.iter())
+            .map(|(ijk, _)| ijk.map(|c| c.div_euclid(8)))
+            .collect();
+        assert_eq!(d.leaf_count, Some(bricks.len() as u64), "{}", g.name);
+        assert_eq!(grid.brick_count(), bricks.len(), "{}", g.name);
         let mut read = HashMap::new();
         grid.for_each_active(|ijk, edge, v| {
             assert_eq!(edge, 1);

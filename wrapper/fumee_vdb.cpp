@@ -398,6 +398,8 @@ FvStatus fv_file_grid_info(const FvFile *file, size_t index, FvGridInfo *out, Fv
         size_t count = 0;
         for (auto it = g.beginMeta(); it != g.endMeta(); ++it) ++count;
         out->metadata_count = count;
+        if (const fumee_check::GridLayout *l = layout_of(file, index); l && l->walkable)
+            out->leaf_count = static_cast<size_t>(l->leaf_count);
         return FV_OK;
     });
 }

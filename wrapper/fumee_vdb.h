@@ -82,6 +82,8 @@ typedef struct FvGridInfo {
     double index_to_world[16];     /* valid when transform_is_affine */
     double voxel_size[3];          /* world length of the index axes at the origin */
     size_t metadata_count;
+    size_t leaf_count;             /* leaves (8^3 bricks) the open's structural check found in
+                                      the grid's tree; 0 for a tree fumee does not walk */
 } FvGridInfo;
 
 /* One metadata entry, rendered as text. */

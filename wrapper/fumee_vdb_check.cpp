@@ -799,6 +799,7 @@ void check_file(Input &in, Summary &summary) {
                           ", its block offset is " + std::to_string(block_pos));
             // The leaf buffers (block offset to end offset) are walked when the grid's
             // voxels are read (read_tree_layout), by fumee's reader, not OpenVDB's.
+            summary.grids.back().leaf_count = walk.leaf_masks.size() / 8;
             if (delayed >= 0 && static_cast<uint64_t>(delayed) != walk.leaf_masks.size() / 8)
                 throw Bad("corrupt: " + where + " delayed-load metadata counts " +
                           std::to_string(delayed) + " leaves, the tree has " +

@@ -39,6 +39,7 @@ struct GridLayout {
     uint32_t comps = 1;       /* components of one value */
     bool real = false;        /* float or double components */
     uint64_t topology_pos = 0, block_pos = 0, end_pos = 0;
+    uint64_t leaf_count = 0;  /* leaves found by the topology walk (walkable grids) */
 };
 
 /* What the check found out about a file that passed. */

@@ -201,6 +201,7 @@ impl VdbFile {
             grid_class,
             saved_as_half: info.saved_as_half != 0,
             active_voxels: (info.active_voxels != u64::MAX).then_some(info.active_voxels),
+            leaf_count: (info.leaf_count != 0).then_some(info.leaf_count as u64),
             bbox_index: (info.has_bbox != 0).then_some((info.bbox_min, info.bbox_max)),
             transform,
             voxel_size: info.voxel_size,

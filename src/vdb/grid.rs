@@ -103,6 +103,9 @@ pub struct GridDescriptor {
     pub saved_as_half: bool,
     /// From the file's `file_voxel_count` metadata (absent in old files).
     pub active_voxels: Option<u64>,
+    /// Leaves (8³ bricks) the open's structural check found in the grid's tree; `None`
+    /// when it has none or fumee does not walk its tree (not a standard 5-4-3 tree).
+    pub leaf_count: Option<u64>,
     /// Inclusive active index bounds from the file's metadata; `None` when empty or absent.
     pub bbox_index: Option<([i32; 3], [i32; 3])>,
     pub transform: GridTransform,

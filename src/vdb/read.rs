@@ -42,6 +42,45 @@ fn advise_huge_pages<V>(buf: &mut [V]) {
 #[cfg(not(target_os = "linux"))]
 fn advise_huge_pages<V>(_: &mut [V]) {}
 
+/// Zeroed space for the values of `leaves` leaves (512 each), on huge pages where the
+/// kernel offers them ([`advise_huge_pages`]), and what `walk` returns.
+///
+/// The kernel zeroes a fresh page when it is first written, which on a large grid costs
+/// as much as decoding it. `walk` (the serial walk of the tree's layout) runs on this
+/// thread while a helper thread writes the space page by page, alternating between its
+/// two halves (where the two first decoding tasks start), and stops when `walk` returns:
+/// the zeroing then overlaps the serial walk instead of the parallel decoding.
+fn prefaulted<V: Copy + Default + Send, R>(leaves: usize, walk: impl FnOnce() -> R) -> (Vec<V>, R) {
+    let mut values = vec![V::default(); 512 * leaves];
+    advise_huge_pages(&mut values);
+    if values.len() * std::mem::size_of::<V>() < (8 << 20) {
+        return (values, walk());
+    }
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let page = (4096 / std::mem::size_of::<V>()).max(1);
+    let result = std::thread::scope(|s| {
+        let half = values.len() / 2;
+        let (a, b) = values.split_at_mut(half);
+        let done = &done;
+        s.spawn(move || {
+            let (mut ia, mut ib) = (a.chunks_mut(page), b.chunks_mut(page));
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                let (pa, pb) = (ia.next(), ib.next());
+                if pa.is_none() && pb.is_none() {
+                    break;
+                }
+                for p in [pa, pb].into_iter().flatten() {
+                    p[0] = V::default();
+                }
+            }
+        });
+        let r = walk();
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        r
+    });
+    (values, result)
+}
+
 /// The handle of a grid opened by the shim's reader; decoding only reads it.
 struct Grid<G> {
     raw: *mut G,
@@ -107,7 +146,8 @@ impl<V, S> Raw<V, S> {
 }
 
 impl VdbFile {
-    /// Copies topology and tiles, then decodes every leaf in parallel into one array,
+    /// Copies topology and tiles, then decodes every leaf in parallel into `values` (zeroed,
+    /// 512 per leaf; replaced by a fresh array when its length is not that),
     /// calling `per_leaf(origin, mask, values)` on each leaf right after its task decoded
     /// it (its values still in cache); the results come back in leaf order.
     fn read_raw<G, V: Copy + Default + Send + Sync, S: Default + Send>(
@@ -116,6 +156,7 @@ impl VdbFile {
         grid: &Grid<G>,
         api: &Api<G>,
         per_leaf: &(impl Fn([i32; 3], &[u64; 8], &[V]) -> S + Sync),
+        mut values: Vec<V>,
     ) -> Result<Raw<V, S>, VdbError> {
         debug_assert_eq!(std::mem::size_of::<V>(), 4 * api.comps);
         let g = grid.raw as *const G;
@@ -148,9 +189,10 @@ impl VdbFile {
             return Err(self.grid_error(d, format!("cannot copy voxels: {}", message_of(&err))));
         }
         let per_leaf_values = 512;
-        // Zeroed pages cost nothing until the decoder writes them.
-        let mut values = vec![V::default(); per_leaf_values * n];
-        advise_huge_pages(&mut values);
+        if values.len() != per_leaf_values * n {
+            values = vec![V::default(); per_leaf_values * n];
+            advise_huge_pages(&mut values);
+        }
         // One result per leaf, written in place by the task that decoded the leaf.
         let mut results: Vec<S> = std::iter::repeat_with(S::default).take(n).collect();
         let failure = values
@@ -218,9 +260,11 @@ impl VdbFile {
         }
         let mut err = new_error();
         let mut raw: *mut ffi::FvScalarGrid = std::ptr::null_mut();
+        let leaves = d.leaf_count.unwrap_or(0) as usize;
         // SAFETY: valid handle and index; raw is a valid out pointer.
-        let status =
-            unsafe { ffi::fv_read_scalar_grid(self.handle.as_ptr(), d.index, &mut raw, &mut err) };
+        let (values, status) = prefaulted::<f32, _>(leaves, || unsafe {
+            ffi::fv_read_scalar_grid(self.handle.as_ptr(), d.index, &mut raw, &mut err)
+        });
         if status != ffi::FvStatus::FV_OK || raw.is_null() {
             return Err(self.read_error(d, &err));
         }
@@ -239,7 +283,7 @@ impl VdbFile {
             copy_tiles: ffi::fv_scalar_grid_copy_tiles,
         };
         Ok(self
-            .read_raw::<_, f32, S>(d, &grid, &api, &per_leaf)?
+            .read_raw::<_, f32, S>(d, &grid, &api, &per_leaf, values)?
             .into_sparse(background))
     }
 
@@ -251,9 +295,11 @@ impl VdbFile {
         }
         let mut err = new_error();
         let mut raw: *mut ffi::FvVec3Grid = std::ptr::null_mut();
+        let leaves = d.leaf_count.unwrap_or(0) as usize;
         // SAFETY: valid handle and index; raw is a valid out pointer.
-        let status =
-            unsafe { ffi::fv_read_vec3_grid(self.handle.as_ptr(), d.index, &mut raw, &mut err) };
+        let (values, status) = prefaulted::<[f32; 3], _>(leaves, || unsafe {
+            ffi::fv_read_vec3_grid(self.handle.as_ptr(), d.index, &mut raw, &mut err)
+        });
         if status != ffi::FvStatus::FV_OK || raw.is_null() {
             return Err(self.read_error(d, &err));
         }
@@ -273,7 +319,7 @@ impl VdbFile {
             copy_tiles: ffi::fv_vec3_grid_copy_tiles,
         };
         Ok(self
-            .read_raw::<_, [f32; 3], ()>(d, &grid, &api, &|_, _, _| ())?
+            .read_raw::<_, [f32; 3], ()>(d, &grid, &api, &|_, _, _| (), values)?
             .into_sparse(background)
             .0)
     }
