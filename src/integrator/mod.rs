@@ -225,8 +225,11 @@ fn render_in_pool(
     let spp = scene.settings.spp;
     let edge_spp = scene.settings.edge_spp;
     let seed = scene.settings.seed;
+    // One task per tile: tiles cost very unequal times (sky against dense smoke), and a
+    // run of consecutive tiles taken as one task leaves the other threads idle at the end.
     let results: Vec<TileResult> = tiles
         .par_iter()
+        .with_max_len(1)
         .map(|&(x0, y0, tw, th)| {
             let n = (tw * th) as usize;
             let mut r = TileResult {

@@ -275,8 +275,10 @@ impl Halves {
         let first_round = self.n == 0;
         type Px = ([Vec3; 2], f32, f32, Vec3, Vec3, u64);
         type Tile = (u32, u32, u32, u32);
+        // One task per tile (tiles cost very unequal times).
         let results: Vec<(Tile, Vec<Px>)> = tiles
             .par_iter()
+            .with_max_len(1)
             .map(|&(x0, y0, tw, th)| {
                 let mut out = Vec::with_capacity((tw * th) as usize);
                 for j in 0..th {
