@@ -447,6 +447,46 @@ pub struct LatticeSample {
     pub points: [Vec2; POINT_LIGHTS],
 }
 
+/// Corners' indirect E over a cell whose largest exceeds its smallest by more than this
+/// factor (e^0.3) are blended geometrically by [`log_blend`] in optically deep smoke.
+pub const LOG_BLEND_RATIO: f32 = 1.35;
+
+/// The geometric blend `exp(Σ w_c ln E_c / Σ w_c)` per channel of covered corners'
+/// indirect E (each floored at 1e−4 of the largest), where they differ by more than
+/// [`LOG_BLEND_RATIO`]; `None` where they agree (the arithmetic blend then stands).
+/// Inside smoke whose voxels are several mean free paths deep E falls exponentially
+/// across a cell, and the trilinear blend of an exponential reads high, by
+/// `cosh(Δ/2) − 1` at the cell's middle for a fall of e^Δ; the geometric blend is exact
+/// for it.
+fn log_blend(covered: &[(f32, Vec3)], weight: f32) -> Option<Vec3> {
+    let magnitude = |e: Vec3| e.x + e.y + e.z;
+    let high = covered
+        .iter()
+        .map(|c| magnitude(c.1))
+        .fold(0.0f32, f32::max);
+    let low = covered
+        .iter()
+        .map(|c| magnitude(c.1))
+        .fold(f32::INFINITY, f32::min);
+    if high <= 0.0 || high <= low * LOG_BLEND_RATIO {
+        return None;
+    }
+    let top = covered.iter().fold(Vec3::ZERO, |m, c| m.max(c.1));
+    let floor = (top * 1e-4).max(Vec3::splat(f32::MIN_POSITIVE));
+    let mut log = [0.0f32; 3];
+    for &(w, e) in covered {
+        let e = e.max(floor);
+        log[0] += w * e.x.ln();
+        log[1] += w * e.y.ln();
+        log[2] += w * e.z.ln();
+    }
+    Some(Vec3::new(
+        (log[0] / weight).exp(),
+        (log[1] / weight).exp(),
+        (log[2] / weight).exp(),
+    ))
+}
+
 /// The render pass's lattice of E values over a box (module doc).
 #[derive(Debug)]
 pub struct Lattice {
@@ -491,7 +531,7 @@ impl Lattice {
     pub fn sample(
         &self,
         x: Vec3,
-        (sun_lights, point_lights): (usize, usize),
+        (sun_lights, point_lights, log_indirect): (usize, usize, bool),
         eval: &impl Fn(Vec3, u64) -> CornerValue,
     ) -> Option<LatticeSample> {
         let suns_used = sun_lights.min(SUN_LIGHTS);
@@ -503,6 +543,8 @@ impl Lattice {
         let mut points = [Vec2::ZERO; POINT_LIGHTS];
         let n = point_lights.min(POINT_LIGHTS);
         let (mut indirect, mut covered_weight) = (Vec3::ZERO, 0.0f32);
+        let mut covered: [(f32, Vec3); 8] = [(0.0, Vec3::ZERO); 8];
+        let mut count = 0usize;
         self.points.blend(x, eval, |w, v| {
             direct += w * v.direct;
             for (k, t) in v.suns[..suns_used].iter().enumerate() {
@@ -517,9 +559,18 @@ impl Lattice {
             if let Some(i) = v.indirect {
                 indirect += w * i;
                 covered_weight += w;
+                if log_indirect && count < 8 {
+                    covered[count] = (w, i);
+                    count += 1;
+                }
             }
         })?;
-        let indirect = (covered_weight > 0.0).then(|| indirect / covered_weight);
+        let mut indirect = (covered_weight > 0.0).then(|| indirect / covered_weight);
+        if log_indirect && count > 1 {
+            indirect = indirect.map(|arithmetic| {
+                log_blend(&covered[..count], covered_weight).unwrap_or(arithmetic)
+            });
+        }
         let sun_spread = std::array::from_fn(|k| (depth_high[k] - depth_low[k]).max(0.0));
         Some(LatticeSample {
             direct,
@@ -567,7 +618,9 @@ mod tests {
                 sun_far,
                 points,
                 ..
-            } = lat.sample(p, (SUN_LIGHTS, POINT_LIGHTS), &eval).unwrap();
+            } = lat
+                .sample(p, (SUN_LIGHTS, POINT_LIGHTS, false), &eval)
+                .unwrap();
             assert!((d - f(p)).abs().max_element() < 1e-4, "{p} {d} {}", f(p));
             assert!((i.unwrap() - 2.0 * f(p)).abs().max_element() < 2e-4);
             assert!((points[3] - f(p).truncate()).abs().max_element() < 1e-4);
@@ -581,9 +634,53 @@ mod tests {
             "{n} evaluations for at most {corners} corners"
         );
         assert!(
-            lat.sample(Vec3::new(-2.0, 1.0, 3.0), (SUN_LIGHTS, POINT_LIGHTS), &eval)
-                .is_none()
+            lat.sample(
+                Vec3::new(-2.0, 1.0, 3.0),
+                (SUN_LIGHTS, POINT_LIGHTS, false),
+                &eval
+            )
+            .is_none()
         );
+    }
+
+    /// In optically deep smoke an indirect E that falls exponentially across cells is
+    /// blended exactly (geometrically); the arithmetic blend of the same corners reads
+    /// high at the cells' middles by `cosh(Δ/2) − 1` for a fall of e^Δ per cell.
+    #[test]
+    fn deep_indirect_blend_is_exact_for_an_exponential_fall() {
+        let lat = Lattice::new(Vec3::ZERO, Vec3::splat(4.0), 1.0).unwrap();
+        let field = |p: Vec3| Vec3::new(2.0, 1.0, 0.5) * (-1.5 * p.x - 0.7 * p.y + 0.2 * p.z).exp();
+        let eval = |p: Vec3, _i: u64| CornerValue {
+            direct: Vec3::ZERO,
+            indirect: Some(field(p)),
+            suns: [Vec4::ZERO; SUN_LIGHTS],
+            sun_far: [Vec3::ZERO; SUN_LIGHTS],
+            points: [Vec2::ZERO; POINT_LIGHTS],
+        };
+        let mut rng = crate::sampling::Rng::new(9);
+        let mut high = 0.0f32;
+        for _ in 0..500 {
+            let p = Vec3::new(
+                3.5 * rng.uniform(),
+                3.5 * rng.uniform(),
+                3.5 * rng.uniform(),
+            );
+            let deep = lat
+                .sample(p, (0, 0, true), &eval)
+                .unwrap()
+                .indirect
+                .unwrap();
+            let rel = (deep - field(p)).abs() / field(p);
+            assert!(rel.max_element() < 1e-4, "{p}: {deep} against {}", field(p));
+            let thin = lat
+                .sample(p, (0, 0, false), &eval)
+                .unwrap()
+                .indirect
+                .unwrap();
+            high = high.max(thin.x / field(p).x - 1.0);
+        }
+        // A fall of e^2.4 along the cell's diagonal: the arithmetic blend is far off.
+        assert!(high > 0.2, "arithmetic blend at most {high} high");
     }
 
     /// Uncovered corners do not darken the indirect blend; with no covered corner the
@@ -598,7 +695,9 @@ mod tests {
             sun_far: [Vec3::ZERO; SUN_LIGHTS],
             points: [Vec2::ZERO; POINT_LIGHTS],
         };
-        let s = lat.sample(Vec3::new(0.3, 0.6, 0.2), (0, 0), &eval).unwrap();
+        let s = lat
+            .sample(Vec3::new(0.3, 0.6, 0.2), (0, 0, false), &eval)
+            .unwrap();
         let (d, i) = (s.direct, s.indirect);
         assert!((d - Vec3::ONE).abs().max_element() < 1e-6);
         assert!((i.unwrap() - Vec3::splat(4.0)).abs().max_element() < 1e-5);
@@ -611,7 +710,7 @@ mod tests {
         };
         let lat2 = Lattice::new(Vec3::ZERO, Vec3::splat(2.0), 1.0).unwrap();
         assert_eq!(
-            lat2.sample(Vec3::splat(0.5), (0, 0), &none)
+            lat2.sample(Vec3::splat(0.5), (0, 0, false), &none)
                 .unwrap()
                 .indirect,
             None

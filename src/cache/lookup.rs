@@ -94,7 +94,11 @@ impl<'a> CachedVolume<'a> {
         if let Some(lattice) = &self.lattice
             && let Some(s) = lattice.sample(
                 p,
-                (self.lattice_suns().count(), self.lattice_points),
+                (
+                    self.lattice_suns().count(),
+                    self.lattice_points,
+                    self.deep_voxels,
+                ),
                 &|x, index| self.corner_value(x, index),
             )
         {
@@ -163,7 +167,11 @@ impl<'a> CachedVolume<'a> {
         if let Some(lattice) = &self.lattice {
             let s = lattice.sample(
                 p,
-                (self.lattice_suns().count(), self.lattice_points),
+                (
+                    self.lattice_suns().count(),
+                    self.lattice_points,
+                    self.deep_voxels,
+                ),
                 &|x, index| self.corner_value(x, index),
             )?;
             s.indirect?;
