@@ -424,6 +424,9 @@ pub const SUN_NEAR_VOXELS: f32 = 2.0;
 pub struct CornerValue {
     pub direct: Vec3,
     pub indirect: Option<Vec3>,
+    /// The voxel's optical depth at the corner, `σ_t h` (luminance): where every corner
+    /// of a cell is deeper than [`DEEP_CORNER`], the cell lies inside deep smoke.
+    pub depth: f32,
     pub suns: [Vec4; SUN_LIGHTS],
     /// Per sun, `V T` from [`SUN_NEAR_VOXELS`] ahead of the corner toward the sun.
     pub sun_far: [Vec3; SUN_LIGHTS],
@@ -448,8 +451,14 @@ pub struct LatticeSample {
 }
 
 /// Corners' indirect E over a cell whose largest exceeds its smallest by more than this
-/// factor (e^0.3) are blended geometrically by [`log_blend`] in optically deep smoke.
+/// factor (e^0.3) are blended geometrically by [`log_blend`] inside optically deep smoke
+/// (every corner deeper than [`DEEP_CORNER`]).
 pub const LOG_BLEND_RATIO: f32 = 1.35;
+
+/// Optical depth of a voxel, `σ_t h`, at every corner of a cell for [`log_blend`]: inside
+/// such smoke E falls exponentially; across the smoke's edge (a corner in thinner smoke or
+/// outside) it is flat on one side, and the geometric blend would read low there.
+pub const DEEP_CORNER: f32 = 0.1;
 
 /// The geometric blend `exp(Σ w_c ln E_c / Σ w_c)` per channel of covered corners'
 /// indirect E (each floored at 1e−4 of the largest), where they differ by more than
@@ -545,7 +554,9 @@ impl Lattice {
         let (mut indirect, mut covered_weight) = (Vec3::ZERO, 0.0f32);
         let mut covered: [(f32, Vec3); 8] = [(0.0, Vec3::ZERO); 8];
         let mut count = 0usize;
+        let mut inside = true;
         self.points.blend(x, eval, |w, v| {
+            inside &= v.depth > DEEP_CORNER;
             direct += w * v.direct;
             for (k, t) in v.suns[..suns_used].iter().enumerate() {
                 suns[k] += w * t.truncate();
@@ -566,7 +577,7 @@ impl Lattice {
             }
         })?;
         let mut indirect = (covered_weight > 0.0).then(|| indirect / covered_weight);
-        if log_indirect && count > 1 {
+        if log_indirect && inside && count > 1 {
             indirect = indirect.map(|arithmetic| {
                 log_blend(&covered[..count], covered_weight).unwrap_or(arithmetic)
             });
@@ -599,6 +610,7 @@ mod tests {
             CornerValue {
                 direct: f(p),
                 indirect: Some(2.0 * f(p)),
+                depth: 0.0,
                 suns: [f(p).extend(p.x); SUN_LIGHTS],
                 sun_far: [2.0 * f(p); SUN_LIGHTS],
                 points: [f(p).truncate(); POINT_LIGHTS],
@@ -653,6 +665,7 @@ mod tests {
         let eval = |p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ZERO,
             indirect: Some(field(p)),
+            depth: 2.0,
             suns: [Vec4::ZERO; SUN_LIGHTS],
             sun_far: [Vec3::ZERO; SUN_LIGHTS],
             points: [Vec2::ZERO; POINT_LIGHTS],
@@ -691,6 +704,7 @@ mod tests {
         let eval = |p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ONE,
             indirect: (p.x < 0.5).then_some(Vec3::splat(4.0)),
+            depth: 0.0,
             suns: [Vec4::ZERO; SUN_LIGHTS],
             sun_far: [Vec3::ZERO; SUN_LIGHTS],
             points: [Vec2::ZERO; POINT_LIGHTS],
@@ -704,6 +718,7 @@ mod tests {
         let none = |_p: Vec3, _i: u64| CornerValue {
             direct: Vec3::ZERO,
             indirect: None,
+            depth: 0.0,
             suns: [Vec4::ZERO; SUN_LIGHTS],
             sun_far: [Vec3::ZERO; SUN_LIGHTS],
             points: [Vec2::ZERO; POINT_LIGHTS],

@@ -272,6 +272,11 @@ impl<'a> CachedVolume<'a> {
         CornerValue {
             direct,
             indirect,
+            depth: if self.deep_voxels {
+                self.sigma_t(x) * self.step
+            } else {
+                0.0
+            },
             suns,
             sun_far,
             points,
