@@ -109,6 +109,16 @@ impl<'a> CachedVolume<'a> {
         self.shadow_depth(o, d, (a, b), u)
     }
 
+    /// An RGB optical depth as the cache uses it: per channel with chromatic extinction,
+    /// otherwise its luminance in every channel (one exponential's worth of colour).
+    pub(super) fn grey(&self, tau: Vec3) -> Vec3 {
+        if self.chromatic {
+            tau
+        } else {
+            Vec3::splat(luminance(tau))
+        }
+    }
+
     /// Optical depth (per channel; grey, the luminance, without chromatic extinction)
     /// from `x` toward a sun in direction `wi`, split at `near`: `(τ(x → x + near·wi),
     /// τ(x + near·wi → ∞))`, each by `medium::march::shadow_depth` at the midpoint.
@@ -117,20 +127,13 @@ impl<'a> CachedVolume<'a> {
             return (Vec3::ZERO, Vec3::ZERO);
         };
         let cut = near.clamp(a, b);
-        let grey = |t: Vec3| {
-            if self.chromatic {
-                t
-            } else {
-                Vec3::splat(luminance(t))
-            }
-        };
         let near = if cut > a {
-            grey(self.shadow_depth(x, wi, (a, cut), 0.5))
+            self.grey(self.shadow_depth(x, wi, (a, cut), 0.5))
         } else {
             Vec3::ZERO
         };
         let far = if b > cut {
-            grey(self.shadow_depth(x, wi, (cut, b), 0.5))
+            self.grey(self.shadow_depth(x, wi, (cut, b), 0.5))
         } else {
             Vec3::ZERO
         };

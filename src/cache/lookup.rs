@@ -3,7 +3,7 @@
 //! indirect light only (`[cache] direct = "exact"`).
 
 use super::lattice::{
-    CornerValue, LatticeSample, OCCLUDED_DEPTH, POINT_LIGHTS, SUN_LIGHTS, SUN_NEAR_VOXELS,
+    CornerValue, Lattice, LatticeSample, OCCLUDED_DEPTH, POINT_LIGHTS, SUN_LIGHTS, SUN_NEAR_VOXELS,
     SUN_SPREAD_LIMIT,
 };
 use super::volume::CachedVolume;
@@ -92,15 +92,7 @@ impl<'a> CachedVolume<'a> {
     /// extinction κ toward them.
     pub(super) fn lookup(&self, p: Vec3, rng: &mut Rng) -> Vec3 {
         if let Some(lattice) = &self.lattice
-            && let Some(s) = lattice.sample(
-                p,
-                (
-                    self.lattice_suns().count(),
-                    self.lattice_points,
-                    self.deep_voxels,
-                ),
-                &|x, index| self.corner_value(x, index),
-            )
+            && let Some(s) = self.lattice_blend(lattice, p)
         {
             return self.lattice_value(&s, p, rng);
         }
@@ -110,6 +102,13 @@ impl<'a> CachedVolume<'a> {
         } else {
             e
         }
+    }
+
+    /// The lattice's blend at `p` of the corners around it (`Lattice::sample`) with the
+    /// suns and point lights the corners hold, corners computed on first use.
+    fn lattice_blend(&self, lattice: &Lattice, p: Vec3) -> Option<LatticeSample> {
+        let lights = (self.lattice_suns, self.lattice_points, self.deep_voxels);
+        lattice.sample(p, lights, &|x, index| self.corner_value(x, index))
     }
 
     /// How many of the first point and spot lights the lattice corners carry (visibility
@@ -165,15 +164,7 @@ impl<'a> CachedVolume<'a> {
     /// covered, or a zone holding it without the lattice); `None` elsewhere.
     pub(super) fn lookup_covered(&self, p: Vec3, rng: &mut Rng) -> Option<Vec3> {
         if let Some(lattice) = &self.lattice {
-            let s = lattice.sample(
-                p,
-                (
-                    self.lattice_suns().count(),
-                    self.lattice_points,
-                    self.deep_voxels,
-                ),
-                &|x, index| self.corner_value(x, index),
-            )?;
+            let s = self.lattice_blend(lattice, p)?;
             s.indirect?;
             return Some(self.lattice_value(&s, p, rng));
         }
@@ -193,21 +184,15 @@ impl<'a> CachedVolume<'a> {
         let Some((a, b)) = self.medium_span(p, wi, near) else {
             return Vec3::ONE;
         };
-        let tau = self.shadow_depth(p, wi, (a, b), rng.uniform());
-        if self.chromatic {
-            (-tau).exp()
-        } else {
-            Vec3::splat((-luminance(tau)).exp())
-        }
+        (-self.grey(self.shadow_depth(p, wi, (a, b), rng.uniform()))).exp()
     }
 
-    /// The delta suns whose visibility and optical depth the lattice corners hold: the
-    /// first [`SUN_LIGHTS`] where some voxel is optically deep
-    /// (`CachedVolume::deep_voxels`), none in thinner smoke (every sun's direct E is then
-    /// in the corners' direct light, blended with no work per sample).
+    /// The delta suns whose visibility and optical depth the lattice corners hold
+    /// (`CachedVolume::lattice_suns` of them: the first [`SUN_LIGHTS`] where some voxel
+    /// is optically deep, none in thinner smoke, whose suns' direct E is in the corners'
+    /// direct light, blended with no work per sample).
     fn lattice_suns(&self) -> impl Iterator<Item = &'a Light> + use<'a> {
-        let count = if self.deep_voxels { SUN_LIGHTS } else { 0 };
-        self.delta_suns().take(count)
+        self.delta_suns().take(self.lattice_suns)
     }
 
     /// The scene's delta suns, in order.
@@ -263,7 +248,7 @@ impl<'a> CachedVolume<'a> {
                 };
                 *slot = Vec2::new(1.0, kappa);
             }
-            (self.delta_suns().skip(self.lattice_suns().count()))
+            (self.delta_suns().skip(self.lattice_suns))
                 .map(|l| self.direct_of(l, x, &mut rng))
                 .sum()
         } else {

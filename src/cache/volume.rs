@@ -78,6 +78,10 @@ pub struct CachedVolume<'a> {
     /// (`cache::lattice::SUN_SPREAD_LIMIT`). Thinner smoke keeps one reading per voxel
     /// and the corners' blends, whose errors there are below the cache's own.
     pub(super) deep_voxels: bool,
+    /// How many of the scene's delta suns the lattice corners hold as `V T` and τ̂: the
+    /// first `cache::lattice::SUN_LIGHTS` with [`deep_voxels`](Self::deep_voxels), none
+    /// otherwise (their E is then in the corners' direct light).
+    pub(super) lattice_suns: usize,
     pub(super) lookups: AtomicU64,
     pub(super) uncovered: AtomicU64,
     pub stats: CacheStats,
@@ -228,6 +232,10 @@ impl<'a> CachedVolume<'a> {
             .iter()
             .map(|m| m.density.transform().voxel_size().min_element() as f32)
             .fold(f32::INFINITY, f32::min);
+        let deep_voxels = (scene.media.iter()).any(|m| {
+            let voxel = m.density.transform().voxel_size().min_element() as f32;
+            m.majorants().max_majorant() * voxel > DEEP_VOXEL
+        });
         let chromatic = (scene.media.iter())
             .any(|m| m.sigma_t_scale.min_element() != m.sigma_t_scale.max_element());
         let point_lights = (scene.lights.lights.iter())
@@ -240,10 +248,15 @@ impl<'a> CachedVolume<'a> {
             settings: scene.settings.cache.clone(),
             bounds,
             step: if step.is_finite() { step } else { 1.0 },
-            deep_voxels: (scene.media.iter()).any(|m| {
-                let voxel = m.density.transform().voxel_size().min_element() as f32;
-                m.majorants().max_majorant() * voxel > DEEP_VOXEL
-            }),
+            deep_voxels,
+            lattice_suns: if deep_voxels {
+                let suns = scene.lights.lights.iter();
+                suns.filter(|l| matches!(l, crate::scene::Light::Sun { .. }) && l.is_delta())
+                    .count()
+                    .min(super::lattice::SUN_LIGHTS)
+            } else {
+                0
+            },
             lookups: AtomicU64::new(0),
             uncovered: AtomicU64::new(0),
             stats: CacheStats::default(),
